@@ -1,0 +1,45 @@
+"""The one exception hierarchy of meshseq.
+
+Every failure the library reports on purpose is a ``MeshseqError``; callers (and the
+command line) catch that one class.  The subclasses say what kind of problem it was.
+"""
+
+
+class MeshseqError(Exception):
+    """Base class of every error meshseq raises on purpose."""
+
+
+class InvalidSequenceError(MeshseqError, ValueError):
+    """A ``MeshSequence`` (or the data it is built from) is malformed."""
+
+
+class InvalidOptionsError(MeshseqError, ValueError):
+    """Encoder options are out of range or contradict each other."""
+
+
+class InputFormatError(MeshseqError):
+    """An interchange file (npz, OBJ, glTF, ...) cannot be read as a mesh sequence."""
+
+
+class StreamError(MeshseqError):
+    """A ``.msq`` stream cannot be decoded."""
+
+
+class NotAStreamError(StreamError):
+    """The data does not start with the meshseq magic bytes."""
+
+
+class UnsupportedVersionError(StreamError):
+    """The stream's major version (or a required chunk) is unknown to this decoder."""
+
+
+class CorruptStreamError(StreamError):
+    """A checksum mismatch, truncation or an impossible value inside the stream."""
+
+
+class LimitExceededError(StreamError):
+    """The stream asks for more than the documented decoder limits allow."""
+
+
+class EncodingError(MeshseqError):
+    """Valid input that the encoder cannot represent (e.g. coordinates beyond the grid)."""
