@@ -1,0 +1,32 @@
+"""Shared test fixtures.
+
+Real data lives in ``../shared/data`` (relative to the project root) and is never
+copied into the project.  Where it is absent, tests that need it skip with the reason;
+under CI (``CI=true``) a missing data folder is an error instead.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+PROJECT_ROOT = Path(__file__).resolve().parent.parent
+SHARED_DATA = PROJECT_ROOT.parent / "shared" / "data"
+
+
+def shared_path(relative: str) -> Path:
+    """Path of ``relative`` inside ../shared/data; skip (or fail under CI) when missing."""
+    path = SHARED_DATA / relative
+    if not path.exists():
+        message = f"shared test data {relative!r} not found at ../shared/data"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message + " (CI=true: missing data is an error)")
+        pytest.skip(message)
+    return path
+
+
+@pytest.fixture
+def shared():
+    return shared_path
