@@ -56,6 +56,8 @@ class MeshSequence:
         n_frames, n_vertices, _ = positions.shape
         if n_frames == 0:
             raise InvalidSequenceError("a sequence needs at least one frame (T = 0)")
+        if n_vertices == 0:
+            raise InvalidSequenceError("a sequence needs at least one vertex (V = 0)")
         if n_frames > MAX_FRAMES or n_vertices > MAX_VERTICES:
             raise InvalidSequenceError(
                 f"{n_frames} frames x {n_vertices} vertices exceeds the limits "

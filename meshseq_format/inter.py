@@ -1,0 +1,242 @@
+"""Inter-frame prediction: the paper's two stages (spec "Inter frames").
+
+For rank j with neighbourhood N(j) = (u_1..u_K) (``topology``) and motion vectors
+m = q(t) - q(t-1) on the integer grid:
+
+1. First stage: ``mhat_j = (sum_k w_k * m[u_k] + 2**(P-1)) >> P`` (arithmetic shift,
+   P = ``WEIGHT_BITS``), with the weights of j's pattern key from the stream's weight
+   table; K = 0 gives mhat = 0.  The error vector is ``e_j = m_j - mhat_j``.
+2. Error-vector prediction, one mode per frame:
+   NONE: ehat = 0;  TEMPORAL: ehat = e_j of the previous frame (0 in a segment's first
+   inter frame);  SPATIAL: ``floor((sum of e[u_k] + K // 2) / K)`` over N(j) in this
+   frame (0 when K = 0).
+   The coded residual is ``r_j = e_j - ehat_j``.
+
+The encoder chooses the weights (the paper's Lagrange solution for the alpha/beta/gamma
+model, a least-squares fit per pattern, or uniform) and each frame's mode; the decoder
+only applies what the stream says.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from .errors import CorruptStreamError
+from .intra import _segment_sums
+from .quantize import COORD_LIMIT
+from .topology import MAX_NEIGHBOURS, Topology
+
+WEIGHT_BITS = 12
+WEIGHT_ONE = 1 << WEIGHT_BITS
+WEIGHT_LIMIT = (1 << 15) - 1
+MASK_BITS = MAX_NEIGHBOURS * (MAX_NEIGHBOURS - 1) // 2
+
+MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
+MODE_NAMES = ("none", "temporal", "spatial")
+
+
+@dataclass(frozen=True, eq=False)
+class WeightTable:
+    """Fixed-point first-stage weights per pattern key, sorted by key.
+
+    keys: (n,) int64, ``K << MASK_BITS | mask``; weights: list of (K,) int64 arrays.
+    """
+
+    keys: np.ndarray
+    weights: tuple[np.ndarray, ...]
+
+    def per_neighbour(self, topo: Topology) -> np.ndarray:
+        """Weights aligned with ``topo.nbr_indices``; CorruptStreamError if a key is missing."""
+        keys = pattern_keys(topo)
+        used = np.diff(topo.nbr_indptr) > 0
+        slot = np.searchsorted(self.keys, keys)
+        slot_ok = slot < len(self.keys)
+        found = np.zeros(len(keys), dtype=bool)
+        found[slot_ok] = self.keys[slot[slot_ok]] == keys[slot_ok]
+        if np.any(used & ~found):
+            rank = int(np.nonzero(used & ~found)[0][0])
+            raise CorruptStreamError(f"weight table has no entry for the pattern of vertex rank {rank}")
+        flat = np.concatenate(self.weights) if self.weights else np.zeros(0, dtype=np.int64)
+        offsets = np.zeros(len(self.weights) + 1, dtype=np.int64)
+        offsets[1:] = np.cumsum([len(w) for w in self.weights])
+        k = np.diff(topo.nbr_indptr)
+        starts = offsets[np.where(used, slot, 0)]
+        within = np.arange(len(topo.nbr_indices)) - np.repeat(topo.nbr_indptr[:-1], k)
+        return flat[np.repeat(starts, k) + within] if len(flat) else np.zeros(0, dtype=np.int64)
+
+
+def pattern_keys(topo: Topology) -> np.ndarray:
+    return (topo.pattern_k << MASK_BITS) | topo.pattern_mask
+
+
+def _pair_structure(topo: Topology):
+    """All ordered pairs (p, q) of flat neighbour slots within each rank's neighbourhood."""
+    k = np.diff(topo.nbr_indptr)
+    rows = np.repeat(np.arange(len(k)), k * k)
+    base = np.repeat(topo.nbr_indptr[:-1], k * k)
+    kk = np.repeat(k, k * k)
+    local = np.arange(len(rows)) - np.repeat(np.cumsum(k * k) - k * k, k * k)
+    p = base + local // np.maximum(kk, 1)
+    q = base + local % np.maximum(kk, 1)
+    return rows, p, q
+
+
+def _quantize_weights(w: np.ndarray) -> np.ndarray:
+    """Round real weights summing to 1 to fixed point summing to exactly WEIGHT_ONE."""
+    wi = np.clip(np.round(w * WEIGHT_ONE), -WEIGHT_LIMIT, WEIGHT_LIMIT).astype(np.int64)
+    wi[int(np.argmax(np.abs(wi)))] += WEIGHT_ONE - int(wi.sum())
+    return wi
+
+
+def _constrained_weights(gram: np.ndarray) -> np.ndarray | None:
+    """argmin w^T G w subject to sum(w) = 1, i.e. G^-1 1 / (1^T G^-1 1); None if singular."""
+    k = len(gram)
+    regular = gram + np.eye(k) * (1e-9 * max(np.trace(gram) / k, 1e-12))
+    try:
+        x = np.linalg.solve(regular, np.ones(k))
+    except np.linalg.LinAlgError:
+        return None
+    total = x.sum()
+    if not np.isfinite(total) or abs(total) < 1e-300:
+        return None
+    return x / total
+
+
+def lagrange_weights(k: int, mask: int, alpha: float, beta: float, gamma: float) -> np.ndarray:
+    """The paper's eq. (12): w = A^-1 1 / sum(A^-1) with A from alpha, beta, gamma."""
+    a = np.full((k, k), gamma, dtype=np.float64)
+    bit = 0
+    for m in range(k):
+        for n in range(m + 1, k):
+            if (mask >> bit) & 1:
+                a[m, n] = a[n, m] = beta
+            bit += 1
+    np.fill_diagonal(a, alpha)
+    w = _constrained_weights(a)
+    return np.full(k, 1.0 / k) if w is None else w
+
+
+def estimate_weights(motion: np.ndarray, topo: Topology, mode: str, max_frames: int = 64) -> tuple[WeightTable, dict]:
+    """Weight table for rank-ordered motion vectors ``motion`` (T-1, V, 3).
+
+    Returns the table and the statistics it came from (alpha, beta, gamma).
+    """
+    keys = pattern_keys(topo)
+    k = np.diff(topo.nbr_indptr)
+    present = np.unique(keys[k > 0])
+    rows, p, q = _pair_structure(topo)
+    gram_flat = np.zeros(len(p), dtype=np.float64)
+    frames = motion
+    if len(frames) > max_frames:
+        frames = frames[np.linspace(0, len(frames) - 1, max_frames).round().astype(np.int64)]
+    owner = np.repeat(np.arange(len(k)), k)
+    for m in frames:
+        diff = (m[owner] - m[topo.nbr_indices]).astype(np.float64)
+        gram_flat += np.einsum("ij,ij->i", diff[p], diff[q])
+    diagonal = p == q
+    adjacent = np.zeros(len(p), dtype=bool)
+    local_p = p - topo.nbr_indptr[rows]
+    local_q = q - topo.nbr_indptr[rows]
+    lo, hi = np.minimum(local_p, local_q), np.maximum(local_p, local_q)
+    kr = k[rows]
+    pair_bit = lo * kr - lo * (lo + 1) // 2 + (hi - lo - 1)
+    off = ~diagonal
+    adjacent[off] = (topo.pattern_mask[rows[off]] >> pair_bit[off]) & 1 == 1
+    stats = {}
+    for name, sel in (("alpha", diagonal), ("beta", adjacent), ("gamma", off & ~adjacent)):
+        stats[name] = float(gram_flat[sel].mean()) if sel.any() else 0.0
+    weights = []
+    for key in present:
+        kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
+        if mode == "uniform":
+            w = np.full(kk, 1.0 / kk)
+        elif mode == "lagrange":
+            w = lagrange_weights(kk, mask, stats["alpha"], stats["beta"], stats["gamma"])
+        else:
+            sel = keys[rows] == key
+            gram = np.zeros((kk, kk))
+            np.add.at(gram, (local_p[sel], local_q[sel]), gram_flat[sel])
+            w = _constrained_weights(gram)
+            if w is None:
+                w = lagrange_weights(kk, mask, stats["alpha"], stats["beta"], stats["gamma"])
+        weights.append(_quantize_weights(w))
+    return WeightTable(present.astype(np.int64), tuple(weights)), stats
+
+
+def first_stage(motion: np.ndarray, topo: Topology, w_flat: np.ndarray) -> np.ndarray:
+    """mhat (V, 3) for one frame's rank-ordered motion vectors (encoder side)."""
+    weighted = w_flat[:, None] * motion[topo.nbr_indices]
+    return (_segment_sums(weighted, topo.nbr_indptr) + (WEIGHT_ONE >> 1)) >> WEIGHT_BITS
+
+
+def spatial_error_prediction(errors: np.ndarray, topo: Topology) -> np.ndarray:
+    k = np.diff(topo.nbr_indptr)[:, None]
+    total = _segment_sums(errors[topo.nbr_indices], topo.nbr_indptr)
+    return np.where(k > 0, (total + k // 2) // np.maximum(k, 1), 0)
+
+
+def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topology) -> list[np.ndarray]:
+    """The residual r = e - ehat of one frame under each mode, indexed by mode number."""
+    return [errors, errors - previous_errors, errors - spatial_error_prediction(errors, topo)]
+
+
+def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t2: float) -> int:
+    """The paper's rule: correlation of this and last frame's error vectors picks the mode."""
+    a = errors.astype(np.float64).ravel()
+    b = previous_errors.astype(np.float64).ravel()
+    denom = np.sqrt((a * a).sum() * (b * b).sum())
+    corr = float((a * b).sum() / denom) if denom > 0 else 0.0
+    if corr > t2:
+        return MODE_TEMPORAL
+    if corr < t1:
+        return MODE_SPATIAL
+    return MODE_NONE
+
+
+@njit(cache=True)
+def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit):
+    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1."""
+    n = residuals.shape[0]
+    half = np.int64(1 << (WEIGHT_BITS - 1))
+    motion = np.empty((n, 3), dtype=np.int64)
+    for j in range(n):
+        start = nbr_indptr[j]
+        end = nbr_indptr[j + 1]
+        k = end - start
+        for axis in range(3):
+            s = np.int64(0)
+            for p in range(start, end):
+                s += w_flat[p] * motion[nbr_indices[p], axis]
+            mhat = (s + half) >> WEIGHT_BITS
+            if mode == 1:
+                ehat = e_prev[j, axis]
+            elif mode == 2 and k > 0:
+                t = np.int64(0)
+                for p in range(start, end):
+                    t += e[nbr_indices[p], axis]
+                ehat = (t + k // 2) // k
+            else:
+                ehat = np.int64(0)
+            err = ehat + residuals[j, axis]
+            value = q_prev[j, axis] + mhat + err
+            if value > limit or value < -limit:
+                return j
+            e[j, axis] = err
+            motion[j, axis] = mhat + err
+            q[j, axis] = value
+    return -1
+
+
+def inter_reconstruct(residuals: np.ndarray, mode: int, q_prev: np.ndarray, e_prev: np.ndarray,
+                      topo: Topology, w_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(q, e) of an inter frame from its residuals and the previous frame's q and e."""
+    q = np.empty_like(q_prev)
+    e = np.empty_like(q_prev)
+    bad = _reconstruct(residuals, mode, q_prev, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
+                       COORD_LIMIT)
+    if bad >= 0:
+        raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
+    return q, e

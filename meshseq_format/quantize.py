@@ -1,0 +1,47 @@
+"""Uniform quantisation grid (spec "Quantisation").
+
+The grid is fixed by frame 0: ``origin`` is its per-axis minimum and ``step`` spans its
+largest extent with ``2**bits - 1`` steps.  Later frames may leave frame 0's box; their
+grid coordinates only have to stay within ``COORD_LIMIT``.  Dequantisation, the one
+floating-point operation of decoding, is ``float32(origin + q * step)`` in binary64.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import EncodingError
+
+COORD_LIMIT = 1 << 30
+
+
+@dataclass(frozen=True)
+class Grid:
+    """origin (3,) float64, step float64 > 0, bits N_s."""
+
+    origin: tuple[float, float, float]
+    step: float
+    bits: int
+
+    @classmethod
+    def for_frame(cls, frame0: np.ndarray, bits: int) -> "Grid":
+        lo = frame0.astype(np.float64).min(axis=0)
+        extent = float((frame0.astype(np.float64).max(axis=0) - lo).max())
+        step = extent / ((1 << bits) - 1) if extent > 0 else 1.0
+        return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
+
+    def quantize(self, positions: np.ndarray) -> np.ndarray:
+        """Nearest grid coordinates (int64) of float positions (..., 3)."""
+        scaled = (positions.astype(np.float64) - np.asarray(self.origin)) / self.step
+        if np.abs(scaled).max(initial=0.0) >= COORD_LIMIT:
+            frame = int(np.argmax(np.abs(scaled).reshape(len(scaled), -1).max(axis=1))) if scaled.ndim == 3 else 0
+            raise EncodingError(
+                f"frame {frame} moves more than {COORD_LIMIT} quantisation steps from frame 0's box; "
+                f"use fewer --bits")
+        return np.floor(scaled + 0.5).astype(np.int64)
+
+    def dequantize(self, q: np.ndarray) -> np.ndarray:
+        """float32 positions of grid coordinates, by the formula the spec fixes."""
+        return (np.asarray(self.origin) + q.astype(np.float64) * self.step).astype(np.float32)
