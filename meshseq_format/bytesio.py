@@ -1,0 +1,116 @@
+"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions")."""
+
+from __future__ import annotations
+
+import struct
+
+from .errors import CorruptStreamError
+
+MAX_VARINT_BYTES = 10
+
+
+class ByteWriter:
+    def __init__(self) -> None:
+        self._buf = bytearray()
+
+    def u8(self, value: int) -> None:
+        self._buf += struct.pack("<B", value)
+
+    def u16(self, value: int) -> None:
+        self._buf += struct.pack("<H", value)
+
+    def u32(self, value: int) -> None:
+        self._buf += struct.pack("<I", value)
+
+    def u64(self, value: int) -> None:
+        self._buf += struct.pack("<Q", value)
+
+    def f64(self, value: float) -> None:
+        self._buf += struct.pack("<d", value)
+
+    def varuint(self, value: int) -> None:
+        if value < 0:
+            raise ValueError("varuint of a negative number")
+        while True:
+            byte = value & 0x7F
+            value >>= 7
+            if value:
+                self._buf.append(byte | 0x80)
+            else:
+                self._buf.append(byte)
+                return
+
+    def svarint(self, value: int) -> None:
+        """Zig-zag mapped signed varint: 0, -1, 1, -2, ... -> 0, 1, 2, 3, ..."""
+        self.varuint((value << 1) if value >= 0 else ((-value << 1) - 1))
+
+    def raw(self, data: bytes) -> None:
+        self._buf += data
+
+    def getvalue(self) -> bytes:
+        return bytes(self._buf)
+
+
+class ByteReader:
+    """Reads fields from ``data``; running past its end raises CorruptStreamError naming ``what``."""
+
+    def __init__(self, data: bytes | memoryview, what: str) -> None:
+        self._data = memoryview(data)
+        self._pos = 0
+        self.what = what
+
+    @property
+    def remaining(self) -> int:
+        return len(self._data) - self._pos
+
+    @property
+    def position(self) -> int:
+        return self._pos
+
+    def take(self, n: int) -> memoryview:
+        if n < 0 or n > self.remaining:
+            raise CorruptStreamError(f"{self.what}: truncated (needs {n} more bytes, {self.remaining} left)")
+        view = self._data[self._pos:self._pos + n]
+        self._pos += n
+        return view
+
+    def _unpack(self, fmt: str, size: int):
+        return struct.unpack(fmt, self.take(size))[0]
+
+    def u8(self) -> int:
+        return self._unpack("<B", 1)
+
+    def u16(self) -> int:
+        return self._unpack("<H", 2)
+
+    def u32(self) -> int:
+        return self._unpack("<I", 4)
+
+    def u64(self) -> int:
+        return self._unpack("<Q", 8)
+
+    def f64(self) -> float:
+        return self._unpack("<d", 8)
+
+    def varuint(self, limit: int = (1 << 63) - 1, name: str = "value") -> int:
+        """A varint no larger than ``limit`` (else CorruptStreamError naming ``name``)."""
+        value = 0
+        for i in range(MAX_VARINT_BYTES):
+            byte = self.u8()
+            value |= (byte & 0x7F) << (7 * i)
+            if not byte & 0x80:
+                if value > limit:
+                    raise CorruptStreamError(f"{self.what}: {name} {value} exceeds its limit {limit}")
+                return value
+        raise CorruptStreamError(f"{self.what}: varint longer than {MAX_VARINT_BYTES} bytes")
+
+    def svarint(self, limit: int = (1 << 62), name: str = "value") -> int:
+        z = self.varuint(2 * limit, name)
+        return (z >> 1) if not z & 1 else -((z + 1) >> 1)
+
+    def rest(self) -> memoryview:
+        return self.take(self.remaining)
+
+    def expect_end(self) -> None:
+        if self.remaining:
+            raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
