@@ -1,0 +1,498 @@
+"""The ``meshseq`` command line: encode, decode, info, eval and demo.
+
+Every failure the library reports on purpose (``MeshseqError``) or an operating-system
+error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
+usage errors); anything else is a bug and surfaces with its traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import errno
+import glob
+import json
+import math
+import os
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from .errors import InvalidOptionsError, MeshseqError, StreamError
+from .metrics import bpvf, kg_error, max_error, rms_error, snr_db
+from .model import MeshSequence
+from .options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+
+PROG = "meshseq"
+DEFAULTS = EncodeOptions()
+Progress = Callable[[int, int], None]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors reported as one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        hint = f" (see '{self.prog} --help')"
+        self.exit(2, f"{PROG}: error: {_one_line(message)}{hint}\n")
+
+
+def _one_line(message: str) -> str:
+    return " ".join(str(message).split())
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+        return version("meshseq")
+    except Exception:  # not installed: running from a source tree
+        return "source tree"
+
+
+# ---------------------------------------------------------------- progress and timing
+
+@contextmanager
+def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
+    """A ``(done, total)`` callback drawing a tqdm bar on stderr, or None when stderr
+    is not a terminal.  The bar appears only if the run lasts more than a second."""
+    if not sys.stderr.isatty():
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar: list = []
+
+    def update(done: int, total: int) -> None:
+        if not bar:
+            bar.append(tqdm(total=total, desc=desc, unit=unit, delay=1.0, leave=False,
+                            file=sys.stderr, dynamic_ncols=True))
+        bar[0].update(done - bar[0].n)
+
+    try:
+        yield update
+    finally:
+        if bar:
+            bar[0].close()
+
+
+def _warm_up(options: EncodeOptions) -> None:
+    """Compile (or load from cache) the codec kernels on a tiny sequence so that timings
+    measure coding only; says so on stderr if that takes a noticeable time."""
+    import meshseq_format as msq
+    from .demo import demo_sequence
+
+    notice = threading.Timer(0.8, lambda: print(
+        f"{PROG}: compiling the codec kernels (first run only, cached afterwards) ...",
+        file=sys.stderr, flush=True))
+    notice.daemon = True
+    notice.start()
+    try:
+        tiny = demo_sequence(frames=4, resolution=6)
+        warm = dataclasses.replace(options, keyframe_interval=min(options.keyframe_interval, 2))
+        msq.decode(msq.encode(tiny, warm))
+    finally:
+        notice.cancel()
+
+
+# ---------------------------------------------------------------- input and output
+
+def _check_exists(path: str) -> None:
+    if not glob.has_magic(path) and not os.path.exists(path):
+        raise FileNotFoundError(errno.ENOENT, "no such file or directory", path)
+
+
+def _same_file(a: str, b: str) -> bool:
+    try:
+        return os.path.exists(b) and os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def _read_stream(path: str) -> bytes:
+    _check_exists(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
+    return Path(path).read_bytes()
+
+
+@contextmanager
+def _stream_context(path: str) -> Iterator[None]:
+    """Prefix stream errors with the file they come from."""
+    try:
+        yield
+    except StreamError as exc:
+        if str(exc).startswith(path):
+            raise
+        raise type(exc)(f"{path}: {exc}") from exc
+
+
+def _load(path: str, fps: float | None) -> MeshSequence:
+    """A sequence from a .msq stream or anything ``converters.load`` reads."""
+    _check_exists(path)
+    if path.lower().endswith(".msq") and os.path.isfile(path):
+        import meshseq_format as msq
+        data = _read_stream(path)
+        with _stream_context(path):
+            seq = msq.decode(data)
+        return dataclasses.replace(seq, fps=fps) if fps is not None else seq
+    import converters
+    with _progress("reading", "frame") as progress:
+        return converters.load(path, fps=fps, progress=progress)
+
+
+def _atomic_write(path: str, data: bytes) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".meshseq-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _refuse_input_overwrite(source: str, output: str) -> None:
+    if _same_file(source, output):
+        raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+
+
+# ---------------------------------------------------------------- options
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _encode_parent() -> argparse.ArgumentParser:
+    parent = _Parser(add_help=False)
+    group = parent.add_argument_group("encoder options")
+    group.add_argument("--bits", type=int, default=DEFAULTS.bits, metavar="N",
+                       help="quantisation bits spanning frame 0's largest extent, 6..16 (default: %(default)s)")
+    group.add_argument("--keyframe-interval", type=int, default=DEFAULTS.keyframe_interval, metavar="K",
+                       help="an intra-coded key frame every K frames for seeking; 0 = frame 0 only "
+                            "(default: %(default)s)")
+    group.add_argument("--error-prediction", choices=ERROR_MODES, default=DEFAULTS.error_prediction,
+                       help="how each frame's error-vector mode is chosen: cost (fewest bits), thresholds "
+                            "(the paper's rule), or one fixed mode (default: %(default)s)")
+    group.add_argument("--thresholds", type=float, nargs=2, default=DEFAULTS.thresholds, metavar=("T1", "T2"),
+                       help="t1 < t2 < 1 for --error-prediction thresholds (default: %(default)s)")
+    group.add_argument("--weights", choices=WEIGHT_MODES, default=DEFAULTS.weights,
+                       help="first-stage prediction weights (default: %(default)s)")
+    group.add_argument("--keep-face-order", action="store_true",
+                       help="reproduce the input's face order and first vertices exactly (costs bits; "
+                            "default: canonical order, same triangles and orientation)")
+    return parent
+
+
+def _input_parent() -> argparse.ArgumentParser:
+    parent = _Parser(add_help=False)
+    parent.add_argument("--fps", type=_positive_float, metavar="F",
+                        help="frame rate of inputs that carry none, e.g. OBJ sequences "
+                             "(default: the input's own, else 30)")
+    return parent
+
+
+def _options(args: argparse.Namespace) -> EncodeOptions:
+    return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
+                         error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
+                         weights=args.weights, keep_face_order=args.keep_face_order)
+
+
+# ---------------------------------------------------------------- evaluation
+
+def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
+    """Encode and decode in memory; sizes, distortion and timings."""
+    import meshseq_format as msq
+
+    _warm_up(options)
+    with _progress("encoding", "frame") as progress:
+        start = time.perf_counter()
+        data = msq.encode(seq, options, progress)
+        encode_s = time.perf_counter() - start
+    start = time.perf_counter()
+    decoded = msq.decode(data)
+    decode_s = time.perf_counter() - start
+    step = msq.inspect(data)["step"]
+    T, V, F = seq.n_frames, seq.n_vertices, seq.n_faces
+    raw = 12 * V * T + 12 * F
+    result = {
+        "name": seq.name,
+        "frames": T, "vertices": V, "faces": F,
+        "bits": options.bits,
+        "step": step,
+        "error_prediction": options.error_prediction,
+        "weights": options.weights,
+        "keyframe_interval": options.keyframe_interval,
+        "bytes": len(data),
+        "raw_bytes": raw,
+        "ratio": raw / len(data),
+        "bpvf": bpvf(len(data), V, T),
+        "snr_db": snr_db(seq, decoded),
+        "kg_error": kg_error(seq, decoded),
+        "max_error": max_error(seq, decoded),
+        "rms_error": rms_error(seq, decoded),
+        "encode_s": encode_s,
+        "decode_s": decode_s,
+    }
+    return result, data
+
+
+def _json_safe(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _print_json(payload: dict) -> None:
+    print(json.dumps({k: _json_safe(v) for k, v in payload.items()}, indent=2))
+
+
+def _rate(vertex_frames: int, seconds: float) -> str:
+    if seconds <= 0:
+        return ""
+    per_s = vertex_frames / seconds
+    return f"  ({per_s / 1e6:.2f} M vertex-frames/s)" if per_s >= 1e6 else f"  ({per_s / 1e3:.0f} k vertex-frames/s)"
+
+
+def _print_table(r: dict) -> None:
+    vf = r["frames"] * r["vertices"]
+    title = f"{r['name'] or 'sequence'}: {r['frames']:,} frames x {r['vertices']:,} vertices, {r['faces']:,} faces"
+    kg = r["kg_error"]
+    rows = [
+        ("bits", f"{r['bits']}   (step {r['step']:.4g}; error prediction: {r['error_prediction']}, "
+                 f"weights: {r['weights']})"),
+        ("bytes", f"{r['bytes']:,}   (raw float32 {r['raw_bytes']:,} bytes: {r['ratio']:.1f}x smaller)"),
+        ("bpvf", f"{r['bpvf']:.3f}   bits per vertex per frame"),
+        ("snr_db", f"{r['snr_db']:.2f} dB"),
+        ("kg_error", f"{kg:.4f} %" if math.isfinite(kg) else "inf"),
+        ("max_error", f"{r['max_error']:.4g}"),
+        ("rms_error", f"{r['rms_error']:.4g}"),
+        ("encode_s", f"{r['encode_s']:.3f} s{_rate(vf, r['encode_s'])}"),
+        ("decode_s", f"{r['decode_s']:.3f} s{_rate(vf, r['decode_s'])}"),
+    ]
+    print(title)
+    for key, value in rows:
+        print(f"  {key:<10} {value}")
+
+
+# ---------------------------------------------------------------- commands
+
+def _cmd_encode(args: argparse.Namespace) -> int:
+    import meshseq_format as msq
+
+    options = _options(args)
+    seq = _load(args.input, args.fps)
+    _refuse_input_overwrite(args.input, args.output)
+    with _progress("encoding", "frame") as progress:
+        size = msq.write(args.output, seq, options, progress)
+    print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
+          f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
+    return 0
+
+
+def _cmd_decode(args: argparse.Namespace) -> int:
+    import converters
+    import meshseq_format as msq
+
+    data = _read_stream(args.input)
+    _refuse_input_overwrite(args.input, args.output)
+    with _stream_context(args.input):
+        seq = msq.decode(data)
+    with _progress("writing", "frame") as progress:
+        converters.save(seq, args.output, progress=progress)
+    print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
+    return 0
+
+
+def _chunk_type(value) -> str:
+    if isinstance(value, (bytes, bytearray)):
+        return value.decode("ascii", "replace")
+    return str(value)
+
+
+def _cmd_info(args: argparse.Namespace) -> int:
+    import meshseq_format as msq
+
+    data = _read_stream(args.input)
+    with _stream_context(args.input):
+        info = msq.inspect(data)
+    info = {**info, "chunks": [{**c, "type": _chunk_type(c["type"])} for c in info.get("chunks", [])]}
+    if args.json:
+        _print_json({"file": args.input, **info})
+        return 0
+    size = info["file_bytes"]
+    interval = info["keyframe_interval"]
+    rows = [
+        ("file", args.input),
+        ("format", f"meshseq {info['version']}"),
+        ("name", info.get("name") or "-"),
+        ("frames", f"{info['frames']:,} at {info['fps']:g} fps"),
+        ("vertices", f"{info['vertices']:,}"),
+        ("faces", f"{info['faces']:,}"),
+        ("bits", f"{info['bits']}   (step {info['step']:.6g})"),
+        ("keyframes", f"every {interval} frames" if interval else "frame 0 only"),
+        ("segments", f"{info['segments']}"),
+        ("size", f"{size:,} bytes"),
+        ("bpvf", f"{info['bpvf']:.3f}"),
+    ]
+    for key, value in rows:
+        print(f"{key:<10} {value}")
+
+    chunks = info["chunks"]
+    by_type: dict[str, list[int]] = {}
+    for chunk in chunks:
+        by_type.setdefault(chunk["type"], []).append(chunk["length"])
+    print(f"\nchunks ({len(chunks)})")
+    print(f"  {'type':<6} {'count':>7} {'bytes':>12} {'share':>7}")
+    for kind, lengths in by_type.items():
+        print(f"  {kind:<6} {len(lengths):>7,} {sum(lengths):>12,} {100 * sum(lengths) / size:>6.1f}%")
+    if args.chunks:
+        print(f"\n  {'#':>6} {'type':<6} {'offset':>12} {'length':>12}")
+        for i, chunk in enumerate(chunks):
+            print(f"  {i:>6} {chunk['type']:<6} {chunk['offset']:>12,} {chunk['length']:>12,}")
+
+    modes = info.get("modes") or {}
+    total = sum(modes.values())
+    print("\nerror-vector modes (inter frames)")
+    if not total:
+        print("  (no inter frames)")
+    for mode, count in modes.items():
+        print(f"  {mode:<10} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<10} {count:>7,}")
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    options = _options(args)
+    seq = _load(args.input, args.fps)
+    result, _ = _evaluate(seq, options)
+    if args.json:
+        _print_json({"input": args.input, **result})
+    else:
+        _print_table(result)
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from .demo import demo_sequence
+
+    options = _options(args)
+    seq = demo_sequence(frames=args.frames, resolution=args.resolution)
+    result, data = _evaluate(seq, options)
+    if args.output:
+        _atomic_write(args.output, data)
+    if args.json:
+        _print_json(result)
+        return 0
+    _print_table(result)
+    if args.output:
+        print(f"\nwrote {args.output}; try: {PROG} info {args.output}")
+    return 0
+
+
+# ---------------------------------------------------------------- parser and entry point
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``meshseq`` command."""
+    parser = _Parser(prog=PROG, description="Compress animated triangle meshes (fixed connectivity, "
+                                            "moving vertices) into the versioned .msq format.",
+                     epilog=f"Start with '{PROG} demo'.  '{PROG} COMMAND --help' documents each command.")
+    parser.add_argument("--version", action="version", version=f"{PROG} {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    encode_opts, input_opts = _encode_parent(), _input_parent()
+    inputs = "INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, or a .msq stream"
+
+    p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
+                       description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to compress")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
+    p.set_defaults(run=_cmd_encode)
+
+    p = sub.add_parser("decode", help="expand a .msq file to .npz or OBJ frames",
+                       description="Decode a .msq file.  OUTPUT's type follows its name: a .npz file, or "
+                                   "OBJ frames (a directory or a pattern such as 'out/frame_%%04d.obj').")
+    p.add_argument("input", metavar="IN.msq", help="the stream to decode")
+    p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
+    p.set_defaults(run=_cmd_decode)
+
+    p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
+                       description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
+                                   "error-vector modes its inter frames use.  Does not decode the geometry.")
+    p.add_argument("input", metavar="IN.msq", help="the stream to inspect")
+    p.add_argument("--json", action="store_true", help="print everything as JSON")
+    p.add_argument("--chunks", action="store_true", help="also list every chunk with its offset and length")
+    p.set_defaults(run=_cmd_info)
+
+    p = sub.add_parser("eval", parents=[encode_opts, input_opts],
+                       help="encode and decode in memory; print rate, distortion and speed",
+                       description=f"Encode and decode a sequence in memory and report size, bpvf, SNR "
+                                   f"(paper eq. 17), KG error, max/RMS error and timings.  {inputs}.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to evaluate")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(run=_cmd_eval)
+
+    p = sub.add_parser("demo", parents=[encode_opts], help="evaluate the codec on a built-in animated mesh",
+                       description="Build a procedural animated mesh (a curling tentacle), encode and decode "
+                                   "it, and print the same report as 'eval'.")
+    p.add_argument("--frames", type=_positive_int, default=60, metavar="N",
+                   help="number of frames (default: %(default)s)")
+    p.add_argument("--resolution", type=_positive_int, default=48, metavar="R",
+                   help="vertices around the tentacle; 3R rings along it (default: %(default)s, 7,489 vertices)")
+    p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(run=_cmd_demo)
+    return parser
+
+
+def _error(message: str) -> None:
+    print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ``meshseq`` command with ``argv`` (default: ``sys.argv[1:]``); the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version and usage errors
+        return exc.code if isinstance(exc.code, int) else 2
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return args.run(args)
+    except InvalidOptionsError as exc:
+        _error(str(exc))
+        return 2
+    except MeshseqError as exc:
+        _error(str(exc))
+        return 1
+    except OSError as exc:
+        if exc.filename and exc.strerror:
+            _error(f"{exc.filename}: {exc.strerror}")
+        else:
+            _error(str(exc) or type(exc).__name__)
+        return 1
+    except KeyboardInterrupt:
+        _error("interrupted")
+        return 130
