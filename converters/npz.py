@@ -1,0 +1,94 @@
+"""NumPy ``.npz`` archives: ``positions`` (T, V, 3), ``faces`` (F, 3) and optional
+``fps`` (scalar), ``times`` (T,) and ``name`` (string).
+
+Reading needs no pickle.  Writing stores the same keys (``times`` only when the
+sequence has them; sub-meshes are not stored), uncompressed, through a temporary
+file that replaces the target only when complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import uuid
+import zipfile
+import zlib
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from meshseq_format.errors import InputFormatError, InvalidSequenceError
+from meshseq_format.model import MeshSequence
+
+REQUIRED_KEYS = ("positions", "faces")
+
+
+def load(path: str | os.PathLike, *, fps: float | None = None,
+         progress: Callable[[int, int], None] | None = None) -> MeshSequence:
+    """Read an ``.npz`` sequence.  ``fps``, when given, replaces the file's own frame
+    rate; without either the rate is the model's default (30).  The name defaults to
+    the file's stem."""
+    source = os.fspath(path)
+    try:
+        data = np.load(source, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise InputFormatError(f"{source}: a single .npy array, not an .npz archive")
+        with data:
+            missing = [key for key in REQUIRED_KEYS if key not in data.files]
+            if missing:
+                raise InputFormatError(f"{source}: missing key(s) {', '.join(missing)} "
+                                       f"(found: {', '.join(data.files) or 'none'})")
+            fields: dict = {"name": _name(data, source) if "name" in data.files else Path(source).stem}
+            if fps is not None:
+                fields["fps"] = fps
+            elif "fps" in data.files:
+                fields["fps"] = _scalar(data["fps"], "fps", source)
+            if "times" in data.files:
+                fields["times"] = data["times"]
+            seq = MeshSequence(data["positions"], data["faces"], **fields)
+    except InvalidSequenceError as err:
+        raise InputFormatError(f"{source}: {err}") from err
+    except FileNotFoundError as err:
+        raise InputFormatError(f"{source}: no such file") from err
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as err:
+        raise InputFormatError(f"{source}: cannot read as .npz ({err})") from err
+    if progress is not None:
+        progress(seq.n_frames, seq.n_frames)
+    return seq
+
+
+def save(seq: MeshSequence, path: str | os.PathLike, *,
+         progress: Callable[[int, int], None] | None = None) -> None:
+    """Write ``seq`` to ``path`` (replacing it atomically if it exists)."""
+    target = os.fspath(path)
+    arrays = {"positions": seq.positions, "faces": seq.faces, "fps": np.float64(seq.fps),
+              "name": np.str_(seq.name)}
+    if seq.times is not None:
+        arrays["times"] = seq.times
+    directory, base = os.path.split(target)
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with open(staging, "xb") as f:
+            np.savez(f, **arrays)
+        os.replace(staging, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(staging)
+        raise
+    if progress is not None:
+        progress(seq.n_frames, seq.n_frames)
+
+
+def _scalar(value: np.ndarray, key: str, source: str) -> float:
+    if value.size != 1 or value.dtype.kind not in "iuf":
+        raise InputFormatError(f"{source}: '{key}' must be one number, got {value.dtype} of shape {value.shape}")
+    return float(value.reshape(()))
+
+
+def _name(data: np.lib.npyio.NpzFile, source: str) -> str:
+    value = data["name"]
+    if value.size != 1 or value.dtype.kind not in "US":
+        raise InputFormatError(f"{source}: 'name' must be one string, got {value.dtype} of shape {value.shape}")
+    item = value.reshape(()).item()
+    return item.decode("utf-8", "replace") if isinstance(item, bytes) else item

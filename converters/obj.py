@@ -1,0 +1,422 @@
+"""OBJ sequences: one Wavefront ``.obj`` file per frame.
+
+Reading (``load``) takes a directory of ``.obj`` files, a glob pattern, a single
+``.obj`` file (one frame) or a tar archive of ``.obj`` files (``.tar``, ``.tar.gz``,
+``.tgz``, ``.tar.xz``, ``.txz``, ``.tar.bz2``, ``.tbz2``).  Only files named ``*.obj``
+(any case) are frames; hidden files (``.name``) are skipped.  Frames are ordered by
+natural name order (``2.obj`` before ``10.obj``).  Archives are read in one pass,
+in stream order, and sorted afterwards.
+
+Per file only ``v`` and ``f`` lines count; everything else (``vt``, ``vn``, ``o``,
+``g``, ``usemtl``, ``l``, comments ...) is ignored.
+
+* ``v x y z [w | r g b]``: the first three numbers; vertices keep the file's order,
+  nothing is welded or dropped (unreferenced vertices stay).
+* ``f`` corners ``a``, ``a/t``, ``a/t/n`` or ``a//n``: only the position index ``a``
+  counts; negative ``a`` is relative (``-1`` is the latest vertex defined above the
+  line).  A polygon ``a b c d ...`` is fan-triangulated: ``(a,b,c), (a,c,d), ...``.
+* Frame 0 gives the faces; every other frame must have the same vertex count and
+  the same triangles, else ``InputFormatError`` names that frame's file.
+
+Writing (``save``) produces one file per frame: ``v`` lines with ``%.9g`` (reads back
+to the identical float32) and 1-based ``f a b c`` lines, same vertex and face order.
+The target is a directory (``out/``: files ``frame_0000.obj`` ...), a pattern whose one
+run of ``#`` is the zero-padded frame number (``out/name_####.obj``), or, for a
+one-frame sequence, a plain ``.obj`` file.  A path without a suffix counts as a
+directory.  Output never overwrites: nothing is written if a file of the pattern
+already exists (for a directory target: any ``.obj`` file in it, since the directory
+is read back whole).  Frames are written to a temporary directory and moved into
+place only when all of them are complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import glob
+import lzma
+import os
+import re
+import shutil
+import tarfile
+import tempfile
+import zlib
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from meshseq_format.errors import InputFormatError, InvalidSequenceError
+from meshseq_format.model import MeshSequence
+
+DEFAULT_FPS = 30.0
+ARCHIVE_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
+DEFAULT_PATTERN = "frame_####.obj"
+
+Progress = Callable[[int, int], None]
+
+_NEWLINE, _SPACE, _TAB, _MINUS = 10, 32, 9, ord("-")
+_SLASH_PART = re.compile(rb"/\S*")
+_COMMENT = re.compile(rb"#[^\n]*")
+_LEADING_BLANKS = re.compile(rb"(?m)^[ \t]+")
+_DIGITS = re.compile(r"(\d+)")
+
+
+def load(path: str | os.PathLike, *, fps: float | None = None,
+         progress: Progress | None = None) -> MeshSequence:
+    """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive).
+
+    fps: frame rate of the result (OBJ carries no timing; default 30).
+    progress: called as ``progress(done, total)`` after each frame; for archives
+        ``total`` is an estimate (from how much of the archive has been read) until
+        the final call, which is exact.
+    """
+    source = os.fspath(path)
+    frames: list[tuple[str, _Frame]] = []
+    reference: _Frame | None = None
+    reported = (0, 0)
+    for key, label, data, total in _frame_files(source):
+        frame = _scan(data, label)
+        if reference is None:
+            reference = frame
+            frame.faces = _faces(frame)
+        elif _same_face_text(frame, reference):
+            frame.faces = reference.faces
+        else:
+            frame.faces = _faces(frame)
+        if frame is not reference:
+            frame.release_text()
+        frames.append((key, frame))
+        reported = (len(frames), max(total, len(frames)))
+        if progress is not None:
+            progress(*reported)
+    if not frames:
+        raise InputFormatError(f"{source}: no .obj files found")
+    if progress is not None and reported != (len(frames), len(frames)):
+        progress(len(frames), len(frames))
+    frames.sort(key=lambda item: _natural_key(item[0]))
+    ordered = [frame for _, frame in frames]
+    _check_consistent(ordered)
+    try:
+        return MeshSequence(np.stack([f.vertices for f in ordered]), ordered[0].faces,
+                            fps=DEFAULT_FPS if fps is None else fps, name=_sequence_name(source))
+    except InvalidSequenceError as err:
+        raise InputFormatError(f"{source}: {err}") from err
+
+
+def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | None = None) -> None:
+    """Write ``seq`` as one ``.obj`` file per frame (see the module docstring for
+    the accepted targets); ``progress(done, total)`` is called after each frame."""
+    directory, names = _output_names(os.fspath(path), seq.n_frames)
+    faces_text = (("f %d %d %d\n" * seq.n_faces) % tuple((seq.faces + 1).ravel().tolist())).encode("ascii")
+    vertex_format = "v %.9g %.9g %.9g\n" * seq.n_vertices
+    created = not os.path.isdir(directory)
+    os.makedirs(directory, exist_ok=True)
+    staging = tempfile.mkdtemp(prefix=".meshseq-", dir=directory)
+    try:
+        for t, name in enumerate(names):
+            with open(os.path.join(staging, name), "wb") as f:
+                f.write((vertex_format % tuple(seq.positions[t].ravel().tolist())).encode("ascii"))
+                f.write(faces_text)
+            if progress is not None:
+                progress(t + 1, seq.n_frames)
+        for name in names:
+            os.replace(os.path.join(staging, name), os.path.join(directory, name))
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        if created:
+            with contextlib.suppress(OSError):
+                os.rmdir(directory)
+        raise
+    os.rmdir(staging)
+
+
+def is_directory_target(path: str) -> bool:
+    """Whether ``save`` treats ``path`` as a directory: an existing one, a path ending
+    in a separator, or one without a suffix."""
+    return path.endswith(("/", os.sep)) or os.path.isdir(path) or not os.path.splitext(path)[1]
+
+
+def is_glob(path: str) -> bool:
+    """Whether ``path`` is a glob pattern (contains ``*``, ``?`` or ``[``)."""
+    return glob.has_magic(path)
+
+
+# ---------------------------------------------------------------- finding the frames
+
+def _frame_files(source: str) -> Iterator[tuple[str, str, bytes, int]]:
+    """(sort key, label for messages, file bytes, estimated frame count) per frame."""
+    if os.path.isdir(source):
+        files = [(entry.name, entry.path) for entry in os.scandir(source)
+                 if entry.is_file() and _is_frame_name(entry.name)]
+    elif os.path.isfile(source):
+        if source.lower().endswith(ARCHIVE_SUFFIXES):
+            yield from _archive_members(source)
+            return
+        files = [(os.path.basename(source), source)]
+    elif is_glob(source):
+        files = [(p, p) for p in glob.glob(source, recursive=True)
+                 if os.path.isfile(p) and _is_frame_name(os.path.basename(p))]
+    else:
+        raise InputFormatError(f"{source}: no such file or directory")
+    for key, file in files:
+        try:
+            data = Path(file).read_bytes()
+        except OSError as err:
+            raise InputFormatError(f"{file}: cannot read ({err.strerror or err})") from err
+        yield key, file, data, len(files)
+
+
+def _archive_members(archive: str) -> Iterator[tuple[str, str, bytes, int]]:
+    """Frames of a tar archive, read strictly in stream order (seeking back in a
+    compressed archive would decompress it again)."""
+    count = 0
+    try:
+        with open(archive, "rb") as raw:
+            size = max(os.fstat(raw.fileno()).st_size, 1)
+            with tarfile.open(fileobj=raw, mode="r|*") as tar:
+                for member in tar:
+                    if not (member.isfile() and _is_frame_name(os.path.basename(member.name))):
+                        continue
+                    handle = tar.extractfile(member)
+                    data = handle.read() if handle is not None else b""
+                    count += 1
+                    estimate = round(count * size / max(raw.tell(), 1))
+                    yield member.name, f"{archive} (member {member.name})", data, estimate
+    except (tarfile.TarError, lzma.LZMAError, zlib.error, EOFError, OSError) as err:
+        raise InputFormatError(f"{archive}: cannot read the archive ({err})") from err
+
+
+def _is_frame_name(name: str) -> bool:
+    return name.lower().endswith(".obj") and not name.startswith(".")
+
+
+def _natural_key(name: str) -> tuple:
+    """Sort key: digit runs compare as numbers (``frame_2`` before ``frame_10``)."""
+    parts = _DIGITS.split(name)
+    return tuple(int(p) if i % 2 else p for i, p in enumerate(parts)), name
+
+
+def _sequence_name(source: str) -> str:
+    """``samba.obj.tar.xz`` -> ``samba``, ``frames/`` -> ``frames``, ``a/*.obj`` -> ``a``."""
+    trimmed = source.rstrip("/" + os.sep)
+    if os.path.isdir(trimmed):
+        return os.path.basename(os.path.abspath(trimmed))
+    if not os.path.exists(source) and is_glob(source):
+        return os.path.basename(os.path.dirname(os.path.abspath(source)))
+    name = os.path.basename(trimmed)
+    for suffix in ARCHIVE_SUFFIXES:
+        if name.lower().endswith(suffix):
+            name = name[: -len(suffix)]
+            break
+    return name[:-4] if name.lower().endswith(".obj") else name
+
+
+# ---------------------------------------------------------------- parsing one file
+
+@dataclass(eq=False)
+class _Frame:
+    """One parsed file: its vertices, and its face lines until the faces are known."""
+
+    label: str
+    vertices: np.ndarray          # (V, 3) float32
+    face_text: bytes              # payload of the f lines, '/t/n' parts removed
+    face_lines: np.ndarray        # 1-based line number of each f line
+    vertices_before: np.ndarray   # v lines above each f line (for negative indices)
+    faces: np.ndarray | None = None
+
+    def release_text(self) -> None:
+        self.face_text = b""
+        self.face_lines = self.vertices_before = np.zeros(0, np.int64)
+
+
+def _scan(data: bytes, label: str) -> _Frame:
+    """Split a file into its v and f lines and read the vertices."""
+    if b"\r" in data:
+        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    if data[:1] in (b" ", b"\t") or b"\n " in data or b"\n\t" in data:
+        data = _LEADING_BLANKS.sub(b"", data)
+    if not data.endswith(b"\n"):
+        data += b"\n"
+    buf = np.frombuffer(data + b"\n", dtype=np.uint8)   # one spare byte past the last line
+    ends = np.flatnonzero(buf[:-1] == _NEWLINE)
+    starts = np.concatenate(([0], ends[:-1] + 1))
+    first, second = buf[starts], buf[starts + 1]
+    blank = (second == _SPACE) | (second == _TAB)
+    is_v = blank & (first == ord("v"))
+    is_f = blank & (first == ord("f"))
+    v_rows = np.flatnonzero(is_v)
+    f_rows = np.flatnonzero(is_f)
+    vertices = _vertices(_payload(data, starts, ends, v_rows), v_rows + 1, label)
+    face_text = _payload(data, starts, ends, f_rows)
+    if b"/" in face_text:
+        face_text = _SLASH_PART.sub(b"", face_text)
+    vertices_before = np.cumsum(is_v)[f_rows]
+    return _Frame(label, vertices, face_text, f_rows + 1, vertices_before)
+
+
+def _payload(data: bytes, starts: np.ndarray, ends: np.ndarray, rows: np.ndarray) -> bytes:
+    """The chosen lines without their one-letter keyword, each ending in a newline,
+    with trailing comments removed."""
+    if len(rows) == 0:
+        return b""
+    breaks = np.flatnonzero(np.diff(rows) != 1)
+    run_first = np.concatenate(([rows[0]], rows[breaks + 1]))
+    run_last = np.concatenate((rows[breaks], [rows[-1]]))
+    text = bytearray(b"".join(data[s:e] for s, e in zip(starts[run_first].tolist(),
+                                                        (ends[run_last] + 1).tolist())))
+    lengths = ends[rows] + 1 - starts[rows]
+    text_view = np.frombuffer(text, dtype=np.uint8)
+    text_view[np.cumsum(lengths) - lengths] = _SPACE   # blank out the keyword letter
+    text = bytes(text)
+    return _COMMENT.sub(b"", text) if b"#" in text else text
+
+
+def _tokens_per_line(text: bytes, n_lines: int) -> tuple[np.ndarray, np.ndarray]:
+    """Number of whitespace-separated tokens on each line (every line ends in a
+    newline), and a mask of the characters that start a token."""
+    chars = np.frombuffer(text, dtype=np.uint8)
+    space = chars <= _SPACE
+    start = ~space
+    start[1:] &= space[:-1]
+    line_starts = np.concatenate(([0], np.flatnonzero(chars == _NEWLINE)[:-1] + 1))
+    return np.add.reduceat(start, line_starts[:n_lines], dtype=np.int64), start
+
+
+def _vertices(text: bytes, line_numbers: np.ndarray, label: str) -> np.ndarray:
+    n = len(line_numbers)
+    if n == 0:
+        raise InputFormatError(f"{label}: no vertices ('v' lines)")
+    counts, _ = _tokens_per_line(text, n)
+    try:
+        values = np.fromstring(text, dtype=np.float64, sep=" ")
+    except ValueError:
+        values = None
+    if values is None or values.size != counts.sum() or (counts < 3).any():
+        row = _first_bad_vertex_line(text)
+        line = text.split(b"\n")[row].decode("utf-8", "replace").strip()[:80]
+        raise InputFormatError(f"{label}, line {line_numbers[row]}: cannot read three coordinates from 'v {line}'")
+    if (counts == 3).all():
+        xyz = values.reshape(n, 3)
+    else:
+        xyz = values[(np.cumsum(counts) - counts)[:, None] + np.arange(3)]
+    xyz = xyz.astype(np.float32)
+    finite = np.isfinite(xyz).all(axis=1)
+    if not finite.all():
+        row = int(np.argmin(finite))
+        raise InputFormatError(f"{label}, line {line_numbers[row]}: vertex is not finite in float32")
+    return xyz
+
+
+def _first_bad_vertex_line(text: bytes) -> int:
+    for row, line in enumerate(text.split(b"\n")[:-1]):
+        try:
+            if not 3 <= np.fromstring(line, dtype=np.float64, sep=" ").size == len(line.split()):
+                return row
+        except ValueError:
+            return row
+    return 0
+
+
+def _faces(frame: _Frame) -> np.ndarray:
+    """Triangles (0-based) of a frame's f lines, polygons fan-triangulated."""
+    n_lines = len(frame.face_lines)
+    if n_lines == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    text = frame.face_text
+    counts, token_start = _tokens_per_line(text, n_lines)
+    chars = np.frombuffer(text, dtype=np.uint8)
+    allowed = (chars <= _SPACE) | ((chars >= ord("0")) & (chars <= ord("9"))) | (token_start & (chars == _MINUS))
+    if not allowed.all():
+        raise _face_error(frame, int(np.searchsorted(np.flatnonzero(chars == _NEWLINE), np.argmin(allowed))),
+                          "cannot read the face's vertex indices")
+    try:
+        values = np.fromstring(text, dtype=np.int64, sep=" ")
+    except ValueError:
+        values = None
+    if values is None or values.size != counts.sum():
+        raise _face_error(frame, _first_bad_face_line(text), "cannot read the face's vertex indices")
+    if (counts < 3).any():
+        raise _face_error(frame, int(np.argmax(counts < 3)), "a face needs at least 3 vertices")
+    n_vertices = len(frame.vertices)
+    index = np.where(values < 0, np.repeat(frame.vertices_before, counts) + values, values - 1)
+    bad = (values == 0) | (index < 0) | (index >= n_vertices)
+    if bad.any():
+        k = int(np.argmax(bad))
+        row = int(np.searchsorted(np.cumsum(counts), k, side="right"))
+        raise _face_error(frame, row, f"vertex index {values[k]} does not name one of the {n_vertices} vertices")
+    if (counts == 3).all():
+        return index.reshape(-1, 3)
+    n_tri = counts - 2
+    line_start = np.cumsum(counts) - counts
+    base = np.repeat(line_start, n_tri)
+    j = np.arange(n_tri.sum()) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri) + 1
+    return np.stack((index[base], index[base + j], index[base + j + 1]), axis=1)
+
+
+def _face_error(frame: _Frame, row: int, problem: str) -> InputFormatError:
+    return InputFormatError(f"{frame.label}, line {frame.face_lines[row]}: {problem}")
+
+
+def _first_bad_face_line(text: bytes) -> int:
+    for row, line in enumerate(text.split(b"\n")[:-1]):
+        try:
+            [int(x) for x in line.split()]
+        except ValueError:
+            return row
+    return 0
+
+
+def _same_face_text(frame: _Frame, reference: _Frame) -> bool:
+    """Whether two files' f lines certainly give the same triangles."""
+    return frame.face_text == reference.face_text and (
+        b"-" not in frame.face_text or np.array_equal(frame.vertices_before, reference.vertices_before))
+
+
+def _check_consistent(frames: list[_Frame]) -> None:
+    first = frames[0]
+    for t, frame in enumerate(frames[1:], start=1):
+        if len(frame.vertices) != len(first.vertices):
+            raise InputFormatError(f"{frame.label}: frame {t} has {len(frame.vertices)} vertices, "
+                                   f"frame 0 ({first.label}) has {len(first.vertices)}")
+        if frame.faces is first.faces or np.array_equal(frame.faces, first.faces):
+            continue
+        if len(frame.faces) != len(first.faces):
+            raise InputFormatError(f"{frame.label}: frame {t} has {len(frame.faces)} triangles, "
+                                   f"frame 0 ({first.label}) has {len(first.faces)}")
+        k = int(np.argmax((frame.faces != first.faces).any(axis=1)))
+        raise InputFormatError(
+            f"{frame.label}: frame {t} has different faces from frame 0 ({first.label}): triangle {k} is "
+            f"{' '.join(map(str, frame.faces[k] + 1))}, in frame 0 {' '.join(map(str, first.faces[k] + 1))}")
+
+
+# ---------------------------------------------------------------- output names
+
+def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
+    """The directory and the file names that ``save`` writes, refusing to overwrite."""
+    if is_directory_target(target):
+        directory, pattern = target, DEFAULT_PATTERN
+        taken = re.compile(r"[^.].*\.obj", re.IGNORECASE)   # the directory is read back whole
+    else:
+        directory, pattern = os.path.split(target)
+        taken = None
+    directory = directory or "."
+    match = re.fullmatch(r"([^#]*)(#+)([^#]*\.obj)", pattern, re.IGNORECASE)
+    if match:
+        prefix, hashes, suffix = match.groups()
+        width = max(len(hashes), len(str(n_frames - 1)))
+        names = [f"{prefix}{t:0{width}d}{suffix}" for t in range(n_frames)]
+        taken = taken or re.compile(re.escape(prefix) + r"\d+" + re.escape(suffix))
+    elif "#" in pattern:
+        raise InputFormatError(f"{target}: a file pattern needs one run of '#' for the frame number "
+                               f"and must end in .obj")
+    elif n_frames == 1:
+        names, taken = [pattern], re.compile(re.escape(pattern))
+    else:
+        raise InputFormatError(f"{target}: {n_frames} frames need a directory ('out/') or a pattern "
+                               f"with '#' for the frame number ('out/frame_####.obj')")
+    existing = sorted(n for n in os.listdir(directory) if taken.fullmatch(n)) if os.path.isdir(directory) else []
+    if existing:
+        raise InputFormatError(f"{target}: {os.path.join(directory, existing[0])} already exists "
+                               f"({len(existing)} file(s) in the way); OBJ output never overwrites")
+    return directory, names
