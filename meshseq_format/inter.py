@@ -84,17 +84,28 @@ def _pair_structure(topo: Topology):
     return rows, p, q
 
 
+def _uniform_fixed(k: int) -> np.ndarray:
+    w = np.full(k, WEIGHT_ONE // k, dtype=np.int64)
+    w[: WEIGHT_ONE % k] += 1
+    return w
+
+
 def _quantize_weights(w: np.ndarray) -> np.ndarray:
-    """Round real weights summing to 1 to fixed point summing to exactly WEIGHT_ONE."""
-    wi = np.clip(np.round(w * WEIGHT_ONE), -WEIGHT_LIMIT, WEIGHT_LIMIT).astype(np.int64)
+    """Round real weights summing to 1 to fixed point summing to exactly WEIGHT_ONE.
+
+    Weights that would not fit the stream's range (an ill-conditioned fit) become uniform.
+    """
+    wi = np.round(w * WEIGHT_ONE).astype(np.int64)
     wi[int(np.argmax(np.abs(wi)))] += WEIGHT_ONE - int(wi.sum())
+    if np.abs(wi).max() > WEIGHT_LIMIT:
+        return _uniform_fixed(len(w))
     return wi
 
 
 def _constrained_weights(gram: np.ndarray) -> np.ndarray | None:
     """argmin w^T G w subject to sum(w) = 1, i.e. G^-1 1 / (1^T G^-1 1); None if singular."""
     k = len(gram)
-    regular = gram + np.eye(k) * (1e-9 * max(np.trace(gram) / k, 1e-12))
+    regular = gram + np.eye(k) * (1e-6 * max(np.trace(gram) / k, 1e-12))
     try:
         x = np.linalg.solve(regular, np.ones(k))
     except np.linalg.LinAlgError:
@@ -152,8 +163,9 @@ def estimate_weights(motion: np.ndarray, topo: Topology, mode: str, max_frames: 
     for key in present:
         kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
         if mode == "uniform":
-            w = np.full(kk, 1.0 / kk)
-        elif mode == "lagrange":
+            weights.append(_uniform_fixed(kk))
+            continue
+        if mode == "lagrange":
             w = lagrange_weights(kk, mask, stats["alpha"], stats["beta"], stats["gamma"])
         else:
             sel = keys[rows] == key

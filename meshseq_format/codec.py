@@ -1,0 +1,507 @@
+"""Encoder and decoder of whole streams: the chunks of spec 1.0 and their order.
+
+Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
+first-stage weight table; FIDX first frame of each segment; META name and sub-meshes
+(JSON); SEGM one per segment: a key frame and the inter frames up to the next key
+frame, range coded with models reset at the segment start, so decoding can begin at
+any segment.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+
+from . import container
+from .bytesio import ByteReader, ByteWriter
+from .connectivity import Connectivity, decode_connectivity, encode_connectivity
+from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
+from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
+                    estimate_weights, first_stage, inter_reconstruct, mode_residuals, threshold_mode)
+from .intra import intra_reconstruct, intra_residuals
+from .model import MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
+from .options import EncodeOptions
+from .quantize import Grid
+from .rangecoder import BitDecoder, BitEncoder
+from .residuals import INTER, INTRA, ResidualModel, decode_residuals, encode_residuals, residuals_cost
+from .topology import MAX_NEIGHBOURS, Topology, build_topology
+
+Progress = Callable[[int, int], None]
+
+#: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
+MAX_EXPANSION = 4096
+TIME_FPS, TIME_EXPLICIT = 0, 1
+FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
+
+
+@dataclass(frozen=True)
+class Header:
+    n_vertices: int
+    n_faces: int
+    n_frames: int
+    grid: Grid
+    fps: float
+    times: np.ndarray | None
+    keyframe_interval: int
+
+
+# ---------------------------------------------------------------- chunk payloads
+
+def _write_head(h: Header) -> bytes:
+    w = ByteWriter()
+    w.varuint(h.n_vertices)
+    w.varuint(h.n_faces)
+    w.varuint(h.n_frames)
+    w.u8(h.grid.bits)
+    for value in h.grid.origin:
+        w.f64(value)
+    w.f64(h.grid.step)
+    if h.times is None:
+        w.u8(TIME_FPS)
+        w.f64(h.fps)
+    else:
+        w.u8(TIME_EXPLICIT)
+        for t in h.times:
+            w.f64(float(t))
+    w.varuint(h.keyframe_interval)
+    return w.getvalue()
+
+
+def _read_head(payload: memoryview) -> Header:
+    r = ByteReader(payload, "HEAD chunk")
+    n_vertices = r.varuint(MAX_VERTICES, "vertex count")
+    n_faces = r.varuint(MAX_FACES, "face count")
+    n_frames = r.varuint(MAX_FRAMES, "frame count")
+    if n_vertices == 0 or n_frames == 0:
+        raise CorruptStreamError("HEAD chunk: a stream needs at least one vertex and one frame")
+    bits = r.u8()
+    if not 6 <= bits <= 16:
+        raise CorruptStreamError(f"HEAD chunk: quantisation bits {bits} outside 6..16")
+    origin = (r.f64(), r.f64(), r.f64())
+    step = r.f64()
+    if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
+        raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
+    time_mode = r.u8()
+    fps, times = 30.0, None
+    if time_mode == TIME_FPS:
+        fps = r.f64()
+        if not (np.isfinite(fps) and fps > 0):
+            raise CorruptStreamError("HEAD chunk: fps must be positive")
+    elif time_mode == TIME_EXPLICIT:
+        times = np.frombuffer(r.take(8 * n_frames), dtype="<f8").astype(np.float64)
+        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise CorruptStreamError("HEAD chunk: frame times must be finite and increasing")
+        fps = float((n_frames - 1) / (times[-1] - times[0])) if n_frames > 1 else 30.0
+    else:
+        raise CorruptStreamError(f"HEAD chunk: unknown time mode {time_mode}")
+    keyframe_interval = r.varuint(MAX_FRAMES, "key-frame interval")
+    r.expect_end()
+    return Header(n_vertices, n_faces, n_frames, Grid(origin, step, bits), fps, times, keyframe_interval)
+
+
+def _write_pred(table: WeightTable) -> bytes:
+    w = ByteWriter()
+    w.u8(WEIGHT_BITS)
+    w.varuint(len(table.keys))
+    for key, weights in zip(table.keys, table.weights):
+        w.varuint(int(key >> MASK_BITS))
+        w.varuint(int(key & ((1 << MASK_BITS) - 1)))
+        for value in weights:
+            w.svarint(int(value))
+    return w.getvalue()
+
+
+def _read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
+    r = ByteReader(payload, "PRED chunk")
+    if r.u8() != WEIGHT_BITS:
+        raise CorruptStreamError(f"PRED chunk: weight precision must be {WEIGHT_BITS} bits")
+    count = r.varuint(min(n_vertices, r.remaining), "pattern count")
+    keys, weights = [], []
+    for _ in range(count):
+        k = r.varuint(MAX_NEIGHBOURS, "neighbour count")
+        if k == 0:
+            raise CorruptStreamError("PRED chunk: pattern with no neighbours")
+        mask = r.varuint((1 << (k * (k - 1) // 2)) - 1, "pattern mask")
+        keys.append((k << MASK_BITS) | mask)
+        weights.append(np.array([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)], dtype=np.int64))
+    r.expect_end()
+    keys_arr = np.array(keys, dtype=np.int64)
+    if np.any(np.diff(keys_arr) <= 0):
+        raise CorruptStreamError("PRED chunk: pattern keys must be strictly increasing")
+    return WeightTable(keys_arr, tuple(weights))
+
+
+def _write_fidx(starts: list[int]) -> bytes:
+    w = ByteWriter()
+    w.varuint(len(starts))
+    for s in starts:
+        w.varuint(s)
+    return w.getvalue()
+
+
+def _read_fidx(payload: memoryview, n_frames: int) -> list[int]:
+    r = ByteReader(payload, "FIDX chunk")
+    count = r.varuint(n_frames, "segment count")
+    starts = [r.varuint(n_frames - 1, "segment start") for _ in range(count)]
+    r.expect_end()
+    if not starts or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:])):
+        raise CorruptStreamError("FIDX chunk: segment starts must begin at 0 and increase")
+    return starts
+
+
+def _write_meta(seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
+    meta = {"name": seq.name, "submeshes": [sub.__dict__ for sub in submeshes]}
+    return json.dumps(meta, separators=(",", ":"), sort_keys=True).encode("utf-8")
+
+
+def _read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str, tuple[SubMesh, ...]]:
+    try:
+        meta = json.loads(bytes(payload).decode("utf-8"))
+        subs = tuple(SubMesh(**entry) for entry in meta.get("submeshes", []))
+        name = str(meta.get("name", ""))
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise CorruptStreamError(f"META chunk is not valid: {exc}") from None
+    for sub in subs:
+        if (min(sub.vertex_start, sub.vertex_count, sub.face_start, sub.face_count) < 0
+                or sub.vertex_start + sub.vertex_count > n_vertices or sub.face_start + sub.face_count > n_faces):
+            raise CorruptStreamError(f"META chunk: sub-mesh {sub.name!r} lies outside the sequence")
+    return name, subs
+
+
+# ---------------------------------------------------------------- encoder
+
+def _canonical_face_ranges(seq: MeshSequence, connectivity: Connectivity) -> tuple[SubMesh, ...] | None:
+    """Sub-meshes re-pointed at the decoder's face order, or None if a range would break."""
+    if not seq.submeshes:
+        return ()
+    index = {}
+    for i, face in enumerate(map(tuple, connectivity.faces)):
+        index.setdefault(face, []).append(i)
+    rotated = np.array([min((f[0], f[1], f[2]), (f[1], f[2], f[0]), (f[2], f[0], f[1])) for f in seq.faces.tolist()],
+                       dtype=np.int64).reshape(-1, 3)
+    position = np.empty(len(rotated), dtype=np.int64)
+    for i, face in enumerate(map(tuple, rotated)):
+        position[i] = index[face].pop()
+    result = []
+    for sub in seq.submeshes:
+        pos = np.sort(position[sub.face_start:sub.face_start + sub.face_count])
+        if len(pos) and pos[-1] - pos[0] + 1 != len(pos):
+            return None
+        start = int(pos[0]) if len(pos) else 0
+        result.append(SubMesh(sub.name, sub.vertex_start, sub.vertex_count, start, sub.face_count,
+                              sub.mesh_name, sub.primitive))
+    return tuple(result)
+
+
+def _segment_starts(n_frames: int, interval: int) -> list[int]:
+    return list(range(0, n_frames, interval)) if interval > 0 else [0]
+
+
+def _choose_mode(options: EncodeOptions, candidates: list[np.ndarray], errors: np.ndarray, previous: np.ndarray,
+                 first_inter: bool, model: ResidualModel, topo: Topology, prev_r: np.ndarray) -> int:
+    if options.error_prediction in FIXED_MODES:
+        return FIXED_MODES[options.error_prediction]
+    if first_inter:
+        return MODE_NONE
+    if options.error_prediction == "thresholds":
+        return threshold_mode(errors, previous, *options.thresholds)
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for r in candidates]
+    return int(np.argmin(costs))
+
+
+def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[int]]:
+    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
+    model = ResidualModel()
+    zeros = np.zeros_like(q_rank[0])
+    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
+                     topo.nbr_indices, zeros)
+    progress()
+    modes = []
+    prev_errors, prev_r = zeros, zeros
+    for t in range(start + 1, stop):
+        motion = q_rank[t] - q_rank[t - 1]
+        errors = motion - first_stage(motion, topo, w_flat)
+        candidates = mode_residuals(errors, prev_errors, topo)
+        mode = _choose_mode(options, candidates, errors, prev_errors, t == start + 1, model, topo, prev_r)
+        residuals = candidates[mode]
+        encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        modes.append(mode)
+        prev_errors, prev_r = errors, residuals
+        progress()
+    w = ByteWriter()
+    w.varuint(start)
+    w.varuint(stop - start)
+    w.raw(bytes(modes))
+    w.raw(enc.finish())
+    return w.getvalue(), modes
+
+
+def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
+    """Compress a mesh sequence into a meshseq 1.0 stream."""
+    options = options or EncodeOptions()
+    if not isinstance(seq, MeshSequence):
+        raise TypeError("encode() takes a MeshSequence")
+    grid = Grid.for_frame(seq.positions[0], options.bits)
+    q = grid.quantize(seq.positions)
+    conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
+    submeshes = seq.submeshes
+    if not options.keep_face_order and seq.submeshes:
+        remapped = _canonical_face_ranges(seq, connectivity)
+        if remapped is None:
+            conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
+        else:
+            submeshes = remapped
+    topo = build_topology(connectivity.faces, connectivity.order)
+    q_rank = np.ascontiguousarray(q[:, connectivity.order])
+    motion_all = np.diff(q_rank, axis=0)
+    table, _stats = estimate_weights(motion_all, topo, options.weights)
+    del motion_all
+    w_flat = table.per_neighbour(topo)
+    header = Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], seq.n_frames)
+
+    chunks = [(b"HEAD", container.FLAG_REQUIRED, _write_head(header)),
+              (b"CONN", container.FLAG_REQUIRED, conn_payload),
+              (b"PRED", container.FLAG_REQUIRED, _write_pred(table)),
+              (b"FIDX", container.FLAG_REQUIRED, _write_fidx(starts))]
+    if seq.name or submeshes:
+        chunks.append((b"META", 0, _write_meta(seq, submeshes)))
+    for i, start in enumerate(starts):
+        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+        payload, _modes = _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, payload))
+    return container.pack(chunks)
+
+
+# ---------------------------------------------------------------- decoder
+
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"META", b"SEGM"}
+
+
+class _Source:
+    """Chunk access over in-memory bytes or a seekable binary file."""
+
+    def __init__(self, source: bytes | bytearray | memoryview | str | os.PathLike | BinaryIO) -> None:
+        self._file = None
+        self._owned = False
+        if isinstance(source, (bytes, bytearray, memoryview)):
+            self._data = memoryview(source)
+            self.size = len(self._data)
+            head = self._data
+        else:
+            if isinstance(source, (str, os.PathLike)):
+                self._file = open(source, "rb")
+                self._owned = True
+            else:
+                self._file = source
+            self._file.seek(0, os.SEEK_END)
+            self.size = self._file.tell()
+            self._file.seek(0)
+            head = self._file.read(container.HEADER_SIZE)
+            if len(head) == container.HEADER_SIZE and head[:8] == container.MAGIC:
+                count = int.from_bytes(head[12:16], "little")
+                if 0 < count <= container.MAX_CHUNKS:
+                    head += self._file.read(container.table_size(count) - container.HEADER_SIZE)
+        self.version, self.entries = container.read_table(head, self.size)
+
+    def payload(self, entry) -> memoryview:
+        _ctype, _flags, offset, length, _crc = entry
+        if self._file is None:
+            data = self._data[offset:offset + length]
+        else:
+            self._file.seek(offset)
+            data = memoryview(self._file.read(length))
+        return container.checked_payload(entry, data)
+
+    def close(self) -> None:
+        if self._owned and self._file is not None:
+            self._file.close()
+
+
+class StreamDecoder:
+    """Parses a stream's header chunks; decodes frames on demand, from any segment."""
+
+    def __init__(self, source) -> None:
+        self._source = _Source(source)
+        entries = self._source.entries
+        by_type: dict[bytes, list] = {}
+        for entry in entries:
+            if entry[0] not in KNOWN_CHUNKS and entry[1] & container.FLAG_REQUIRED:
+                raise UnsupportedVersionError(f"stream needs chunk type {entry[0]!r}, unknown to this decoder")
+            by_type.setdefault(entry[0], []).append(entry)
+        for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
+            if len(by_type.get(ctype, [])) != 1:
+                raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
+        self.version = self._source.version
+        self.header = _read_head(self._source.payload(by_type[b"HEAD"][0]))
+        h = self.header
+        if h.n_vertices * h.n_frames > MAX_EXPANSION * self._source.size:
+            raise LimitExceededError(
+                f"stream claims {h.n_frames} frames x {h.n_vertices} vertices, more than its "
+                f"{self._source.size} bytes can hold")
+        conn_payload = bytes(self._source.payload(by_type[b"CONN"][0]))
+        if h.n_faces > MAX_EXPANSION * (len(conn_payload) + 64):
+            raise LimitExceededError(
+                f"stream claims {h.n_faces} faces, more than its {len(conn_payload)}-byte CONN chunk can hold")
+        self.connectivity = decode_connectivity(conn_payload, h.n_vertices, h.n_faces)
+        self.topology = build_topology(self.connectivity.faces, self.connectivity.order)
+        self.weights = _read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
+        self._w_flat = self.weights.per_neighbour(self.topology)
+        self.segment_starts = _read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
+        self._segments = by_type.get(b"SEGM", [])
+        if len(self._segments) != len(self.segment_starts):
+            raise CorruptStreamError(
+                f"FIDX lists {len(self.segment_starts)} segments but the stream holds {len(self._segments)}")
+        self.name, self.submeshes = "", ()
+        if b"META" in by_type:
+            self.name, self.submeshes = _read_meta(self._source.payload(by_type[b"META"][0]), h.n_vertices,
+                                                   h.n_faces)
+
+    def close(self) -> None:
+        self._source.close()
+
+    def _segment_bounds(self, index: int) -> tuple[int, int]:
+        stop = self.segment_starts[index + 1] if index + 1 < len(self.segment_starts) else self.header.n_frames
+        return self.segment_starts[index], stop
+
+    def segment_modes(self, index: int) -> list[int]:
+        """Error-prediction mode of each inter frame of segment ``index``."""
+        return self._open_segment(index)[1]
+
+    def _open_segment(self, index: int) -> tuple[ByteReader, list[int]]:
+        """The reader positioned at a segment's range-coded data, and its frame modes."""
+        start, stop = self._segment_bounds(index)
+        payload = self._source.payload(self._segments[index])
+        r = ByteReader(payload, f"SEGM chunk {index}")
+        if r.varuint(self.header.n_frames, "segment start") != start:
+            raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
+        if r.varuint(self.header.n_frames, "segment length") != stop - start:
+            raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
+        if (stop - start) * self.header.n_vertices > MAX_EXPANSION * (len(payload) + 64):
+            raise LimitExceededError(f"SEGM chunk {index}: {stop - start} frames cannot fit in {len(payload)} bytes")
+        modes = list(bytes(r.take(stop - start - 1)))
+        if any(m > 2 for m in modes):
+            raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")
+        return r, modes
+
+    def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
+        """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
+        n_frames = self.header.n_frames
+        stop = n_frames if stop is None else stop
+        if not 0 <= start <= stop <= n_frames:
+            raise ValueError(f"frame range {start}..{stop} outside 0..{n_frames}")
+        order = self.connectivity.order
+        topo = self.topology
+        first = int(np.searchsorted(self.segment_starts, start, side="right")) - 1
+        for index in range(max(first, 0), len(self.segment_starts)):
+            seg_start, seg_stop = self._segment_bounds(index)
+            if seg_start >= stop:
+                return
+            reader, modes = self._open_segment(index)
+            dec = BitDecoder(np.frombuffer(bytes(reader.rest()), dtype=np.uint8))
+            model = ResidualModel()
+            zeros = np.zeros((self.header.n_vertices, 3), dtype=np.int64)
+            residuals = decode_residuals(dec, model, INTRA, topo.nbr_indptr, topo.nbr_indices, zeros)
+            q_rank = intra_reconstruct(residuals, topo)
+            errors, prev_r = zeros, zeros
+            for t in range(seg_start, seg_stop):
+                if t > seg_start:
+                    mode = modes[t - seg_start - 1]
+                    residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
+                    q_rank, errors = inter_reconstruct(residuals, mode, q_rank, errors, topo, self._w_flat)
+                    prev_r = residuals
+                if t >= start:
+                    if t >= stop:
+                        return
+                    out = np.empty_like(q_rank)
+                    out[order] = q_rank
+                    yield out
+            dec.check()
+
+    def iter_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
+        """Decoded float32 positions (V, 3) of frames start..stop-1."""
+        for q in self.iter_grid_frames(start, stop):
+            yield self.header.grid.dequantize(q)
+
+    def sequence(self) -> MeshSequence:
+        h = self.header
+        positions = np.empty((h.n_frames, h.n_vertices, 3), dtype=np.float32)
+        for t, frame in enumerate(self.iter_frames()):
+            positions[t] = frame
+        return MeshSequence(positions, self.connectivity.faces, fps=h.fps, times=h.times, name=self.name,
+                            submeshes=self.submeshes)
+
+
+def decode(data: bytes) -> MeshSequence:
+    """Decompress a whole meshseq stream."""
+    decoder = StreamDecoder(data)
+    return decoder.sequence()
+
+
+def iter_frames(source, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
+    """Frames of a stream (bytes, a path or a binary file), decoded one at a time."""
+    decoder = StreamDecoder(source)
+    try:
+        yield from decoder.iter_frames(start, stop)
+    finally:
+        decoder.close()
+
+
+def inspect(data: bytes) -> dict:
+    """Header fields, chunk sizes, bpvf and error-prediction modes of a stream."""
+    decoder = StreamDecoder(data)
+    h = decoder.header
+    modes = {name: 0 for name in MODE_NAMES}
+    for i in range(len(decoder.segment_starts)):
+        for mode in decoder.segment_modes(i):
+            modes[MODE_NAMES[mode]] += 1
+    return {
+        "version": f"{decoder.version[0]}.{decoder.version[1]}",
+        "frames": h.n_frames, "vertices": h.n_vertices, "faces": h.n_faces,
+        "bits": h.grid.bits, "step": h.grid.step, "origin": list(h.grid.origin),
+        "keyframe_interval": h.keyframe_interval, "segments": len(decoder.segment_starts),
+        "file_bytes": len(data), "bpvf": 8 * len(data) / (h.n_vertices * h.n_frames),
+        "fps": h.fps, "name": decoder.name,
+        "submeshes": [sub.__dict__ for sub in decoder.submeshes],
+        "chunks": [{"type": e[0].decode("ascii", "replace"), "offset": e[2], "length": e[3],
+                    "required": bool(e[1] & container.FLAG_REQUIRED)} for e in decoder._source.entries],
+        "modes": modes,
+    }
+
+
+def read(path: str | os.PathLike) -> MeshSequence:
+    """Decode a ``.msq`` file."""
+    return decode(Path(path).read_bytes())
+
+
+def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
+          progress: Progress | None = None) -> int:
+    """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
+    data = encode(seq, options, progress)
+    target = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, target)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return len(data)
+
+
