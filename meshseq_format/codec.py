@@ -28,7 +28,7 @@ from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT,
 from .intra import intra_reconstruct, intra_residuals
 from .model import MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
 from .options import EncodeOptions
-from .quantize import Grid
+from .quantize import COORD_LIMIT, Grid
 from .rangecoder import BitDecoder, BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals, encode_residuals, residuals_cost
 from .topology import MAX_NEIGHBOURS, Topology, build_topology
@@ -38,6 +38,7 @@ Progress = Callable[[int, int], None]
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
 MAX_EXPANSION = 4096
 TIME_FPS, TIME_EXPLICIT = 0, 1
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
 
 
@@ -88,6 +89,8 @@ def _read_head(payload: memoryview) -> Header:
     step = r.f64()
     if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
         raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
+    if max(abs(v) for v in origin) + COORD_LIMIT * step > FLOAT32_MAX:
+        raise CorruptStreamError("HEAD chunk: the grid reaches beyond the float32 range")
     time_mode = r.u8()
     fps, times = 30.0, None
     if time_mode == TIME_FPS:

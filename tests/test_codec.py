@@ -1,0 +1,338 @@
+"""Whole-stream behaviour: round trips, idempotence, key frames, seeking, hostile input."""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from functools import lru_cache
+
+import numpy as np
+import pytest
+import trimesh
+
+import meshseq_format as ms
+from meshseq_format import container
+from meshseq_format.codec import StreamDecoder
+
+from .conftest import PROJECT_ROOT, shared_path
+
+
+def wave_sequence(frames: int = 12, subdivisions: int = 2, seed: int = 0) -> ms.MeshSequence:
+    """A sphere whose surface waves smoothly, with a little noise: small but realistic."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    base = np.asarray(sphere.vertices, dtype=np.float64)
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames)[:, None, None]
+    wave = 0.1 * np.sin(3 * base[None, :, [1]] + 0.4 * t) * base[None]
+    positions = base[None] + wave + rng.normal(0, 1e-4, size=(frames,) + base.shape)
+    return ms.MeshSequence(positions.astype(np.float32), np.asarray(sphere.faces), fps=24)
+
+
+def assert_on_grid(original: ms.MeshSequence, decoded: ms.MeshSequence, data: bytes) -> None:
+    info = ms.inspect(data)
+    step = info["step"]
+    assert decoded.positions.shape == original.positions.shape
+    error = np.abs(decoded.positions.astype(np.float64) - original.positions.astype(np.float64))
+    # half a step on the grid, plus the float32 rounding of the output coordinate.
+    ulp = np.spacing(np.abs(original.positions).astype(np.float32)).astype(np.float64)
+    assert np.all(error <= step / 2 + ulp)
+
+
+def canonical_faces(faces: np.ndarray) -> list[tuple[int, int, int]]:
+    rotations = [tuple(min((f[0], f[1], f[2]), (f[1], f[2], f[0]), (f[2], f[0], f[1]))) for f in faces.tolist()]
+    return sorted(rotations)
+
+
+@lru_cache(maxsize=1)
+def samba() -> ms.MeshSequence:
+    import converters
+    return converters.load(shared_path("seq/samba/samba.obj.tar.xz"))
+
+
+def test_round_trip_keeps_vertices_faces_and_grid():
+    seq = wave_sequence()
+    data = ms.encode(seq)
+    out = ms.decode(data)
+    assert_on_grid(seq, out, data)
+    assert canonical_faces(out.faces) == canonical_faces(seq.faces)
+    assert out.fps == seq.fps
+
+
+def test_samba_round_trip_on_the_grid_and_snr_as_the_grid_implies():
+    seq = samba()
+    assert seq.positions.shape == (175, 9971, 3)
+    data = ms.encode(seq, ms.EncodeOptions(bits=12))
+    out = ms.decode(data)
+    assert_on_grid(seq, out, data)
+    assert canonical_faces(out.faces) == canonical_faces(seq.faces)
+    # Uniform rounding error on the grid: per coordinate variance step^2 / 12.
+    step = ms.inspect(data)["step"]
+    noise = np.sum((out.positions.astype(np.float64) - seq.positions) ** 2)
+    expected = seq.positions.size * step ** 2 / 12
+    assert 0.8 < noise / expected < 1.2
+    bpvf = 8 * len(data) / (seq.n_vertices * seq.n_frames)
+    assert bpvf < 13.7 / 2  # well below xz on quantised deltas (13.7 bpvf on this machine)
+
+
+def test_reencoding_the_decoded_sequence_gives_the_identical_stream():
+    seq = wave_sequence(seed=1)
+    for options in (ms.EncodeOptions(), ms.EncodeOptions(bits=7, keyframe_interval=4, weights="fitted"),
+                    ms.EncodeOptions(bits=16, keep_face_order=True, error_prediction="temporal")):
+        data = ms.encode(seq, options)
+        assert ms.encode(ms.decode(data), options) == data
+
+
+def test_decoding_is_deterministic():
+    data = ms.encode(wave_sequence(seed=2))
+    assert ms.decode(data).positions.tobytes() == ms.decode(data).positions.tobytes()
+
+
+def test_keep_face_order_reproduces_the_index_buffer_exactly():
+    seq = wave_sequence()
+    faces = np.random.default_rng(3).permutation(seq.faces)
+    faces = np.roll(faces, 1, axis=1)
+    seq = ms.MeshSequence(seq.positions, faces)
+    out = ms.decode(ms.encode(seq, ms.EncodeOptions(keep_face_order=True)))
+    assert np.array_equal(out.faces, faces)
+
+
+@pytest.mark.parametrize("mode", ["none", "temporal", "spatial", "thresholds", "cost"])
+def test_each_error_prediction_mode_round_trips_and_is_recorded(mode):
+    seq = wave_sequence(frames=8)
+    data = ms.encode(seq, ms.EncodeOptions(error_prediction=mode))
+    assert_on_grid(seq, ms.decode(data), data)
+    modes = ms.inspect(data)["modes"]
+    assert sum(modes.values()) == seq.n_frames - 1
+    if mode in ("none", "temporal", "spatial"):
+        assert modes[mode] == seq.n_frames - 1
+
+
+def test_cost_choice_is_never_worse_than_any_fixed_mode():
+    seq = wave_sequence(frames=10, seed=4)
+    sizes = {m: len(ms.encode(seq, ms.EncodeOptions(bits=16, error_prediction=m)))
+             for m in ("none", "temporal", "spatial", "cost")}
+    assert sizes["cost"] <= min(sizes["none"], sizes["temporal"], sizes["spatial"]) * 1.01
+
+
+def test_frames_leaving_the_first_frames_box_still_code_exactly():
+    seq = wave_sequence(frames=6)
+    moved = seq.positions.copy()
+    moved[3:] += np.float32(25.0)  # far outside frame 0's box: large motion vectors (escapes)
+    moved[4, 7] = -40.0            # one vertex jumps far away
+    seq = ms.MeshSequence(moved, seq.faces)
+    data = ms.encode(seq, ms.EncodeOptions(bits=14))
+    assert_on_grid(seq, ms.decode(data), data)
+
+
+def test_key_frames_make_segments_and_seeking_matches_full_decoding():
+    seq = wave_sequence(frames=23)
+    data = ms.encode(seq, ms.EncodeOptions(keyframe_interval=5))
+    info = ms.inspect(data)
+    assert info["segments"] == 5 and info["keyframe_interval"] == 5
+    assert [c["type"] for c in info["chunks"]].count("SEGM") == 5
+    full = ms.decode(data).positions
+    decoder = StreamDecoder(data)
+    for start, stop in [(0, 23), (7, 9), (10, 11), (22, 23), (4, 16)]:
+        frames = np.stack(list(decoder.iter_frames(start, stop)))
+        assert np.array_equal(frames, full[start:stop])
+
+
+def test_iter_frames_streams_from_a_file(tmp_path):
+    seq = wave_sequence(frames=9)
+    path = tmp_path / "wave.msq"
+    size = ms.write(path, seq, ms.EncodeOptions(keyframe_interval=4))
+    assert path.stat().st_size == size
+    frames = list(ms.iter_frames(path))
+    assert len(frames) == 9 and frames[0].dtype == np.float32
+    assert np.array_equal(np.stack(frames), ms.read(path).positions)
+    assert np.array_equal(np.stack(list(ms.iter_frames(path, 5, 7))), ms.read(path).positions[5:7])
+
+
+def test_meshes_of_every_kind_round_trip():
+    """Boundaries, several components, non-manifold parts, isolated and degenerate."""
+    grid = trimesh.creation.box().subdivide()
+    faces = np.asarray(grid.faces)
+    n = len(grid.vertices)
+    extra = np.array([[0, 1, n], [0, 1, n + 1], [2, 2, 3], [4, 5, 6], [4, 5, 6]])  # fin edge, degenerate, duplicate
+    faces = np.concatenate([faces[5:], extra])  # a hole where five faces were
+    verts = np.concatenate([grid.vertices, [[2, 2, 2], [3, 3, 3], [9, 9, 9]]])  # last one isolated
+    frames = np.stack([verts * (1 + 0.05 * t) for t in range(4)]).astype(np.float32)
+    seq = ms.MeshSequence(frames, faces)
+    data = ms.encode(seq)
+    out = ms.decode(data)
+    assert_on_grid(seq, out, data)
+    assert canonical_faces(out.faces) == canonical_faces(faces)
+
+
+def test_one_frame_one_triangle_and_one_vertex():
+    tri = ms.MeshSequence(np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], dtype=np.float32), [[0, 1, 2]])
+    data = ms.encode(tri)
+    assert np.array_equal(ms.decode(data).positions, tri.positions)
+    point = ms.MeshSequence(np.array([[[1.5, -2, 3]], [[1.5, -2, 4]]], dtype=np.float32), np.zeros((0, 3)))
+    out = ms.decode(ms.encode(point))
+    assert_on_grid(point, out, ms.encode(point))
+
+
+def test_sub_meshes_and_name_travel():
+    seq = wave_sequence(frames=3)
+    half = seq.n_faces // 2
+    subs = (ms.SubMesh("a", 0, seq.n_vertices, 0, half), ms.SubMesh("b", 0, seq.n_vertices, half, seq.n_faces - half))
+    seq = ms.MeshSequence(seq.positions, seq.faces, name="wave", submeshes=subs)
+    out = ms.decode(ms.encode(seq))
+    assert out.name == "wave"
+    assert [s.name for s in out.submeshes] == ["a", "b"]
+    for before, after in zip(subs, out.submeshes):
+        assert canonical_faces(seq.faces[before.face_start:before.face_start + before.face_count]) == \
+            canonical_faces(out.faces[after.face_start:after.face_start + after.face_count])
+
+
+# ---------------------------------------------------------------- golden stream
+
+GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
+GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3)
+
+
+def golden_input() -> ms.MeshSequence:
+    """Fixed input from integer arithmetic (exact in float32), identical on every machine."""
+    n = 6
+    idx = np.arange(n * n)
+    x, y = idx % n, idx // n
+    faces = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a = j * n + i
+            faces += [[a, a + 1, a + n + 1], [a, a + n + 1, a + n]]
+    frames = []
+    for t in range(5):
+        z = ((x * 7 + y * 3 + t * t * 5) % 11) - 5
+        frames.append(np.stack([x * 10 + t, y * 10 - t, z], axis=1))
+    return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden")
+
+
+def test_golden_stream_decodes_to_the_independently_quantised_grid():
+    """The stream written by the 1.0 encoder, kept forever: its grid is the spec's formula."""
+    seq = golden_input()
+    p = seq.positions.astype(np.float64)
+    origin = p[0].min(axis=0)
+    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
+    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    grid = np.stack(list(StreamDecoder(GOLDEN.read_bytes()).iter_grid_frames()))
+    assert np.array_equal(grid, expected)
+
+
+def test_encoder_still_writes_the_golden_stream_byte_for_byte():
+    assert ms.encode(golden_input(), GOLDEN_OPTIONS) == GOLDEN.read_bytes(), (
+        "the encoder's output changed: if on purpose, bump the spec version and regenerate "
+        "with `python -m tests.make_golden`")
+
+
+# ---------------------------------------------------------------- hostile input
+
+def small_stream() -> bytes:
+    return ms.encode(wave_sequence(frames=4, subdivisions=1), ms.EncodeOptions(keyframe_interval=2))
+
+
+def decode_all(data: bytes) -> None:
+    ms.decode(data)
+    ms.inspect(data)
+
+
+def test_not_a_stream_and_unknown_major_version():
+    with pytest.raises(ms.NotAStreamError):
+        ms.decode(b"hello world, this is not a mesh")
+    with pytest.raises(ms.NotAStreamError):
+        ms.decode(b"")
+    data = bytearray(small_stream())
+    data[8] = 2
+    with pytest.raises(ms.UnsupportedVersionError, match="2.0"):
+        ms.decode(bytes(data))
+
+
+def test_unknown_optional_chunk_is_skipped_and_unknown_required_chunk_refused():
+    _, chunks = container.unpack(small_stream())
+    plain = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
+    optional = container.pack(plain[:4] + [(b"XTRA", 0, b"future data")] + plain[4:], version=(1, 7))
+    assert np.array_equal(ms.decode(optional).positions, ms.decode(small_stream()).positions)
+    required = container.pack(plain[:4] + [(b"XTRA", container.FLAG_REQUIRED, b"")] + plain[4:])
+    with pytest.raises(ms.UnsupportedVersionError, match="XTRA"):
+        ms.decode(required)
+
+
+def test_crc_mismatch_in_every_chunk_is_detected():
+    data = small_stream()
+    _, chunks = container.unpack(data)
+    for chunk in chunks:
+        if len(chunk.payload) == 0:
+            continue
+        broken = bytearray(data)
+        broken[chunk.offset + len(chunk.payload) // 2] ^= 0x40
+        with pytest.raises(ms.CorruptStreamError, match="checksum"):
+            ms.decode(bytes(broken))
+
+
+def test_every_truncation_raises_a_stream_error():
+    data = small_stream()
+    for cut in range(0, len(data), max(1, len(data) // 200)):
+        with pytest.raises(ms.StreamError):
+            ms.decode(data[:cut])
+
+
+def recrc(chunks: list[tuple[bytes, int, bytes]]) -> bytes:
+    return container.pack(chunks)
+
+
+def test_hostile_counts_are_refused_before_allocation():
+    _, chunks = container.unpack(small_stream())
+    plain = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
+    head = bytearray(plain[0][2])
+    for field, value in ((0, 1 << 31), (2, 1 << 31)):  # vertices, frames
+        r = ms.codec.ByteReader(bytes(head), "test")
+        counts = [r.varuint(), r.varuint(), r.varuint()]
+        counts[field] = value
+        w = ms.codec.ByteWriter()
+        for c in counts:
+            w.varuint(c)
+        patched = w.getvalue() + bytes(r.rest())
+        with pytest.raises((ms.CorruptStreamError, ms.LimitExceededError)):
+            ms.decode(recrc([(plain[0][0], plain[0][1], patched)] + plain[1:]))
+    # a legal-looking vertex count far beyond what the data could hold
+    r = ms.codec.ByteReader(bytes(head), "test")
+    counts = [r.varuint(), r.varuint(), r.varuint()]
+    w = ms.codec.ByteWriter()
+    for c in (1 << 25, counts[1], 1 << 20):
+        w.varuint(c)
+    with pytest.raises(ms.LimitExceededError):
+        ms.decode(recrc([(plain[0][0], plain[0][1], w.getvalue() + bytes(r.rest()))] + plain[1:]))
+
+
+def test_random_and_mutated_streams_raise_only_library_errors():
+    rng = np.random.default_rng(5)
+    data = small_stream()
+    _, chunks = container.unpack(data)
+    plain = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
+    for trial in range(300):
+        index = int(rng.integers(len(plain)))
+        ctype, flags, payload = plain[index]
+        mutated = bytearray(payload)
+        for _ in range(int(rng.integers(1, 4))):
+            if mutated:
+                mutated[int(rng.integers(len(mutated)))] = int(rng.integers(256))
+        candidate = recrc(plain[:index] + [(ctype, flags, bytes(mutated))] + plain[index + 1:])
+        try:
+            decode_all(candidate)
+        except ms.MeshseqError:
+            pass
+    for trial in range(100):
+        junk = container.MAGIC + bytes(rng.integers(0, 256, size=int(rng.integers(0, 200)), dtype=np.uint8))
+        with pytest.raises(ms.MeshseqError):
+            decode_all(junk)
+
+
+def test_chunk_table_checksum_guards_the_table():
+    data = bytearray(small_stream())
+    data[container.HEADER_SIZE + 5] ^= 1
+    with pytest.raises(ms.CorruptStreamError, match="table"):
+        ms.decode(bytes(data))
+    count = struct.unpack_from("<I", data, 12)[0]
+    assert zlib.crc32(bytes(data[:container.table_size(count) - 4])) != struct.unpack_from(
+        "<I", data, container.table_size(count) - 4)[0]
