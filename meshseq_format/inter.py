@@ -25,7 +25,6 @@ import numpy as np
 from numba import njit
 
 from .errors import CorruptStreamError
-from .intra import _segment_sums
 from .quantize import COORD_LIMIT
 from .topology import MAX_NEIGHBOURS, Topology
 
@@ -178,16 +177,43 @@ def estimate_weights(motion: np.ndarray, topo: Topology, mode: str, max_frames: 
     return WeightTable(present.astype(np.int64), tuple(weights)), stats
 
 
+@njit(cache=True)
+def _first_stage(motion, nbr_indptr, nbr_indices, w_flat, mhat):
+    half = np.int64(1 << (WEIGHT_BITS - 1))
+    for j in range(motion.shape[0]):
+        for axis in range(3):
+            s = np.int64(0)
+            for p in range(nbr_indptr[j], nbr_indptr[j + 1]):
+                s += w_flat[p] * motion[nbr_indices[p], axis]
+            mhat[j, axis] = (s + half) >> WEIGHT_BITS
+
+
+@njit(cache=True)
+def _neighbour_mean(values, nbr_indptr, nbr_indices, out):
+    for j in range(values.shape[0]):
+        k = nbr_indptr[j + 1] - nbr_indptr[j]
+        for axis in range(3):
+            if k == 0:
+                out[j, axis] = 0
+                continue
+            t = np.int64(0)
+            for p in range(nbr_indptr[j], nbr_indptr[j + 1]):
+                t += values[nbr_indices[p], axis]
+            out[j, axis] = (t + k // 2) // k
+
+
 def first_stage(motion: np.ndarray, topo: Topology, w_flat: np.ndarray) -> np.ndarray:
     """mhat (V, 3) for one frame's rank-ordered motion vectors (encoder side)."""
-    weighted = w_flat[:, None] * motion[topo.nbr_indices]
-    return (_segment_sums(weighted, topo.nbr_indptr) + (WEIGHT_ONE >> 1)) >> WEIGHT_BITS
+    mhat = np.empty_like(motion)
+    _first_stage(motion, topo.nbr_indptr, topo.nbr_indices, w_flat, mhat)
+    return mhat
 
 
 def spatial_error_prediction(errors: np.ndarray, topo: Topology) -> np.ndarray:
-    k = np.diff(topo.nbr_indptr)[:, None]
-    total = _segment_sums(errors[topo.nbr_indices], topo.nbr_indptr)
-    return np.where(k > 0, (total + k // 2) // np.maximum(k, 1), 0)
+    """ehat of the SPATIAL mode: rounded mean of the neighbours' error vectors."""
+    out = np.empty_like(errors)
+    _neighbour_mean(errors, topo.nbr_indptr, topo.nbr_indices, out)
+    return out
 
 
 def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topology) -> list[np.ndarray]:
