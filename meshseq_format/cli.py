@@ -45,11 +45,8 @@ def _one_line(message: str) -> str:
 
 
 def _version() -> str:
-    try:
-        from importlib.metadata import version
-        return version("meshseq")
-    except Exception:  # not installed: running from a source tree
-        return "source tree"
+    from . import SPEC_VERSION, __version__
+    return f"{PROG} {__version__} (format {SPEC_VERSION})"
 
 
 # ---------------------------------------------------------------- progress and timing
@@ -69,6 +66,8 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
         if not bar:
             bar.append(tqdm(total=total, desc=desc, unit=unit, delay=1.0, leave=False,
                             file=sys.stderr, dynamic_ncols=True))
+        if total != bar[0].total:
+            bar[0].total = total
         bar[0].update(done - bar[0].n)
 
     try:
@@ -84,7 +83,7 @@ def _warm_up(options: EncodeOptions) -> None:
     import meshseq_format as msq
     from .demo import demo_sequence
 
-    notice = threading.Timer(0.8, lambda: print(
+    notice = threading.Timer(3.0, lambda: print(
         f"{PROG}: compiling the codec kernels (first run only, cached afterwards) ...",
         file=sys.stderr, flush=True))
     notice.daemon = True
@@ -158,8 +157,12 @@ def _atomic_write(path: str, data: bytes) -> None:
         raise
 
 
-def _refuse_input_overwrite(source: str, output: str) -> None:
-    if _same_file(source, output):
+def _check_output(source: str | None, output: str) -> None:
+    """The output's directory must exist and the output must not be the input."""
+    parent = os.path.dirname(os.path.abspath(output.rstrip("/" + os.sep) or output))
+    if not os.path.isdir(parent):
+        raise FileNotFoundError(errno.ENOENT, "output directory does not exist", parent)
+    if source is not None and _same_file(source, output):
         raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
 
 
@@ -303,8 +306,8 @@ def _cmd_encode(args: argparse.Namespace) -> int:
     import meshseq_format as msq
 
     options = _options(args)
+    _check_output(args.input, args.output)
     seq = _load(args.input, args.fps)
-    _refuse_input_overwrite(args.input, args.output)
     with _progress("encoding", "frame") as progress:
         size = msq.write(args.output, seq, options, progress)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
@@ -317,7 +320,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
     import meshseq_format as msq
 
     data = _read_stream(args.input)
-    _refuse_input_overwrite(args.input, args.output)
+    _check_output(args.input, args.output)
     with _stream_context(args.input):
         seq = msq.decode(data)
     with _progress("writing", "frame") as progress:
@@ -398,6 +401,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import demo_sequence
 
     options = _options(args)
+    if args.output:
+        _check_output(None, args.output)
     seq = demo_sequence(frames=args.frames, resolution=args.resolution)
     result, data = _evaluate(seq, options)
     if args.output:
@@ -418,7 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description="Compress animated triangle meshes (fixed connectivity, "
                                             "moving vertices) into the versioned .msq format.",
                      epilog=f"Start with '{PROG} demo'.  '{PROG} COMMAND --help' documents each command.")
-    parser.add_argument("--version", action="version", version=f"{PROG} {_version()}")
+    parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     encode_opts, input_opts = _encode_parent(), _input_parent()
     inputs = "INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, or a .msq stream"
@@ -431,7 +436,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("decode", help="expand a .msq file to .npz or OBJ frames",
                        description="Decode a .msq file.  OUTPUT's type follows its name: a .npz file, or "
-                                   "OBJ frames (a directory or a pattern such as 'out/frame_%%04d.obj').")
+                                   "OBJ frames (a directory, or a pattern such as 'out/frame_####.obj').")
     p.add_argument("input", metavar="IN.msq", help="the stream to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
