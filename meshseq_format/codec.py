@@ -203,6 +203,29 @@ def _canonical_face_ranges(seq: MeshSequence, connectivity: Connectivity) -> tup
     return tuple(result)
 
 
+#: Inter frames sampled to choose the weights when ``weights="auto"``.
+AUTO_SAMPLE_FRAMES = 8
+
+
+def _choose_weights(motion: np.ndarray, topo: Topology, mode: str) -> WeightTable:
+    """The weight table of ``mode``; for "auto", the candidate whose sampled frames cost least."""
+    if mode != "auto":
+        return estimate_weights(motion, topo, mode)[0]
+    if len(motion) == 0:
+        return estimate_weights(motion, topo, "uniform")[0]
+    sample = motion[np.unique(np.linspace(0, len(motion) - 1, AUTO_SAMPLE_FRAMES).round().astype(np.int64))]
+    zeros = np.zeros_like(motion[0])
+    best, best_bits = None, np.inf
+    for candidate in ("lagrange", "fitted", "uniform"):
+        table = estimate_weights(motion, topo, candidate)[0]
+        w_flat = table.per_neighbour(topo)
+        bits = sum(residuals_cost(ResidualModel(), INTER, m - first_stage(m, topo, w_flat), topo.nbr_indptr,
+                                  topo.nbr_indices, zeros) for m in sample)
+        if bits < best_bits:
+            best, best_bits = table, bits
+    return best
+
+
 def _segment_starts(n_frames: int, interval: int) -> list[int]:
     return list(range(0, n_frames, interval)) if interval > 0 else [0]
 
@@ -265,7 +288,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     topo = build_topology(connectivity.faces, connectivity.order)
     q_rank = np.ascontiguousarray(q[:, connectivity.order])
     motion_all = np.diff(q_rank, axis=0)
-    table, _stats = estimate_weights(motion_all, topo, options.weights)
+    table = _choose_weights(motion_all, topo, options.weights)
     del motion_all
     w_flat = table.per_neighbour(topo)
     header = Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)

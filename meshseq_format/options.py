@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from .errors import InvalidOptionsError
 
 ERROR_MODES = ("cost", "thresholds", "none", "temporal", "spatial")
-WEIGHT_MODES = ("lagrange", "fitted", "uniform")
+WEIGHT_MODES = ("auto", "lagrange", "fitted", "uniform")
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,8 @@ class EncodeOptions:
         ``thresholds``), or one fixed mode "none" / "temporal" / "spatial".
     thresholds: (t1, t2), t1 < t2 < 1, for ``error_prediction="thresholds"``.
     weights: first-stage weights: "lagrange" (the paper's alpha/beta/gamma model),
-        "fitted" (least squares per neighbourhood pattern), "uniform" (plain mean).
+        "fitted" (least squares per neighbourhood pattern), "uniform" (plain mean), or
+        "auto": whichever of the three codes a sample of the frames in the fewest bits.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -32,7 +33,7 @@ class EncodeOptions:
     keyframe_interval: int = 0
     error_prediction: str = "cost"
     thresholds: tuple[float, float] = (0.3, 0.7)
-    weights: str = "lagrange"
+    weights: str = "auto"
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:

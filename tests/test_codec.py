@@ -336,3 +336,9 @@ def test_chunk_table_checksum_guards_the_table():
     count = struct.unpack_from("<I", data, 12)[0]
     assert zlib.crc32(bytes(data[:container.table_size(count) - 4])) != struct.unpack_from(
         "<I", data, container.table_size(count) - 4)[0]
+
+
+def test_auto_weights_pick_the_cheapest_candidate():
+    seq = wave_sequence(frames=10, seed=6)
+    sizes = {w: len(ms.encode(seq, ms.EncodeOptions(weights=w))) for w in ("auto", "lagrange", "fitted", "uniform")}
+    assert sizes["auto"] <= min(sizes["lagrange"], sizes["fitted"], sizes["uniform"]) * 1.02
