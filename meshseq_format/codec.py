@@ -14,6 +14,7 @@ import os
 import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import BinaryIO
 
@@ -379,14 +380,11 @@ class StreamDecoder:
             raise LimitExceededError(
                 f"stream claims {h.n_frames} frames x {h.n_vertices} vertices, more than its "
                 f"{self._source.size} bytes can hold")
-        conn_payload = bytes(self._source.payload(by_type[b"CONN"][0]))
-        if h.n_faces > MAX_EXPANSION * (len(conn_payload) + 64):
+        self._conn_payload = bytes(self._source.payload(by_type[b"CONN"][0]))
+        if h.n_faces > MAX_EXPANSION * (len(self._conn_payload) + 64):
             raise LimitExceededError(
-                f"stream claims {h.n_faces} faces, more than its {len(conn_payload)}-byte CONN chunk can hold")
-        self.connectivity = decode_connectivity(conn_payload, h.n_vertices, h.n_faces)
-        self.topology = build_topology(self.connectivity.faces, self.connectivity.order)
-        self.weights = _read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
-        self._w_flat = self.weights.per_neighbour(self.topology)
+                f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
+        self._pred_payload = self._source.payload(by_type[b"PRED"][0])
         self.segment_starts = _read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
@@ -399,6 +397,29 @@ class StreamDecoder:
 
     def close(self) -> None:
         self._source.close()
+
+    @cached_property
+    def connectivity(self) -> Connectivity:
+        """Decoded faces and coding order (decoded on first use)."""
+        h = self.header
+        return decode_connectivity(self._conn_payload, h.n_vertices, h.n_faces)
+
+    @cached_property
+    def topology(self) -> Topology:
+        return build_topology(self.connectivity.faces, self.connectivity.order)
+
+    @cached_property
+    def weights(self) -> WeightTable:
+        return _read_pred(self._pred_payload, self.header.n_vertices)
+
+    @cached_property
+    def _w_flat(self) -> np.ndarray:
+        return self.weights.per_neighbour(self.topology)
+
+    def verify_checksums(self) -> None:
+        """Check every chunk's CRC-32 (the payloads read so far were checked already)."""
+        for entry in self._source.entries:
+            self._source.payload(entry)
 
     def _segment_bounds(self, index: int) -> tuple[int, int]:
         stop = self.segment_starts[index + 1] if index + 1 < len(self.segment_starts) else self.header.n_frames
@@ -488,8 +509,12 @@ def iter_frames(source, start: int = 0, stop: int | None = None) -> Iterator[np.
 
 
 def inspect(data: bytes) -> dict:
-    """Header fields, chunk sizes, bpvf and error-prediction modes of a stream."""
+    """Header fields, chunk sizes, bpvf and error-prediction modes of a stream.
+
+    Every chunk's checksum is verified; the connectivity and geometry are not decoded.
+    """
     decoder = StreamDecoder(data)
+    decoder.verify_checksums()
     h = decoder.header
     modes = {name: 0 for name in MODE_NAMES}
     for i in range(len(decoder.segment_starts)):
