@@ -7,27 +7,34 @@ are still undecoded ("free").  The focus (head of the current list) conquers the
 across the edge from its predecessor: a new vertex with its valence (ADD, or DUMMY for
 the dummy vertex that closes a boundary loop), or a vertex already on a list (SPLIT
 of the current list, MERGE with a stacked one).  A slot whose free count reaches zero
-closes its last face.  Because one state machine, ``_Traversal``, is driven by the
-encoder (from the mesh) and by the decoder (from the stream), both stay in step.
+closes its last face.  One state machine (``_start``, ``_add``, ``_split``, ``_merge``
+over the arrays of ``_new_traversal``) is driven by the encoder (from the mesh) and by
+the decoder (from the stream), so both stay in step.
 
 Faces that valence coding cannot carry (degenerate, duplicate, on non-manifold or
 inconsistently oriented edges, extra fans at non-manifold vertices) go to the fallback
 list as fixed-width vertex ranks.  Vertices the traversal never reaches are appended
 to the coding order in increasing original index.  The original vertex numbering and,
 on request, the exact input face order are sent after the traversal.
+
+The traversal and every per-symbol loop run as numba kernels that code bits inline on
+the range coder's state arrays.  Kernels report failures as negative status codes
+(``E_*``), which the Python side turns into exceptions; every kernel loop is bounded
+and every index a stream can influence is checked before use.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from .errors import CorruptStreamError, InvalidSequenceError, LimitExceededError
-from .rangecoder import BitDecoder, BitEncoder, new_probs
+from .rangecoder import (D_ERROR, BitDecoder, BitEncoder, decode_bit, decode_direct, encode_bit,
+                         encode_direct, new_probs)
 
 FLAG_KEEP_FACE_ORDER = 0x01
 FLAG_PERMUTATION_DELTA = 0x02
@@ -35,6 +42,8 @@ FLAG_FACE_ORDER_DELTA = 0x04
 _KNOWN_FLAGS = FLAG_KEEP_FACE_ORDER | FLAG_PERMUTATION_DELTA | FLAG_FACE_ORDER_DELTA
 
 OP_ADD, OP_DUMMY, OP_SPLIT, OP_MERGE = 0, 1, 2, 3
+#: Kind of the symbol row of a component's start triangle (the other rows carry an OP_*).
+START = 4
 
 VALENCE_CONTEXTS = 3      # context of a valence: the valence of the previous ADD (<6, 6, >6)
 VALENCE_TREE_BITS = 4     # valence-2 in 0..14 by a bit tree, 15 escapes to an exp-Golomb tail
@@ -42,6 +51,53 @@ VALENCE_ESCAPE = (1 << VALENCE_TREE_BITS) - 1
 OP_CONTEXTS = 2           # context of the op type: focus has one free edge left, or more
 EG_CONTEXTS = 32          # unary-prefix probabilities of one exp-Golomb table
 EG_MAX_PREFIX = 40        # longer prefixes are corrupt
+
+# Offsets of the spec's probability tables in one flat array (section 2).
+P_COMPONENT = 0
+P_OP = P_COMPONENT + 1
+P_VALENCE = P_OP + 3 * OP_CONTEXTS
+P_VALENCE_TAIL = P_VALENCE + (VALENCE_CONTEXTS << VALENCE_TREE_BITS)
+P_DUMMY = P_VALENCE_TAIL + EG_CONTEXTS
+P_OFFSET = P_DUMMY + EG_CONTEXTS
+P_DEPTH = P_OFFSET + EG_CONTEXTS
+P_FREE_A = P_DEPTH + EG_CONTEXTS
+P_VD_MAG = P_FREE_A + EG_CONTEXTS
+P_VD_SIGN = P_VD_MAG + EG_CONTEXTS
+P_FD_MAG = P_VD_SIGN + 1
+P_FD_SIGN = P_FD_MAG + EG_CONTEXTS
+P_ROT = P_FD_SIGN + 1
+N_PROBS = P_ROT + 2
+
+# Kernel status codes (0 = success).
+E_OVERRUN, E_EG_PREFIX, E_DEGENERATE, E_EXHAUSTED, E_CLOSED_FREE = -1, -2, -3, -4, -5
+E_SPLIT_OFFSET, E_MERGE_DEPTH, E_MERGE_OFFSET, E_FREE_A, E_WALK_BUDGET = -6, -7, -8, -9, -10
+E_VERTICES, E_FACES, E_DUMMIES, E_PERMUTATION, E_FACE_POSITION, E_CAPACITY = -11, -12, -13, -14, -15, -16
+
+_ERRORS = {
+    E_OVERRUN: "range-coded data ended before all its symbols were decoded",
+    E_EG_PREFIX: "connectivity exp-Golomb prefix too long",
+    E_DEGENERATE: "connectivity traversal produced a degenerate face",
+    E_EXHAUSTED: "connectivity valence exhausted (negative free count)",
+    E_CLOSED_FREE: "connectivity triangle closed with free edges left",
+    E_SPLIT_OFFSET: "connectivity SPLIT offset out of range",
+    E_MERGE_DEPTH: "connectivity MERGE refers to a list not on the stack",
+    E_MERGE_OFFSET: "connectivity MERGE offset out of range",
+    E_FREE_A: "connectivity SPLIT/MERGE free count out of range",
+    E_VERTICES: "connectivity traversal visits more vertices than the mesh has",
+    E_FACES: "connectivity traversal produces more faces than the mesh has",
+    E_DUMMIES: "connectivity traversal has more boundary loops than faces",
+    E_PERMUTATION: "connectivity vertex permutation is not a permutation",
+    E_FACE_POSITION: "connectivity face position beyond the face count",
+    E_CAPACITY: "connectivity traversal outgrew its proven bounds",
+}
+
+
+def _raise_for(status: int) -> None:
+    """Raise the exception of a kernel's status code (nothing for 0)."""
+    if status == E_WALK_BUDGET:
+        raise LimitExceededError("connectivity SPLIT/MERGE offsets exceed the decoder's walk budget")
+    if status:
+        raise CorruptStreamError(_ERRORS[status])
 
 
 def _walk_budget(n_vertices: int, n_faces: int) -> int:
@@ -180,421 +236,860 @@ def _close_boundaries(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, i
 
 # --------------------------------------------------------------------------- traversal state
 
-class _Traversal:
-    """The decoder's traversal state (normative behaviour), shared with the encoder.
-
-    Slots live in parallel lists; ``head``/``length`` describe the current active list,
-    ``stack`` holds ``[head, length]`` of the others.  Every method raises
-    CorruptStreamError on an impossible request, so hostile streams stop cleanly.
-    """
-
-    def __init__(self, budget: int) -> None:
-        self.vert: list[int] = []
-        self.prv: list[int] = []
-        self.nxt: list[int] = []
-        self.free: list[int] = []
-        self.alive: list[bool] = []
-        self.faces: list[tuple[int, int, int]] = []
-        self.stack: list[list[int]] = []
-        self.head = -1
-        self.length = 0
-        self.walked = 0
-        self.budget = budget
-
-    def _slot(self, vertex: int, free: int) -> int:
-        s = len(self.vert)
-        self.vert.append(vertex)
-        self.prv.append(s)
-        self.nxt.append(s)
-        self.free.append(free)
-        self.alive.append(True)
-        return s
-
-    def _face(self, a: int, b: int, c: int) -> None:
-        va, vb, vc = self.vert[a], self.vert[b], self.vert[c]
-        if va == vb or vb == vc or va == vc:
-            raise CorruptStreamError("connectivity traversal produced a degenerate face")
-        self.faces.append((va, vb, vc))
-
-    def start(self, vertices: tuple[int, int, int], valences: tuple[int, int, int]) -> None:
-        """Decode the start triangle of a new component."""
-        s = [self._slot(v, d - 2) for v, d in zip(vertices, valences)]
-        for i in range(3):
-            self.nxt[s[i]] = s[(i + 1) % 3]
-            self.prv[s[(i + 1) % 3]] = s[i]
-        self.faces.append(tuple(vertices))
-        self.head, self.length = s[0], 3
-        self._close(s)
-
-    def add(self, vertex: int, valence: int) -> None:
-        """ADD/DUMMY: the face (focus, predecessor, new vertex)."""
-        f = self.head
-        p = self.prv[f]
-        x = self._slot(vertex, valence - 2)
-        self.prv[x], self.nxt[x] = p, f
-        self.nxt[p] = x
-        self.prv[f] = x
-        self.faces.append((self.vert[f], self.vert[p], vertex))
-        self.length += 1
-        self._use(f)
-        self._use(p)
-        self._close([f, p, x])
-
-    def _walk(self, start: int, offset: int, length: int) -> int:
-        back = length - offset
-        self.walked += min(offset, back)
-        if self.walked > self.budget:
-            raise LimitExceededError("connectivity SPLIT/MERGE offsets exceed the decoder's walk budget")
-        s = start
-        if offset <= back:
-            for _ in range(offset):
-                s = self.nxt[s]
-        else:
-            for _ in range(back):
-                s = self.prv[s]
-        return s
-
-    def _join(self, s: int, free_a: int) -> tuple[int, int]:
-        """The face (focus, predecessor, slot s's vertex), splitting s into s (A) and a new B."""
-        f = self.head
-        p = self.prv[f]
-        if not 0 <= free_a <= self.free[s] - 2:
-            raise CorruptStreamError("connectivity SPLIT/MERGE free count out of range")
-        self._face(f, p, s)
-        b = self._slot(self.vert[s], self.free[s] - 2 - free_a)
-        self.free[s] = free_a
-        nb = self.nxt[s]
-        self.nxt[s], self.prv[f] = f, s
-        self.prv[b], self.nxt[b] = p, nb
-        self.nxt[p], self.prv[nb] = b, b
-        self._use(f)
-        self._use(p)
-        return s, b
-
-    def split(self, offset: int, free_a: int) -> None:
-        """SPLIT: join the focus to the slot ``offset`` steps after it in the current list."""
-        n = self.length
-        if not 2 <= offset <= n - 3:
-            raise CorruptStreamError("connectivity SPLIT offset out of range")
-        f = self.head
-        p = self.prv[f]
-        a, b = self._join(self._walk(f, offset, n), free_a)
-        rest = [b, n - offset]
-        self._close_list([b, p], rest)
-        if rest[1]:
-            self.stack.append(rest)
-        self.length = offset + 1
-        self._close([f, a])
-
-    def merge(self, depth: int, offset: int, free_a: int) -> None:
-        """MERGE: join the focus to a slot of the stacked list ``depth`` below the top."""
-        if not 0 <= depth < len(self.stack):
-            raise CorruptStreamError("connectivity MERGE refers to a list not on the stack")
-        other_head, other_length = self.stack.pop(len(self.stack) - 1 - depth)
-        if not 0 <= offset < other_length:
-            raise CorruptStreamError("connectivity MERGE offset out of range")
-        f = self.head
-        p = self.prv[f]
-        a, b = self._join(self._walk(other_head, offset, other_length), free_a)
-        self.length += other_length + 1
-        self._close([f, p, a, b])
-
-    def _use(self, s: int) -> None:
-        self.free[s] -= 1
-        if self.free[s] < 0:
-            raise CorruptStreamError("connectivity valence exhausted (negative free count)")
-
-    def _close(self, candidates: list[int]) -> None:
-        """Close the current list's full slots, then take the next list if it is used up."""
-        current = [self.head, self.length]
-        self._close_list(candidates, current)
-        self.head, self.length = current
-        self._settle()
-
-    def _close_list(self, candidates: list[int], lst: list[int]) -> None:
-        """Close every slot of ``lst`` (``[head, length]``) whose free count is zero, FIFO."""
-        queue = deque(candidates)
-        while queue and lst[1]:
-            v = queue.popleft()
-            if not self.alive[v] or self.free[v]:
-                continue
-            p, n = self.prv[v], self.nxt[v]
-            self._face(v, p, n)
-            self.alive[v] = False
-            if lst[1] == 3:
-                if self.free[p] or self.free[n]:
-                    raise CorruptStreamError("connectivity triangle closed with free edges left")
-                self.alive[p] = self.alive[n] = False
-                lst[0], lst[1] = -1, 0
-                return
-            self.nxt[p], self.prv[n] = n, p
-            lst[1] -= 1
-            if lst[0] == v:
-                lst[0] = n
-            self._use(p)
-            self._use(n)
-            queue.append(p)
-            queue.append(n)
-
-    def _settle(self) -> None:
-        while not self.length and self.stack:
-            self.head, self.length = self.stack.pop()
-
-    @property
-    def active(self) -> bool:
-        return self.length > 0
+# Slot fields, rows of the traversal's ``slots`` array.
+S_VERT, S_PRV, S_NXT, S_FREE, S_ALIVE = 0, 1, 2, 3, 4
+# Scalars of the traversal's ``st`` array: slots in use, current list, walk, faces, stack.
+T_SLOTS, T_HEAD, T_LENGTH, T_WALKED, T_BUDGET, T_FACES, T_STACK = 0, 1, 2, 3, 4, 5, 6
 
 
-# --------------------------------------------------------------------------- symbol models
-
-class _Models:
-    """Adaptive probability tables of one payload, and the symbol codes that use them."""
-
-    def __init__(self) -> None:
-        self.component = new_probs(1)
-        self.op = new_probs(3 * OP_CONTEXTS)
-        self.valence = new_probs(VALENCE_CONTEXTS << VALENCE_TREE_BITS)
-        self.valence_tail = new_probs(EG_CONTEXTS)
-        self.dummy = new_probs(EG_CONTEXTS)
-        self.offset = new_probs(EG_CONTEXTS)
-        self.depth = new_probs(EG_CONTEXTS)
-        self.free_a = new_probs(EG_CONTEXTS)
-        self.vertex_delta = (new_probs(EG_CONTEXTS), new_probs(1))
-        self.face_delta = (new_probs(EG_CONTEXTS), new_probs(1))
-        self.rotation = new_probs(2)
-        self.valence_context = 1
-
-    def _valence_seen(self, valence: int) -> None:
-        self.valence_context = 0 if valence < 6 else (1 if valence == 6 else 2)
-
-    def put_op(self, enc: BitEncoder, context: int, op: int) -> None:
-        base = 3 * context
-        enc.bit(self.op, base, int(op != OP_ADD))
-        if op != OP_ADD:
-            enc.bit(self.op, base + 1, int(op != OP_DUMMY))
-            if op != OP_DUMMY:
-                enc.bit(self.op, base + 2, int(op == OP_MERGE))
-
-    def get_op(self, dec: BitDecoder, context: int) -> int:
-        base = 3 * context
-        if not dec.bit(self.op, base):
-            return OP_ADD
-        if not dec.bit(self.op, base + 1):
-            return OP_DUMMY
-        return OP_MERGE if dec.bit(self.op, base + 2) else OP_SPLIT
-
-    def put_valence(self, enc: BitEncoder, valence: int) -> None:
-        value = valence - 2
-        base = self.valence_context << VALENCE_TREE_BITS
-        leaf = min(value, VALENCE_ESCAPE)
-        node = 1
-        for i in range(VALENCE_TREE_BITS - 1, -1, -1):
-            bit = (leaf >> i) & 1
-            enc.bit(self.valence, base + node, bit)
-            node = 2 * node + bit
-        if leaf == VALENCE_ESCAPE:
-            _put_eg(enc, self.valence_tail, value - VALENCE_ESCAPE)
-        self._valence_seen(valence)
-
-    def get_valence(self, dec: BitDecoder) -> int:
-        base = self.valence_context << VALENCE_TREE_BITS
-        node = 1
-        for _ in range(VALENCE_TREE_BITS):
-            node = 2 * node + dec.bit(self.valence, base + node)
-        value = node - (1 << VALENCE_TREE_BITS)
-        if value == VALENCE_ESCAPE:
-            value += _get_eg(dec, self.valence_tail)
-        self._valence_seen(value + 2)
-        return value + 2
-
-    def put_rotation(self, enc: BitEncoder, rotation: int) -> None:
-        enc.bit(self.rotation, 0, int(rotation != 0))
-        if rotation:
-            enc.bit(self.rotation, 1, rotation - 1)
-
-    def get_rotation(self, dec: BitDecoder) -> int:
-        if not dec.bit(self.rotation, 0):
-            return 0
-        return 1 + dec.bit(self.rotation, 1)
+@njit(cache=True)
+def _new_traversal(capacity, budget):
+    """The decoder's traversal state (normative behaviour), shared with the encoder, for
+    at most ``capacity`` iterations (a start or an operation each): ``(slots, faces,
+    stack, queue, st)``.  ``faces`` holds the emitted triangles as vertex ids, ``stack``
+    the ``(head, length)`` pairs of the stacked lists; running out of room is E_CAPACITY."""
+    slots = np.empty((5, 3 * capacity + 3), np.int64)
+    faces = np.empty((4 * capacity + 4, 3), np.int64)
+    stack = np.empty((capacity + 1, 2), np.int64)
+    queue = np.empty(6 * capacity + 16, np.int64)
+    t = slots, faces, stack, queue, np.empty(7, np.int64)
+    _reset(t, budget)
+    return t
 
 
-def _put_signed(enc: BitEncoder, model: tuple[np.ndarray, np.ndarray], value: int) -> None:
-    """Exp-Golomb magnitude, then (if non-zero) an adaptive sign bit, 1 = negative."""
-    _put_eg(enc, model[0], abs(value))
-    if value:
-        enc.bit(model[1], 0, int(value < 0))
+@njit(cache=True)
+def _reset(t, budget):
+    """Empty the traversal (no slots, faces, lists) with a fresh walk ``budget``."""
+    st = t[4]
+    st[:] = 0
+    st[T_HEAD] = -1
+    st[T_BUDGET] = budget
 
 
-def _get_signed(dec: BitDecoder, model: tuple[np.ndarray, np.ndarray]) -> int:
-    magnitude = _get_eg(dec, model[0])
-    return -magnitude if magnitude and dec.bit(model[1], 0) else magnitude
+@njit(cache=True)
+def _slot(t, vertex, free):
+    slots, _, _, _, st = t
+    s = st[T_SLOTS]
+    if s >= slots.shape[1]:
+        return E_CAPACITY
+    st[T_SLOTS] = s + 1
+    slots[S_VERT, s] = vertex
+    slots[S_PRV, s] = s
+    slots[S_NXT, s] = s
+    slots[S_FREE, s] = free
+    slots[S_ALIVE, s] = 1
+    return s
 
 
-def _put_eg(enc: BitEncoder, probs: np.ndarray, value: int) -> None:
-    """Exp-Golomb code of ``value >= 0``: adaptive unary prefix n, then n direct bits."""
-    n = (value + 1).bit_length() - 1
-    for i in range(n):
-        enc.bit(probs, min(i, EG_CONTEXTS - 1), 1)
-    enc.bit(probs, min(n, EG_CONTEXTS - 1), 0)
-    enc.direct(value + 1 - (1 << n), n)
+@njit(cache=True)
+def _append_face(t, va, vb, vc):
+    faces, st = t[1], t[4]
+    k = st[T_FACES]
+    if k >= faces.shape[0]:
+        return E_CAPACITY
+    faces[k, 0] = va
+    faces[k, 1] = vb
+    faces[k, 2] = vc
+    st[T_FACES] = k + 1
+    return 0
 
 
-def _get_eg(dec: BitDecoder, probs: np.ndarray) -> int:
-    """Inverse of ``_put_eg``; a prefix longer than EG_MAX_PREFIX is corrupt."""
+@njit(cache=True)
+def _emit(t, a, b, c):
+    """EMIT: the face of slots a, b, c; E_DEGENERATE if two share a vertex."""
+    slots = t[0]
+    va, vb, vc = slots[S_VERT, a], slots[S_VERT, b], slots[S_VERT, c]
+    if va == vb or vb == vc or va == vc:
+        return E_DEGENERATE
+    return _append_face(t, va, vb, vc)
+
+
+@njit(cache=True)
+def _use(t, s):
+    slots = t[0]
+    slots[S_FREE, s] -= 1
+    return E_EXHAUSTED if slots[S_FREE, s] < 0 else 0
+
+
+@njit(cache=True)
+def _close_list(t, candidates, head, length):
+    """CLOSE_LIST on the list ``(head, length)``: returns ``(status, head, length)``."""
+    slots, _, _, queue, _ = t
+    tail = 0
+    for c in candidates:
+        queue[tail] = c
+        tail += 1
+    at = 0
+    while at < tail and length:
+        v = queue[at]
+        at += 1
+        if not slots[S_ALIVE, v] or slots[S_FREE, v]:
+            continue
+        p, n = slots[S_PRV, v], slots[S_NXT, v]
+        err = _emit(t, v, p, n)
+        if err:
+            return err, head, length
+        slots[S_ALIVE, v] = 0
+        if length == 3:
+            if slots[S_FREE, p] or slots[S_FREE, n]:
+                return E_CLOSED_FREE, head, length
+            slots[S_ALIVE, p] = 0
+            slots[S_ALIVE, n] = 0
+            return 0, -1, 0
+        slots[S_NXT, p] = n
+        slots[S_PRV, n] = p
+        length -= 1
+        if head == v:
+            head = n
+        err = _use(t, p)
+        if err:
+            return err, head, length
+        err = _use(t, n)
+        if err:
+            return err, head, length
+        if tail + 2 > queue.shape[0]:
+            return E_CAPACITY, head, length
+        queue[tail] = p
+        queue[tail + 1] = n
+        tail += 2
+    return 0, head, length
+
+
+@njit(cache=True)
+def _close(t, candidates):
+    """CLOSE: close the current list's full slots, then settle on the next list."""
+    stack, st = t[2], t[4]
+    err, head, length = _close_list(t, candidates, st[T_HEAD], st[T_LENGTH])
+    while not length and st[T_STACK]:
+        st[T_STACK] -= 1
+        head, length = stack[st[T_STACK], 0], stack[st[T_STACK], 1]
+    st[T_HEAD] = head
+    st[T_LENGTH] = length
+    return err
+
+
+@njit(cache=True)
+def _start(t, v0, v1, v2, d0, d1, d2):
+    """The start triangle of a new component, with valences d0, d1, d2."""
+    slots, st = t[0], t[4]
+    s0 = _slot(t, v0, d0 - 2)
+    s1 = _slot(t, v1, d1 - 2)
+    s2 = _slot(t, v2, d2 - 2)
+    if s0 < 0 or s1 < 0 or s2 < 0:
+        return E_CAPACITY
+    slots[S_NXT, s0], slots[S_PRV, s1] = s1, s0
+    slots[S_NXT, s1], slots[S_PRV, s2] = s2, s1
+    slots[S_NXT, s2], slots[S_PRV, s0] = s0, s2
+    err = _append_face(t, v0, v1, v2)
+    if err:
+        return err
+    st[T_HEAD] = s0
+    st[T_LENGTH] = 3
+    return _close(t, (s0, s1, s2))
+
+
+@njit(cache=True)
+def _add(t, vertex, valence):
+    """ADD/DUMMY (INSERT): the face (focus, predecessor, new vertex)."""
+    slots, st = t[0], t[4]
+    f = st[T_HEAD]
+    p = slots[S_PRV, f]
+    x = _slot(t, vertex, valence - 2)
+    if x < 0:
+        return x
+    slots[S_PRV, x], slots[S_NXT, x] = p, f
+    slots[S_NXT, p] = x
+    slots[S_PRV, f] = x
+    err = _append_face(t, slots[S_VERT, f], slots[S_VERT, p], vertex)
+    if err:
+        return err
+    st[T_LENGTH] += 1
+    err = _use(t, f)
+    if err:
+        return err
+    err = _use(t, p)
+    if err:
+        return err
+    return _close(t, (f, p, x))
+
+
+@njit(cache=True)
+def _walk(t, start, offset, length):
+    """WALK: the slot ``offset`` steps after ``start`` on a list of ``length``, or E_WALK_BUDGET."""
+    slots, st = t[0], t[4]
+    back = length - offset
+    st[T_WALKED] += min(offset, back)
+    if st[T_WALKED] > st[T_BUDGET]:
+        return E_WALK_BUDGET
+    s = start
+    if offset <= back:
+        for _ in range(offset):
+            s = slots[S_NXT, s]
+    else:
+        for _ in range(back):
+            s = slots[S_PRV, s]
+    return s
+
+
+@njit(cache=True)
+def _join(t, s, free_a):
+    """JOIN: the face (focus, predecessor, slot s's vertex), splitting s into s (A) and a
+    new slot B; returns ``(status, B)``."""
+    slots, st = t[0], t[4]
+    f = st[T_HEAD]
+    p = slots[S_PRV, f]
+    if not 0 <= free_a <= slots[S_FREE, s] - 2:
+        return E_FREE_A, -1
+    err = _emit(t, f, p, s)
+    if err:
+        return err, -1
+    b = _slot(t, slots[S_VERT, s], slots[S_FREE, s] - 2 - free_a)
+    if b < 0:
+        return b, -1
+    slots[S_FREE, s] = free_a
+    nb = slots[S_NXT, s]
+    slots[S_NXT, s], slots[S_PRV, f] = f, s
+    slots[S_PRV, b], slots[S_NXT, b] = p, nb
+    slots[S_NXT, p], slots[S_PRV, nb] = b, b
+    err = _use(t, f)
+    if err:
+        return err, -1
+    return _use(t, p), b
+
+
+@njit(cache=True)
+def _split(t, offset, free_a):
+    """SPLIT: join the focus to the slot ``offset`` steps after it in the current list."""
+    slots, _, stack, _, st = t
+    n = st[T_LENGTH]
+    if not 2 <= offset <= n - 3:
+        return E_SPLIT_OFFSET
+    f = st[T_HEAD]
+    p = slots[S_PRV, f]
+    a = _walk(t, f, offset, n)
+    if a < 0:
+        return a
+    err, b = _join(t, a, free_a)
+    if err:
+        return err
+    err, rest_head, rest_length = _close_list(t, (b, p), b, n - offset)
+    if err:
+        return err
+    if rest_length:
+        k = st[T_STACK]
+        if k >= stack.shape[0]:
+            return E_CAPACITY
+        stack[k, 0], stack[k, 1] = rest_head, rest_length
+        st[T_STACK] = k + 1
+    st[T_LENGTH] = offset + 1
+    return _close(t, (f, a))
+
+
+@njit(cache=True)
+def _merge(t, depth, offset, free_a):
+    """MERGE: join the focus to a slot of the stacked list ``depth`` below the top."""
+    slots, _, stack, _, st = t
+    k = st[T_STACK]
+    if not 0 <= depth < k:
+        return E_MERGE_DEPTH
+    i = k - 1 - depth
+    other_head, other_length = stack[i, 0], stack[i, 1]
+    for j in range(i, k - 1):
+        stack[j, 0], stack[j, 1] = stack[j + 1, 0], stack[j + 1, 1]
+    st[T_STACK] = k - 1
+    if not 0 <= offset < other_length:
+        return E_MERGE_OFFSET
+    f = st[T_HEAD]
+    p = slots[S_PRV, f]
+    a = _walk(t, other_head, offset, other_length)
+    if a < 0:
+        return a
+    err, b = _join(t, a, free_a)
+    if err:
+        return err
+    st[T_LENGTH] += other_length + 1
+    return _close(t, (f, p, a, b))
+
+
+# --------------------------------------------------------------------------- symbol codes
+
+def _new_probs() -> np.ndarray:
+    """All probability tables of one payload, fresh (offsets P_*)."""
+    return new_probs(N_PROBS)
+
+
+@njit(cache=True)
+def _bit_length(x):
     n = 0
-    while dec.bit(probs, min(n, EG_CONTEXTS - 1)):
+    while x > 0:
+        n += 1
+        x >>= 1
+    return n
+
+
+@njit(cache=True)
+def _put_eg(state, out, probs, table, value):
+    """Exp-Golomb code of ``value >= 0``: adaptive unary prefix n, then n direct bits."""
+    n = _bit_length(value + 1) - 1
+    for i in range(n):
+        encode_bit(state, out, probs, table + min(i, EG_CONTEXTS - 1), 1)
+    encode_bit(state, out, probs, table + min(n, EG_CONTEXTS - 1), 0)
+    encode_direct(state, out, value + 1 - (1 << n), n)
+
+
+@njit(cache=True)
+def _get_eg(state, data, probs, table):
+    """Inverse of ``_put_eg``, or a status: E_OVERRUN if the data ran out (checked first),
+    E_EG_PREFIX for a prefix longer than EG_MAX_PREFIX."""
+    n = 0
+    while decode_bit(state, data, probs, table + min(n, EG_CONTEXTS - 1)):
         n += 1
         if n > EG_MAX_PREFIX:
-            raise CorruptStreamError("connectivity exp-Golomb prefix too long")
-    return (1 << n) - 1 + dec.direct(n)
+            return E_OVERRUN if state[D_ERROR] else E_EG_PREFIX
+    value = (1 << n) - 1 + decode_direct(state, data, n)
+    return E_OVERRUN if state[D_ERROR] else value
 
 
-# --------------------------------------------------------------------------- encoder
-
-class _ClosedMesh:
-    """The fast-path faces plus dummy fans, with half-edge lookups for the encoder."""
-
-    def __init__(self, faces: np.ndarray, n_vertices: int, n_dummies: int) -> None:
-        self.n_real = n_vertices
-        self.n = n_vertices + n_dummies
-        keys = (faces * self.n + np.roll(faces, -1, axis=1)).ravel().tolist()
-        self.third = dict(zip(keys, np.roll(faces, -2, axis=1).ravel().tolist()))
-        self.face_of = dict(zip(keys, np.repeat(np.arange(len(faces)), 3).tolist()))
-        self.valence = np.bincount(faces.ravel(), minlength=self.n).tolist()
-        self.decoded = bytearray(len(faces))
-        self.visited = bytearray(self.n)
-
-    def next_around(self, x: int, a: int) -> int:
-        """The neighbour after ``a`` counter-clockwise around ``x``."""
-        return self.third[x * self.n + a]
+@njit(cache=True)
+def _put_signed(state, out, probs, table, sign, value):
+    """Exp-Golomb magnitude, then (if non-zero) an adaptive sign bit, 1 = negative."""
+    _put_eg(state, out, probs, table, abs(value))
+    if value:
+        encode_bit(state, out, probs, sign, 1 if value < 0 else 0)
 
 
-class _EncoderTraversal(_Traversal):
-    """The traversal plus, per vertex, its slots (the encoder must tell copies apart)."""
-
-    def __init__(self, budget: int) -> None:
-        super().__init__(budget)
-        self.copies: dict[int, list[int]] = {}
-
-    def _slot(self, vertex: int, free: int) -> int:
-        s = super()._slot(vertex, free)
-        self.copies.setdefault(vertex, []).append(s)
-        return s
+@njit(cache=True)
+def _get_signed(state, data, probs, table, sign):
+    """``(value, status)``: the inverse of ``_put_signed``."""
+    magnitude = _get_eg(state, data, probs, table)
+    if magnitude < 0:
+        return 0, magnitude
+    if magnitude and decode_bit(state, data, probs, sign):
+        magnitude = -magnitude
+    return magnitude, E_OVERRUN if state[D_ERROR] else 0
 
 
-def _encode_component(mesh: _ClosedMesh, start: tuple[int, int, int], n_faces: int,
-                      budget: int) -> tuple[list[tuple], list[int], list[int], int] | None:
-    """Drive the traversal over one component of ``n_faces`` faces (dummy fans included).
+@njit(cache=True)
+def _valence_context(valence):
+    return 0 if valence < 6 else (1 if valence == 6 else 2)
 
-    Returns the symbols, the real vertices in visiting order, each one's reference vertex
-    for the permutation (-1: none) and the walk cost; or None if the traversal does not
-    reproduce exactly the component's faces (or exceeds ``budget``), which sends the
-    component to the fallback, so that valid input never fails."""
-    m = _EncoderTraversal(budget)
-    val, n, real = mesh.valence, mesh.n, mesh.n_real
-    symbols: list[tuple] = [("S", tuple(val[v] for v in start))]
-    visit: list[int] = list(start)
-    refs: list[int] = [-1, start[0], start[0]]
-    checked = 0
-    try:
-        for v in start:
-            mesh.visited[v] = 1
-        m.start(start, symbols[0][1])
-        while True:
-            for a, b, c in m.faces[checked:]:
-                fid = mesh.face_of.get(a * n + b)
-                if fid is None or mesh.third[a * n + b] != c or mesh.decoded[fid]:
-                    return None
-                mesh.decoded[fid] = 1
-            checked = len(m.faces)
-            if checked > n_faces:
-                return None
-            if not m.active:
+
+@njit(cache=True)
+def _put_valence(state, out, probs, context, valence):
+    """Code ``valence`` in ``context``; returns the next valence context."""
+    value = valence - 2
+    base = P_VALENCE + (context << VALENCE_TREE_BITS)
+    leaf = min(value, VALENCE_ESCAPE)
+    node = 1
+    for i in range(VALENCE_TREE_BITS - 1, -1, -1):
+        bit = (leaf >> i) & 1
+        encode_bit(state, out, probs, base + node, bit)
+        node = 2 * node + bit
+    if leaf == VALENCE_ESCAPE:
+        _put_eg(state, out, probs, P_VALENCE_TAIL, value - VALENCE_ESCAPE)
+    return _valence_context(valence)
+
+
+@njit(cache=True)
+def _get_valence(state, data, probs, context):
+    """``(valence or status, next context)``."""
+    base = P_VALENCE + (context << VALENCE_TREE_BITS)
+    node = 1
+    for _ in range(VALENCE_TREE_BITS):
+        node = 2 * node + decode_bit(state, data, probs, base + node)
+    value = node - (1 << VALENCE_TREE_BITS)
+    if value == VALENCE_ESCAPE:
+        tail = _get_eg(state, data, probs, P_VALENCE_TAIL)
+        if tail < 0:
+            return tail, context
+        value += tail
+    if state[D_ERROR]:
+        return E_OVERRUN, context
+    return value + 2, _valence_context(value + 2)
+
+
+@njit(cache=True)
+def _put_op(state, out, probs, context, op):
+    base = P_OP + 3 * context
+    encode_bit(state, out, probs, base, 1 if op != OP_ADD else 0)
+    if op != OP_ADD:
+        encode_bit(state, out, probs, base + 1, 1 if op != OP_DUMMY else 0)
+        if op != OP_DUMMY:
+            encode_bit(state, out, probs, base + 2, 1 if op == OP_MERGE else 0)
+
+
+@njit(cache=True)
+def _get_op(state, data, probs, context):
+    base = P_OP + 3 * context
+    if not decode_bit(state, data, probs, base):
+        return OP_ADD
+    if not decode_bit(state, data, probs, base + 1):
+        return OP_DUMMY
+    return OP_MERGE if decode_bit(state, data, probs, base + 2) else OP_SPLIT
+
+
+# --------------------------------------------------------------------------- decoder kernels
+
+@njit(cache=True)
+def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, capacity):
+    """Section 4 for at most ``capacity`` iterations: ``(status, faces, refs, symbols)``.
+
+    ``faces`` are the emitted triangles (ranks, dummies as -1, -2, ...), ``refs`` the
+    permutation reference of each real vertex, ``symbols`` one row per iteration as the
+    encoder writes them: ``(START, 0, d0, d1, d2)``, ``(ADD or DUMMY, ctx, valence)``,
+    ``(SPLIT, ctx, offset, free_a)``, ``(MERGE, ctx, depth, offset, free_a)``."""
+    t = _new_traversal(capacity, budget)
+    slots, faces, _, _, st = t
+    refs = np.empty(min(n_vertices, 3 * capacity), np.int64)
+    symbols = np.zeros((capacity, 5), np.int64)
+    n_refs = n_symbols = n_dummies = 0
+    face_limit = 4 * n_faces
+    context = 1
+    status = 0
+    while status == 0:
+        more = decode_bit(state, data, probs, P_COMPONENT)
+        if state[D_ERROR]:
+            status = E_OVERRUN
+            break
+        if not more:
+            break
+        if st[T_FACES] >= face_limit:
+            status = E_FACES
+            break
+        if n_symbols >= capacity:
+            status = E_CAPACITY
+            break
+        row = symbols[n_symbols]
+        n_symbols += 1
+        row[0] = START
+        for k in range(2, 5):
+            row[k], context = _get_valence(state, data, probs, context)
+            if row[k] < 0:
+                status = row[k]
                 break
-            f = m.head
-            vf, vp = m.vert[f], m.vert[m.prv[f]]
-            x = mesh.third[vf * n + vp]
-            context = 0 if m.free[f] == 1 else 1
-            if not mesh.visited[x]:
-                mesh.visited[x] = 1
-                if x < real:
-                    visit.append(x)
-                    refs.append(vp if vp < real else vf)
-                symbols.append(("A" if x < real else "D", context, val[x]))
-                m.add(x, val[x])
-                continue
-            s = _find_slot(mesh, m, x, vp)
-            free_a = _sector_free(mesh, x, m.vert[m.prv[s]], vf) if s >= 0 else -1
-            if free_a < 0:
-                return None
-            offset = _offset_in_current(m, s)
-            if offset is not None:
-                symbols.append(("P", context, offset, free_a))
-                m.split(offset, free_a)
-                continue
-            place = _place_in_stack(m, s)
-            if place is None:
-                return None
-            symbols.append(("M", context, place[0], place[1], free_a))
-            m.merge(place[0], place[1], free_a)
-    except (CorruptStreamError, LimitExceededError, KeyError):
-        return None
-    if checked != n_faces:
-        return None
-    return symbols, visit, refs, m.walked
+        if status:
+            break
+        if n_refs + 3 > n_vertices:
+            status = E_VERTICES
+            break
+        if n_refs + 3 > len(refs):
+            status = E_CAPACITY
+            break
+        a = n_refs
+        refs[a], refs[a + 1], refs[a + 2] = -1, a, a
+        n_refs += 3
+        status = _start(t, a, a + 1, a + 2, row[2], row[3], row[4])
+        while status == 0 and st[T_LENGTH]:
+            f = st[T_HEAD]
+            ctx = 0 if slots[S_FREE, f] == 1 else 1
+            op = _get_op(state, data, probs, ctx)
+            if state[D_ERROR]:
+                status = E_OVERRUN
+                break
+            if n_symbols >= capacity:
+                status = E_CAPACITY
+                break
+            row = symbols[n_symbols]
+            n_symbols += 1
+            row[0], row[1] = op, ctx
+            if op == OP_ADD:
+                if n_refs >= n_vertices:
+                    status = E_VERTICES
+                    break
+                if n_refs >= len(refs):
+                    status = E_CAPACITY
+                    break
+                vf, vp = slots[S_VERT, f], slots[S_VERT, slots[S_PRV, f]]
+                refs[n_refs] = vp if vp >= 0 else vf
+                n_refs += 1
+                valence, context = _get_valence(state, data, probs, context)
+                if valence < 0:
+                    status = valence
+                    break
+                row[2] = valence
+                status = _add(t, n_refs - 1, valence)
+            elif op == OP_DUMMY:
+                n_dummies += 1
+                if n_dummies > n_faces:
+                    status = E_DUMMIES
+                    break
+                valence = _get_eg(state, data, probs, P_DUMMY)
+                if valence < 0:
+                    status = valence
+                    break
+                row[2] = valence + 3
+                status = _add(t, -n_dummies, valence + 3)
+            elif op == OP_SPLIT:
+                offset = _get_eg(state, data, probs, P_OFFSET)
+                if offset < 0:
+                    status = offset
+                    break
+                free_a = _get_eg(state, data, probs, P_FREE_A)
+                if free_a < 0:
+                    status = free_a
+                    break
+                row[2], row[3] = offset + 2, free_a
+                status = _split(t, offset + 2, free_a)
+            else:
+                depth = _get_eg(state, data, probs, P_DEPTH)
+                if depth < 0:
+                    status = depth
+                    break
+                offset = _get_eg(state, data, probs, P_OFFSET)
+                if offset < 0:
+                    status = offset
+                    break
+                free_a = _get_eg(state, data, probs, P_FREE_A)
+                if free_a < 0:
+                    status = free_a
+                    break
+                row[2], row[3], row[4] = depth, offset, free_a
+                status = _merge(t, depth, offset, free_a)
+            if status == 0 and st[T_FACES] > face_limit:
+                status = E_FACES
+    return status, faces[:st[T_FACES]], refs[:n_refs], symbols[:n_symbols]
 
 
-def _find_slot(mesh: _ClosedMesh, m: _EncoderTraversal, x: int, vp: int) -> int:
+@njit(cache=True)
+def _read_permutation(state, data, probs, refs, n_vertices, delta, nbits):
+    """Section 5: ``(status, orig, used)`` for the visited vertices with references ``refs``
+    (each ``refs[r] < r`` by construction)."""
+    visit = np.empty(len(refs), np.int64)
+    used = np.zeros(n_vertices, np.bool_)
+    for rank in range(len(refs)):
+        if delta:
+            ref = refs[rank]
+            base = visit[ref] if ref >= 0 else (visit[rank - 1] if rank else 0)
+            d, status = _get_signed(state, data, probs, P_VD_MAG, P_VD_SIGN)
+            if status:
+                return status, visit, used
+            v = base + d
+        else:
+            v = decode_direct(state, data, nbits)
+            if state[D_ERROR]:
+                return E_OVERRUN, visit, used
+        if not 0 <= v < n_vertices or used[v]:
+            return E_PERMUTATION, visit, used
+        used[v] = True
+        visit[rank] = v
+    return 0, visit, used
+
+
+@njit(cache=True)
+def _read_direct(state, data, count, nbits):
+    """``count`` fixed-width fields, fewer if the data runs out first (see D_ERROR); the
+    array grows as values arrive, so a claimed count costs no memory the data cannot fill."""
+    values = np.empty(min(count, 1024), np.int64)
+    for i in range(count):
+        if i == len(values):
+            grown = np.empty(min(count, 2 * i), np.int64)
+            grown[:i] = values
+            values = grown
+        values[i] = decode_direct(state, data, nbits)
+        if state[D_ERROR]:
+            return values[:i + 1]
+    return values
+
+
+@njit(cache=True)
+def _read_face_order(state, data, probs, n_faces, delta, fbits):
+    """Section 7's positions and rotations: ``(status, position, rotation)``."""
+    position = np.empty(n_faces, np.int64)
+    rotation = np.empty(n_faces, np.int64)
+    previous = -1
+    for i in range(n_faces):
+        if delta:
+            d, status = _get_signed(state, data, probs, P_FD_MAG, P_FD_SIGN)
+            if status:
+                return status, position, rotation
+            previous += 1 + d
+        else:
+            previous = decode_direct(state, data, fbits)
+            if state[D_ERROR]:
+                return E_OVERRUN, position, rotation
+        if not 0 <= previous < n_faces:
+            return E_FACE_POSITION, position, rotation
+        position[i] = previous
+        k = decode_bit(state, data, probs, P_ROT)
+        if k:
+            k += decode_bit(state, data, probs, P_ROT + 1)
+        if state[D_ERROR]:
+            return E_OVERRUN, position, rotation
+        rotation[i] = k
+    return 0, position, rotation
+
+
+# --------------------------------------------------------------------------- encoder kernels
+
+@njit(cache=True)
+def _half_edge(indptr, nbr, a, b):
+    """Index of the half-edge ``a -> b`` (the last one, should it repeat), or -1."""
+    lo, hi = indptr[a], indptr[a + 1]
+    first = lo
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if nbr[mid] <= b:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo - 1 if lo > first and nbr[lo - 1] == b else -1
+
+
+@njit(cache=True)
+def _find_slot(slots, indptr, nbr, third, face, valence, decoded, first_copy, next_copy, x, vp):
     """The live slot of ``x`` whose undecoded sector holds the face (x, focus, vp), or -1.
 
     Walks counter-clockwise around ``x`` from that face to the first decoded face; the
     neighbour ``a`` there is the vertex after the wanted slot on its list."""
     a = vp
-    for _ in range(mesh.valence[x] + 1):
-        if mesh.decoded[mesh.face_of[x * mesh.n + a]]:
-            for s in m.copies.get(x, ()):
-                if m.alive[s] and m.vert[m.nxt[s]] == a:
-                    return s
+    for _ in range(valence[x] + 1):
+        e = _half_edge(indptr, nbr, x, a)
+        if e < 0:
             return -1
-        a = mesh.next_around(x, a)
+        if decoded[face[e]]:
+            s = first_copy[x]
+            while s >= 0:
+                if slots[S_ALIVE, s] and slots[S_VERT, slots[S_NXT, s]] == a:
+                    return s
+                s = next_copy[s]
+            return -1
+        a = third[e]
     return -1
 
 
-def _sector_free(mesh: _ClosedMesh, x: int, start: int, stop: int) -> int:
+@njit(cache=True)
+def _sector_free(indptr, nbr, third, valence, x, start, stop):
     """Edges of ``x`` strictly between neighbours ``start`` and ``stop`` (CCW), or -1."""
     a, count = start, 0
-    for _ in range(mesh.valence[x] + 1):
-        a = mesh.next_around(x, a)
+    for _ in range(valence[x] + 1):
+        e = _half_edge(indptr, nbr, x, a)
+        if e < 0:
+            return -1
+        a = third[e]
         if a == stop:
             return count
         count += 1
     return -1
 
 
-def _offset_in_current(m: _Traversal, s: int) -> int | None:
-    """Forward distance from the focus to slot ``s`` if it is on the current list."""
-    n = m.length
-    fw = bw = m.head
+@njit(cache=True)
+def _offset_in_current(t, s):
+    """Forward distance from the focus to slot ``s`` if it is on the current list, or -1."""
+    slots, st = t[0], t[4]
+    n = st[T_LENGTH]
+    fw = bw = st[T_HEAD]
     for step in range(1, n // 2 + 1):
-        fw, bw = m.nxt[fw], m.prv[bw]
+        fw, bw = slots[S_NXT, fw], slots[S_PRV, bw]
         if fw == s:
             return step
         if bw == s:
             return n - step
-    return None
+    return -1
 
 
-def _place_in_stack(m: _Traversal, s: int) -> tuple[int, int] | None:
-    """(depth below the top, offset from that list's head) of slot ``s`` on the stack."""
-    heads = {h: i for i, (h, _) in enumerate(m.stack)}
+@njit(cache=True)
+def _place_in_stack(t, s, mark):
+    """(depth below the top, offset from that list's head) of slot ``s`` on the stack, or
+    (-1, -1); ``mark`` is an all -1 scratch array over the slots, left so."""
+    slots, _, stack, _, st = t
+    k = st[T_STACK]
+    for i in range(k):
+        mark[stack[i, 0]] = i
+    depth = offset = -1
     v = s
-    for t in range(len(m.vert) + 1):
-        if v in heads:
-            i = heads[v]
-            return len(m.stack) - 1 - i, (m.stack[i][1] - t) % m.stack[i][1]
-        v = m.nxt[v]
-    return None
+    for step in range(st[T_SLOTS] + 1):
+        i = mark[v]
+        if i >= 0:
+            depth, offset = k - 1 - i, (stack[i, 1] - step) % stack[i, 1]
+            break
+        v = slots[S_NXT, v]
+    for i in range(k):
+        mark[stack[i, 0]] = -1
+    return depth, offset
 
+
+@njit(cache=True)
+def _link_copies(slots, first_copy, last_copy, next_copy, lo, hi):
+    """Append slots ``lo .. hi-1`` to their vertices' lists of copies."""
+    for s in range(lo, hi):
+        v = slots[S_VERT, s]
+        next_copy[s] = -1
+        if first_copy[v] < 0:
+            first_copy[v] = s
+        else:
+            next_copy[last_copy[v]] = s
+        last_copy[v] = s
+
+
+@njit(cache=True)
+def _encode_component(t, closed, indptr, nbr, third, face, valence, n_real, first, n_faces,
+                      decoded, visited, first_copy, last_copy, next_copy, mark,
+                      symbols, n_symbols, visit, refs, n_visit):
+    """Drive the traversal over the component of closed face ``first`` (``n_faces`` faces,
+    dummy fans included), appending its symbols and its real vertices in visiting order
+    with their permutation references (-1: none).
+
+    Returns ``(ok, n_symbols, n_visit)``.  ``ok`` is False if the traversal does not
+    reproduce exactly the component's faces (or exceeds the walk budget), which sends the
+    component to the fallback, so that valid input never fails."""
+    slots, faces, _, _, st = t
+    v0, v1, v2 = closed[first, 0], closed[first, 1], closed[first, 2]
+    if n_symbols >= len(symbols) or n_visit + 3 > len(visit):
+        return False, n_symbols, n_visit
+    row = symbols[n_symbols]
+    row[0], row[1], row[2], row[3], row[4] = START, 0, valence[v0], valence[v1], valence[v2]
+    n_symbols += 1
+    visit[n_visit], visit[n_visit + 1], visit[n_visit + 2] = v0, v1, v2
+    refs[n_visit], refs[n_visit + 1], refs[n_visit + 2] = -1, v0, v0
+    n_visit += 3
+    visited[v0] = visited[v1] = visited[v2] = 1
+    if _start(t, v0, v1, v2, valence[v0], valence[v1], valence[v2]):
+        return False, n_symbols, n_visit
+    _link_copies(slots, first_copy, last_copy, next_copy, 0, st[T_SLOTS])
+    checked = 0
+    while True:
+        for i in range(checked, st[T_FACES]):
+            e = _half_edge(indptr, nbr, faces[i, 0], faces[i, 1])
+            if e < 0 or third[e] != faces[i, 2] or decoded[face[e]]:
+                return False, n_symbols, n_visit
+            decoded[face[e]] = 1
+        checked = st[T_FACES]
+        if checked > n_faces:
+            return False, n_symbols, n_visit
+        if not st[T_LENGTH]:
+            break
+        f = st[T_HEAD]
+        vf, vp = slots[S_VERT, f], slots[S_VERT, slots[S_PRV, f]]
+        e = _half_edge(indptr, nbr, vf, vp)
+        if e < 0 or n_symbols >= len(symbols):
+            return False, n_symbols, n_visit
+        x = third[e]
+        row = symbols[n_symbols]
+        n_symbols += 1
+        row[1] = 0 if slots[S_FREE, f] == 1 else 1
+        row[3] = row[4] = 0
+        before = st[T_SLOTS]
+        if not visited[x]:
+            visited[x] = 1
+            if x < n_real:
+                if n_visit >= len(visit):
+                    return False, n_symbols, n_visit
+                visit[n_visit] = x
+                refs[n_visit] = vp if vp < n_real else vf
+                n_visit += 1
+            row[0], row[2] = OP_ADD if x < n_real else OP_DUMMY, valence[x]
+            err = _add(t, x, valence[x])
+        else:
+            s = _find_slot(slots, indptr, nbr, third, face, valence, decoded, first_copy, next_copy, x, vp)
+            if s < 0:
+                return False, n_symbols, n_visit
+            free_a = _sector_free(indptr, nbr, third, valence, x, slots[S_VERT, slots[S_PRV, s]], vf)
+            if free_a < 0:
+                return False, n_symbols, n_visit
+            offset = _offset_in_current(t, s)
+            if offset >= 0:
+                row[0], row[2], row[3] = OP_SPLIT, offset, free_a
+                err = _split(t, offset, free_a)
+            else:
+                depth, offset = _place_in_stack(t, s, mark)
+                if depth < 0:
+                    return False, n_symbols, n_visit
+                row[0], row[2], row[3], row[4] = OP_MERGE, depth, offset, free_a
+                err = _merge(t, depth, offset, free_a)
+        if err:
+            return False, n_symbols, n_visit
+        _link_copies(slots, first_copy, last_copy, next_copy, before, st[T_SLOTS])
+    return checked == n_faces, n_symbols, n_visit
+
+
+@njit(cache=True)
+def _encode_components(closed, indptr, nbr, third, face, valence, n_real, firsts, sizes, budget):
+    """Traverse each component (first closed face ``firsts[c]``, ``sizes[c]`` faces) in
+    turn, the walk budget shrinking by what each coded component used.
+
+    Returns the symbols of the coded components, their real vertices in visiting order
+    with permutation references, and which components were coded."""
+    n = len(valence)
+    capacity = len(closed) + 8
+    t = _new_traversal(capacity, budget)
+    slots, _, _, _, st = t
+    decoded = np.zeros(len(closed), np.uint8)
+    visited = np.zeros(n, np.uint8)
+    first_copy = np.full(n, -1, np.int64)
+    last_copy = np.full(n, -1, np.int64)
+    next_copy = np.empty(slots.shape[1], np.int64)
+    mark = np.full(slots.shape[1], -1, np.int64)
+    symbols = np.empty((len(closed) + len(firsts), 5), np.int64)
+    visit = np.empty(n_real, np.int64)
+    refs = np.empty(n_real, np.int64)
+    coded = np.zeros(len(firsts), np.bool_)
+    n_symbols = n_visit = 0
+    for c in range(len(firsts)):
+        _reset(t, budget)
+        ok, more_symbols, more_visit = _encode_component(
+            t, closed, indptr, nbr, third, face, valence, n_real, firsts[c], sizes[c], decoded, visited,
+            first_copy, last_copy, next_copy, mark, symbols, n_symbols, visit, refs, n_visit)
+        for s in range(st[T_SLOTS]):
+            first_copy[slots[S_VERT, s]] = -1
+        if ok:
+            coded[c] = True
+            budget -= st[T_WALKED]
+            n_symbols, n_visit = more_symbols, more_visit
+    return symbols[:n_symbols], visit[:n_visit], refs[:n_visit], coded
+
+
+@njit(cache=True)
+def _write_traversal(state, out, probs, symbols):
+    """Code the symbol rows of ``_encode_components`` (section 4)."""
+    context = 1
+    for i in range(len(symbols)):
+        kind, ctx, a, b, c = symbols[i, 0], symbols[i, 1], symbols[i, 2], symbols[i, 3], symbols[i, 4]
+        if kind == START:
+            encode_bit(state, out, probs, P_COMPONENT, 1)
+            context = _put_valence(state, out, probs, context, a)
+            context = _put_valence(state, out, probs, context, b)
+            context = _put_valence(state, out, probs, context, c)
+            continue
+        _put_op(state, out, probs, ctx, kind)
+        if kind == OP_ADD:
+            context = _put_valence(state, out, probs, context, a)
+        elif kind == OP_DUMMY:
+            _put_eg(state, out, probs, P_DUMMY, a - 3)
+        elif kind == OP_SPLIT:
+            _put_eg(state, out, probs, P_OFFSET, a - 2)
+            _put_eg(state, out, probs, P_FREE_A, b)
+        else:
+            _put_eg(state, out, probs, P_DEPTH, a)
+            _put_eg(state, out, probs, P_OFFSET, b)
+            _put_eg(state, out, probs, P_FREE_A, c)
+    encode_bit(state, out, probs, P_COMPONENT, 0)
+
+
+@njit(cache=True)
+def _write_signed(state, out, probs, table, sign, values):
+    for v in values:
+        _put_signed(state, out, probs, table, sign, v)
+
+
+@njit(cache=True)
+def _write_direct(state, out, values, nbits):
+    for v in values:
+        encode_direct(state, out, v, nbits)
+
+
+@njit(cache=True)
+def _write_face_order(state, out, probs, position, deltas, rotation, delta, fbits):
+    for i in range(len(position)):
+        if delta:
+            _put_signed(state, out, probs, P_FD_MAG, P_FD_SIGN, deltas[i])
+        else:
+            encode_direct(state, out, position[i], fbits)
+        encode_bit(state, out, probs, P_ROT, 1 if rotation[i] else 0)
+        if rotation[i]:
+            encode_bit(state, out, probs, P_ROT + 1, rotation[i] - 1)
+
+
+# --------------------------------------------------------------------------- encoder
 
 def _bits_for(count: int) -> int:
     """Width of a fixed-width field holding values ``0 .. count-1``."""
@@ -614,36 +1109,40 @@ def _as_faces(faces: np.ndarray, n_vertices: int) -> np.ndarray:
 
 
 def _traverse(canonical: np.ndarray, n_vertices: int,
-              budget: int) -> tuple[list[list[tuple]], list[int], list[int], np.ndarray]:
+              budget: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Valence-code the fast path of ``canonical``, one component at a time, in the order
     of each component's first canonical face (which is its start triangle).
 
-    Returns each component's symbols, the visited real vertices, their permutation
-    references, and the indices of the canonical faces left to the fallback."""
+    Returns the symbol rows, the visited real vertices, their permutation references, and
+    the indices of the canonical faces left to the fallback."""
     fast = np.flatnonzero(_fast_path(canonical, n_vertices))
     closed, n_dummies = _close_boundaries(canonical[fast], n_vertices)
-    mesh = _ClosedMesh(closed, n_vertices, n_dummies)
+    n = n_vertices + n_dummies
     _, label = connected_components(coo_matrix(
         (np.ones(2 * len(closed), dtype=np.int8),
-         (closed[:, [0, 1]].ravel(), closed[:, [1, 2]].ravel())), shape=(mesh.n, mesh.n)), directed=False)
+         (closed[:, [0, 1]].ravel(), closed[:, [1, 2]].ravel())), shape=(n, n)), directed=False)
     face_label = label[closed[:, 0]]
-    comp_faces = np.bincount(face_label, minlength=mesh.n)
+    comp_faces = np.bincount(face_label, minlength=n)
     real_label = face_label[:len(fast)]
+    firsts = np.sort(np.unique(real_label, return_index=True)[1])
+    comps = real_label[firsts]
+    # Half-edges tail -> head of face f, with its third vertex, grouped by tail, sorted by head.
+    tail, head = closed.ravel(), np.roll(closed, -1, axis=1).ravel()
+    sort = np.argsort(tail * n + head, kind="stable")
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(tail, minlength=n), out=indptr[1:])
+    symbols, visit, refs, coded = _encode_components(
+        closed, indptr, head[sort], np.roll(closed, -2, axis=1).ravel()[sort], sort // 3,
+        np.bincount(closed.ravel(), minlength=n), n_vertices, firsts, comp_faces[comps], budget)
     fallback = np.ones(len(canonical), dtype=bool)
     fallback[fast] = False
-    components, visit, refs = [], [], []
-    for first in np.sort(np.unique(real_label, return_index=True)[1]):
-        comp = real_label[first]
-        coded = _encode_component(mesh, tuple(int(v) for v in closed[first]), int(comp_faces[comp]), budget)
-        if coded is None:
-            fallback[fast[real_label == comp]] = True
-            continue
-        symbols, comp_visit, comp_refs, walked = coded
-        budget -= walked
-        components.append(symbols)
-        visit += comp_visit
-        refs += comp_refs
-    return components, visit, refs, np.flatnonzero(fallback)
+    fallback[fast[np.isin(real_label, comps[~coded])]] = True
+    return symbols, visit, refs, np.flatnonzero(fallback)
+
+
+def _eg_decisions(values: np.ndarray) -> int:
+    """An upper bound on the decisions of the (signed) exp-Golomb codes of ``values``."""
+    return int((2 * np.frexp(np.abs(values).astype(np.float64) + 1)[1] + 2).sum())
 
 
 def encode_connectivity(faces: np.ndarray, n_vertices: int,
@@ -654,46 +1153,42 @@ def encode_connectivity(faces: np.ndarray, n_vertices: int,
     faces = _as_faces(faces, n_vertices)
     n_faces = len(faces)
     canonical, position = _canonical_faces(faces)
-    components, visit, refs, fallback_ids = _traverse(canonical, n_vertices, _walk_budget(n_vertices, n_faces))
+    symbols, visit, refs, fallback_ids = _traverse(canonical, n_vertices, _walk_budget(n_vertices, n_faces))
 
-    visit_arr = np.asarray(visit, dtype=np.int64)
     reached = np.zeros(n_vertices, dtype=bool)
-    reached[visit_arr] = True
-    order = np.concatenate([visit_arr, np.flatnonzero(~reached)]).astype(np.int64)
+    reached[visit] = True
+    order = np.concatenate([visit, np.flatnonzero(~reached)]).astype(np.int64)
     rank_of = np.empty(n_vertices, dtype=np.int64)
     rank_of[order] = np.arange(n_vertices)
-    vertex_deltas = visit_arr - _delta_bases(visit_arr, np.asarray(refs, dtype=np.int64))
+    vertex_deltas = visit - _delta_bases(visit, refs)
     nbits = _bits_for(n_vertices)
     vertex_delta = _delta_is_cheaper(vertex_deltas, nbits)
+    fallback = np.ascontiguousarray(rank_of[canonical[fallback_ids]].ravel())
+    # Upper bounds on the coded decisions of the traversal, permutation, fallback, face order.
+    decisions = [5 * symbols.size + _eg_decisions(symbols[:, 2:]) + 1,
+                 _eg_decisions(vertex_deltas) if vertex_delta else len(visit) * nbits,
+                 fallback.size * nbits, 0]
     if keep_face_order:
         rotation = _face_rotations(faces, canonical[position])
         face_deltas = np.diff(position, prepend=-1) - 1
         fbits = _bits_for(n_faces)
         face_delta = _delta_is_cheaper(face_deltas, fbits)
+        decisions[3] = 2 * n_faces + (_eg_decisions(face_deltas) if face_delta else n_faces * fbits)
     flags = ((FLAG_KEEP_FACE_ORDER if keep_face_order else 0)
              | (FLAG_PERMUTATION_DELTA if vertex_delta else 0)
              | (FLAG_FACE_ORDER_DELTA if keep_face_order and face_delta else 0))
 
-    enc = BitEncoder(4 * (n_vertices + n_faces) + 64)
-    models = _Models()
-    for symbols in components:
-        enc.bit(models.component, 0, 1)
-        _put_component(enc, models, symbols)
-    enc.bit(models.component, 0, 0)
-    for v, d in zip(visit, vertex_deltas.tolist()):
-        if vertex_delta:
-            _put_signed(enc, models.vertex_delta, d)
-        else:
-            enc.direct(v, nbits)
-    for r in rank_of[canonical[fallback_ids]].ravel().tolist():
-        enc.direct(r, nbits)
+    enc = BitEncoder(sum(decisions))
+    probs = _new_probs()
+    _write_traversal(enc.state, enc.buffer(decisions[0]), probs, symbols)
+    if vertex_delta:
+        _write_signed(enc.state, enc.buffer(decisions[1]), probs, P_VD_MAG, P_VD_SIGN, vertex_deltas)
+    else:
+        _write_direct(enc.state, enc.buffer(decisions[1]), visit, nbits)
+    _write_direct(enc.state, enc.buffer(decisions[2]), fallback, nbits)
     if keep_face_order:
-        for pos, d, rot in zip(position.tolist(), face_deltas.tolist(), rotation.tolist()):
-            if face_delta:
-                _put_signed(enc, models.face_delta, d)
-            else:
-                enc.direct(pos, fbits)
-            models.put_rotation(enc, rot)
+        _write_face_order(enc.state, enc.buffer(decisions[3]), probs, position, face_deltas, rotation,
+                          face_delta, fbits)
     payload = bytes([flags]) + enc.finish()
     out_faces = faces.copy() if keep_face_order else canonical
     return payload, Connectivity(order=order, faces=out_faces)
@@ -714,30 +1209,36 @@ def _delta_bases(visit: np.ndarray, refs: np.ndarray) -> np.ndarray:
     return base
 
 
-def _put_component(enc: BitEncoder, models: _Models, symbols: list[tuple]) -> None:
-    for sym in symbols:
-        kind = sym[0]
-        if kind == "S":
-            for valence in sym[1]:
-                models.put_valence(enc, valence)
-        elif kind == "A":
-            models.put_op(enc, sym[1], OP_ADD)
-            models.put_valence(enc, sym[2])
-        elif kind == "D":
-            models.put_op(enc, sym[1], OP_DUMMY)
-            _put_eg(enc, models.dummy, sym[2] - 3)
-        elif kind == "P":
-            models.put_op(enc, sym[1], OP_SPLIT)
-            _put_eg(enc, models.offset, sym[2] - 2)
-            _put_eg(enc, models.free_a, sym[3])
-        else:
-            models.put_op(enc, sym[1], OP_MERGE)
-            _put_eg(enc, models.depth, sym[2])
-            _put_eg(enc, models.offset, sym[3])
-            _put_eg(enc, models.free_a, sym[4])
-
-
 # --------------------------------------------------------------------------- decoder
+
+def _initial_capacity(n_vertices: int, n_faces: int, n_bytes: int) -> int:
+    """Traversal iterations the decoder first makes room for (doubled while it runs out):
+    enough for any stream our encoder writes, and never more than the data could hold."""
+    return min(n_vertices + n_faces + 64, 256 * n_bytes + 64)
+
+
+def _decode_traversal(dec: BitDecoder, probs: np.ndarray, n_vertices: int,
+                      n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Section 4: the emitted faces (ranks; dummies -1, -2, ...), each real vertex's
+    permutation reference and the decoded symbol rows (see ``_decode_traversal_kernel``).
+
+    A stream runs at most ``4 F + 1`` iterations; room for them is made step by step so
+    that memory follows the stream rather than the face count it claims."""
+    full = 4 * n_faces + 1
+    capacity = min(full, _initial_capacity(n_vertices, n_faces, len(dec.data)))
+    budget = _walk_budget(n_vertices, n_faces)
+    state, initial_probs = dec.state.copy(), probs.copy()
+    while True:
+        status, faces, refs, symbols = _decode_traversal_kernel(
+            dec.state, dec.data, probs, n_vertices, n_faces, budget, capacity)
+        if status != E_CAPACITY or capacity == full:
+            break
+        capacity = min(full, 2 * capacity)
+        dec.state[:] = state
+        probs[:] = initial_probs
+    _raise_for(status)
+    return faces, refs, symbols
+
 
 def decode_connectivity(payload: bytes, n_vertices: int, n_faces: int) -> Connectivity:
     """Decode a connectivity payload for ``n_vertices`` vertices and ``n_faces`` faces."""
@@ -750,89 +1251,29 @@ def decode_connectivity(payload: bytes, n_vertices: int, n_faces: int) -> Connec
     if flags & ~_KNOWN_FLAGS or (flags & FLAG_FACE_ORDER_DELTA and not flags & FLAG_KEEP_FACE_ORDER):
         raise CorruptStreamError(f"connectivity payload has invalid flags 0x{flags:02x}")
     dec = BitDecoder(payload[1:])
-    models = _Models()
-    m = _Traversal(_walk_budget(n_vertices, n_faces))
-    refs: list[int] = []
-    n_dummies = 0
-    face_limit = 4 * n_faces
-
-    def new_real(ref: int) -> int:
-        rank = len(refs)
-        if rank >= n_vertices:
-            raise CorruptStreamError("connectivity traversal visits more vertices than the mesh has")
-        refs.append(ref)
-        return rank
-
-    while dec.bit(models.component, 0):
-        if len(m.faces) >= face_limit:
-            raise CorruptStreamError("connectivity traversal produces more faces than the mesh has")
-        valences = tuple(models.get_valence(dec) for _ in range(3))
-        a = new_real(-1)
-        start = (a, new_real(a), new_real(a))
-        m.start(start, valences)
-        while m.active:
-            f = m.head
-            context = 0 if m.free[f] == 1 else 1
-            op = models.get_op(dec, context)
-            if op == OP_ADD:
-                vf, vp = m.vert[f], m.vert[m.prv[f]]
-                m.add(new_real(vp if vp >= 0 else vf), models.get_valence(dec))
-            elif op == OP_DUMMY:
-                n_dummies += 1
-                if n_dummies > n_faces:
-                    raise CorruptStreamError("connectivity traversal has more boundary loops than faces")
-                m.add(-n_dummies, _get_eg(dec, models.dummy) + 3)
-            elif op == OP_SPLIT:
-                offset = _get_eg(dec, models.offset) + 2
-                m.split(offset, _get_eg(dec, models.free_a))
-            else:
-                depth = _get_eg(dec, models.depth)
-                offset = _get_eg(dec, models.offset)
-                m.merge(depth, offset, _get_eg(dec, models.free_a))
-            if len(m.faces) > face_limit:
-                raise CorruptStreamError("connectivity traversal produces more faces than the mesh has")
-
-    tg = np.asarray(m.faces, dtype=np.int64).reshape(-1, 3)
-    tg = tg[np.all(tg >= 0, axis=1)]
+    probs = _new_probs()
+    emitted, refs, _ = _decode_traversal(dec, probs, n_vertices, n_faces)
+    tg = emitted[np.all(emitted >= 0, axis=1)]
     if len(tg) > n_faces:
         raise CorruptStreamError("connectivity traversal produces more faces than the mesh has")
-    visited = len(refs)
     nbits = _bits_for(n_vertices)
-    visit = np.empty(visited, dtype=np.int64)
-    used = np.zeros(n_vertices, dtype=bool)
-    for rank in range(visited):
-        if flags & FLAG_PERMUTATION_DELTA:
-            ref = refs[rank]
-            base = int(visit[ref]) if ref >= 0 else (int(visit[rank - 1]) if rank else 0)
-            v = base + _get_signed(dec, models.vertex_delta)
-        else:
-            v = dec.direct(nbits)
-        if not 0 <= v < n_vertices or used[v]:
-            raise CorruptStreamError("connectivity vertex permutation is not a permutation")
-        used[v] = True
-        visit[rank] = v
+    status, visit, used = _read_permutation(dec.state, dec.data, probs, refs, n_vertices,
+                                            bool(flags & FLAG_PERMUTATION_DELTA), nbits)
+    _raise_for(status)
     order = np.concatenate([visit, np.flatnonzero(~used)]).astype(np.int64)
     n_fallback = n_faces - len(tg)
     if n_fallback and not n_vertices:
         raise CorruptStreamError("connectivity fallback faces in a mesh without vertices")
-    fallback = np.array([dec.direct(nbits) for _ in range(3 * n_fallback)], dtype=np.int64).reshape(-1, 3)
+    fallback = _read_direct(dec.state, dec.data, 3 * n_fallback, nbits)
+    dec.check()
+    fallback = fallback.reshape(-1, 3)
     if fallback.size and fallback.max() >= n_vertices:
         raise CorruptStreamError("connectivity fallback face refers to a vertex beyond the mesh")
     canonical, _ = _canonical_faces(order[np.concatenate([tg, fallback])])
     if flags & FLAG_KEEP_FACE_ORDER:
-        fbits = _bits_for(n_faces)
-        position = np.empty(n_faces, dtype=np.int64)
-        rotation = np.empty(n_faces, dtype=np.int64)
-        previous = -1
-        for i in range(n_faces):
-            if flags & FLAG_FACE_ORDER_DELTA:
-                previous += 1 + _get_signed(dec, models.face_delta)
-            else:
-                previous = dec.direct(fbits)
-            if not 0 <= previous < n_faces:
-                raise CorruptStreamError("connectivity face position beyond the face count")
-            position[i] = previous
-            rotation[i] = models.get_rotation(dec)
+        status, position, rotation = _read_face_order(dec.state, dec.data, probs, n_faces,
+                                                      bool(flags & FLAG_FACE_ORDER_DELTA), _bits_for(n_faces))
+        _raise_for(status)
         if n_faces and np.bincount(position, minlength=n_faces).max() > 1:
             raise CorruptStreamError("connectivity face order is not a permutation")
         faces = canonical[position]

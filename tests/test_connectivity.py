@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 from meshseq_format import connectivity
 from meshseq_format.connectivity import Connectivity, decode_connectivity, encode_connectivity
 from meshseq_format.errors import CorruptStreamError, LimitExceededError, StreamError
-from meshseq_format.rangecoder import D_POS, BitEncoder, new_probs
+from meshseq_format.rangecoder import D_POS, BitDecoder, BitEncoder, new_probs
 
 TETRA = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
 
@@ -111,36 +111,25 @@ def earlier_neighbour_misses(faces: np.ndarray, order: np.ndarray) -> int:
 
 
 @pytest.fixture
-def trace(monkeypatch):
-    """Records the decoder's traversal operations: ("start", valences), ("add", valence),
-    ("dummy", valence), ("split",), ("merge",)."""
-    events: list[tuple] = []
-    cls = connectivity._Traversal
-    start, add, split, merge = cls.start, cls.add, cls.split, cls.merge
-
-    def rec_start(self, vertices, valences):
-        events.append(("start", tuple(valences)))
-        return start(self, vertices, valences)
-
-    def rec_add(self, vertex, valence):
-        events.append(("dummy" if vertex < 0 else "add", valence))
-        return add(self, vertex, valence)
-
-    def rec_split(self, *args):
-        events.append(("split",))
-        return split(self, *args)
-
-    def rec_merge(self, *args):
-        events.append(("merge",))
-        return merge(self, *args)
-
-    for name, fn in (("start", rec_start), ("add", rec_add), ("split", rec_split), ("merge", rec_merge)):
-        monkeypatch.setattr(cls, name, fn)
+def trace():
+    """Decodes a payload's traversal and returns the decoder's operations: ("start", valences),
+    ("add", valence), ("dummy", valence), ("split",), ("merge",)."""
+    names = {connectivity.OP_ADD: "add", connectivity.OP_DUMMY: "dummy",
+             connectivity.OP_SPLIT: "split", connectivity.OP_MERGE: "merge"}
 
     def decode_events(payload: bytes, n_vertices: int, n_faces: int) -> list[tuple]:
-        events.clear()
         decode_connectivity(payload, n_vertices, n_faces)
-        return list(events)
+        _, _, symbols = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
+                                                       n_vertices, n_faces)
+        events = []
+        for kind, _, a, b, c in symbols.tolist():
+            if kind == connectivity.START:
+                events.append(("start", (a, b, c)))
+            elif kind in (connectivity.OP_ADD, connectivity.OP_DUMMY):
+                events.append((names[kind], a))
+            else:
+                events.append((names[kind],))
+        return events
 
     return decode_events
 
@@ -419,6 +408,34 @@ def test_damaged_payloads_raise_stream_errors():
         assert got.faces.shape == (f, 3) and sorted(got.order.tolist()) == list(range(n))
 
 
+def test_decoder_reads_back_the_encoders_symbols():
+    for faces, n in (genus_plate(2), grid(4, 4, holes={(1, 1)}), (np.array(TETRA), 4)):
+        payload, _ = encode_connectivity(faces, n, False)
+        canonical, _ = connectivity._canonical_faces(faces)
+        written = connectivity._traverse(canonical, n, connectivity._walk_budget(n, len(faces)))[0]
+        _, _, read = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
+                                                    n, len(faces))
+        assert len(written) and np.array_equal(read, written)
+
+
+def test_decoder_grows_its_traversal_room(monkeypatch):
+    # With room for one iteration at first, the decoder retries with doubled room.
+    monkeypatch.setattr(connectivity, "_initial_capacity", lambda v, f, b: 1)
+    faces, n = genus_plate(3)
+    for keep in (False, True):
+        payload, expected = encode_connectivity(faces, n, keep)
+        got = decode_connectivity(payload, n, len(faces))
+        assert np.array_equal(got.order, expected.order) and np.array_equal(got.faces, expected.faces)
+
+
+def test_claimed_face_count_beyond_the_data_fails_cleanly():
+    # The decoder's memory follows the data, not the face count the caller claims.
+    payload, _ = encode_connectivity(TETRA, 4, False)
+    for n_vertices in (4, 5):
+        with pytest.raises(CorruptStreamError):
+            decode_connectivity(payload, n_vertices, 10 ** 12)
+
+
 def test_walk_budget(monkeypatch):
     faces, n = genus_plate(2)
     payload, _ = round_trip(faces, n)
@@ -444,26 +461,20 @@ def read_first_obj_faces(path) -> tuple[np.ndarray, int]:
     return np.array(faces, dtype=np.int64), n
 
 
-def test_samba(shared, monkeypatch):
+def test_samba(shared):
     faces, n = read_first_obj_faces(shared("seq/samba/samba.obj.tar.xz"))
     assert (n, len(faces)) == (9971, 19938)
     t0 = time.perf_counter()
     payload, expected = encode_connectivity(faces, n, False)
     t1 = time.perf_counter()
-    positions = []
-    signed = connectivity._get_signed
-
-    def spy(dec, model):
-        positions.append(int(dec.state[D_POS]))
-        return signed(dec, model)
-
-    monkeypatch.setattr(connectivity, "_get_signed", spy)
     got = decode_connectivity(payload, n, len(faces))
     t2 = time.perf_counter()
     assert np.array_equal(got.order, expected.order) and np.array_equal(got.faces, expected.faces)
     assert [tuple(f) for f in got.faces.tolist()] == canonical_list(faces)
     assert earlier_neighbour_misses(faces, got.order) == 1
-    traversal_bits = 8 * (1 + positions[0] - 4) if positions else 8 * len(payload)
+    dec = BitDecoder(payload[1:])
+    connectivity._decode_traversal(dec, connectivity._new_probs(), n, len(faces))
+    traversal_bits = 8 * (1 + int(dec.state[D_POS]) - 4)
     print(f"\nsamba connectivity: {8 * len(payload) / n:.2f} bits/vertex in all, "
           f"~{traversal_bits / n:.2f} without the permutation; encode {t1 - t0:.2f} s, decode {t2 - t1:.2f} s")
     assert 8 * len(payload) / n < 12
