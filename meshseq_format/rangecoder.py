@@ -21,7 +21,9 @@ Decoder, normatively (all values unsigned 32-bit, ``byte()`` reads the next byte
 Probabilities start at 2048.  Reading past the end of the coded bytes is an error.
 
 Encoder and decoder state live in small numpy arrays so that the numba kernels of other
-stages can code bits inline; ``BitEncoder``/``BitDecoder`` wrap them for Python callers.
+stages can code bits directly; ``BitEncoder``/``BitDecoder`` wrap them for Python callers.
+(Numba's cache does not see changes to this file from the kernels that call it: after
+editing it, delete ``meshseq_format/__pycache__``.)
 """
 
 from __future__ import annotations
@@ -59,7 +61,7 @@ def new_encoder_state() -> np.ndarray:
     return state
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _shift_low(state, out):
     low = state[E_LOW]
     if low < np.uint64(0xFF000000) or low >= np.uint64(1 << 32):
@@ -78,7 +80,7 @@ def _shift_low(state, out):
     state[E_LOW] = (low & np.uint64(0x00FFFFFF)) << np.uint64(8)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def encode_bit(state, out, probs, index, bit):
     """Code ``bit`` with the adaptive probability ``probs[index]``."""
     p = np.uint64(probs[index])
@@ -96,7 +98,7 @@ def encode_bit(state, out, probs, index, bit):
         _shift_low(state, out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def encode_direct(state, out, value, nbits):
     """Code the ``nbits`` low bits of ``value``, most significant first, at probability 1/2."""
     for i in range(nbits - 1, -1, -1):
@@ -125,7 +127,7 @@ def new_decoder_state(data: np.ndarray) -> np.ndarray:
     return state
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _normalise(state, data):
     while state[D_RANGE] < np.uint64(TOP):
         state[D_RANGE] = state[D_RANGE] << np.uint64(8)
@@ -139,7 +141,7 @@ def _normalise(state, data):
         state[D_CODE] = ((state[D_CODE] << np.uint64(8)) | byte) & np.uint64(MASK32)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def decode_bit(state, data, probs, index):
     p = np.uint64(probs[index])
     rng = state[D_RANGE]
@@ -157,7 +159,7 @@ def decode_bit(state, data, probs, index):
     return bit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def decode_direct(state, data, nbits):
     value = 0
     for _ in range(nbits):
@@ -181,7 +183,7 @@ def _cost_table() -> np.ndarray:
 COST_OF_ZERO = _cost_table()
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def bit_cost(probs, index, bit, cost_of_zero):
     """Estimated cost of ``bit`` and the same adaptation as ``encode_bit``, without output."""
     p = probs[index]
