@@ -1,0 +1,475 @@
+"""Residual coding: round trips, a decoder written from the spec text, costs, limits, hostile data.
+
+The truth here is independent of the numba kernels: decode(encode(x)) == x, a plain
+Python decoder that follows spec/draft/residuals.md and spec section 7 line by line,
+hand-worked table entries and probabilities, and the order-0 entropy as a baseline.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from meshseq_format.errors import CorruptStreamError, EncodingError
+from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs
+from meshseq_format.residuals import (INTER, INTRA, MAX_MAGNITUDE, ResidualModel, decode_residuals,
+                                      encode_residuals, residuals_cost)
+
+LIMIT = 2 ** 47
+
+# Table layout as the spec writes it (8.1): offsets of ZERO, SIGN, PREFIX, MANTISSA and the size.
+ZERO, SIGN, PREFIX, MANTISSA, TABLE = 0, 50, 155, 2555, 2699
+
+
+# ------------------------------------------------------------------ fixtures
+
+def random_neighbours(n: int, rng: np.random.Generator, max_k: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """CSR of up to max_k distinct earlier ranks per rank, ascending."""
+    rows = []
+    for j in range(n):
+        k = int(rng.integers(0, min(j, max_k) + 1))
+        rows.append(np.sort(rng.choice(j, size=k, replace=False)) if k else np.zeros(0, np.int64))
+    indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    indices = np.concatenate(rows).astype(np.int64) if indptr[-1] else np.zeros(0, np.int64)
+    return indptr, indices
+
+
+def grid_neighbours(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Earlier neighbours on an n x n grid triangulated along one diagonal, row-major ranks."""
+    rows = []
+    for y in range(n):
+        for x in range(n):
+            nb = []
+            if y > 0:
+                nb.append((y - 1) * n + x)
+                if x + 1 < n:
+                    nb.append((y - 1) * n + x + 1)
+            if x > 0:
+                nb.append(y * n + x - 1)
+            rows.append(sorted(nb))
+    indptr = np.concatenate([[0], np.cumsum([len(r) for r in rows])]).astype(np.int64)
+    return indptr, np.array([u for r in rows for u in r], dtype=np.int64)
+
+
+def mean_prediction(values: np.ndarray, indptr: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """floor(mean of the earlier neighbours' values + 1/2) per rank (0 without neighbours)."""
+    k = np.diff(indptr)
+    sums = np.zeros_like(values)
+    np.add.at(sums, np.repeat(np.arange(len(k)), k), values[indices])
+    kk = np.maximum(k, 1)[:, None]
+    return np.where(k[:, None] > 0, (2 * sums + kk) // (2 * kk), 0)
+
+
+def smooth_motion_residuals(n: int = 24, frames: int = 16) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    """Stage-1 residuals of a waving grid quantised to 12 bits (like samba's, but synthetic)."""
+    indptr, indices = grid_neighbours(n)
+    u, v = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    u, v = u.ravel(), v.ravel()
+    t = np.arange(frames)[:, None]
+    pos = np.stack([u + 0.01 * np.sin(3 * v + 0.2 * t),
+                    v + 0.01 * np.cos(2 * u + 0.15 * t),
+                    0.05 * np.sin(6 * u + 0.3 * t) * np.cos(4 * v - 0.1 * t)], axis=-1)
+    step = 1.0 / (2 ** 12 - 1)
+    q = np.floor(pos / step + 0.5).astype(np.int64)
+    motion = np.diff(q, axis=0)
+    residuals = [m - mean_prediction(m, indptr, indices) for m in motion]
+    return residuals, indptr, indices
+
+
+def encode_frames(frames, kinds, indptr, indices) -> bytes:
+    enc = BitEncoder()
+    model = ResidualModel()
+    prev = {INTRA: np.zeros_like(frames[0]), INTER: np.zeros_like(frames[0])}
+    for r, kind in zip(frames, kinds):
+        encode_residuals(enc, model, kind, r, indptr, indices, prev[kind])
+        prev[kind] = r
+    return enc.finish()
+
+
+def decode_frames(data, kinds, indptr, indices, n) -> list[np.ndarray]:
+    dec = BitDecoder(data)
+    model = ResidualModel()
+    prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
+    out = []
+    for kind in kinds:
+        r = decode_residuals(dec, model, kind, indptr, indices, prev[kind])
+        prev[kind] = r
+        out.append(r)
+    return out
+
+
+def mixed_magnitudes(shape, rng) -> np.ndarray:
+    """Zeros, +-1, +-2, powers of two and their neighbours up to 2^47, and random values."""
+    special = [0, 1, -1, 2, -2, 3, LIMIT, -LIMIT, LIMIT - 1, 1 - LIMIT]
+    special += [s * (2 ** e + d) for e in range(2, 47) for d in (-1, 0, 1) for s in (1, -1)]
+    special = np.array(special, dtype=np.int64)
+    picks = special[rng.integers(0, len(special), size=shape)]
+    small = rng.integers(-5, 6, size=shape)
+    return np.where(rng.random(shape) < 0.5, small, picks)
+
+
+# ------------------------------------------------------------- a decoder from the spec text
+
+class SpecRangeDecoder:
+    """Section 7 of the spec, transcribed."""
+
+    def __init__(self, data: bytes) -> None:
+        self.data, self.pos = data, 0
+        self.range = 0xFFFFFFFF
+        self.code = 0
+        for _ in range(4):
+            self.code = (self.code << 8) | self.byte()
+
+    def byte(self) -> int:
+        if self.pos >= len(self.data):
+            raise CorruptStreamError("spec decoder: past the end")
+        self.pos += 1
+        return self.data[self.pos - 1]
+
+    def normalise(self) -> None:
+        while self.range < 2 ** 24:
+            self.range = (self.range << 8) % 2 ** 32
+            self.code = ((self.code << 8) | self.byte()) % 2 ** 32
+
+    def bit(self, table: list[int], i: int) -> int:
+        bound = (self.range >> 12) * table[i]
+        if self.code < bound:
+            self.range = bound
+            table[i] += (4096 - table[i]) >> 5
+            b = 0
+        else:
+            self.code -= bound
+            self.range -= bound
+            table[i] -= table[i] >> 5
+            b = 1
+        self.normalise()
+        return b
+
+    def direct(self, n: int) -> int:
+        v = 0
+        for _ in range(n):
+            self.range >>= 1
+            b = 0
+            if self.code >= self.range:
+                self.code -= self.range
+                b = 1
+            v = (v << 1) | b
+            self.normalise()
+        return v
+
+
+def bitlength(x: int) -> int:
+    return x.bit_length()
+
+
+def sign(x: int) -> int:
+    return (x > 0) - (x < 0)
+
+
+def spec_contexts(j, axis, r, prev, indptr, indices):
+    """Spec 8.2."""
+    nbrs = [int(u) for u in indices[indptr[j]:indptr[j + 1]]]
+    k = len(nbrs)
+    s = sum(abs(r[u][axis]) for u in nbrs)
+    t = sum(r[u][axis] for u in nbrs)
+    u_ = sum(int(prev[u][axis]) for u in nbrs)
+    p = int(prev[j][axis])
+    if k == 0:
+        nb, sv = 9, 0
+    else:
+        nb = min(bitlength((4 * s) // k), 8)
+        sv = sign(t) * min(bitlength((2 * abs(t)) // k), 3)
+    pb = min(bitlength(abs(p)), 4)
+    return (nb * 5 + pb, sv, sign(p) * min(abs(p), 2), sign(u_), sign(sign(t) + sign(p)), min(pb, 2))
+
+
+def spec_component(dec, P, m, sv, pv, sp, lean, pc) -> int:
+    """Spec 8.3, decode_component."""
+    if dec.bit(P, ZERO + m) == 0:
+        return 0
+    neg = dec.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1)
+    s = 1 - 2 * neg
+    agree = s * lean + 1
+    n = 1
+    while dec.bit(P, PREFIX + (m * 3 + agree) * 16 + min(n - 1, 15)) == 1:
+        n += 1
+        if n > 48:
+            raise CorruptStreamError("spec decoder: prefix")
+    mag = 1
+    if n >= 2:
+        base = MANTISSA + (pc * 16 + min(n - 2, 15)) * 3
+        b1 = dec.bit(P, base + 0)
+        mag = 2 + b1
+        if n >= 3:
+            mag = 2 * mag + dec.bit(P, base + 1 + b1)
+            mag = mag * 2 ** (n - 3) + dec.direct(n - 3)
+    if mag > 2 ** 47:
+        raise CorruptStreamError("spec decoder: magnitude")
+    return s * mag
+
+
+def spec_residuals(dec, P, indptr, indices, prev) -> list[list[int]]:
+    n = len(indptr) - 1
+    r = [[0, 0, 0] for _ in range(n)]
+    for j in range(n):
+        ctx = [spec_contexts(j, a, r, prev, indptr, indices) for a in range(3)]
+        for a in range(3):
+            r[j][a] = spec_component(dec, P, *ctx[a])
+    return r
+
+
+def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same_tables():
+    rng = np.random.default_rng(7)
+    n = 40
+    indptr, indices = random_neighbours(n, rng)
+    kinds = [INTRA, INTER, INTER, INTRA, INTER]
+    frames = [mixed_magnitudes((n, 3), rng) for _ in kinds]
+    frames[1] = rng.integers(-3, 4, size=(n, 3))       # some frames of small values
+    frames[2] = frames[1] + rng.integers(-1, 2, size=(n, 3))
+    data = encode_frames(frames, kinds, indptr, indices)
+
+    dec = SpecRangeDecoder(data)
+    tables = {INTRA: [2048] * TABLE, INTER: [2048] * TABLE}
+    prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
+    for frame, kind in zip(frames, kinds):
+        got = np.array(spec_residuals(dec, tables[kind], indptr, indices, prev[kind]), dtype=np.int64)
+        assert np.array_equal(got, frame)
+        prev[kind] = got
+    assert dec.pos == len(data)
+
+    model = ResidualModel()                 # the library's tables after the same frames
+    bd = BitDecoder(data)
+    prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
+    for kind in kinds:
+        prev[kind] = decode_residuals(bd, model, kind, indptr, indices, prev[kind])
+    assert model.probs[INTRA].tolist() == tables[INTRA]
+    assert model.probs[INTER].tolist() == tables[INTER]
+
+
+# ------------------------------------------------------------------ round trips
+
+def test_round_trip_of_all_magnitudes_and_both_kinds_in_one_stream():
+    rng = np.random.default_rng(1)
+    n = 300
+    indptr, indices = random_neighbours(n, rng)
+    kinds = [INTRA, INTER, INTER, INTER, INTRA, INTER]
+    frames = [mixed_magnitudes((n, 3), rng) for _ in kinds]
+    frames[2][:] = 0
+    data = encode_frames(frames, kinds, indptr, indices)
+    for got, want in zip(decode_frames(data, kinds, indptr, indices, n), frames):
+        assert np.array_equal(got, want)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 12).flatmap(lambda n: st.tuples(
+    st.just(n),
+    st.lists(st.integers(-LIMIT, LIMIT), min_size=3 * n, max_size=3 * n),
+    st.lists(st.integers(-LIMIT, LIMIT), min_size=3 * n, max_size=3 * n),
+    st.integers(0, 2 ** 32))))
+def test_round_trip_of_arbitrary_values(case):
+    n, values, previous, seed = case
+    indptr, indices = random_neighbours(n, np.random.default_rng(seed))
+    r = np.array(values, dtype=np.int64).reshape(n, 3)
+    prev = np.array(previous, dtype=np.int64).reshape(n, 3)
+    enc = BitEncoder()
+    encode_residuals(enc, ResidualModel(), INTER, r, indptr, indices, prev)
+    got = decode_residuals(BitDecoder(enc.finish()), ResidualModel(), INTER, indptr, indices, prev)
+    assert np.array_equal(got, r)
+
+
+def order0_bits(frames: list[np.ndarray]) -> float:
+    """Static order-0 entropy of each axis, summed: what a context-free coder could reach."""
+    allr = np.concatenate(frames)
+    total = 0.0
+    for a in range(3):
+        _, counts = np.unique(allr[:, a], return_counts=True)
+        p = counts / counts.sum()
+        total -= float((counts * np.log2(p)).sum())
+    return total
+
+
+def test_smooth_motion_residuals_round_trip_and_beat_order0_entropy():
+    frames, indptr, indices = smooth_motion_residuals()
+    n = len(indptr) - 1
+    assert np.abs(np.concatenate(frames)).max() >= 2         # non-trivial data
+    kinds = [INTER] * len(frames)
+    data = encode_frames(frames, kinds, indptr, indices)
+    for got, want in zip(decode_frames(data, kinds, indptr, indices, n), frames):
+        assert np.array_equal(got, want)
+    assert 8 * len(data) < 0.95 * order0_bits(frames)
+
+
+def test_intra_and_inter_tables_are_independent():
+    """Coding an INTRA frame does not change what an INTER frame costs, and vice versa."""
+    frames, indptr, indices = smooth_motion_residuals(frames=3)
+    key = np.random.default_rng(3).integers(-300, 301, size=frames[0].shape)
+    zero = np.zeros_like(key)
+    model = ResidualModel()
+    inter_before = residuals_cost(model, INTER, frames[0], indptr, indices, zero)
+    intra_before = residuals_cost(model, INTRA, key, indptr, indices, zero)
+    encode_residuals(BitEncoder(), model, INTRA, key, indptr, indices, zero)
+    assert residuals_cost(model, INTER, frames[0], indptr, indices, zero) == inter_before
+    other = ResidualModel()
+    encode_residuals(BitEncoder(), other, INTER, frames[0], indptr, indices, zero)
+    assert residuals_cost(other, INTRA, key, indptr, indices, zero) == intra_before
+
+
+# ---------------------------------------------------------------- costs
+
+def test_hand_worked_cost_of_one_isolated_zero_vertex():
+    """K = 0 and prev = 0: all three zero flags use entry ZERO + 45 (nb = 9, pb = 0).
+
+    Its probability goes 2048 -> 2048 + 64 = 2112 -> 2112 + 62 = 2174, so the cost is
+    -log2(2048/4096) - log2(2112/4096) - log2(2174/4096) bits.
+    """
+    zero = np.zeros((1, 3), np.int64)
+    indptr, indices = np.array([0, 0]), np.zeros(0, np.int64)
+    want = -(math.log2(2048 / 4096) + math.log2(2112 / 4096) + math.log2(2174 / 4096))
+    got = residuals_cost(ResidualModel(), INTER, zero, indptr, indices, zero)
+    assert got == pytest.approx(want, rel=1e-12)
+
+
+def test_all_zero_frames_cost_far_less_than_one_bit_per_value():
+    n = 2000
+    indptr, indices = random_neighbours(n, np.random.default_rng(5))
+    zero = np.zeros((n, 3), np.int64)
+    enc = BitEncoder()
+    model = ResidualModel()
+    bits = 0.0
+    for _ in range(3):
+        bits += residuals_cost(model, INTER, zero, indptr, indices, zero)
+        encode_residuals(enc, model, INTER, zero, indptr, indices, zero)
+    assert bits < 0.02 * 3 * zero.size
+    assert 8 * len(enc.finish()) < 0.02 * 3 * zero.size + 64
+
+
+def test_cost_estimate_is_within_one_percent_of_the_coded_size():
+    frames, indptr, indices = smooth_motion_residuals()
+    enc = BitEncoder()
+    model = ResidualModel()
+    prev = np.zeros_like(frames[0])
+    estimate = 0.0
+    for r in frames:
+        estimate += residuals_cost(model, INTER, r, indptr, indices, prev)
+        encode_residuals(enc, model, INTER, r, indptr, indices, prev)
+        prev = r
+    actual = 8 * len(enc.finish())
+    assert abs(actual - estimate) < 0.01 * actual
+
+
+def test_cost_leaves_the_model_alone_and_copies_are_independent():
+    frames, indptr, indices = smooth_motion_residuals(frames=3)
+    model = ResidualModel()
+    before = model.probs.copy()
+    residuals_cost(model, INTER, frames[0], indptr, indices, np.zeros_like(frames[0]))
+    assert np.array_equal(model.probs, before)
+    twin = model.copy()
+    encode_residuals(BitEncoder(), twin, INTER, frames[0], indptr, indices, np.zeros_like(frames[0]))
+    assert np.array_equal(model.probs, before)
+    assert not np.array_equal(twin.probs, before)
+
+
+# ------------------------------------------------------------ hostile input
+
+def test_every_truncation_is_reported_as_corrupt():
+    frames, indptr, indices = smooth_motion_residuals(n=12, frames=4)
+    n = len(indptr) - 1
+    kinds = [INTER] * len(frames)
+    data = encode_frames(frames, kinds, indptr, indices)
+    for cut in range(len(data)):
+        with pytest.raises(CorruptStreamError):
+            decode_frames(data[:cut], kinds, indptr, indices, n)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.binary(min_size=0, max_size=200), st.integers(0, 2 ** 32))
+def test_garbage_decodes_to_valid_values_or_is_reported_as_corrupt(data, seed):
+    n = 30
+    indptr, indices = random_neighbours(n, np.random.default_rng(seed))
+    try:
+        out = decode_frames(data, [INTRA, INTER, INTER], indptr, indices, n)
+    except CorruptStreamError:
+        return
+    for r in out:
+        assert r.dtype == np.int64 and r.shape == (n, 3) and np.abs(r).max() <= MAX_MAGNITUDE
+
+
+def crafted_stream(mantissa_bits: list[int] | None, prefix_ones: int) -> bytes:
+    """One vertex, K = 0, prev = 0, x component only, coded by hand from the spec's entries.
+
+    m = 9 * 5 + 0 = 45; the sign entry is SIGN + ((0 + 3) * 5 + 0 + 2) * 3 + 0 + 1 = 102
+    (positive); lean = 0, so agree = 1 and the prefix entries are PREFIX + 136 * 16 + i.
+    """
+    enc = BitEncoder()
+    P = new_probs(TABLE)
+    enc.bit(P, ZERO + 45, 1)
+    enc.bit(P, SIGN + 52, 0)
+    for i in range(prefix_ones):
+        enc.bit(P, PREFIX + 136 * 16 + min(i, 15), 1)
+    if mantissa_bits is not None:
+        n = prefix_ones + 1
+        enc.bit(P, PREFIX + 136 * 16 + min(n - 1, 15), 0)
+        base = MANTISSA + min(n - 2, 15) * 3
+        enc.bit(P, base, mantissa_bits[0])
+        enc.bit(P, base + 1 + mantissa_bits[0], mantissa_bits[1])
+        enc.direct(int("".join(map(str, mantissa_bits[2:])), 2), n - 3)
+    for axis in range(2):                                    # y and z: zero, m = 45 too
+        enc.bit(P, ZERO + 45, 0)
+    return enc.finish()
+
+
+def decode_one(data: bytes) -> np.ndarray:
+    zero = np.zeros((1, 3), np.int64)
+    indptr, indices = np.array([0, 0]), np.zeros(0, np.int64)
+    return decode_residuals(BitDecoder(data), ResidualModel(), INTER, indptr, indices, zero)
+
+
+def test_hand_crafted_largest_magnitude_decodes():
+    assert decode_one(crafted_stream([0] * 47, 47)).tolist() == [[LIMIT, 0, 0]]
+
+
+def test_hand_crafted_magnitude_above_the_limit_is_corrupt():
+    with pytest.raises(CorruptStreamError):
+        decode_one(crafted_stream([0] * 46 + [1], 47))
+
+
+def test_hand_crafted_prefix_longer_than_48_is_corrupt():
+    with pytest.raises(CorruptStreamError):
+        decode_one(crafted_stream(None, 48) + bytes(64))
+
+
+def test_values_beyond_the_limit_and_non_integers_are_encoding_errors():
+    indptr, indices = np.array([0, 0]), np.zeros(0, np.int64)
+    zero = np.zeros((1, 3), np.int64)
+    for bad in (LIMIT + 1, -LIMIT - 1, np.iinfo(np.int64).min, np.iinfo(np.int64).max):
+        r = np.array([[0, bad, 0]], dtype=np.int64)
+        with pytest.raises(EncodingError):
+            encode_residuals(BitEncoder(), ResidualModel(), INTER, r, indptr, indices, zero)
+        with pytest.raises(EncodingError):
+            residuals_cost(ResidualModel(), INTER, r, indptr, indices, zero)
+        with pytest.raises(EncodingError):
+            encode_residuals(BitEncoder(), ResidualModel(), INTER, zero, indptr, indices, r)
+    huge = np.array([[0, 2 ** 64 - 1, 0]], dtype=np.uint64)
+    with pytest.raises(EncodingError):
+        encode_residuals(BitEncoder(), ResidualModel(), INTER, huge, indptr, indices, zero)
+    with pytest.raises(EncodingError):
+        encode_residuals(BitEncoder(), ResidualModel(), INTER, zero.astype(float), indptr, indices, zero)
+    with pytest.raises(EncodingError):
+        encode_residuals(BitEncoder(), ResidualModel(), 2, zero, indptr, indices, zero)
+
+
+def test_neighbour_lists_must_name_earlier_ranks():
+    indptr, indices = np.array([0, 0, 1]), np.array([1])      # rank 1 "after" itself
+    zero = np.zeros((2, 3), np.int64)
+    with pytest.raises(EncodingError):
+        encode_residuals(BitEncoder(), ResidualModel(), INTER, zero, indptr, indices, zero)
+    with pytest.raises(EncodingError):
+        residuals_cost(ResidualModel(), INTER, zero, indptr, indices, zero)
+    enc = BitEncoder()
+    encode_residuals(enc, ResidualModel(), INTER, zero, np.array([0, 0, 0]), np.zeros(0, np.int64), zero)
+    with pytest.raises(CorruptStreamError):
+        decode_residuals(BitDecoder(enc.finish()), ResidualModel(), INTER, indptr, indices, zero)
