@@ -16,7 +16,7 @@ is a flat array of ``TABLE_SIZE`` probabilities laid out as
     PREFIX_BASE   + (m * 3 + agree) * 16 + min(i - 1, 15)         agree 0..2, prefix step i >= 1
     MANTISSA_BASE + (pc * 16 + min(n - 2, 15)) * 3 + node - 1     pc 0..2, node 1..3
 
-with the context values defined in spec/draft/residuals.md (section 8.2).
+with the context values of the spec's section "Residual coding" (8.2).
 
 Each frame is coded by one numba kernel (encode, decode, cost) so no Python runs per value.
 """
