@@ -1,0 +1,275 @@
+"""Sections 1 (integers), 2 (container) and 3 (chunk payloads)."""
+
+import json
+import math
+import struct
+import zlib
+
+from .errors import ReferenceDecodeError, corrupt
+
+MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "META", "SEGM")
+
+
+class Reader:
+    """Section 1: ``u8``/``u16``/``u32``/``u64``/``f64``/``varuint``/``svarint``
+    on a byte string; reading past its end is corrupt."""
+
+    def __init__(self, data: bytes, what: str) -> None:
+        self.data = bytes(data)
+        self.pos = 0
+        self.what = what
+
+    def take(self, n: int) -> bytes:
+        if self.pos + n > len(self.data):
+            raise corrupt(f"{self.what} is truncated")
+        b = self.data[self.pos:self.pos + n]
+        self.pos += n
+        return b
+
+    def u8(self) -> int:
+        return self.take(1)[0]
+
+    def u16(self) -> int:
+        return int.from_bytes(self.take(2), "little")
+
+    def u32(self) -> int:
+        return int.from_bytes(self.take(4), "little")
+
+    def u64(self) -> int:
+        return int.from_bytes(self.take(8), "little")
+
+    def f64(self) -> float:
+        return struct.unpack("<d", self.take(8))[0]
+
+    def varuint(self) -> int:
+        """Section 1: unsigned LEB128, at most 10 bytes."""
+        value = 0
+        for i in range(10):
+            b = self.u8()
+            value |= (b & 0x7F) << (7 * i)
+            if not b & 0x80:
+                return value
+        raise corrupt(f"{self.what}: varuint longer than 10 bytes")
+
+    def svarint(self) -> int:
+        """Section 1: zig-zag mapped varuint."""
+        z = self.varuint()
+        return z >> 1 if z % 2 == 0 else -((z + 1) >> 1)
+
+    def at_end(self) -> bool:
+        return self.pos == len(self.data)
+
+
+def parse_container(data: bytes) -> list:
+    """Section 2: check the container; return the chunks as ``(type, flags, payload)``
+    in table order."""
+    if len(data) < 8 or data[:8] != MAGIC:
+        raise ReferenceDecodeError("not a meshseq stream (bad magic)", "not-a-stream")
+    rd = Reader(data, "container")
+    rd.take(8)
+    major = rd.u8()
+    rd.u8()          # minor: any 1.x is accepted (section 13)
+    rd.u16()         # flags: reserved, ignored
+    if major != 1:
+        raise ReferenceDecodeError(f"unsupported major version {major}", "unsupported")
+    chunk_count = rd.u32()
+    if not 1 <= chunk_count <= 1 << 20:
+        raise corrupt("chunk count out of range")
+    if 16 + 28 * chunk_count + 4 > len(data):
+        raise corrupt("chunk table is truncated")
+    entries = []
+    for _ in range(chunk_count):
+        ctype = rd.take(4)
+        cflags = rd.u32()
+        offset = rd.u64()
+        length = rd.u64()
+        crc = rd.u32()
+        entries.append((ctype, cflags, offset, length, crc))
+    table_end = rd.pos
+    table_crc = rd.u32()
+    if zlib.crc32(data[:table_end]) != table_crc:
+        raise corrupt("chunk table CRC mismatch")
+    expected = rd.pos
+    chunks = []
+    for ctype, cflags, offset, length, crc in entries:
+        if offset != expected or offset + length > len(data):
+            raise corrupt("chunk payloads are not contiguous")
+        payload = data[offset:offset + length]
+        if zlib.crc32(payload) != crc:
+            raise corrupt("chunk payload CRC mismatch")
+        expected = offset + length
+        try:
+            name = ctype.decode("ascii")
+        except UnicodeDecodeError:
+            name = None
+        if name not in KNOWN:
+            if cflags & 1:
+                raise ReferenceDecodeError(f"unknown REQUIRED chunk {ctype!r}", "unsupported")
+            continue
+        chunks.append((name, cflags, payload))
+    if expected != len(data):
+        raise corrupt("bytes after the last chunk payload")
+    return chunks
+
+
+def check_chunk_set(chunks: list) -> dict:
+    """Section 3: exactly one HEAD, CONN, PRED, FIDX; at most one META; SEGM in order."""
+    single = {}
+    segms = []
+    for name, _flags, payload in chunks:
+        if name == "SEGM":
+            segms.append(payload)
+        elif name in single:
+            raise corrupt(f"more than one {name} chunk")
+        else:
+            single[name] = payload
+    for name in ("HEAD", "CONN", "PRED", "FIDX"):
+        if name not in single:
+            raise corrupt(f"no {name} chunk")
+    single["SEGM"] = segms
+    return single
+
+
+def finite(x: float) -> bool:
+    return math.isfinite(x)
+
+
+def read_head(payload: bytes) -> dict:
+    """Section 3.1: HEAD."""
+    rd = Reader(payload, "HEAD")
+    h = {}
+    h["n_vertices"] = rd.varuint()
+    h["n_faces"] = rd.varuint()
+    h["n_frames"] = rd.varuint()
+    h["bits"] = rd.u8()
+    h["origin"] = (rd.f64(), rd.f64(), rd.f64())
+    h["step"] = rd.f64()
+    h["time_mode"] = rd.u8()
+    if not 1 <= h["n_vertices"] <= 1 << 26:
+        raise corrupt("n_vertices out of range")
+    if not 0 <= h["n_faces"] <= 1 << 27:
+        raise corrupt("n_faces out of range")
+    if not 1 <= h["n_frames"] <= 1 << 24:
+        raise corrupt("n_frames out of range")
+    if not 6 <= h["bits"] <= 16:
+        raise corrupt("bits out of range")
+    if not all(finite(o) for o in h["origin"]):
+        raise corrupt("origin not finite")
+    step = h["step"]
+    if not (finite(step) and step > 0
+            and max(abs(o) for o in h["origin"]) + 2.0 ** 30 * step <= 3.4028234663852886e38):
+        raise corrupt("step out of range")
+    if h["time_mode"] == 0:
+        fps = rd.f64()
+        if not (finite(fps) and fps > 0):
+            raise corrupt("fps out of range")
+        h["fps"] = fps
+        h["times"] = None
+    elif h["time_mode"] == 1:
+        times = [rd.f64() for _ in range(h["n_frames"])]
+        if not all(finite(t) for t in times) or any(b <= a for a, b in zip(times, times[1:])):
+            raise corrupt("times not finite and strictly increasing")
+        h["fps"] = None
+        h["times"] = times
+    else:
+        raise corrupt("time_mode out of range")
+    h["keyframe_interval"] = rd.varuint()
+    if not rd.at_end():
+        raise corrupt("HEAD has bytes after its last field")
+    return h
+
+
+def read_pred(payload: bytes, n_vertices: int) -> tuple:
+    """Section 3.3: PRED; returns ``(P, {key: [weights]})``."""
+    rd = Reader(payload, "PRED")
+    P = rd.u8()
+    if P != 12:
+        raise corrupt("weight_bits is not 12")
+    n_patterns = rd.varuint()
+    if n_patterns > n_vertices:
+        raise corrupt("n_patterns out of range")
+    table = {}
+    last = -1
+    for _ in range(n_patterns):
+        k = rd.varuint()
+        if not 1 <= k <= 8:
+            raise corrupt("pattern k out of range")
+        mask = rd.varuint()
+        if not 0 <= mask <= (1 << (k * (k - 1) // 2)) - 1:
+            raise corrupt("pattern mask out of range")
+        weights = [rd.svarint() for _ in range(k)]
+        if any(abs(w) > (1 << 15) - 1 for w in weights):
+            raise corrupt("weight out of range")
+        key = k << 28 | mask
+        if key <= last:
+            raise corrupt("pattern keys not strictly increasing")
+        last = key
+        table[key] = weights
+    if not rd.at_end():
+        raise corrupt("PRED has bytes after its last field")
+    return P, table
+
+
+def read_fidx(payload: bytes, n_frames: int) -> list:
+    """Section 3.4: FIDX; returns ``first_frame`` per segment."""
+    rd = Reader(payload, "FIDX")
+    n_segments = rd.varuint()
+    if not 1 <= n_segments <= n_frames:
+        raise corrupt("n_segments out of range")
+    firsts = []
+    for s in range(n_segments):
+        f = rd.varuint()
+        if (s == 0 and f != 0) or (s > 0 and f <= firsts[-1]) or f >= n_frames:
+            raise corrupt("segment first_frame out of order or range")
+        firsts.append(f)
+    if not rd.at_end():
+        raise corrupt("FIDX has bytes after its last field")
+    return firsts
+
+
+def read_meta(payload: bytes, n_vertices: int, n_faces: int) -> dict:
+    """Section 3.5: META, a UTF-8 JSON object; returns ``{"name", "submeshes"}`` with
+    the defaults filled in."""
+    try:
+        meta = json.loads(payload.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError):
+        raise corrupt("META is not UTF-8 JSON") from None
+    if not isinstance(meta, dict):
+        raise corrupt("META is not a JSON object")
+    name = meta.get("name", "")
+    subs = meta.get("submeshes", [])
+    if not isinstance(name, str) or not isinstance(subs, list):
+        raise corrupt("META name or submeshes of the wrong type")
+    required = ("name", "vertex_start", "vertex_count", "face_start", "face_count")
+    defaults = {"mesh_name": "", "primitive": 0}
+    out = []
+    for sub in subs:
+        if not isinstance(sub, dict):
+            raise corrupt("META sub-mesh is not an object")
+        if any(k not in sub for k in required) or any(k not in required and k not in defaults for k in sub):
+            raise corrupt("META sub-mesh lacks a field or has an unknown one")
+        entry = dict(defaults)
+        entry.update(sub)
+        ints = ("primitive", "vertex_start", "vertex_count", "face_start", "face_count")
+        if (not isinstance(entry["name"], str) or not isinstance(entry["mesh_name"], str)
+                or any(type(entry[k]) is not int for k in ints)):
+            raise corrupt("META sub-mesh field of the wrong type")
+        if (min(entry[k] for k in ints[1:]) < 0 or entry["vertex_start"] + entry["vertex_count"] > n_vertices
+                or entry["face_start"] + entry["face_count"] > n_faces):
+            raise corrupt("META sub-mesh range outside the sequence")
+        out.append(entry)
+    return {"name": name, "submeshes": out}
+
+
+def read_segm(payload: bytes, first: int, count: int) -> tuple:
+    """Section 3.6: SEGM; returns ``(modes, coded)``."""
+    rd = Reader(payload, "SEGM")
+    if rd.varuint() != first:
+        raise corrupt("SEGM first_frame differs from FIDX")
+    if rd.varuint() != count:
+        raise corrupt("SEGM frame_count differs from FIDX")
+    modes = list(rd.take(count - 1))
+    if any(m > 2 for m in modes):
+        raise corrupt("error-prediction mode out of range")
+    return modes, rd.data[rd.pos:]

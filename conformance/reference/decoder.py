@@ -1,0 +1,79 @@
+"""Section 11: the decoding process, and the limits of section 12."""
+
+import numpy as np
+
+from .connectivity import decode_connectivity
+from .container import check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm
+from .errors import ReferenceDecodeError, corrupt
+from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
+from .rangecoder import RangeDecoder
+
+
+def dequantise(q: tuple, origin: tuple, step: float) -> tuple:
+    """Section 4: ``float32(origin + q * step)``, evaluated in binary64."""
+    return tuple(np.float32(origin[a] + float(q[a]) * step) for a in range(3))
+
+
+def output_frame(q: list, order: list, origin: tuple, step: float) -> tuple:
+    """Section 11, "output frame from q": ``out[order[j]] = q[j]`` (grid and float32)."""
+    V = len(order)
+    grid = [None] * V
+    for j in range(V):
+        grid[order[j]] = q[j]
+    return grid, [dequantise(g, origin, step) for g in grid]
+
+
+def check_limits(data: bytes, head: dict, conn: bytes) -> None:
+    """Section 12: limits checked before decoding what the fields announce."""
+    V, F, T = head["n_vertices"], head["n_faces"], head["n_frames"]
+    if F > 4096 * (len(conn) + 64):
+        raise ReferenceDecodeError("face count exceeds 4096 x (CONN length + 64)", "limit")
+    if V * T > 4096 * len(data):
+        raise ReferenceDecodeError("vertices x frames exceeds 4096 x stream length", "limit")
+
+
+def decode(data: bytes) -> dict:
+    """Section 11, ``decode(stream)``.
+
+    Returns a dict with ``faces`` (list of index triples, output order), ``grid_frames``
+    (per frame, a list of ``(x, y, z)`` int triples in index order), ``float_frames``
+    (the same as ``numpy.float32`` triples), ``order``, ``header``, ``meta`` and
+    ``segment_starts``.  Raises ``ReferenceDecodeError``.
+    """
+    data = bytes(data)
+    chunks = check_chunk_set(parse_container(data))
+    head = read_head(chunks["HEAD"])
+    V, F, n_frames = head["n_vertices"], head["n_faces"], head["n_frames"]
+    check_limits(data, head, chunks["CONN"])
+    faces, order = decode_connectivity(chunks["CONN"], V, F)
+    topo = Topology(faces, order)
+    P, weights = read_pred(chunks["PRED"], V)
+    firsts = read_fidx(chunks["FIDX"], n_frames)
+    meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
+    segms = chunks["SEGM"]
+    if len(segms) != len(firsts):
+        raise corrupt("SEGM chunk count differs from FIDX")
+    origin, step = head["origin"], head["step"]
+    grid_frames, float_frames = [], []
+    zero = [(0, 0, 0)] * V
+    for s, payload in enumerate(segms):
+        first = firsts[s]
+        count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
+        if V * count > 4096 * (len(payload) + 64):
+            raise ReferenceDecodeError("segment vertices x frames exceeds 4096 x (SEGM length + 64)", "limit")
+        modes, coded = read_segm(payload, first, count)
+        rc = RangeDecoder(coded)
+        tables = new_tables()
+        r = residuals(rc, tables, INTRA, zero, topo)
+        q = intra(r, topo)
+        for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
+            out.append(frame)
+        e_prev, r_prev = zero, zero
+        for i in range(1, count):
+            r = residuals(rc, tables, INTER, r_prev, topo)
+            q, e = inter(r, modes[i - 1], q, e_prev, topo, P, weights)
+            for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
+                out.append(frame)
+            e_prev, r_prev = e, r
+    return {"faces": faces, "grid_frames": grid_frames, "float_frames": float_frames, "order": order,
+            "header": head, "meta": meta, "segment_starts": firsts}
