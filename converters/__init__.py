@@ -15,13 +15,15 @@ from collections.abc import Callable
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.model import MeshSequence
 
-from . import npz, obj
+from . import gltf, npz, obj
 
 Progress = obj.Progress
 
 _READERS: dict[str, Callable[..., MeshSequence]] = {
     ".npz": npz.load,
     ".obj": obj.load,
+    ".gltf": gltf.load,
+    ".glb": gltf.load,
     **dict.fromkeys(obj.ARCHIVE_SUFFIXES, obj.load),
 }
 _WRITERS: dict[str, Callable[..., None]] = {

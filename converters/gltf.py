@@ -1,0 +1,680 @@
+"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``).
+
+The triangle primitives of the default scene (or scene 0), in depth-first node order,
+become one ``MeshSequence`` with a sub-mesh per primitive instance.  Every frame is the
+evaluated pose of one animation: morph targets (POSITION deltas; weights from the mesh,
+the node and animated ``weights`` channels), then skinning (joint world matrices times
+inverse bind matrices, over every JOINTS_n/WEIGHTS_n set), or for unskinned meshes the
+node's (animated) world transform.
+
+Frame ``i`` lies at ``t_start + i / fps`` over the chosen animation's time range, with
+``floor(duration * fps + 1e-9) + 1`` frames; without animations there is one frame at
+t = 0.  Samplers: STEP, LINEAR (slerp for rotations) and CUBICSPLINE (Hermite, tangents
+scaled by the key interval), clamped outside the key range.
+
+The container and every accessor are checked (bounds against buffer views and buffers,
+index ranges); a malformed file raises ``InputFormatError`` naming the file.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import json
+import math
+import os
+import struct
+import urllib.parse
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
+from meshseq_format.model import MeshSequence, SubMesh
+
+Progress = Callable[[int, int], None]
+
+_GLB_MAGIC = b"glTF"
+_CHUNK_JSON = 0x4E4F534A
+_CHUNK_BIN = 0x004E4942
+
+_COMPONENT_DTYPES = {
+    5120: np.dtype("<i1"), 5121: np.dtype("<u1"), 5122: np.dtype("<i2"),
+    5123: np.dtype("<u2"), 5125: np.dtype("<u4"), 5126: np.dtype("<f4"),
+}
+# Divisors for normalised integers (glTF 2.0 section 3.11 / KHR_mesh_quantization).
+_NORMALISE = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
+_TYPE_SHAPES = {
+    "SCALAR": (1, 1), "VEC2": (2, 1), "VEC3": (3, 1), "VEC4": (4, 1),
+    "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4),
+}
+_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
+# Required extensions without which the geometry cannot be read correctly.
+_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+
+
+def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
+         node: str | None = None, space: str = "world", progress: Progress | None = None) -> MeshSequence:
+    """Read a glTF 2.0 file as a mesh sequence.
+
+    fps: sampling rate (None means 30).
+    animation: name or index of the animation to sample; default the first.
+    node: name of the one node whose mesh to read; default every mesh of the scene.
+    space: "world" (node and joint transforms applied) or "local" (the mesh's own
+        coordinates: morphing, and skinning expressed relative to the mesh node).
+    progress: ``progress(done, total)`` is called as frames are evaluated.
+    """
+    source = os.fspath(path)
+    if fps is None:
+        fps = 30.0
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
+        raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
+    if space not in ("world", "local"):
+        raise InvalidOptionsError(f"space must be 'world' or 'local', got {space!r}")
+    doc = _Document(source)
+    try:
+        return doc.sequence(float(fps), animation, node, space, progress)
+    except InvalidSequenceError as err:
+        raise InputFormatError(f"{source}: {err}") from err
+    except (TypeError, ValueError, KeyError, AttributeError, IndexError) as err:
+        # a field of the wrong JSON type somewhere (e.g. a string where a list belongs)
+        raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
+
+
+# --------------------------------------------------------------------------- container
+
+
+def _read_container(source: str) -> tuple[dict, bytes | None]:
+    try:
+        data = Path(source).read_bytes()
+    except FileNotFoundError as err:
+        raise InputFormatError(f"{source}: no such file") from err
+    except OSError as err:
+        raise InputFormatError(f"{source}: cannot read ({err})") from err
+    binary = None
+    if data[:4] == _GLB_MAGIC:
+        if len(data) < 12:
+            raise InputFormatError(f"{source}: truncated GLB header ({len(data)} bytes)")
+        version, length = struct.unpack_from("<II", data, 4)
+        if version != 2:
+            raise InputFormatError(f"{source}: GLB version {version}, only version 2 is supported")
+        if length > len(data):
+            raise InputFormatError(f"{source}: truncated GLB: header says {length} bytes, file has {len(data)}")
+        if length < 20:
+            raise InputFormatError(f"{source}: GLB of {length} bytes has no JSON chunk")
+        chunks = []
+        offset = 12
+        while offset < length:
+            if offset + 8 > length:
+                raise InputFormatError(f"{source}: truncated GLB chunk header at byte {offset}")
+            size, kind = struct.unpack_from("<II", data, offset)
+            if offset + 8 + size > length:
+                raise InputFormatError(f"{source}: truncated GLB: chunk at byte {offset} needs {size} bytes, "
+                                       f"{length - offset - 8} remain")
+            chunks.append((kind, data[offset + 8:offset + 8 + size]))
+            offset += 8 + size
+        if not chunks or chunks[0][0] != _CHUNK_JSON:
+            raise InputFormatError(f"{source}: the first GLB chunk is not JSON")
+        text = chunks[0][1]
+        if len(chunks) > 1 and chunks[1][0] == _CHUNK_BIN:
+            binary = chunks[1][1]
+    else:
+        text = data
+    try:
+        parsed = json.loads(text.decode("utf-8").rstrip(" \x00"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise InputFormatError(f"{source}: not valid glTF JSON ({err})") from err
+    if not isinstance(parsed, dict):
+        raise InputFormatError(f"{source}: glTF JSON must be an object, got {type(parsed).__name__}")
+    version = str((parsed.get("asset") or {}).get("version", ""))
+    if not version.startswith("2."):
+        raise InputFormatError(f"{source}: glTF asset version {version or '(missing)'}, only 2.x is supported")
+    return parsed, binary
+
+
+def _get(obj, key, default=None):
+    """An attribute of a pygltflib object (or a key of a plain dict)."""
+    if obj is None:
+        return default
+    if isinstance(obj, dict):
+        value = obj.get(key, default)
+    else:
+        value = getattr(obj, key, default)
+    return default if value is None else value
+
+
+def _quat_matrix(q: np.ndarray) -> np.ndarray:
+    """(..., 4) quaternions (x, y, z, w) -> (..., 3, 3) rotation matrices (normalised first)."""
+    q = _normalise(q)
+    x, y, z, w = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    m = np.empty(q.shape[:-1] + (3, 3))
+    m[..., 0, 0] = 1 - 2 * (y * y + z * z)
+    m[..., 0, 1] = 2 * (x * y - z * w)
+    m[..., 0, 2] = 2 * (x * z + y * w)
+    m[..., 1, 0] = 2 * (x * y + z * w)
+    m[..., 1, 1] = 1 - 2 * (x * x + z * z)
+    m[..., 1, 2] = 2 * (y * z - x * w)
+    m[..., 2, 0] = 2 * (x * z - y * w)
+    m[..., 2, 1] = 2 * (y * z + x * w)
+    m[..., 2, 2] = 1 - 2 * (x * x + y * y)
+    return m
+
+
+def _normalise(q: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(q, axis=-1, keepdims=True)
+    return np.where(norm > 0, q / np.where(norm > 0, norm, 1), np.array([0.0, 0.0, 0.0, 1.0]))
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Shortest-path spherical interpolation of (N, 4) unit quaternions, u (N,)."""
+    a, b = _normalise(a), _normalise(b)
+    dot = np.sum(a * b, axis=-1)
+    b = np.where(dot[:, None] < 0, -b, b)
+    dot = np.abs(dot)
+    u = u[:, None]
+    close = dot > 0.9995
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))[:, None]
+    sin = np.sin(theta)
+    safe = np.where(close[:, None], 1.0, sin)
+    wa = np.where(close[:, None], 1 - u, np.sin((1 - u) * theta) / safe)
+    wb = np.where(close[:, None], u, np.sin(u * theta) / safe)
+    return _normalise(wa * a + wb * b)
+
+
+def sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolation: str,
+           rotation: bool = False) -> np.ndarray:
+    """Evaluate a glTF sampler at ``times``: keys (n,), values (n, k) or, for
+    CUBICSPLINE, (3n, k) as (in-tangent, value, out-tangent) triples.  Returns (len(times), k)."""
+    times = np.asarray(times, dtype=np.float64)
+    n = len(keys)
+    cubic = interpolation == "CUBICSPLINE"
+    if cubic:
+        triples = values.reshape(n, 3, -1)
+        in_tan, points, out_tan = triples[:, 0], triples[:, 1], triples[:, 2]
+    else:
+        points = values
+    if n == 1:
+        out = np.repeat(points[:1], len(times), axis=0)
+        return _normalise(out) if rotation else out
+    t = np.clip(times, keys[0], keys[-1])
+    if interpolation == "STEP":
+        idx = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, n - 1)
+        out = points[idx]
+        return _normalise(out) if rotation else out
+    i = np.clip(np.searchsorted(keys, t, side="right") - 1, 0, n - 2)
+    dt = keys[i + 1] - keys[i]
+    u = np.where(dt > 0, (t - keys[i]) / np.where(dt > 0, dt, 1), 0.0)
+    if cubic:
+        s = u[:, None]
+        s2, s3 = s * s, s * s * s
+        out = ((2 * s3 - 3 * s2 + 1) * points[i] + (s3 - 2 * s2 + s) * dt[:, None] * out_tan[i]
+               + (-2 * s3 + 3 * s2) * points[i + 1] + (s3 - s2) * dt[:, None] * in_tan[i + 1])
+        return _normalise(out) if rotation else out
+    if rotation:
+        return _slerp(points[i], points[i + 1], u)
+    return points[i] + u[:, None] * (points[i + 1] - points[i])
+
+
+# --------------------------------------------------------------------------- document
+
+
+class _Document:
+    def __init__(self, source: str):
+        self.source = source
+        parsed, self.binary = _read_container(source)
+        self.raw = parsed  # pygltflib's Node has no ``weights``; read those from the JSON
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # dataclasses_json type notes
+                self.gltf = pygltflib.GLTF2.from_dict(parsed)
+        except Exception as err:  # pygltflib raises whatever its schema decoding hits
+            raise InputFormatError(f"{source}: malformed glTF document ({type(err).__name__}: {err})") from err
+        required = parsed.get("extensionsRequired") or []
+        unsupported = [e for e in required if e in _UNSUPPORTED_REQUIRED]
+        if unsupported:
+            raise self.fail(f"requires unsupported extension(s) {', '.join(unsupported)}")
+        if "EXT_mesh_gpu_instancing" in (parsed.get("extensionsUsed") or []):
+            warnings.warn(f"{source}: EXT_mesh_gpu_instancing is ignored (one copy per node)", stacklevel=3)
+        self._buffers: dict[int, bytes] = {}
+        self._accessors: dict[int, np.ndarray] = {}
+
+    def fail(self, message: str) -> InputFormatError:
+        return InputFormatError(f"{self.source}: {message}")
+
+    def item(self, kind: str, index) -> object:
+        items = getattr(self.gltf, kind) or []
+        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items):
+            raise self.fail(f"{kind}[{index}] does not exist ({len(items)} defined)")
+        return items[index]
+
+    # ----------------------------------------------------------------- buffers
+
+    def buffer(self, index: int) -> bytes:
+        if index in self._buffers:
+            return self._buffers[index]
+        buf = self.item("buffers", index)
+        uri = _get(buf, "uri")
+        if uri is None:
+            if self.binary is None:
+                raise self.fail(f"buffers[{index}] has no uri and the file has no GLB binary chunk")
+            data = self.binary
+        elif uri.startswith("data:"):
+            header, sep, payload = uri.partition(",")
+            if not sep or not header.endswith(";base64"):
+                raise self.fail(f"buffers[{index}]: only base64 data URIs are supported")
+            try:
+                data = base64.b64decode(payload, validate=False)
+            except (binascii.Error, ValueError) as err:
+                raise self.fail(f"buffers[{index}]: bad base64 data URI ({err})") from err
+        else:
+            target = Path(self.source).parent / urllib.parse.unquote(uri)
+            try:
+                data = target.read_bytes()
+            except OSError as err:
+                raise self.fail(f"buffers[{index}]: cannot read external buffer {uri!r} ({err})") from err
+        length = _get(buf, "byteLength", 0)
+        if not isinstance(length, int) or length < 0:
+            raise self.fail(f"buffers[{index}]: bad byteLength {length!r}")
+        if len(data) < length:
+            raise self.fail(f"buffers[{index}] holds {len(data)} bytes, byteLength says {length} (truncated?)")
+        self._buffers[index] = data
+        return data
+
+    def view(self, index: int) -> tuple[bytes, int, int, int | None]:
+        """(buffer data, view start, view length, byteStride) with the view checked."""
+        bv = self.item("bufferViews", index)
+        data = self.buffer(_get(bv, "buffer"))
+        start = _get(bv, "byteOffset", 0)
+        length = _get(bv, "byteLength")
+        if not isinstance(length, int) or not isinstance(start, int) or start < 0 or length < 0:
+            raise self.fail(f"bufferViews[{index}]: bad byteOffset/byteLength")
+        if start + length > len(data):
+            raise self.fail(f"bufferViews[{index}] spans bytes {start}..{start + length} "
+                            f"but its buffer has {len(data)}")
+        return data, start, length, _get(bv, "byteStride")
+
+    # ----------------------------------------------------------------- accessors
+
+    def _raw(self, label: str, view_index: int, offset: int, count: int, ctype: int, type_: str,
+             stride: int | None = None) -> np.ndarray:
+        """(count, rows*cols) array of raw components from a buffer view, bounds-checked."""
+        dtype = _COMPONENT_DTYPES[ctype]
+        rows, cols = _TYPE_SHAPES[type_]
+        size = dtype.itemsize
+        column_bytes = rows * size
+        if cols > 1:  # matrix columns start on 4-byte boundaries
+            column_bytes = (column_bytes + 3) // 4 * 4
+        element = column_bytes * cols if cols > 1 else rows * size
+        data, start, length, view_stride = self.view(view_index)
+        if stride is None:
+            stride = view_stride if view_stride else element
+        if not isinstance(offset, int) or offset < 0:
+            raise self.fail(f"{label}: bad byteOffset {offset!r}")
+        if stride < element:
+            raise self.fail(f"{label}: byteStride {stride} is smaller than the element size {element}")
+        if count and offset + (count - 1) * stride + element > length:
+            raise self.fail(f"{label}: {count} elements of {element} bytes (stride {stride}) from offset "
+                            f"{offset} overrun bufferViews[{view_index}] ({length} bytes)")
+        if count == 0:
+            return np.zeros((0, rows * cols), dtype=dtype)
+        base = np.frombuffer(data, dtype=np.uint8, count=length, offset=start)
+        columns = []
+        for c in range(cols):
+            columns.append(np.ndarray((count, rows), dtype=dtype, buffer=base.data,
+                                      offset=offset + c * column_bytes, strides=(stride, size)))
+        return np.concatenate(columns, axis=1) if cols > 1 else columns[0].copy()
+
+    def accessor(self, index: int) -> np.ndarray:
+        """Accessor ``index`` as (count, components) float64 (normalised ints mapped to [-1, 1]/[0, 1]),
+        or int64 for non-normalised integer accessors."""
+        if index in self._accessors:
+            return self._accessors[index]
+        acc = self.item("accessors", index)
+        label = f"accessors[{index}]"
+        ctype = _get(acc, "componentType")
+        type_ = _get(acc, "type")
+        count = _get(acc, "count")
+        if ctype not in _COMPONENT_DTYPES:
+            raise self.fail(f"{label}: unknown componentType {ctype!r}")
+        if type_ not in _TYPE_SHAPES:
+            raise self.fail(f"{label}: unknown type {type_!r}")
+        if not isinstance(count, int) or count < 0:
+            raise self.fail(f"{label}: bad count {count!r}")
+        rows, cols = _TYPE_SHAPES[type_]
+        normalized = bool(_get(acc, "normalized", False))
+        view = _get(acc, "bufferView")
+        if view is None:
+            raw = np.zeros((count, rows * cols), dtype=_COMPONENT_DTYPES[ctype])
+        else:
+            raw = self._raw(label, view, _get(acc, "byteOffset", 0), count, ctype, type_)
+        sparse = _get(acc, "sparse")
+        if sparse is not None:
+            raw = raw.copy()
+            n = _get(sparse, "count")
+            idx_info, val_info = _get(sparse, "indices"), _get(sparse, "values")
+            if not isinstance(n, int) or n < 1 or idx_info is None or val_info is None:
+                raise self.fail(f"{label}: malformed sparse block")
+            ictype = _get(idx_info, "componentType")
+            if ictype not in (5121, 5123, 5125):
+                raise self.fail(f"{label}: sparse indices componentType {ictype!r} is not unsigned")
+            indices = self._raw(f"{label}.sparse.indices", _get(idx_info, "bufferView"),
+                                _get(idx_info, "byteOffset", 0), n, ictype, "SCALAR",
+                                stride=_COMPONENT_DTYPES[ictype].itemsize)[:, 0].astype(np.int64)
+            rows_, cols_ = _TYPE_SHAPES[type_]
+            values = self._raw(f"{label}.sparse.values", _get(val_info, "bufferView"),
+                               _get(val_info, "byteOffset", 0), n, ctype, type_,
+                               stride=_element_size(ctype, type_))
+            if indices.size and (indices.min() < 0 or indices.max() >= count):
+                raise self.fail(f"{label}: sparse index {int(indices.max())} outside 0..{count - 1}")
+            raw[indices] = values
+        if ctype == 5126:
+            out = raw.astype(np.float64)
+        elif normalized:
+            out = np.maximum(raw.astype(np.float64) / _NORMALISE.get(ctype, 1.0), -1.0)
+            if ctype == 5125:
+                raise self.fail(f"{label}: normalized UNSIGNED_INT is not allowed")
+        else:
+            out = raw.astype(np.int64)
+        self._accessors[index] = out
+        return out
+
+    def floats(self, index: int, width: int, what: str) -> np.ndarray:
+        data = self.accessor(index)
+        if data.shape[1] != width:
+            raise self.fail(f"{what}: accessors[{index}] has {data.shape[1]} components, expected {width}")
+        return data.astype(np.float64)
+
+    # ----------------------------------------------------------------- scene graph
+
+    def scene_roots(self) -> list[int]:
+        scenes = self.gltf.scenes or []
+        chosen = self.gltf.scene if self.gltf.scene is not None else 0
+        if not scenes:
+            raise self.fail("the file has no scenes")
+        return list(_get(self.item("scenes", chosen), "nodes", []))
+
+    def parents(self) -> dict[int, int]:
+        parents: dict[int, int] = {}
+        for i, n in enumerate(self.gltf.nodes or []):
+            for c in _get(n, "children", []):
+                self.item("nodes", c)
+                if c in parents:
+                    raise self.fail(f"nodes[{c}] has two parents")
+                parents[c] = i
+        return parents
+
+    def depth_first(self, roots: list[int]) -> list[int]:
+        order, seen = [], set()
+        stack = list(reversed(roots))
+        while stack:
+            i = stack.pop()
+            if i in seen:
+                raise self.fail(f"nodes[{i}] appears twice in the scene hierarchy (cycle?)")
+            seen.add(i)
+            order.append(i)
+            stack.extend(reversed(_get(self.item("nodes", i), "children", [])))
+        return order
+
+    # ----------------------------------------------------------------- animation
+
+    def pick_animation(self, animation) -> int | None:
+        anims = self.gltf.animations or []
+        if animation is None:
+            return 0 if anims else None
+        if isinstance(animation, int) and not isinstance(animation, bool):
+            if not 0 <= animation < len(anims):
+                raise self.fail(f"no animation {animation} ({len(anims)} defined)")
+            return animation
+        names = [a.name for a in anims]
+        if animation not in names:
+            raise self.fail(f"no animation named {animation!r} (have: {', '.join(map(repr, names)) or 'none'})")
+        return names.index(animation)
+
+    def channels(self, index: int | None) -> list[tuple[int, str, np.ndarray, np.ndarray, str]]:
+        """(node, path, keys, values, interpolation) of each usable channel."""
+        if index is None:
+            return []
+        anim = self.gltf.animations[index]
+        samplers = _get(anim, "samplers", [])
+        out = []
+        for c, ch in enumerate(_get(anim, "channels", [])):
+            target = _get(ch, "target")
+            node, path = _get(target, "node"), _get(target, "path")
+            if node is None or path not in ("translation", "rotation", "scale", "weights"):
+                continue
+            self.item("nodes", node)
+            s = _get(ch, "sampler")
+            if not isinstance(s, int) or not 0 <= s < len(samplers):
+                raise self.fail(f"animations[{index}].channels[{c}]: sampler {s!r} does not exist")
+            sampler = samplers[s]
+            interpolation = _get(sampler, "interpolation", "LINEAR")
+            if interpolation not in ("LINEAR", "STEP", "CUBICSPLINE"):
+                raise self.fail(f"animations[{index}].samplers[{s}]: unknown interpolation {interpolation!r}")
+            keys = self.floats(_get(sampler, "input"), 1, f"animations[{index}].samplers[{s}].input")[:, 0]
+            if len(keys) == 0 or not np.all(np.isfinite(keys)) or np.any(np.diff(keys) < 0):
+                raise self.fail(f"animations[{index}].samplers[{s}]: input times must be finite, "
+                                f"non-empty and increasing")
+            values = self.accessor(_get(sampler, "output")).astype(np.float64)
+            per_key = 3 if interpolation == "CUBICSPLINE" else 1
+            if len(values) % (per_key * len(keys)):
+                raise self.fail(f"animations[{index}].samplers[{s}]: {len(values)} output values "
+                                f"do not match {len(keys)} keys")
+            width = {"translation": 3, "scale": 3, "rotation": 4}.get(path)
+            if path == "weights":
+                values = values.reshape(per_key * len(keys), -1)
+            elif values.shape[1] != width or len(values) != per_key * len(keys):
+                raise self.fail(f"animations[{index}].samplers[{s}]: output shape {values.shape} "
+                                f"does not fit {path}")
+            out.append((node, path, keys, values, interpolation))
+        return out
+
+    # ----------------------------------------------------------------- evaluation
+
+    def sequence(self, fps: float, animation, node_name: str | None, space: str,
+                 progress: Progress | None) -> MeshSequence:
+        nodes = self.gltf.nodes or []
+        parents = self.parents()
+        if node_name is not None:
+            matches = [i for i, n in enumerate(nodes) if n.name == node_name]
+            if not matches:
+                raise self.fail(f"no node named {node_name!r}")
+            if _get(nodes[matches[0]], "mesh") is None:
+                raise self.fail(f"node {node_name!r} has no mesh")
+            order = matches[:1]
+        else:
+            order = self.depth_first(self.scene_roots())
+        anim = self.pick_animation(animation)
+        channels = self.channels(anim)
+        if channels:
+            start = min(k[0] for _, _, k, _, _ in channels)
+            end = max(k[-1] for _, _, k, _, _ in channels)
+            count = math.floor((end - start) * fps + 1e-9) + 1
+            times = start + np.arange(count, dtype=np.float64) / fps
+        else:
+            start, times = 0.0, np.zeros(1)
+        n_frames = len(times)
+
+        # Per-node local TRS, animated where a channel targets it.
+        trs: dict[int, dict[str, np.ndarray]] = {}
+        node_weights: dict[int, np.ndarray] = {}
+        for target, path, keys, values, interpolation in channels:
+            if path == "weights":
+                node_weights[target] = sample(times, keys, values, interpolation)
+            else:
+                trs.setdefault(target, {})[path] = sample(times, keys, values, interpolation,
+                                                          rotation=path == "rotation")
+        world_cache: dict[int, np.ndarray] = {}
+
+        def local(i: int) -> np.ndarray:
+            n = nodes[i]
+            matrix = _get(n, "matrix")
+            if matrix is not None and i not in trs:
+                m = np.asarray(matrix, dtype=np.float64)
+                if m.shape != (16,):
+                    raise self.fail(f"nodes[{i}].matrix must have 16 numbers")
+                return np.broadcast_to(m.reshape(4, 4).T, (n_frames, 4, 4))
+            anim_ = trs.get(i, {})
+            t = anim_.get("translation", np.broadcast_to(np.asarray(_get(n, "translation", [0, 0, 0]), float),
+                                                         (n_frames, 3)))
+            r = anim_.get("rotation", np.broadcast_to(np.asarray(_get(n, "rotation", [0, 0, 0, 1]), float),
+                                                      (n_frames, 4)))
+            s = anim_.get("scale", np.broadcast_to(np.asarray(_get(n, "scale", [1, 1, 1]), float), (n_frames, 3)))
+            m = np.zeros((n_frames, 4, 4))
+            m[:, :3, :3] = _quat_matrix(np.asarray(r, float)) * np.asarray(s, float)[:, None, :]
+            m[:, :3, 3] = t
+            m[:, 3, 3] = 1
+            return m
+
+        def world(i: int, depth: int = 0) -> np.ndarray:
+            if i in world_cache:
+                return world_cache[i]
+            if depth > len(nodes):
+                raise self.fail("the node hierarchy has a cycle")
+            m = local(i)
+            if i in parents:
+                m = world(parents[i], depth + 1) @ m
+            world_cache[i] = m
+            return m
+
+        parts, faces, submeshes = [], [], []
+        v_total = f_total = 0
+        for i in order:
+            n = nodes[i]
+            mesh_index = _get(n, "mesh")
+            if mesh_index is None:
+                continue
+            mesh = self.item("meshes", mesh_index)
+            skin_index = _get(n, "skin")
+            for p, prim in enumerate(_get(mesh, "primitives", [])):
+                mode = _get(prim, "mode", _TRIANGLES)
+                label = f"meshes[{mesh_index}].primitives[{p}]"
+                if mode not in (_TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN):
+                    warnings.warn(f"{self.source}: {label} (node {n.name!r}) has mode {mode}, "
+                                  f"not triangles; skipped", stacklevel=4)
+                    continue
+                attrs = _get(prim, "attributes")
+                pos_index = _get(attrs, "POSITION")
+                if pos_index is None:
+                    warnings.warn(f"{self.source}: {label} has no POSITION; skipped", stacklevel=4)
+                    continue
+                base = self.floats(pos_index, 3, f"{label}.POSITION")
+                nv = len(base)
+                tri = self.triangles(prim, nv, mode, label)
+                pos = self.morph(prim, mesh, i, base, node_weights, n_frames, label)
+                if skin_index is not None:
+                    pos = self.skin(skin_index, prim, pos, nv, world, label)
+                    if space == "local":
+                        inv = np.linalg.inv(world(i))
+                        pos = np.einsum("tij,tvj->tvi", inv[:, :3, :3], pos) + inv[:, None, :3, 3]
+                elif space == "world":
+                    w = world(i)
+                    pos = np.einsum("tij,tvj->tvi", w[:, :3, :3], pos) + w[:, None, :3, 3]
+                parts.append(pos)
+                faces.append(tri + v_total)
+                submeshes.append(SubMesh(n.name or "", v_total, nv, f_total, len(tri), mesh.name or "", p))
+                v_total += nv
+                f_total += len(tri)
+        if not parts:
+            raise self.fail("no triangle primitives in the scene" if node_name is None
+                            else f"node {node_name!r} has no triangle primitives")
+        positions = np.concatenate(parts, axis=1)
+        if progress is not None:
+            progress(n_frames, n_frames)
+        name = Path(self.source).stem
+        seq_times = None if start == 0 else times
+        return MeshSequence(positions.astype(np.float32), np.concatenate(faces), fps=fps, times=seq_times,
+                            name=name, submeshes=tuple(submeshes))
+
+    def triangles(self, prim, nv: int, mode: int, label: str) -> np.ndarray:
+        index = _get(prim, "indices")
+        if index is None:
+            idx = np.arange(nv, dtype=np.int64)
+        else:
+            acc = self.accessor(index)
+            if acc.shape[1] != 1 or acc.dtype != np.int64:
+                raise self.fail(f"{label}: indices accessor {index} must be unsigned integer scalars")
+            idx = acc[:, 0]
+            if idx.size and (idx.min() < 0 or idx.max() >= nv):
+                raise self.fail(f"{label}: vertex index {int(idx.max())} outside 0..{nv - 1}")
+        if mode == _TRIANGLES:
+            if len(idx) % 3:
+                raise self.fail(f"{label}: {len(idx)} indices is not a multiple of 3")
+            return idx.reshape(-1, 3)
+        k = np.arange(max(len(idx) - 2, 0))
+        if mode == _TRIANGLE_STRIP:
+            odd = k % 2
+            return np.stack([idx[k], idx[k + 1 + odd], idx[k + 2 - odd]], axis=1)
+        return np.stack([idx[k + 1], idx[k + 2], np.full_like(k, idx[0] if len(idx) else 0)], axis=1)
+
+    def morph(self, prim, mesh, node: int, base: np.ndarray, node_weights: dict, n_frames: int,
+              label: str) -> np.ndarray:
+        targets = _get(prim, "targets", [])
+        pos = np.broadcast_to(base, (n_frames,) + base.shape)
+        if not targets:
+            return pos
+        m = len(targets)
+        raw_node = (self.raw.get("nodes") or [])[node]
+        weights = (raw_node.get("weights") if isinstance(raw_node, dict) else None) or _get(mesh, "weights") \
+            or [0.0] * m
+        weights = np.broadcast_to(np.asarray(weights, dtype=np.float64), (n_frames, len(weights)))
+        if node in node_weights:
+            weights = node_weights[node]
+        if weights.shape[1] != m:
+            raise self.fail(f"{label}: {m} morph targets but {weights.shape[1]} weights")
+        deltas = np.zeros((m,) + base.shape)
+        for j, target in enumerate(targets):
+            index = _get(target, "POSITION")
+            if index is not None:
+                d = self.floats(index, 3, f"{label}.targets[{j}].POSITION")
+                if len(d) != len(base):
+                    raise self.fail(f"{label}.targets[{j}]: {len(d)} deltas for {len(base)} vertices")
+                deltas[j] = d
+        return base[None] + np.einsum("tm,mvc->tvc", weights, deltas)
+
+    def skin(self, skin_index: int, prim, pos: np.ndarray, nv: int, world, label: str) -> np.ndarray:
+        skin = self.item("skins", skin_index)
+        joints = list(_get(skin, "joints", []))
+        if not joints:
+            raise self.fail(f"skins[{skin_index}] has no joints")
+        ibm_index = _get(skin, "inverseBindMatrices")
+        if ibm_index is None:
+            ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4))
+        else:
+            raw = self.floats(ibm_index, 16, f"skins[{skin_index}].inverseBindMatrices")
+            if len(raw) < len(joints):
+                raise self.fail(f"skins[{skin_index}]: {len(raw)} inverse bind matrices for {len(joints)} joints")
+            ibm = raw[:len(joints)].reshape(-1, 4, 4).transpose(0, 2, 1)
+        joint_mats = np.stack([world(j) for j in joints], axis=1) @ ibm[None]  # (T, J, 4, 4)
+        attrs = _get(prim, "attributes")
+        sets_j, sets_w = [], []
+        s = 0
+        while _get(attrs, f"JOINTS_{s}") is not None and _get(attrs, f"WEIGHTS_{s}") is not None:
+            jj = self.accessor(_get(attrs, f"JOINTS_{s}"))
+            ww = self.floats(_get(attrs, f"WEIGHTS_{s}"), 4, f"{label}.WEIGHTS_{s}")
+            if jj.dtype != np.int64 or jj.shape != (nv, 4) or ww.shape != (nv, 4):
+                raise self.fail(f"{label}: JOINTS_{s}/WEIGHTS_{s} must be {nv} unsigned-integer/float VEC4s")
+            if jj.size and (jj.min() < 0 or jj.max() >= len(joints)):
+                raise self.fail(f"{label}: JOINTS_{s} refers to joint {int(jj.max())}, skin has {len(joints)}")
+            sets_j.append(jj)
+            sets_w.append(ww)
+            s += 1
+        if not sets_j:
+            raise self.fail(f"{label}: skinned node but the primitive has no JOINTS_0/WEIGHTS_0")
+        jidx = np.concatenate(sets_j, axis=1)
+        wts = np.concatenate(sets_w, axis=1)
+        out = np.empty(pos.shape)
+        for t in range(pos.shape[0]):
+            mats = np.einsum("vs,vsij->vij", wts, joint_mats[t][jidx])
+            out[t] = np.einsum("vij,vj->vi", mats[:, :3, :3], pos[t]) + mats[:, :3, 3]
+        return out
+
+
+def _element_size(ctype: int, type_: str) -> int:
+    size = _COMPONENT_DTYPES[ctype].itemsize
+    rows, cols = _TYPE_SHAPES[type_]
+    if cols == 1:
+        return rows * size
+    return (rows * size + 3) // 4 * 4 * cols
