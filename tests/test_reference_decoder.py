@@ -88,18 +88,23 @@ def _build(chunks) -> bytes:
     return table + b"".join(payload for _, _, payload in chunks)
 
 
+ERROR_CLASS = {"not-a-stream": M.NotAStreamError, "unsupported": M.UnsupportedVersionError,
+               "corrupt": M.CorruptStreamError, "limit": M.LimitExceededError}
+
+
 def _outcome(data: bytes):
-    """Both decoders' results: ``None`` when both refuse, else the reference's."""
+    """Both decoders' results: ``None`` when both refuse (with the same class of error,
+    section 12), else the reference's."""
+    ref_error = impl_error = None
     try:
         ref = ref_decode(data)
-    except ReferenceDecodeError:
-        ref = None
+    except ReferenceDecodeError as exc:
+        ref, ref_error = None, ERROR_CLASS[exc.kind]
     try:
         M.decode(data)
-        accepted = True
-    except M.MeshseqError:
-        accepted = False
-    assert (ref is not None) == accepted, "the decoders disagree on whether the stream is valid"
+    except M.MeshseqError as exc:
+        impl_error = type(exc)
+    assert ref_error is impl_error, f"reference: {ref_error}, meshseq_format: {impl_error}"
     if ref is not None:
         _check(data)
     return ref
@@ -168,6 +173,24 @@ def test_holes_and_two_components(options):
     _check(_encode(_animate(vertices, n_frames=3), faces, **options))
 
 
+def test_triangle_soup():
+    """Random triangles, degenerate ones and repeats included: mostly fallback faces."""
+    rng = np.random.default_rng(3)
+    faces = rng.integers(0, 30, size=(60, 3))
+    faces[5] = (4, 4, 9)
+    faces[6] = faces[7]
+    vertices = rng.normal(size=(32, 3))
+    for options in ({}, {"keep_face_order": True, "bits": 6}):
+        _check(_encode(_animate(vertices, n_frames=3, seed=2), faces, **options))
+
+
+def test_larger_sphere():
+    trimesh = pytest.importorskip("trimesh")
+    mesh = trimesh.creation.icosphere(subdivisions=3)
+    _check(_encode(_animate(np.asarray(mesh.vertices), n_frames=4), np.asarray(mesh.faces),
+                   keyframe_interval=3, error_prediction="spatial"))
+
+
 def test_meta_submeshes():
     vertices, faces = _holes_and_components()
     subs = (M.SubMesh("a", 0, 42, 0, 76, mesh_name="m", primitive=1), M.SubMesh("b", 42, 42, 76, 80))
@@ -205,8 +228,10 @@ def test_errors():
     bad[-1] ^= 0xFF
     with pytest.raises(ReferenceDecodeError, match="CRC"):
         ref_decode(bytes(bad))
-    with pytest.raises(ReferenceDecodeError):
-        ref_decode(data[:-3])
+    for cut in (0, 1, 7, 8, 12, 20, 100, len(data) // 2, len(data) - 1):
+        assert _outcome(data[:cut]) is None
+    for junk in (b"\x89X", b"ab", b"\x89MSQ\r\n\x1a\x0b" + bytes(20)):
+        assert _outcome(junk) is None
 
 
 def test_container_variants_agree():
@@ -263,3 +288,14 @@ def test_mutated_streams_agree():
         else:
             accepted += 1
     assert accepted > 0 and refused > 0
+
+
+@pytest.mark.xfail(reason="meshseq_format accepts a second META chunk; spec section 3 makes it corrupt",
+                   strict=False)
+def test_two_meta_chunks_are_corrupt():
+    chunks = parse_container(GOLDEN.read_bytes())
+    extra = [c for c in chunks if c[0] == "META"] or [("META", 0, b"{}")]
+    data = _build(chunks[:1] + extra + chunks[1:])
+    with pytest.raises(ReferenceDecodeError, match="more than one META"):
+        ref_decode(data)
+    assert _outcome(data) is None

@@ -64,6 +64,8 @@ class Reader:
 def parse_container(data: bytes) -> list:
     """Section 2: check the container; return the chunks as ``(type, flags, payload)``
     in table order."""
+    if 0 < len(data) < 8 and MAGIC.startswith(data):
+        raise corrupt("stream truncated inside its magic")
     if len(data) < 8 or data[:8] != MAGIC:
         raise ReferenceDecodeError("not a meshseq stream (bad magic)", "not-a-stream")
     rd = Reader(data, "container")
@@ -74,8 +76,10 @@ def parse_container(data: bytes) -> list:
     if major != 1:
         raise ReferenceDecodeError(f"unsupported major version {major}", "unsupported")
     chunk_count = rd.u32()
-    if not 1 <= chunk_count <= 1 << 20:
-        raise corrupt("chunk count out of range")
+    if chunk_count > 1 << 20:
+        raise ReferenceDecodeError("chunk count above 2^20", "limit")
+    if chunk_count < 1:
+        raise corrupt("chunk count is 0")
     if 16 + 28 * chunk_count + 4 > len(data):
         raise corrupt("chunk table is truncated")
     entries = []
