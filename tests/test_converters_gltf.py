@@ -163,6 +163,27 @@ def test_step_and_cubicspline_translation_by_hand(tmp_path):
     np.testing.assert_allclose(seq.positions[:, 3, 0], [0, 0, 2, 2, 2], atol=1e-6)
 
 
+def test_cubicspline_weights_and_an_animation_that_starts_late(tmp_path):
+    b = Builder()
+    mesh = triangle_mesh(b, targets=[[[0, 0, 1]] * 3])
+    b.doc.nodes = [pygltflib.Node(mesh=mesh)]
+    b.doc.scenes = [pygltflib.Scene(nodes=[0])]
+    other, anim = pygltflib.Animation(name="other"), pygltflib.Animation(name="late")
+    channel(b, other, 0, "weights", [0, 10], [[0], [1]], "LINEAR")
+    # keys 0.5 and 1.5 (interval 1): (in, value, out) = (0, 0, 2) then (0, 1, 0)
+    channel(b, anim, 0, "weights", [0.5, 1.5], [[0], [0], [2], [0], [1], [0]], "CUBICSPLINE")
+    b.doc.animations = [other, anim]
+    path = b.save(tmp_path / "c.gltf")
+    for pick in ("late", 1):
+        seq = gltf.load(path, fps=2, animation=pick)
+        np.testing.assert_allclose(seq.times, [0.5, 1.0, 1.5])
+        # s = 0.5: h10 * 1 * 2 + h01 * 1 = 0.125 * 2 + 0.5
+        np.testing.assert_allclose(seq.positions[:, 0, 2], [0, 0.75, 1], atol=1e-6)
+    assert gltf.load(path, fps=2).n_frames == 21  # the first animation by default: 0 .. 10 s
+    with pytest.raises(InputFormatError, match="no animation named 'nope'"):
+        gltf.load(path, animation="nope")
+
+
 def test_sampler_function_clamps_and_slerps():
     keys = np.array([1.0, 2.0])
     values = np.array([[0.0], [4.0]])
@@ -185,8 +206,11 @@ def test_two_joint_skin_rotating_90_degrees_by_hand(tmp_path):
     positions = [[0, 0, 0], [0, 2, 0], [1, 1, 0]]
     attributes = pygltflib.Attributes(
         POSITION=b.accessor(positions, "VEC3"),
-        JOINTS_0=b.accessor([[0, 0, 0, 0], [1, 0, 0, 0], [0, 1, 0, 0]], "VEC4", USHORT),
-        WEIGHTS_0=b.accessor([[1, 0, 0, 0], [1, 0, 0, 0], [0.5, 0.5, 0, 0]], "VEC4"))
+        JOINTS_0=b.accessor([[0, 0, 0, 0], [1, 0, 0, 0], [0, 0, 0, 0]], "VEC4", USHORT),
+        WEIGHTS_0=b.accessor([[1, 0, 0, 0], [1, 0, 0, 0], [0.5, 0, 0, 0]], "VEC4"))
+    # vertex 2's second influence comes from a second set
+    attributes.JOINTS_1 = b.accessor([[0, 0, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]], "VEC4", USHORT)
+    attributes.WEIGHTS_1 = b.accessor([[0, 0, 0, 0], [0, 0, 0, 0], [0.5, 0, 0, 0]], "VEC4")
     b.doc.meshes = [pygltflib.Mesh(name="arm", primitives=[pygltflib.Primitive(attributes=attributes)])]
     ibm = np.stack([np.eye(4), np.eye(4)])
     ibm[1, 1, 3] = -1  # joint 1 sits at y = 1 in the bind pose
@@ -201,7 +225,9 @@ def test_two_joint_skin_rotating_90_degrees_by_hand(tmp_path):
     anim = pygltflib.Animation()
     channel(b, anim, 2, "rotation", [0, 1], [[0, 0, 0, 1], [0, 0, half, half]], "LINEAR")
     b.doc.animations = [anim]
-    seq = gltf.load(b.save(tmp_path / "skin.gltf"), fps=2)
+    path = b.save(tmp_path / "skin.gltf")
+    assert "JOINTS_1" in json.loads(open(path).read())["meshes"][0]["primitives"][0]["attributes"]
+    seq = gltf.load(path, fps=2)
     assert seq.n_frames == 3
     assert seq.faces.tolist() == [[0, 1, 2]]  # non-indexed: 0..n-1
     np.testing.assert_allclose(seq.positions[0], positions, atol=1e-6)
@@ -211,6 +237,11 @@ def test_two_joint_skin_rotating_90_degrees_by_hand(tmp_path):
     # t = 0.5: slerp gives 45 degrees: (0,1,0) -> (-h, h, 0); (1,0,0) -> (h, h, 0)
     np.testing.assert_allclose(seq.positions[1], [[0, 0, 0], [-half, 1 + half, 0],
                                                   [(1 + half) / 2, (1 + 1 + half) / 2, 0]], atol=1e-6)
+    # local space: relative to the skinned mesh node, which sits at x = 100
+    calls = []
+    local = gltf.load(tmp_path / "skin.gltf", fps=2, space="local", progress=lambda d, t: calls.append((d, t)))
+    np.testing.assert_allclose(local.positions, seq.positions - np.float32([100, 0, 0]), atol=1e-4)
+    assert calls[-1] == (3, 3)
 
 
 # --------------------------------------------------------------------------- accessors
@@ -274,6 +305,13 @@ def test_truncated_glb_and_bad_json_and_overrunning_accessor(tmp_path):
     (tmp_path / "bad.gltf").write_text('{"asset": {"version": "2.0"}, "nodes": [')
     with pytest.raises(InputFormatError, match="bad.gltf.*JSON"):
         converters.load(tmp_path / "bad.gltf")
+    b.doc.accessors[1].count = 2  # indices: a partial triangle
+    with pytest.raises(InputFormatError, match="not a multiple of 3"):
+        gltf.load(b.save(tmp_path / "partial.gltf"))
+    b.doc.accessors[1].count = 3
+    b.doc.accessors[0].count = 2  # index 2 now lies past the last vertex
+    with pytest.raises(InputFormatError, match="vertex index 2 outside 0..1"):
+        gltf.load(b.save(tmp_path / "index.gltf"))
     b.doc.accessors[0].count = 4  # POSITION now reads past its buffer view
     with pytest.raises(InputFormatError, match=r"over.gltf: accessors\[0\].*overrun"):
         gltf.load(b.save(tmp_path / "over.gltf"))
@@ -315,6 +353,7 @@ ASSETS = [
     ("CesiumMan/CesiumMan.glb", 3273, 4672, 1, 59),                 # 0.041667 .. 2 s
     ("BoxAnimated/BoxAnimated.glb", 320, 254, 2, 112),              # 0 .. 3.70833 s
     ("InterpolationTest/InterpolationTest.glb", 220, 110, 10, 49),  # 0.041667 .. 1.666667 s
+    ("MorphPrimitivesTest/MorphPrimitivesTest.glb", 30, 32, 2, 1),  # no animation
 ]
 
 
