@@ -299,3 +299,117 @@ def test_two_meta_chunks_are_corrupt():
     with pytest.raises(ReferenceDecodeError, match="more than one META"):
         ref_decode(data)
     assert _outcome(data) is None
+
+
+class _RangeEncoder:
+    """The LZMA range encoder matching the decoder of spec section 7 (test-only; its
+    first output byte, always 0, is dropped because ``init()`` reads four bytes)."""
+
+    def __init__(self) -> None:
+        self.low, self.range, self.cache, self.cache_size, self.out = 0, 0xFFFFFFFF, 0, 1, bytearray()
+
+    def _shift_low(self) -> None:
+        if self.low < 0xFF000000 or self.low >= 1 << 32:
+            carry = self.low >> 32
+            temp = self.cache
+            while self.cache_size:
+                self.out.append((temp + carry) & 0xFF)
+                temp = 0xFF
+                self.cache_size -= 1
+            self.cache = (self.low >> 24) & 0xFF
+        self.cache_size += 1
+        self.low = (self.low & 0x00FFFFFF) << 8
+
+    def _normalise(self) -> None:
+        while self.range < 1 << 24:
+            self.range = (self.range << 8) & 0xFFFFFFFF
+            self._shift_low()
+
+    def bit(self, probs: list, i: int, b: int) -> None:
+        p = probs[i]
+        bound = (self.range >> 12) * p
+        if b == 0:
+            self.range = bound
+            probs[i] = p + ((4096 - p) >> 5)
+        else:
+            self.low += bound
+            self.range -= bound
+            probs[i] = p - (p >> 5)
+        self._normalise()
+
+    def direct(self, value: int, n: int) -> None:
+        for k in range(n - 1, -1, -1):
+            self.range >>= 1
+            if (value >> k) & 1:
+                self.low += self.range
+            self._normalise()
+
+    def finish(self) -> bytes:
+        for _ in range(5):
+            self._shift_low()
+        return bytes(self.out[1:])
+
+
+def _one_vertex_stream(component, step: float = 1.0, origin=(0.0, 0.0, 0.0)) -> bytes:
+    """A crafted stream: one vertex, no faces, one frame; ``component(enc, probs, axis)``
+    codes the key frame's residual of each axis (spec sections 3, 5, 8)."""
+    head = bytes([1, 0, 1, 10]) + struct.pack("<4d", *origin, step) + bytes([0]) + struct.pack("<d", 30.0) + b"\0"
+    conn = _RangeEncoder()
+    conn.bit([2048], 0, 0)                                  # COMPONENT: no component follows
+    probs = [2048] * 2699
+    seg = _RangeEncoder()
+    for axis in range(3):
+        component(seg, probs, axis)
+    return _build([("HEAD", 1, head), ("CONN", 1, b"\0" + conn.finish()), ("PRED", 1, bytes([12, 0])),
+                   ("FIDX", 1, bytes([1, 0])), ("SEGM", 1, bytes([0, 1]) + seg.finish())])
+
+
+def _code_residual(value: int, n_override: int | None = None):
+    """Code ``value`` on axis 0 (zeros on the others) for a vertex without neighbours:
+    m = 45, sv = pv = sp = lean = pc = 0 (spec 8.2, 8.3)."""
+    def component(enc, probs, axis):
+        v = value if axis == 0 else 0
+        m = 9 * 5 + 0
+        if v == 0:
+            enc.bit(probs, 0 + m, 0)
+            return
+        enc.bit(probs, 0 + m, 1)
+        enc.bit(probs, 50 + ((0 + 3) * 5 + 0 + 2) * 3 + 0 + 1, int(v < 0))
+        mag = abs(v)
+        n = n_override or mag.bit_length()
+        agree = (1 - 2 * int(v < 0)) * 0 + 1
+        for i in range(1, n):
+            enc.bit(probs, 155 + (m * 3 + agree) * 16 + min(i - 1, 15), 1)
+        enc.bit(probs, 155 + (m * 3 + agree) * 16 + min(n - 1, 15), 0)
+        if n >= 2:
+            base = 2555 + (0 * 16 + min(n - 2, 15)) * 3
+            b1 = (mag >> (n - 2)) & 1
+            enc.bit(probs, base, b1)
+            if n >= 3:
+                enc.bit(probs, base + 1 + b1, (mag >> (n - 3)) & 1)
+                enc.direct(mag & ((1 << (n - 3)) - 1), n - 3)
+    return component
+
+
+def test_crafted_grid_limits():
+    """Hand-coded streams at the edges of section 4 and 8.3: |q| = 2^30 decodes, 2^30 + 1
+    and a residual above 2^47 are corrupt, in both decoders."""
+    for value in (0, 1, -1, 5, 1000, (1 << 30), -(1 << 30)):
+        ref = _outcome(_one_vertex_stream(_code_residual(value)))
+        assert ref is not None and ref["grid_frames"] == [[(value, 0, 0)]]
+    for value in ((1 << 30) + 1, -(1 << 30) - 1, 1 << 47, (1 << 47) + 1, (1 << 48) - 1):
+        assert _outcome(_one_vertex_stream(_code_residual(value))) is None
+    # A unary prefix of 48 ones (bit length 49) is corrupt before any mantissa bit.
+    with pytest.raises(ReferenceDecodeError, match="bit length above 48"):
+        ref_decode(_one_vertex_stream(_code_residual(1 << 48)))
+    assert _outcome(_one_vertex_stream(_code_residual(1 << 48))) is None
+    with pytest.raises(ReferenceDecodeError, match="magnitude above 2"):
+        ref_decode(_one_vertex_stream(_code_residual((1 << 48) - 1)))
+
+
+def test_crafted_step_limit():
+    """HEAD: max|origin| + 2^30 * step <= FLT_MAX (section 3.1)."""
+    flt_max = 3.4028234663852886e38
+    ok = flt_max / 2 ** 30
+    assert _outcome(_one_vertex_stream(_code_residual(3), step=ok)) is not None
+    assert _outcome(_one_vertex_stream(_code_residual(3), step=ok * 1.0000001)) is None
