@@ -267,6 +267,21 @@ def test_container_variants_agree():
         assert (_outcome(_build(chunks[:4] + [("META", 0, payload)] + chunks[4:])) is not None) == valid, payload
 
 
+def test_connectivity_flags_agree():
+    """Section 5.1: every value of the CONN flags byte; reserved bits and
+    FACE_ORDER_DELTA without KEEP_FACE_ORDER are corrupt."""
+    vertices, faces = _icosphere()
+    chunks = parse_container(_encode(_animate(vertices, n_frames=2), faces, keep_face_order=True))
+    i = [c[0] for c in chunks].index("CONN")
+    accepted = []
+    for flags in range(256):
+        mutated = list(chunks)
+        mutated[i] = ("CONN", 1, bytes([flags]) + chunks[i][2][1:])
+        if _outcome(_build(mutated)) is not None:
+            accepted.append(flags)
+    assert chunks[i][2][0] in accepted and not [f for f in accepted if f & 0xF8 or f & 4 and not f & 1]
+
+
 def test_mutated_streams_agree():
     """Random byte changes inside chunk payloads (CRCs recomputed): both decoders
     refuse alike, and decode alike what they accept."""
