@@ -373,6 +373,8 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
+        if len(by_type.get(b"META", [])) > 1:
+            raise CorruptStreamError("stream holds more than one META chunk")
         self.version = self._source.version
         self.header = _read_head(self._source.payload(by_type[b"HEAD"][0]))
         h = self.header

@@ -305,8 +305,6 @@ def test_mutated_streams_agree():
     assert accepted > 0 and refused > 0
 
 
-@pytest.mark.xfail(reason="meshseq_format accepts a second META chunk; spec section 3 makes it corrupt",
-                   strict=False)
 def test_two_meta_chunks_are_corrupt():
     chunks = parse_container(GOLDEN.read_bytes())
     extra = [c for c in chunks if c[0] == "META"] or [("META", 0, b"{}")]
