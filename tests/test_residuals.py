@@ -8,11 +8,15 @@ hand-worked table entries and probabilities, and the order-0 entropy as a baseli
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+from conformance.reference import geometry as reference
+from conformance.reference.rangecoder import RangeDecoder
 
 from meshseq_format.errors import CorruptStreamError, EncodingError
 from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs
@@ -112,114 +116,13 @@ def mixed_magnitudes(shape, rng) -> np.ndarray:
     return np.where(rng.random(shape) < 0.5, small, picks)
 
 
-# ------------------------------------------------------------- a decoder from the spec text
+# ------------------------------------------------------------- the spec-literal reference decoder
 
-class SpecRangeDecoder:
-    """Section 7 of the spec, transcribed."""
-
-    def __init__(self, data: bytes) -> None:
-        self.data, self.pos = data, 0
-        self.range = 0xFFFFFFFF
-        self.code = 0
-        for _ in range(4):
-            self.code = (self.code << 8) | self.byte()
-
-    def byte(self) -> int:
-        if self.pos >= len(self.data):
-            raise CorruptStreamError("spec decoder: past the end")
-        self.pos += 1
-        return self.data[self.pos - 1]
-
-    def normalise(self) -> None:
-        while self.range < 2 ** 24:
-            self.range = (self.range << 8) % 2 ** 32
-            self.code = ((self.code << 8) | self.byte()) % 2 ** 32
-
-    def bit(self, table: list[int], i: int) -> int:
-        bound = (self.range >> 12) * table[i]
-        if self.code < bound:
-            self.range = bound
-            table[i] += (4096 - table[i]) >> 5
-            b = 0
-        else:
-            self.code -= bound
-            self.range -= bound
-            table[i] -= table[i] >> 5
-            b = 1
-        self.normalise()
-        return b
-
-    def direct(self, n: int) -> int:
-        v = 0
-        for _ in range(n):
-            self.range >>= 1
-            b = 0
-            if self.code >= self.range:
-                self.code -= self.range
-                b = 1
-            v = (v << 1) | b
-            self.normalise()
-        return v
-
-
-def bitlength(x: int) -> int:
-    return x.bit_length()
-
-
-def sign(x: int) -> int:
-    return (x > 0) - (x < 0)
-
-
-def spec_contexts(j, axis, r, prev, indptr, indices):
-    """Spec 8.2."""
-    nbrs = [int(u) for u in indices[indptr[j]:indptr[j + 1]]]
-    k = len(nbrs)
-    s = sum(abs(r[u][axis]) for u in nbrs)
-    t = sum(r[u][axis] for u in nbrs)
-    u_ = sum(int(prev[u][axis]) for u in nbrs)
-    p = int(prev[j][axis])
-    if k == 0:
-        nb, sv = 9, 0
-    else:
-        nb = min(bitlength((4 * s) // k), 8)
-        sv = sign(t) * min(bitlength((2 * abs(t)) // k), 3)
-    pb = min(bitlength(abs(p)), 4)
-    return (nb * 5 + pb, sv, sign(p) * min(abs(p), 2), sign(u_), sign(sign(t) + sign(p)), min(pb, 2))
-
-
-def spec_component(dec, P, m, sv, pv, sp, lean, pc) -> int:
-    """Spec 8.3, decode_component."""
-    if dec.bit(P, ZERO + m) == 0:
-        return 0
-    neg = dec.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1)
-    s = 1 - 2 * neg
-    agree = s * lean + 1
-    n = 1
-    while dec.bit(P, PREFIX + (m * 3 + agree) * 16 + min(n - 1, 15)) == 1:
-        n += 1
-        if n > 48:
-            raise CorruptStreamError("spec decoder: prefix")
-    mag = 1
-    if n >= 2:
-        base = MANTISSA + (pc * 16 + min(n - 2, 15)) * 3
-        b1 = dec.bit(P, base + 0)
-        mag = 2 + b1
-        if n >= 3:
-            mag = 2 * mag + dec.bit(P, base + 1 + b1)
-            mag = mag * 2 ** (n - 3) + dec.direct(n - 3)
-    if mag > 2 ** 47:
-        raise CorruptStreamError("spec decoder: magnitude")
-    return s * mag
-
-
-def spec_residuals(dec, P, indptr, indices, prev) -> list[list[int]]:
-    n = len(indptr) - 1
-    r = [[0, 0, 0] for _ in range(n)]
-    for j in range(n):
-        ctx = [spec_contexts(j, a, r, prev, indptr, indices) for a in range(3)]
-        for a in range(3):
-            r[j][a] = spec_component(dec, P, *ctx[a])
-    return r
+def reference_residuals(rc, tables, kind, indptr, indices, prev) -> np.ndarray:
+    """One frame through conformance.reference (written from the spec, no library code)."""
+    topo = SimpleNamespace(N=[[int(u) for u in indices[indptr[j]:indptr[j + 1]]] for j in range(len(indptr) - 1)])
+    ref_kind = reference.INTRA if kind == INTRA else reference.INTER
+    return np.array(reference.residuals(rc, tables, ref_kind, prev.tolist(), topo), dtype=np.int64)
 
 
 def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same_tables():
@@ -232,11 +135,11 @@ def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same
     frames[2] = frames[1] + rng.integers(-1, 2, size=(n, 3))
     data = encode_frames(frames, kinds, indptr, indices)
 
-    dec = SpecRangeDecoder(data)
-    tables = {INTRA: [2048] * TABLE, INTER: [2048] * TABLE}
+    dec = RangeDecoder(data)
+    tables = reference.new_tables()
     prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
     for frame, kind in zip(frames, kinds):
-        got = np.array(spec_residuals(dec, tables[kind], indptr, indices, prev[kind]), dtype=np.int64)
+        got = reference_residuals(dec, tables, kind, indptr, indices, prev[kind])
         assert np.array_equal(got, frame)
         prev[kind] = got
     assert dec.pos == len(data)
@@ -246,8 +149,8 @@ def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same
     prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
     for kind in kinds:
         prev[kind] = decode_residuals(bd, model, kind, indptr, indices, prev[kind])
-    assert model.probs[INTRA].tolist() == tables[INTRA]
-    assert model.probs[INTER].tolist() == tables[INTER]
+    assert model.probs[INTRA].tolist() == tables[reference.INTRA].p
+    assert model.probs[INTER].tolist() == tables[reference.INTER].p
 
 
 # ------------------------------------------------------------------ round trips
