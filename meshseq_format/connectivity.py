@@ -131,7 +131,7 @@ def _canonical_rotation(faces: np.ndarray) -> np.ndarray:
     return best
 
 
-def _canonical_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def canonical_faces(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The canonical face list (rotated, then sorted) and each input face's position in it."""
     rotated = _canonical_rotation(faces)
     sort = np.lexsort((rotated[:, 2], rotated[:, 1], rotated[:, 0]))
@@ -1152,7 +1152,7 @@ def encode_connectivity(faces: np.ndarray, n_vertices: int,
     n_vertices = int(n_vertices)
     faces = _as_faces(faces, n_vertices)
     n_faces = len(faces)
-    canonical, position = _canonical_faces(faces)
+    canonical, position = canonical_faces(faces)
     symbols, visit, refs, fallback_ids = _traverse(canonical, n_vertices, _walk_budget(n_vertices, n_faces))
 
     reached = np.zeros(n_vertices, dtype=bool)
@@ -1269,7 +1269,7 @@ def decode_connectivity(payload: bytes, n_vertices: int, n_faces: int) -> Connec
     fallback = fallback.reshape(-1, 3)
     if fallback.size and fallback.max() >= n_vertices:
         raise CorruptStreamError("connectivity fallback face refers to a vertex beyond the mesh")
-    canonical, _ = _canonical_faces(order[np.concatenate([tg, fallback])])
+    canonical, _ = canonical_faces(order[np.concatenate([tg, fallback])])
     if flags & FLAG_KEEP_FACE_ORDER:
         status, position, rotation = _read_face_order(dec.state, dec.data, probs, n_faces,
                                                       bool(flags & FLAG_FACE_ORDER_DELTA), _bits_for(n_faces))

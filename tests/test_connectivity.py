@@ -411,7 +411,7 @@ def test_damaged_payloads_raise_stream_errors():
 def test_decoder_reads_back_the_encoders_symbols():
     for faces, n in (genus_plate(2), grid(4, 4, holes={(1, 1)}), (np.array(TETRA), 4)):
         payload, _ = encode_connectivity(faces, n, False)
-        canonical, _ = connectivity._canonical_faces(faces)
+        canonical, _ = connectivity.canonical_faces(faces)
         written = connectivity._traverse(canonical, n, connectivity._walk_budget(n, len(faces)))[0]
         _, _, read = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
                                                     n, len(faces))
