@@ -22,10 +22,10 @@ import numpy as np
 
 from . import container
 from .bytesio import ByteReader, ByteWriter
-from .connectivity import Connectivity, decode_connectivity, encode_connectivity
+from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
 from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
 from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
-                    estimate_weights, first_stage, inter_reconstruct, mode_residuals, threshold_mode)
+                    MotionStatistics, first_stage, inter_reconstruct, mode_residuals, threshold_mode)
 from .intra import intra_reconstruct, intra_residuals
 from .model import MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
 from .options import EncodeOptions
@@ -181,18 +181,11 @@ def _read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str,
 
 # ---------------------------------------------------------------- encoder
 
-def _canonical_face_ranges(seq: MeshSequence, connectivity: Connectivity) -> tuple[SubMesh, ...] | None:
-    """Sub-meshes re-pointed at the decoder's face order, or None if a range would break."""
+def _canonical_face_ranges(seq: MeshSequence) -> tuple[SubMesh, ...] | None:
+    """Sub-meshes re-pointed at the canonical face order, or None if a range would break."""
     if not seq.submeshes:
         return ()
-    index = {}
-    for i, face in enumerate(map(tuple, connectivity.faces)):
-        index.setdefault(face, []).append(i)
-    rotated = np.array([min((f[0], f[1], f[2]), (f[1], f[2], f[0]), (f[2], f[0], f[1])) for f in seq.faces.tolist()],
-                       dtype=np.int64).reshape(-1, 3)
-    position = np.empty(len(rotated), dtype=np.int64)
-    for i, face in enumerate(map(tuple, rotated)):
-        position[i] = index[face].pop()
+    position = canonical_faces(seq.faces)[1]
     result = []
     for sub in seq.submeshes:
         pos = np.sort(position[sub.face_start:sub.face_start + sub.face_count])
@@ -210,15 +203,16 @@ AUTO_SAMPLE_FRAMES = 8
 
 def _choose_weights(motion: np.ndarray, topo: Topology, mode: str) -> WeightTable:
     """The weight table of ``mode``; for "auto", the candidate whose sampled frames cost least."""
+    statistics = MotionStatistics(motion, topo)
     if mode != "auto":
-        return estimate_weights(motion, topo, mode)[0]
+        return statistics.table(mode)
     if len(motion) == 0:
-        return estimate_weights(motion, topo, "uniform")[0]
+        return statistics.table("uniform")
     sample = motion[np.unique(np.linspace(0, len(motion) - 1, AUTO_SAMPLE_FRAMES).round().astype(np.int64))]
     zeros = np.zeros_like(motion[0])
     best, best_bits = None, np.inf
     for candidate in ("lagrange", "fitted", "uniform"):
-        table = estimate_weights(motion, topo, candidate)[0]
+        table = statistics.table(candidate)
         w_flat = table.per_neighbour(topo)
         bits = sum(residuals_cost(ResidualModel(), INTER, m - first_stage(m, topo, w_flat), topo.nbr_indptr,
                                   topo.nbr_indices, zeros) for m in sample)
@@ -281,7 +275,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:
-        remapped = _canonical_face_ranges(seq, connectivity)
+        remapped = _canonical_face_ranges(seq)
         if remapped is None:
             conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
         else:
