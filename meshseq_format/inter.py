@@ -20,6 +20,7 @@ only applies what the stream says.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -129,52 +130,70 @@ def lagrange_weights(k: int, mask: int, alpha: float, beta: float, gamma: float)
     return np.full(k, 1.0 / k) if w is None else w
 
 
-def estimate_weights(motion: np.ndarray, topo: Topology, mode: str, max_frames: int = 64) -> tuple[WeightTable, dict]:
-    """Weight table for rank-ordered motion vectors ``motion`` (T-1, V, 3).
+class MotionStatistics:
+    """Products of neighbours' motion differences, accumulated once over the frames.
 
-    Returns the table and the statistics it came from (alpha, beta, gamma).
+    For rank j and neighbours u_m, u_n the sums over frames of
+    ``(m_j - m_{u_m}) . (m_j - m_{u_n})`` give the paper's alpha (m = n), beta (u_m, u_n
+    adjacent) and gamma (not adjacent), and per pattern the Gram matrix of a direct
+    least-squares fit.  Every weight table of the encoder is derived from them.
     """
-    keys = pattern_keys(topo)
-    k = np.diff(topo.nbr_indptr)
-    present = np.unique(keys[k > 0])
-    rows, p, q = _pair_structure(topo)
-    gram_flat = np.zeros(len(p), dtype=np.float64)
-    frames = motion
-    if len(frames) > max_frames:
-        frames = frames[np.linspace(0, len(frames) - 1, max_frames).round().astype(np.int64)]
-    owner = np.repeat(np.arange(len(k)), k)
-    for m in frames:
-        diff = (m[owner] - m[topo.nbr_indices]).astype(np.float64)
-        gram_flat += np.einsum("ij,ij->i", diff[p], diff[q])
-    diagonal = p == q
-    adjacent = np.zeros(len(p), dtype=bool)
-    local_p = p - topo.nbr_indptr[rows]
-    local_q = q - topo.nbr_indptr[rows]
-    lo, hi = np.minimum(local_p, local_q), np.maximum(local_p, local_q)
-    kr = k[rows]
-    pair_bit = lo * kr - lo * (lo + 1) // 2 + (hi - lo - 1)
-    off = ~diagonal
-    adjacent[off] = (topo.pattern_mask[rows[off]] >> pair_bit[off]) & 1 == 1
-    stats = {}
-    for name, sel in (("alpha", diagonal), ("beta", adjacent), ("gamma", off & ~adjacent)):
-        stats[name] = float(gram_flat[sel].mean()) if sel.any() else 0.0
-    weights = []
-    for key in present:
-        kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
-        if mode == "uniform":
-            weights.append(_uniform_fixed(kk))
-            continue
-        if mode == "lagrange":
-            w = lagrange_weights(kk, mask, stats["alpha"], stats["beta"], stats["gamma"])
-        else:
-            sel = keys[rows] == key
-            gram = np.zeros((kk, kk))
-            np.add.at(gram, (local_p[sel], local_q[sel]), gram_flat[sel])
-            w = _constrained_weights(gram)
+
+    def __init__(self, motion: np.ndarray, topo: Topology, max_frames: int = 64) -> None:
+        self._topo = topo
+        self._frames = motion
+        if len(motion) > max_frames:
+            self._frames = motion[np.linspace(0, len(motion) - 1, max_frames).round().astype(np.int64)]
+        self._keys = pattern_keys(topo)
+        k = np.diff(topo.nbr_indptr)
+        self._present = np.unique(self._keys[k > 0])
+        self._rows, self._p, self._q = _pair_structure(topo)
+        self._local_p = self._p - topo.nbr_indptr[self._rows]
+        self._local_q = self._q - topo.nbr_indptr[self._rows]
+
+    @cached_property
+    def _gram_flat(self) -> np.ndarray:
+        topo = self._topo
+        k = np.diff(topo.nbr_indptr)
+        owner = np.repeat(np.arange(len(k)), k)
+        gram = np.zeros(len(self._p), dtype=np.float64)
+        for m in self._frames:
+            diff = (m[owner] - m[topo.nbr_indices]).astype(np.float64)
+            gram += np.einsum("ij,ij->i", diff[self._p], diff[self._q])
+        return gram
+
+    @cached_property
+    def moments(self) -> dict[str, float]:
+        """alpha, beta, gamma: mean products of the diagonal, adjacent and other pairs."""
+        topo, rows = self._topo, self._rows
+        diagonal = self._p == self._q
+        lo, hi = np.minimum(self._local_p, self._local_q), np.maximum(self._local_p, self._local_q)
+        kr = np.diff(topo.nbr_indptr)[rows]
+        pair_bit = lo * kr - lo * (lo + 1) // 2 + (hi - lo - 1)
+        off = ~diagonal
+        adjacent = np.zeros(len(self._p), dtype=bool)
+        adjacent[off] = (topo.pattern_mask[rows[off]] >> pair_bit[off]) & 1 == 1
+        return {name: float(self._gram_flat[sel].mean()) if sel.any() else 0.0
+                for name, sel in (("alpha", diagonal), ("beta", adjacent), ("gamma", off & ~adjacent))}
+
+    def table(self, mode: str) -> WeightTable:
+        """The weight table of ``mode``: "lagrange", "fitted" or "uniform"."""
+        weights = []
+        for key in self._present:
+            kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
+            if mode == "uniform":
+                weights.append(_uniform_fixed(kk))
+                continue
+            w = None
+            if mode == "fitted":
+                sel = self._keys[self._rows] == key
+                gram = np.zeros((kk, kk))
+                np.add.at(gram, (self._local_p[sel], self._local_q[sel]), self._gram_flat[sel])
+                w = _constrained_weights(gram)
             if w is None:
-                w = lagrange_weights(kk, mask, stats["alpha"], stats["beta"], stats["gamma"])
-        weights.append(_quantize_weights(w))
-    return WeightTable(present.astype(np.int64), tuple(weights)), stats
+                w = lagrange_weights(kk, mask, **self.moments)
+            weights.append(_quantize_weights(w))
+        return WeightTable(self._present.astype(np.int64), tuple(weights))
 
 
 @njit(cache=True)

@@ -5,7 +5,7 @@ import pytest
 import trimesh
 from scipy.optimize import minimize
 
-from meshseq_format.inter import (MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WEIGHT_ONE, estimate_weights, first_stage,
+from meshseq_format.inter import (MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WEIGHT_ONE, MotionStatistics, first_stage,
                                   inter_reconstruct, lagrange_weights, mode_residuals)
 from meshseq_format.intra import intra_reconstruct, intra_residuals
 from meshseq_format.topology import MAX_NEIGHBOURS, build_topology
@@ -77,7 +77,7 @@ def test_inter_round_trip_each_mode(mode, weights):
     frames = [base + np.round(np.sin(0.3 * t) * 40 * verts[order]).astype(np.int64)
               + rng.integers(-2, 3, size=base.shape) for t in range(4)]
     q = np.stack(frames)
-    table, stats = estimate_weights(np.diff(q, axis=0), topo, weights)
+    table = MotionStatistics(np.diff(q, axis=0), topo).table(weights)
     w_flat = table.per_neighbour(topo)
     prev_e = np.zeros_like(base)
     for t in range(1, len(q)):
@@ -111,7 +111,7 @@ def test_fixed_point_weights_sum_to_one():
     topo = build_topology(faces, order)
     motion = np.random.default_rng(5).integers(-20, 20, size=(3, len(order), 3))
     for mode in ("lagrange", "fitted", "uniform"):
-        table, _ = estimate_weights(motion, topo, mode)
+        table = MotionStatistics(motion, topo).table(mode)
         assert all(int(w.sum()) == WEIGHT_ONE for w in table.weights)
 
 
@@ -119,7 +119,7 @@ def test_uniform_weights_make_the_plain_rounded_mean():
     faces, order, _ = mesh_and_order(6)
     topo = build_topology(faces, order)
     motion = np.random.default_rng(7).integers(-100, 100, size=(len(order), 3))
-    table, _ = estimate_weights(motion[None], topo, "uniform")
+    table = MotionStatistics(motion[None], topo).table("uniform")
     mhat = first_stage(motion, topo, table.per_neighbour(topo))
     for j in (5, 17, 40):
         nb = topo.nbr_indices[topo.nbr_indptr[j]:topo.nbr_indptr[j + 1]]
