@@ -30,3 +30,20 @@ def shared_path(relative: str) -> Path:
 @pytest.fixture
 def shared():
     return shared_path
+
+
+def node_package(name: str) -> Path:
+    """Folder of the npm package ``name`` installed by ``npm ci`` at the project root.
+
+    Skips when node or the package is missing (``npm ci`` not run); under CI that is
+    an error, since ``.ci/run`` installs them.
+    """
+    import shutil
+
+    folder = PROJECT_ROOT / "node_modules" / name
+    if shutil.which("node") is None or not folder.is_dir():
+        message = f"node or npm package {name!r} missing (run `npm ci` at the project root)"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message + " (CI=true: .ci/run installs it)")
+        pytest.skip(message)
+    return folder
