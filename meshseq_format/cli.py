@@ -1,4 +1,4 @@
-"""The ``meshseq`` command line: encode, decode, info, eval and demo.
+"""The ``meshseq`` command line: encode, decode, info, eval, demo and conformance.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -416,6 +416,15 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_conformance(args: argparse.Namespace) -> int:
+    from conformance.runner import run
+
+    try:
+        return run(args)
+    except ValueError as exc:
+        raise InvalidOptionsError(str(exc)) from None
+
+
 # ---------------------------------------------------------------- parser and entry point
 
 def build_parser() -> argparse.ArgumentParser:
@@ -467,6 +476,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_demo)
+
+    from conformance.runner import add_arguments
+
+    p = sub.add_parser("conformance", help="run the conformance suite against a decoder",
+                       description="Decode every conformance case (conformance/manifest.json) with the built-in "
+                                   "decoder, the reference decoder or an external command, and print a pass/fail "
+                                   "table; exit status 1 if any case fails.")
+    add_arguments(p)
+    p.set_defaults(run=_cmd_conformance)
     return parser
 
 

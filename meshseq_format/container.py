@@ -73,8 +73,10 @@ def read_table(head: bytes, file_size: int) -> tuple[tuple[int, int], list[tuple
     if major != VERSION[0]:
         raise UnsupportedVersionError(
             f"stream version {major}.{minor} is not supported (this decoder reads {VERSION[0]}.x)")
-    if count == 0 or count > MAX_CHUNKS:
-        raise LimitExceededError(f"chunk count {count} is outside 1..{MAX_CHUNKS}")
+    if count == 0:
+        raise CorruptStreamError("chunk count is 0 (a stream holds at least the HEAD chunk)")
+    if count > MAX_CHUNKS:
+        raise LimitExceededError(f"chunk count {count} exceeds the limit of {MAX_CHUNKS}")
     size = table_size(count)
     if size > file_size:
         raise CorruptStreamError(f"stream truncated inside its chunk table ({file_size} of {size} bytes)")

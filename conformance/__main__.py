@@ -1,0 +1,7 @@
+"""``python -m conformance``: run the conformance suite (see ``conformance/runner.py``)."""
+
+import sys
+
+from .runner import main
+
+sys.exit(main())
