@@ -251,7 +251,8 @@ def positive_cases() -> dict[str, dict]:
     add("fallback-keep-order", encode(sequence(odd_v, odd_f[::-1].copy(), frames=3), keep_face_order=True, bits=6),
         "extended", ["5.6", "5.7"], "The fallback mesh, faces reversed, with KEEP_FACE_ORDER at 6 bits.")
     comp_v, comp_f = several_components()
-    add("components-split-merge", encode(sequence(comp_v, comp_f, frames=3)), "extended", ["5.3", "5.4", "6", "9"],
+    add("components-split-merge", encode(sequence(comp_v, comp_f, frames=3)), "extended",
+        ["5.2", "5.3", "5.4", "6", "9"],
         "A torus (SPLIT and MERGE), a grid patch and a lone triangle: three components.")
     rng = np.random.default_rng(7)
     shuffled = grid_f[rng.permutation(len(grid_f))]
@@ -260,7 +261,7 @@ def positive_cases() -> dict[str, dict]:
         ["5.1", "5.7"], "5x5 grid, faces shuffled and rotated, KEEP_FACE_ORDER with fixed-width positions.")
     near = np.array([np.roll(f, i % 3) for i, f in enumerate(grid_f)])
     add("keep-face-order-delta", encode(sequence(grid_v, near, frames=3), keep_face_order=True), "extended",
-        ["5.1", "5.7"], "5x5 grid, faces in canonical order but rotated: FACE_ORDER_DELTA.")
+        ["5.1", "5.2", "5.7"], "5x5 grid, faces in canonical order but rotated: FACE_ORDER_DELTA.")
     subs = (ms.SubMesh("torus", 0, 32, 0, 64, mesh_name="ring", primitive=0),
             ms.SubMesh("patch", 32, 9, 64, 8, mesh_name="ring", primitive=1),
             ms.SubMesh("lone", 41, 3, 72, 1))
@@ -319,7 +320,8 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
             f"The stream cut in the middle of the {ctype.decode()} payload.")
         payload = payload_of(base, ctype)
         add(f"short-{name}", replace_chunk(base, ctype, payload[:len(payload) // 2]), "corrupt",
-            [{"HEAD": "3.1", "CONN": "5", "PRED": "3.3", "FIDX": "3.4", "META": "3.5", "SEGM": "7"}[ctype.decode()]],
+            {"HEAD": ["3.1"], "CONN": ["5", "5.8"], "PRED": ["3.3"], "FIDX": ["3.4"], "META": ["3.5"],
+             "SEGM": ["7"]}[ctype.decode()],
             f"The {ctype.decode()} payload halved, CRCs recomputed: its parser meets the end.")
     add("cut-in-table", base[:30], "corrupt", ["2"], "The stream cut inside the chunk table.")
     for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
@@ -359,9 +361,9 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
         ["3.5"], "A sub-mesh whose vertex range ends past n_vertices.")
     tri = positive["one-triangle"]["stream"]
     add("fallback-rank-out-of-range", replace_chunk(tri, b"CONN", fallback_conn([(0, 1, 3)], 3)), "corrupt",
-        ["5.6"], "A fallback face with rank 3 of 3 vertices.")
+        ["5.6", "5.8"], "A fallback face with rank 3 of 3 vertices.")
     add("conn-reserved-flag", replace_chunk(tri, b"CONN", b"\x08" + payload_of(tri, b"CONN")[1:]), "corrupt",
-        ["5.1"], "CONN flags with reserved bit 3 set.")
+        ["5.1", "5.8"], "CONN flags with reserved bit 3 set.")
     return cases
 
 
@@ -456,6 +458,18 @@ def probe(data: bytes) -> dict:
     }
 
 
+def sections_read(e: dict) -> set[str]:
+    """The spec sections a decoder goes through for a positive case with elements ``e``."""
+    read = {"1", "2", "3", "3.1", "3.2", "3.3", "3.4", "3.6", "4", "5", "5.1", "5.2", "5.5", "5.7", "5.8", "6", "7",
+            "8", "8.3", "9", "11", "12"}
+    read |= {"5.3", "5.4"} if e["components"] else set()
+    read |= {"5.6"} if e["fallback_faces"] else set()
+    read |= {"3.5"} if "META" in e["chunks"] else set()
+    read |= {"10"} if e["frames"] > e["segments"] else set()
+    read |= {"13"} if e["version"] != "1.0" else set()
+    return read
+
+
 def features(sections: list[str]) -> list[str]:
     return [f"{s} {SECTIONS[s]}" for s in sections]
 
@@ -470,6 +484,7 @@ def build() -> dict[str, bytes]:
     files: dict[str, bytes] = {}
     manifest = {"spec_version": SPEC_VERSION, "levels": {level: [] for level in LEVELS}}
     coverage: dict[str, list[str]] = {s: [] for s in SECTIONS}
+    read_by: Counter = Counter()
     for name, case in {**positive, **negative}.items():
         data = case["stream"]
         stream_name = f"{name}.msq"
@@ -494,6 +509,7 @@ def build() -> dict[str, bytes]:
             record["expect"] = "decode"
             record.update(ours.decoded.hashes())
             record["elements"] = elements
+            read_by.update(sections_read(elements))
             if "frozen" in case:
                 record["frozen"] = case["frozen"]
         files[f"cases/{name}/{stream_name}"] = data
@@ -503,7 +519,8 @@ def build() -> dict[str, bytes]:
             coverage[s].append(name)
     manifest["cases"] = sum(len(v) for v in manifest["levels"].values())
     files["manifest.json"] = (json.dumps(manifest, indent=2) + "\n").encode()
-    files["README.md"] = _with_coverage(README.read_text(encoding="utf-8"), coverage).encode()
+    files["README.md"] = _with_coverage(README.read_text(encoding="utf-8"), coverage, read_by,
+                                        len(positive)).encode()
     return files
 
 
@@ -516,11 +533,11 @@ def _outcome(decoder, data: bytes):
         return decoder(path)
 
 
-def _with_coverage(readme: str, coverage: dict[str, list[str]]) -> str:
-    rows = ["| section | cases |", "|---|---|"]
+def _with_coverage(readme: str, coverage: dict[str, list[str]], read_by: Counter, n_positive: int) -> str:
+    rows = ["| section | decoded through it | cases made for it |", "|---|---|---|"]
     for s, names in coverage.items():
-        listed = ", ".join(f"`{n}`" for n in names) if names else "(none)"
-        rows.append(f"| {s} {SECTIONS[s]} | {listed} |")
+        listed = ", ".join(f"`{n}`" for n in names) if names else "-"
+        rows.append(f"| {s} {SECTIONS[s]} | {read_by[s]} of {n_positive} | {listed} |")
     head, rest = readme.split(COVERAGE_BEGIN, 1)
     _old, tail = rest.split(COVERAGE_END, 1)
     return head + COVERAGE_BEGIN + "\n" + "\n".join(rows) + "\n" + COVERAGE_END + tail

@@ -386,6 +386,12 @@ class StreamDecoder:
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
                 f"FIDX lists {len(self.segment_starts)} segments but the stream holds {len(self._segments)}")
+        for index, entry in enumerate(self._segments):
+            start, stop = self._segment_bounds(index)
+            if (stop - start) * h.n_vertices > MAX_EXPANSION * (entry[3] + 64):
+                raise LimitExceededError(
+                    f"SEGM chunk {index}: {stop - start} frames x {h.n_vertices} vertices cannot fit in "
+                    f"{entry[3]} bytes")
         self.name, self.submeshes = "", ()
         if b"META" in by_type:
             self.name, self.submeshes = _read_meta(self._source.payload(by_type[b"META"][0]), h.n_vertices,
@@ -434,8 +440,6 @@ class StreamDecoder:
             raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
         if r.varuint(self.header.n_frames, "segment length") != stop - start:
             raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-        if (stop - start) * self.header.n_vertices > MAX_EXPANSION * (len(payload) + 64):
-            raise LimitExceededError(f"SEGM chunk {index}: {stop - start} frames cannot fit in {len(payload)} bytes")
         modes = list(bytes(r.take(stop - start - 1)))
         if any(m > 2 for m in modes):
             raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")

@@ -1,0 +1,239 @@
+"""Mutation fuzzing of the built-in decoder: ``python -m conformance.fuzz --count 100000 --seed 1``.
+
+Mutates the positive conformance streams (``conformance.mutate``: most mutations rebuild
+the container with fresh CRCs, so they reach the chunk parsers and the range decoders)
+and decodes each one: ``decode``, ``inspect``, and streaming from the last frame through
+a file object.  Input ``i`` depends only on ``(seed, i)``, so any finding is reproduced
+with ``--start i --count 1 --save DIR``.
+
+The inputs run in a child process whose address space is capped (RLIMIT_AS: its size
+after warming up plus ``--memory-mb``); the parent kills and restarts it when an input
+takes longer than ``--hang-seconds``.  Reports the count of each outcome, the slowest
+input, the largest per-input allocation (tracemalloc; numpy's buffers included) and the
+child's peak RSS.  Exit status 1 on any exception not derived from ``MeshseqError``, a
+hang, a crash, an input over ``--time-limit`` seconds or over ``--alloc-mb``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import queue
+import random
+import subprocess
+import sys
+import threading
+import time
+import traceback
+import tracemalloc
+from collections import Counter
+from pathlib import Path
+
+import meshseq_format as ms
+
+from .mutate import mutate
+
+CASES = Path(__file__).resolve().parent / "cases"
+KINDS = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
+         ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
+
+
+def seed_streams() -> list[bytes]:
+    """The positive conformance streams, in name order."""
+    streams = []
+    for case_file in sorted(CASES.glob("*/case.json")):
+        case = json.loads(case_file.read_text(encoding="utf-8"))
+        if case["expect"] == "decode":
+            streams.append((case_file.parent / case["stream"]).read_bytes())
+    return streams
+
+
+def mutated(seeds: list[bytes], seed: int, index: int) -> bytes:
+    """Input ``index`` of the run with ``seed``."""
+    rng = random.Random(f"{seed}:{index}")
+    return mutate(rng.choice(seeds), rng, seeds)
+
+
+def decode_everything(data: bytes) -> None:
+    """What the fuzz target exercises: whole decode, inspect, and a streaming seek."""
+    ms.decode(data)
+    ms.inspect(data)
+    decoder = ms.StreamDecoder(io.BytesIO(data))
+    for _ in decoder.iter_grid_frames(decoder.header.n_frames - 1):
+        pass
+
+
+def classify(data: bytes) -> tuple[str, str]:
+    """``(outcome, detail)``: "decoded", an error kind, or "foreign" with the traceback's end."""
+    try:
+        decode_everything(data)
+    except ms.MeshseqError as exc:
+        return KINDS.get(type(exc), type(exc).__name__), ""
+    except Exception as exc:  # noqa: BLE001 - a foreign exception is what the fuzzer looks for
+        where = traceback.extract_tb(exc.__traceback__)[-1]
+        return "foreign", f"{type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"
+    return "decoded", ""
+
+
+# ---------------------------------------------------------------- the child process
+
+def _address_space() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[0]) * 4096
+
+
+def worker(seed: int, start: int, count: int, memory_mb: int) -> None:
+    """Decode inputs start..start+count-1, one JSON line each on stdout."""
+    import resource
+
+    seeds = seed_streams()
+    for data in seeds:          # compile / load the numba kernels before the limits apply
+        classify(data)
+    limit = _address_space() + memory_mb * (1 << 20)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    tracemalloc.start()
+    for index in range(start, start + count):
+        try:
+            data = mutated(seeds, seed, index)
+        except Exception as exc:  # noqa: BLE001 - a bug of the harness, reported as such
+            print(json.dumps([index, "harness-error", repr(exc), 0.0, 0, 0]), flush=True)
+            continue
+        tracemalloc.reset_peak()
+        base = tracemalloc.get_traced_memory()[0]
+        t0 = time.perf_counter()
+        outcome, detail = classify(data)
+        seconds = time.perf_counter() - t0
+        alloc = tracemalloc.get_traced_memory()[1] - base
+        print(json.dumps([index, outcome, detail, round(seconds, 6), alloc, len(data)]), flush=True)
+    rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    print(json.dumps(["done", rss_kb]), flush=True)
+
+
+# ---------------------------------------------------------------- the parent
+
+def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
+    cmd = [sys.executable, "-m", "conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
+           "--count", str(count), "--memory-mb", str(args.memory_mb)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
+    lines: queue.Queue = queue.Queue()
+
+    def pump() -> None:
+        for line in proc.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    threading.Thread(target=pump, daemon=True).start()
+    return proc, lines
+
+
+def fuzz(args: argparse.Namespace) -> dict:
+    """Run ``args.count`` inputs from ``args.start``; the summary."""
+    counts: Counter = Counter()
+    findings = []
+    slowest = (0.0, None, 0)
+    largest = (0, None, 0)
+    peak_rss_kb = 0
+    next_index, stop = args.start, args.start + args.count
+    started = time.perf_counter()
+    warmup = 600.0  # the first input waits for the child's imports and warm-up
+    while next_index < stop:
+        proc, lines = _spawn(args, next_index, stop - next_index)
+        timeout = warmup
+        while True:
+            try:
+                line = lines.get(timeout=timeout)
+            except queue.Empty:
+                proc.kill()
+                proc.wait()
+                counts["hang"] += 1
+                findings.append({"index": next_index, "outcome": "hang",
+                                 "detail": f"no result within {timeout:.0f} s"})
+                next_index += 1
+                break
+            if line is None:
+                proc.wait()
+                if next_index < stop:
+                    counts["crash"] += 1
+                    findings.append({"index": next_index, "outcome": "crash",
+                                     "detail": f"worker exited with status {proc.returncode}"})
+                    next_index += 1
+                break
+            record = json.loads(line)
+            if record[0] == "done":
+                peak_rss_kb = max(peak_rss_kb, record[1])
+                continue
+            index, outcome, detail, seconds, alloc, size = record
+            timeout = args.hang_seconds
+            next_index = index + 1
+            counts[outcome] += 1
+            if seconds > slowest[0]:
+                slowest = (seconds, index, size)
+            if alloc > largest[0]:
+                largest = (alloc, index, size)
+            problem = (outcome in ("foreign", "harness-error") or seconds > args.time_limit
+                       or alloc > args.alloc_mb * (1 << 20))
+            if problem:
+                findings.append({"index": index, "outcome": outcome, "detail": detail, "seconds": seconds,
+                                 "alloc_bytes": alloc})
+                print(f"  finding #{index}: {outcome} {detail} {seconds:.3f} s {alloc} B", file=sys.stderr, flush=True)
+            if args.progress and (index + 1 - args.start) % args.progress == 0:
+                print(f"  {index + 1 - args.start} inputs, {dict(counts)}", file=sys.stderr, flush=True)
+        warmup = 600.0
+    elapsed = time.perf_counter() - started
+    if args.save and findings:
+        save = Path(args.save)
+        save.mkdir(parents=True, exist_ok=True)
+        seeds = seed_streams()
+        for f in findings:
+            (save / f"input-{args.seed}-{f['index']}.msq").write_bytes(mutated(seeds, args.seed, f["index"]))
+    return {"seed": args.seed, "start": args.start, "inputs": args.count, "seconds": round(elapsed, 1),
+            "outcomes": dict(sorted(counts.items())),
+            "slowest": {"seconds": slowest[0], "index": slowest[1], "bytes": slowest[2]},
+            "largest_allocation": {"bytes": largest[0], "index": largest[1], "input_bytes": largest[2]},
+            "worker_peak_rss_mb": round(peak_rss_kb / 1024, 1),
+            "limits": {"time_limit_s": args.time_limit, "alloc_mb": args.alloc_mb,
+                       "address_space_mb_over_warm_worker": args.memory_mb, "hang_s": args.hang_seconds},
+            "findings": findings}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m conformance.fuzz", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--count", type=int, default=10000, help="number of mutated inputs (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=1, help="run seed (default: %(default)s)")
+    parser.add_argument("--start", type=int, default=0, help="index of the first input (default: 0)")
+    parser.add_argument("--time-limit", type=float, default=1.0, metavar="S",
+                        help="an input decoding longer than this is a finding (default: %(default)s)")
+    parser.add_argument("--hang-seconds", type=float, default=30.0, metavar="S",
+                        help="kill the worker when one input takes this long (default: %(default)s)")
+    parser.add_argument("--alloc-mb", type=float, default=64.0, metavar="MB",
+                        help="a per-input tracemalloc peak above this is a finding (default: %(default)s)")
+    parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
+                        help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
+    parser.add_argument("--save", metavar="DIR", help="write each finding's input to DIR")
+    parser.add_argument("--progress", type=int, default=0, metavar="N", help="report on stderr every N inputs")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.worker:
+        worker(args.seed, args.start, args.count, args.memory_mb)
+        return 0
+    summary = fuzz(args)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{summary['inputs']} inputs (seed {args.seed}) in {summary['seconds']} s")
+        for outcome, n in summary["outcomes"].items():
+            print(f"  {outcome:<13} {n}")
+        s, a = summary["slowest"], summary["largest_allocation"]
+        print(f"slowest input: {s['seconds'] * 1000:.1f} ms (#{s['index']}, {s['bytes']} bytes)")
+        print(f"largest allocation: {a['bytes'] / (1 << 20):.2f} MiB (#{a['index']}, {a['input_bytes']} bytes)")
+        print(f"worker peak RSS: {summary['worker_peak_rss_mb']} MiB")
+        for f in summary["findings"]:
+            print(f"FINDING #{f['index']}: {f['outcome']} {f.get('detail', '')} "
+                  f"{f.get('seconds', '')} s {f.get('alloc_bytes', '')} B")
+    return 1 if summary["findings"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

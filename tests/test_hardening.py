@@ -1,0 +1,115 @@
+"""Hostile input: mutated streams raise only MeshseqError subclasses, quickly.
+
+The mutations (conformance/mutate.py) mostly rebuild the container with recomputed
+lengths, offsets and CRCs, so they reach the chunk parsers, the connectivity decoder
+and the range-coded residuals instead of stopping at a checksum.  The long run of the
+same target is ``python -m conformance.fuzz``.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+import tracemalloc
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import meshseq_format as ms
+from conformance import fuzz, make_cases
+from conformance.mutate import mutate
+from meshseq_format import container
+
+SEEDS = fuzz.seed_streams()
+#: Per-input bound; the mutated streams are about 1 KB, and decode in milliseconds.
+SECONDS_PER_INPUT = 2.0
+
+
+@pytest.fixture(scope="module", autouse=True)
+def warm_kernels():
+    """Compile (or load) the numba kernels before any input is timed."""
+    for data in SEEDS:
+        fuzz.classify(data)
+
+
+def _decode_within_bound(data: bytes) -> None:
+    start = time.perf_counter()
+    try:
+        fuzz.decode_everything(data)
+    except ms.MeshseqError:
+        pass
+    seconds = time.perf_counter() - start
+    assert seconds < SECONDS_PER_INPUT, f"{seconds:.2f} s for a {len(data)}-byte input"
+
+
+@settings(max_examples=400, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.randoms(use_true_random=False), st.integers(0, len(SEEDS) - 1))
+def test_mutated_streams_raise_only_library_errors(rnd, which):
+    _decode_within_bound(mutate(SEEDS[which], rnd, SEEDS))
+
+
+@settings(max_examples=150, deadline=None, derandomize=True)
+@given(st.integers(0, len(SEEDS) - 1), st.sampled_from([b"HEAD", b"CONN", b"PRED", b"FIDX", b"SEGM"]),
+       st.binary(max_size=64), st.integers(0, 2000))
+def test_chunk_payload_replaced_by_junk_with_valid_crcs(which, ctype, junk, cut):
+    """A whole payload of arbitrary bytes behind a correct CRC and length."""
+    data = SEEDS[which]
+    payload = make_cases.payload_of(data, ctype)
+    _decode_within_bound(make_cases.replace_chunk(data, ctype, payload[:cut] + junk))
+
+
+def test_fuzz_run_reports_its_outcomes():
+    """A short run of the long-running harness, through its command line."""
+    out = subprocess.run([sys.executable, "-m", "conformance.fuzz", "--count", "150", "--seed", "3", "--json"],
+                         capture_output=True, text=True, timeout=600, cwd=make_cases.ROOT.parent)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads(out.stdout)
+    assert sum(summary["outcomes"].values()) == 150 and summary["findings"] == []
+    assert summary["outcomes"].get("decoded", 0) > 0 and summary["outcomes"].get("corrupt", 0) > 0
+
+
+def test_face_count_within_the_limit_costs_no_memory_the_data_cannot_fill():
+    """HEAD claims as many faces as a CONN chunk of its size may hold (4096 x (length +
+    64) - 1): the decoder runs out of data, refusing it without allocating per face."""
+    data = SEEDS[0]
+    conn = make_cases.payload_of(data, b"CONN")
+    hostile = make_cases.head_with_counts(data, faces=4096 * (len(conn) + 64) - 1)
+    tracemalloc.start()
+    with pytest.raises(ms.CorruptStreamError):
+        ms.decode(hostile)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 32 << 20, peak
+
+
+def test_a_chunk_length_past_the_end_is_refused():
+    """A table entry whose length runs past the stream (table CRC recomputed)."""
+    import struct
+    import zlib
+
+    data = bytearray(SEEDS[0])
+    count = struct.unpack_from("<I", data, 12)[0]
+    struct.pack_into("<Q", data, container.HEADER_SIZE + 16, 1 << 40)
+    end = container.table_size(count) - 4
+    struct.pack_into("<I", data, end, zlib.crc32(bytes(data[:end])))
+    with pytest.raises(ms.CorruptStreamError, match="truncated|follow"):
+        ms.decode(bytes(data))
+
+
+def test_segment_too_small_for_its_vertices_is_refused_before_the_connectivity():
+    """Regression (fuzz seed 1, input 13805): HEAD claimed 2^20 + 1 vertices, within the
+    whole-stream limit but not the SEGM one; the decoder built the connectivity and the
+    topology for them (92 MB) before checking the segment.  Now the check comes first."""
+    data = (make_cases.CASES / "one-frame" / "one-frame.msq").read_bytes()
+    segm = make_cases.payload_of(data, b"SEGM")
+    vertices = 4096 * (len(segm) + 64) + 1
+    assert vertices <= 4096 * len(data)
+    hostile = make_cases.head_with_counts(data, vertices=vertices)
+    tracemalloc.start()
+    with pytest.raises(ms.LimitExceededError, match="SEGM"):
+        ms.StreamDecoder(hostile)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 1 << 20, peak
