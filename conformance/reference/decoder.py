@@ -32,6 +32,14 @@ def check_limits(data: bytes, head: dict, conn: bytes) -> None:
         raise ReferenceDecodeError("vertices x frames exceeds 4096 x stream length", "limit")
 
 
+def check_segment_limits(V: int, n_frames: int, firsts: list, segms: list) -> None:
+    """Section 12: per segment, vertices x frames at most 4096 x (SEGM length + 64)."""
+    for s, payload in enumerate(segms):
+        count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - firsts[s]
+        if V * count > 4096 * (len(payload) + 64):
+            raise ReferenceDecodeError("segment vertices x frames exceeds 4096 x (SEGM length + 64)", "limit")
+
+
 def decode(data: bytes) -> dict:
     """Section 11, ``decode(stream)``.
 
@@ -45,22 +53,21 @@ def decode(data: bytes) -> dict:
     head = read_head(chunks["HEAD"])
     V, F, n_frames = head["n_vertices"], head["n_faces"], head["n_frames"]
     check_limits(data, head, chunks["CONN"])
-    faces, order = decode_connectivity(chunks["CONN"], V, F)
-    topo = Topology(faces, order)
-    P, weights = read_pred(chunks["PRED"], V)
     firsts = read_fidx(chunks["FIDX"], n_frames)
-    meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     segms = chunks["SEGM"]
     if len(segms) != len(firsts):
         raise corrupt("SEGM chunk count differs from FIDX")
+    check_segment_limits(V, n_frames, firsts, segms)
+    faces, order = decode_connectivity(chunks["CONN"], V, F)
+    topo = Topology(faces, order)
+    P, weights = read_pred(chunks["PRED"], V)
+    meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     origin, step = head["origin"], head["step"]
     grid_frames, float_frames = [], []
     zero = [(0, 0, 0)] * V
     for s, payload in enumerate(segms):
         first = firsts[s]
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
-        if V * count > 4096 * (len(payload) + 64):
-            raise ReferenceDecodeError("segment vertices x frames exceeds 4096 x (SEGM length + 64)", "limit")
         modes, coded = read_segm(payload, first, count)
         rc = RangeDecoder(coded)
         tables = new_tables()
