@@ -29,13 +29,21 @@ class Outcome:
 
 def builtin(path: Path) -> Outcome:
     """``meshseq_format``: positions and faces from ``decode``, the grid from ``StreamDecoder``."""
+    return builtin_bytes(path.read_bytes())
+
+
+def reference(path: Path) -> Outcome:
+    """``conformance.reference``, the spec-literal decoder."""
+    return reference_bytes(path.read_bytes())
+
+
+def builtin_bytes(data: bytes) -> Outcome:
     import numpy as np
 
     import meshseq_format as ms
 
     kinds = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
              ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
-    data = path.read_bytes()
     try:
         seq = ms.decode(data)
         grid = np.stack(list(ms.StreamDecoder(data).iter_grid_frames()))
@@ -44,12 +52,11 @@ def builtin(path: Path) -> Outcome:
     return Outcome(Decoded.from_arrays(grid, seq.positions, seq.faces))
 
 
-def reference(path: Path) -> Outcome:
-    """``conformance.reference``, the spec-literal decoder."""
+def reference_bytes(data: bytes) -> Outcome:
     from .reference import ReferenceDecodeError, decode
 
     try:
-        result = decode(path.read_bytes())
+        result = decode(data)
     except ReferenceDecodeError as exc:
         return Outcome(error_kind=exc.kind, message=str(exc))
     return Outcome(from_reference(result))

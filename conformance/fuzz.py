@@ -11,7 +11,9 @@ after warming up plus ``--memory-mb``); the parent kills and restarts it when an
 takes longer than ``--hang-seconds``.  Reports the count of each outcome, the slowest
 input, the largest per-input allocation (tracemalloc; numpy's buffers included) and the
 child's peak RSS.  Exit status 1 on any exception not derived from ``MeshseqError``, a
-hang, a crash, an input over ``--time-limit`` seconds or over ``--alloc-mb``.
+hang, a crash, an input over ``--time-limit`` seconds or over ``--alloc-mb``.  With
+``--differential`` each input also goes through the reference decoder, and a stream that
+one of them accepts and the other refuses (or decodes differently) is a finding too.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from pathlib import Path
 
 import meshseq_format as ms
 
+from . import decoders
 from .mutate import mutate
 
 CASES = Path(__file__).resolve().parent / "cases"
@@ -76,6 +79,19 @@ def classify(data: bytes) -> tuple[str, str]:
     return "decoded", ""
 
 
+def differ(data: bytes) -> str:
+    """How the reference decoder's result differs from the built-in one's: "" (same
+    hashes, or both refuse with the same kind), "kind" (both refuse, different kinds:
+    informative, section 12) or "accept" (one decodes, the other refuses, or the hashes
+    differ: a conformance bug in one of them)."""
+    ours, theirs = decoders.builtin_bytes(data), decoders.reference_bytes(data)
+    if ours.decoded is None and theirs.decoded is None:
+        return "" if ours.error_kind == theirs.error_kind else "kind"
+    if ours.decoded is None or theirs.decoded is None or ours.decoded.hashes() != theirs.decoded.hashes():
+        return "accept"
+    return ""
+
+
 # ---------------------------------------------------------------- the child process
 
 def _address_space() -> int:
@@ -83,7 +99,7 @@ def _address_space() -> int:
         return int(f.read().split()[0]) * 4096
 
 
-def worker(seed: int, start: int, count: int, memory_mb: int) -> None:
+def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool) -> None:
     """Decode inputs start..start+count-1, one JSON line each on stdout."""
     import resource
 
@@ -105,6 +121,10 @@ def worker(seed: int, start: int, count: int, memory_mb: int) -> None:
         outcome, detail = classify(data)
         seconds = time.perf_counter() - t0
         alloc = tracemalloc.get_traced_memory()[1] - base
+        if differential and outcome != "foreign":
+            disagreement = differ(data)
+            if disagreement:
+                outcome, detail = f"differ-{disagreement}", f"built-in: {outcome}"
         print(json.dumps([index, outcome, detail, round(seconds, 6), alloc, len(data)]), flush=True)
     rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     print(json.dumps(["done", rss_kb]), flush=True)
@@ -115,6 +135,7 @@ def worker(seed: int, start: int, count: int, memory_mb: int) -> None:
 def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
     cmd = [sys.executable, "-m", "conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
+    cmd += ["--differential"] if args.differential else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -171,7 +192,7 @@ def fuzz(args: argparse.Namespace) -> dict:
                 slowest = (seconds, index, size)
             if alloc > largest[0]:
                 largest = (alloc, index, size)
-            problem = (outcome in ("foreign", "harness-error") or seconds > args.time_limit
+            problem = (outcome in ("foreign", "harness-error", "differ-accept") or seconds > args.time_limit
                        or alloc > args.alloc_mb * (1 << 20))
             if problem:
                 findings.append({"index": index, "outcome": outcome, "detail": detail, "seconds": seconds,
@@ -210,13 +231,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="a per-input tracemalloc peak above this is a finding (default: %(default)s)")
     parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
                         help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
+    parser.add_argument("--differential", action="store_true",
+                        help="also decode each input with the reference decoder; a stream one accepts and the other "
+                             "refuses, or different hashes, is a finding (different error kinds are counted only)")
     parser.add_argument("--save", metavar="DIR", help="write each finding's input to DIR")
     parser.add_argument("--progress", type=int, default=0, metavar="N", help="report on stderr every N inputs")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.seed, args.start, args.count, args.memory_mb)
+        worker(args.seed, args.start, args.count, args.memory_mb, args.differential)
         return 0
     summary = fuzz(args)
     if args.json:

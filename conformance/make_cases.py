@@ -284,6 +284,9 @@ def positive_cases() -> dict[str, dict]:
     reordered = [plain[3], plain[2], plain[1], plain[0]] + plain[4:]
     add("chunk-order", container.pack(reordered), "container", ["2", "3"],
         "The keyframes stream with its non-SEGM chunks in reverse order.")
+    head = payload_of(base, b"HEAD")
+    add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
+        "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
     return cases
 
 
@@ -301,6 +304,10 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     add("truncated-magic", base[:5], "corrupt", ["2"], "The first 5 bytes of the magic only.")
     add("major-2", with_table(base, major=2), "unsupported", ["2", "13"], "Major version 2 (table CRC recomputed).")
     chunks = chunks_of(base)
+    xtra = container.pack(chunks[:4] + [(b"XTRA", 0, b"optional")] + chunks[4:])
+    lo, hi = span_of(xtra, b"XTRA")
+    add("crc-unknown-optional-chunk", xtra[:lo] + b"X" + xtra[lo + 1:], "corrupt", ["2"],
+        "An unknown optional chunk (skipped) whose payload does not match its CRC.")
     add("unknown-required-chunk", container.pack(chunks[:4] + [(b"XTRA", container.FLAG_REQUIRED, b"")] + chunks[4:]),
         "unsupported", ["2"], "An unknown chunk with the REQUIRED bit.")
     add("chunk-count-zero", with_table(base, count=0), "corrupt", ["2"], "chunk_count 0 (table CRC recomputed).")
@@ -350,6 +357,9 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
         ["3.3"], "PRED claims 40 patterns (at most n_vertices = 44), the data holds fewer.")
     add("pred-k-9", replace_chunk(base, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt", ["3.3"],
         "A PRED pattern with 9 neighbours.")
+    one = positive["one-frame"]["stream"]
+    add("pred-k-9-one-frame", replace_chunk(one, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt",
+        ["3.3"], "The same bad PRED entry in a one-frame stream, which never uses PRED: still corrupt.")
     segm = payload_of(multi, b"SEGM")
     add("segm-mode-3", replace_chunk(multi, b"SEGM", segm[:2] + b"\x03" + segm[3:]), "corrupt", ["3.6", "10"],
         "An inter frame with error-prediction mode 3.")
@@ -406,6 +416,7 @@ CLAIMS = {
     "no-faces": lambda e: e["components"] == 0,
     "optional-chunk-minor": lambda e: e["version"] == "1.3" and "XTRA" in e["chunks"],
     "chunk-order": lambda e: e["segments"] == 3,
+    "keyframe-interval-informative": lambda e: e["keyframe_interval"] == (1 << 70) - 1,
 }
 
 
@@ -453,6 +464,7 @@ def probe(data: bytes) -> dict:
         "longest_residual_bits": counts["longest"],
         "pred_patterns": len(ref_container.read_pred(payload_of(data, b"PRED"), info["vertices"])[1]),
         "step": info["step"],
+        "keyframe_interval": result["header"]["keyframe_interval"],
         "frames": result["header"]["n_frames"], "vertices": result["header"]["n_vertices"],
         "faces": result["header"]["n_faces"],
     }

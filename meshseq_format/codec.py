@@ -38,6 +38,8 @@ Progress = Callable[[int, int], None]
 
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
 MAX_EXPANSION = 4096
+#: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
+MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
@@ -105,7 +107,7 @@ def _read_head(payload: memoryview) -> Header:
         fps = float((n_frames - 1) / (times[-1] - times[0])) if n_frames > 1 else 30.0
     else:
         raise CorruptStreamError(f"HEAD chunk: unknown time mode {time_mode}")
-    keyframe_interval = r.varuint(MAX_FRAMES, "key-frame interval")
+    keyframe_interval = r.varuint(MAX_INFORMATIVE, "key-frame interval")  # informative: any varuint
     r.expect_end()
     return Header(n_vertices, n_faces, n_frames, Grid(origin, step, bits), fps, times, keyframe_interval)
 
@@ -361,8 +363,10 @@ class StreamDecoder:
         entries = self._source.entries
         by_type: dict[bytes, list] = {}
         for entry in entries:
-            if entry[0] not in KNOWN_CHUNKS and entry[1] & container.FLAG_REQUIRED:
-                raise UnsupportedVersionError(f"stream needs chunk type {entry[0]!r}, unknown to this decoder")
+            if entry[0] not in KNOWN_CHUNKS:
+                if entry[1] & container.FLAG_REQUIRED:
+                    raise UnsupportedVersionError(f"stream needs chunk type {entry[0]!r}, unknown to this decoder")
+                self._source.payload(entry)  # skipped, but its CRC must match too (spec section 2)
             by_type.setdefault(entry[0], []).append(entry)
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
@@ -380,7 +384,7 @@ class StreamDecoder:
         if h.n_faces > MAX_EXPANSION * (len(self._conn_payload) + 64):
             raise LimitExceededError(
                 f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
-        self._pred_payload = self._source.payload(by_type[b"PRED"][0])
+        self.weights = _read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
         self.segment_starts = _read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
@@ -409,10 +413,6 @@ class StreamDecoder:
     @cached_property
     def topology(self) -> Topology:
         return build_topology(self.connectivity.faces, self.connectivity.order)
-
-    @cached_property
-    def weights(self) -> WeightTable:
-        return _read_pred(self._pred_payload, self.header.n_vertices)
 
     @cached_property
     def _w_flat(self) -> np.ndarray:

@@ -113,3 +113,37 @@ def test_segment_too_small_for_its_vertices_is_refused_before_the_connectivity()
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
     assert peak < 1 << 20, peak
+
+
+def test_a_bad_weight_table_is_corrupt_even_when_no_frame_uses_it():
+    """Regression (fuzz --differential, seed 6, input 431): a one-frame stream whose PRED
+    has a pattern with k out of range decoded, because PRED was parsed only for the
+    first inter frame; spec 3.3 makes the stream corrupt, and the reference refused it."""
+    data = (make_cases.CASES / "one-frame" / "one-frame.msq").read_bytes()
+    bad = make_cases.replace_chunk(data, b"PRED", bytes([12]) + make_cases.varuints(1, 9, 0) + bytes(9))
+    with pytest.raises(ms.CorruptStreamError, match="neighbour count"):
+        ms.decode(bad)
+    with pytest.raises(ms.CorruptStreamError):
+        ms.inspect(bad)
+
+
+def test_unknown_optional_chunk_with_a_bad_crc_is_corrupt():
+    """Regression (fuzz --differential, seed 7, input 2279): an unknown chunk without the
+    REQUIRED bit was skipped unread, so its CRC went unchecked; spec 2: both CRCs must match."""
+    chunks = make_cases.chunks_of(SEEDS[0])
+    data = container.pack(chunks[:4] + [(b"XTRA", 0, b"optional")] + chunks[4:])
+    lo, _hi = make_cases.span_of(data, b"XTRA")
+    assert ms.decode(data).n_frames == ms.decode(SEEDS[0]).n_frames
+    with pytest.raises(ms.CorruptStreamError, match="checksum"):
+        ms.decode(data[:lo] + b"Y" + data[lo + 1:])
+
+
+def test_keyframe_interval_is_informative_and_unbounded():
+    """Regression (fuzz --differential, seed 7, input 83): HEAD's keyframe_interval has no
+    range in spec 3.1, but the decoder refused values above 2^24."""
+    data = SEEDS[0]
+    head = make_cases.payload_of(data, b"HEAD")
+    assert ms.StreamDecoder(data).header.keyframe_interval < 128      # so it is HEAD's last byte
+    hostile = make_cases.replace_chunk(data, b"HEAD", head[:-1] + make_cases.varuints((1 << 70) - 1))
+    assert ms.StreamDecoder(hostile).header.keyframe_interval == (1 << 70) - 1
+    assert ms.decode(hostile).positions.tobytes() == ms.decode(data).positions.tobytes()
