@@ -192,6 +192,21 @@ def fallback_conn(faces: list[tuple[int, int, int]], n_vertices: int) -> bytes:
     return b"\x00" + enc.finish()
 
 
+def single_vertex_segm(residual_frames: list[tuple[int, int, int]]) -> bytes:
+    """A SEGM payload (spec 3.6) for one vertex with no neighbours: its residuals are
+    its key-frame coordinates, then (mode none, no prediction) its motion vectors."""
+    from meshseq_format.residuals import INTER, INTRA, ResidualModel, encode_residuals
+
+    enc, model = BitEncoder(), ResidualModel()
+    indptr, indices = np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    prev = np.zeros((1, 3), dtype=np.int64)          # r_prev: zero for the first inter frame (section 11)
+    for t, residual in enumerate(residual_frames):
+        res = np.array([residual], dtype=np.int64)
+        encode_residuals(enc, model, INTRA if t == 0 else INTER, res, indptr, indices, prev)
+        prev = res if t > 0 else prev
+    return varuints(0, len(residual_frames)) + bytes(len(residual_frames) - 1) + enc.finish()
+
+
 def with_table(data: bytes, *, major: int | None = None, count: int | None = None) -> bytes:
     """The stream with its header's major version or chunk count changed, table CRC recomputed."""
     import struct
@@ -284,6 +299,10 @@ def positive_cases() -> dict[str, dict]:
     reordered = [plain[3], plain[2], plain[1], plain[0]] + plain[4:]
     add("chunk-order", container.pack(reordered), "container", ["2", "3"],
         "The keyframes stream with its non-SEGM chunks in reverse order.")
+    point = encode(ms.MeshSequence(np.zeros((2, 1, 3), dtype=np.float32), np.zeros((0, 3), dtype=np.int64)))
+    limit = 1 << 30
+    add("coordinate-limit", replace_chunk(point, b"SEGM", single_vertex_segm([(limit - 1, -limit, 0), (1, 0, 0)])),
+        "extended", ["4", "8.3", "10"], "One vertex reaching the grid's bounds: x = 2^30 in frame 1, y = -2^30.")
     head = payload_of(base, b"HEAD")
     add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
         "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
@@ -357,6 +376,9 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
         ["3.3"], "PRED claims 40 patterns (at most n_vertices = 44), the data holds fewer.")
     add("pred-k-9", replace_chunk(base, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt", ["3.3"],
         "A PRED pattern with 9 neighbours.")
+    point = positive["coordinate-limit"]["stream"]
+    add("coordinate-beyond-limit", replace_chunk(point, b"SEGM", single_vertex_segm([(1 << 30, 0, 0), (1, 0, 0)])),
+        "corrupt", ["4"], "One vertex at x = 2^30 + 1 in frame 1: a reconstruction beyond the grid's bounds.")
     one = positive["one-frame"]["stream"]
     add("pred-k-9-one-frame", replace_chunk(one, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt",
         ["3.3"], "The same bad PRED entry in a one-frame stream, which never uses PRED: still corrupt.")
@@ -416,6 +438,7 @@ CLAIMS = {
     "no-faces": lambda e: e["components"] == 0,
     "optional-chunk-minor": lambda e: e["version"] == "1.3" and "XTRA" in e["chunks"],
     "chunk-order": lambda e: e["segments"] == 3,
+    "coordinate-limit": lambda e: e["longest_residual_bits"] == 31 and e["vertices"] == 1,
     "keyframe-interval-informative": lambda e: e["keyframe_interval"] == (1 << 70) - 1,
 }
 
