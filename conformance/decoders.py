@@ -14,9 +14,16 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .canonical import Decoded, LayoutError, from_reference
+import numpy as np
 
-KINDS = ("not-a-stream", "unsupported", "corrupt", "limit")
+import meshseq_format as ms
+
+from .canonical import Decoded, LayoutError, from_reference
+from .reference import ReferenceDecodeError, decode as reference_decode
+
+#: The error kind (spec section 12) of each of meshseq_format's stream errors.
+KINDS = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
+         ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
 EXTERNAL_TIMEOUT = 120.0
 
 
@@ -38,25 +45,19 @@ def reference(path: Path) -> Outcome:
 
 
 def builtin_bytes(data: bytes) -> Outcome:
-    import numpy as np
-
-    import meshseq_format as ms
-
-    kinds = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
-             ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
+    """``builtin`` on in-memory bytes."""
     try:
         seq = ms.decode(data)
         grid = np.stack(list(ms.StreamDecoder(data).iter_grid_frames()))
     except ms.MeshseqError as exc:
-        return Outcome(error_kind=kinds.get(type(exc), type(exc).__name__), message=str(exc))
+        return Outcome(error_kind=KINDS.get(type(exc), type(exc).__name__), message=str(exc))
     return Outcome(Decoded.from_arrays(grid, seq.positions, seq.faces))
 
 
 def reference_bytes(data: bytes) -> Outcome:
-    from .reference import ReferenceDecodeError, decode
-
+    """``reference`` on in-memory bytes."""
     try:
-        result = decode(data)
+        result = reference_decode(data)
     except ReferenceDecodeError as exc:
         return Outcome(error_kind=exc.kind, message=str(exc))
     return Outcome(from_reference(result))

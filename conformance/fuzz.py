@@ -38,8 +38,6 @@ from . import decoders
 from .mutate import mutate
 
 CASES = Path(__file__).resolve().parent / "cases"
-KINDS = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
-         ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
 
 
 def seed_streams() -> list[bytes]:
@@ -72,7 +70,7 @@ def classify(data: bytes) -> tuple[str, str]:
     try:
         decode_everything(data)
     except ms.MeshseqError as exc:
-        return KINDS.get(type(exc), type(exc).__name__), ""
+        return decoders.KINDS.get(type(exc), type(exc).__name__), ""
     except Exception as exc:  # noqa: BLE001 - a foreign exception is what the fuzzer looks for
         where = traceback.extract_tb(exc.__traceback__)[-1]
         return "foreign", f"{type(exc).__name__}: {exc} ({Path(where.filename).name}:{where.lineno})"

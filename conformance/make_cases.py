@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
+import zlib
 from collections import Counter
 from pathlib import Path
 from unittest import mock
@@ -32,7 +34,7 @@ from meshseq_format.rangecoder import BitEncoder, new_probs
 
 from . import reference
 from .canonical import sha256
-from .decoders import builtin, reference as reference_decoder
+from .decoders import builtin_bytes, reference_bytes
 from .reference import connectivity as ref_conn, container as ref_container, geometry as ref_geom
 
 ROOT = Path(__file__).resolve().parent
@@ -209,9 +211,6 @@ def single_vertex_segm(residual_frames: list[tuple[int, int, int]]) -> bytes:
 
 def with_table(data: bytes, *, major: int | None = None, count: int | None = None) -> bytes:
     """The stream with its header's major version or chunk count changed, table CRC recomputed."""
-    import struct
-    import zlib
-
     out = bytearray(data)
     if major is not None:
         out[8] = major
@@ -527,7 +526,7 @@ def build() -> dict[str, bytes]:
                   "description": case["description"], "features": features(case["features"]),
                   "stream_sha256": sha256(data), "stream_bytes": len(data)}
         if "error" in case:
-            outcomes = {"meshseq_format": _outcome(builtin, data), "reference": _outcome(reference_decoder, data)}
+            outcomes = {"meshseq_format": builtin_bytes(data), "reference": reference_bytes(data)}
             for decoder, outcome in outcomes.items():
                 assert outcome.decoded is None and outcome.error_kind == case["error"], (
                     f"{name}: {decoder} gave {outcome.error_kind or 'a decoded stream'} ({outcome.message}), "
@@ -535,7 +534,7 @@ def build() -> dict[str, bytes]:
             record["expect"] = "error"
             record["error"] = case["error"]
         else:
-            ours, theirs = _outcome(builtin, data), _outcome(reference_decoder, data)
+            ours, theirs = builtin_bytes(data), reference_bytes(data)
             assert ours.decoded is not None, f"{name}: meshseq_format refused it: {ours.message}"
             assert theirs.decoded is not None, f"{name}: the reference decoder refused it: {theirs.message}"
             assert ours.decoded.hashes() == theirs.decoded.hashes(), f"{name}: the two decoders disagree"
@@ -557,15 +556,6 @@ def build() -> dict[str, bytes]:
     files["README.md"] = _with_coverage(README.read_text(encoding="utf-8"), coverage, read_by,
                                         len(positive)).encode()
     return files
-
-
-def _outcome(decoder, data: bytes):
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "case.msq"
-        path.write_bytes(data)
-        return decoder(path)
 
 
 def _with_coverage(readme: str, coverage: dict[str, list[str]], read_by: Counter, n_positive: int) -> str:

@@ -9,10 +9,12 @@ same target is ``python -m conformance.fuzz``.
 from __future__ import annotations
 
 import json
+import struct
 import subprocess
 import sys
 import time
 import tracemalloc
+import zlib
 
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -86,9 +88,6 @@ def test_face_count_within_the_limit_costs_no_memory_the_data_cannot_fill():
 
 def test_a_chunk_length_past_the_end_is_refused():
     """A table entry whose length runs past the stream (table CRC recomputed)."""
-    import struct
-    import zlib
-
     data = bytearray(SEEDS[0])
     count = struct.unpack_from("<I", data, 12)[0]
     struct.pack_into("<Q", data, container.HEADER_SIZE + 16, 1 << 40)
