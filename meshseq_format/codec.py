@@ -485,11 +485,16 @@ class StreamDecoder:
             yield self.header.grid.dequantize(q)
 
     def sequence(self) -> MeshSequence:
+        """All frames.  The output array is allocated only after the connectivity and every
+        segment's header have been read, so frames the stream only claims cost no memory."""
         h = self.header
+        faces = self.connectivity.faces
+        for index in range(len(self.segment_starts)):
+            self._open_segment(index)
         positions = np.empty((h.n_frames, h.n_vertices, 3), dtype=np.float32)
         for t, frame in enumerate(self.iter_frames()):
             positions[t] = frame
-        return MeshSequence(positions, self.connectivity.faces, fps=h.fps, times=h.times, name=self.name,
+        return MeshSequence(positions, faces, fps=h.fps, times=h.times, name=self.name,
                             submeshes=self.submeshes)
 
 

@@ -146,3 +146,20 @@ def test_keyframe_interval_is_informative_and_unbounded():
     hostile = make_cases.replace_chunk(data, b"HEAD", head[:-1] + make_cases.varuints((1 << 70) - 1))
     assert ms.StreamDecoder(hostile).header.keyframe_interval == (1 << 70) - 1
     assert ms.decode(hostile).positions.tobytes() == ms.decode(data).positions.tobytes()
+
+
+def test_claimed_frames_cost_no_memory_before_the_segments_are_read():
+    """Regression (fuzz seed 1, input 32915, the run's largest allocation): HEAD claimed
+    65,536 frames of 25 vertices (within the 4096-per-byte limit of a 754-byte stream) and
+    decode() allocated their 19.7 MB output before reading the SEGM header that
+    contradicts it.  Now every segment header is read first."""
+    data = (make_cases.CASES / "one-frame" / "one-frame.msq").read_bytes()
+    segm = make_cases.payload_of(data, b"SEGM")
+    frames = 4096 * (len(segm) + 64) // ms.StreamDecoder(data).header.n_vertices   # all the one SEGM may hold
+    fidx = make_cases.head_with_counts(data, frames=frames)
+    tracemalloc.start()
+    with pytest.raises(ms.CorruptStreamError, match="frame count disagrees"):
+        ms.decode(fidx)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 2 << 20, peak
