@@ -77,17 +77,19 @@ def classify(data: bytes) -> tuple[str, str]:
     return "decoded", ""
 
 
-def differ(data: bytes) -> str:
-    """How the reference decoder's result differs from the built-in one's: "" (same
-    hashes, or both refuse with the same kind), "kind" (both refuse, different kinds:
-    informative, section 12) or "accept" (one decodes, the other refuses, or the hashes
-    differ: a conformance bug in one of them)."""
+def differ(data: bytes) -> tuple[str, str]:
+    """How the reference decoder's result differs from the built-in one's, and the two
+    results: "" (same hashes, or both refuse with the same kind), "kind" (both refuse,
+    different kinds: informative, section 12) or "accept" (one decodes, the other
+    refuses, or the hashes differ: a conformance bug in one of them)."""
     ours, theirs = decoders.builtin_bytes(data), decoders.reference_bytes(data)
+    detail = (f"built-in: {ours.error_kind or 'decoded'} {ours.message}; "
+              f"reference: {theirs.error_kind or 'decoded'} {theirs.message}")
     if ours.decoded is None and theirs.decoded is None:
-        return "" if ours.error_kind == theirs.error_kind else "kind"
+        return ("" if ours.error_kind == theirs.error_kind else "kind"), detail
     if ours.decoded is None or theirs.decoded is None or ours.decoded.hashes() != theirs.decoded.hashes():
-        return "accept"
-    return ""
+        return "accept", detail
+    return "", detail
 
 
 # ---------------------------------------------------------------- the child process
@@ -120,9 +122,9 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
         seconds = time.perf_counter() - t0
         alloc = tracemalloc.get_traced_memory()[1] - base
         if differential and outcome != "foreign":
-            disagreement = differ(data)
+            disagreement, both = differ(data)
             if disagreement:
-                outcome, detail = f"differ-{disagreement}", f"built-in: {outcome}"
+                outcome, detail = f"differ-{disagreement}", both
         print(json.dumps([index, outcome, detail, round(seconds, 6), alloc, len(data)]), flush=True)
     rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     print(json.dumps(["done", rss_kb]), flush=True)
@@ -149,7 +151,7 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
 def fuzz(args: argparse.Namespace) -> dict:
     """Run ``args.count`` inputs from ``args.start``; the summary."""
     counts: Counter = Counter()
-    findings = []
+    findings, notes = [], []
     slowest = (0.0, None, 0)
     largest = (0, None, 0)
     peak_rss_kb = 0
@@ -186,6 +188,8 @@ def fuzz(args: argparse.Namespace) -> dict:
             timeout = args.hang_seconds
             next_index = index + 1
             counts[outcome] += 1
+            if outcome == "differ-kind" and len(notes) < 100:
+                notes.append({"index": index, "detail": detail})
             if seconds > slowest[0]:
                 slowest = (seconds, index, size)
             if alloc > largest[0]:
@@ -213,7 +217,7 @@ def fuzz(args: argparse.Namespace) -> dict:
             "worker_peak_rss_mb": round(peak_rss_kb / 1024, 1),
             "limits": {"time_limit_s": args.time_limit, "alloc_mb": args.alloc_mb,
                        "address_space_mb_over_warm_worker": args.memory_mb, "hang_s": args.hang_seconds},
-            "findings": findings}
+            "findings": findings, "kind_differences": notes}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -251,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"slowest input: {s['seconds'] * 1000:.1f} ms (#{s['index']}, {s['bytes']} bytes)")
         print(f"largest allocation: {a['bytes'] / (1 << 20):.2f} MiB (#{a['index']}, {a['input_bytes']} bytes)")
         print(f"worker peak RSS: {summary['worker_peak_rss_mb']} MiB")
+        for n in summary["kind_differences"]:
+            print(f"refused with different kinds #{n['index']}: {n['detail']}")
         for f in summary["findings"]:
             print(f"FINDING #{f['index']}: {f['outcome']} {f.get('detail', '')} "
                   f"{f.get('seconds', '')} s {f.get('alloc_bytes', '')} B")

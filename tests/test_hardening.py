@@ -63,8 +63,10 @@ def test_chunk_payload_replaced_by_junk_with_valid_crcs(which, ctype, junk, cut)
 
 
 def test_fuzz_run_reports_its_outcomes():
-    """A short run of the long-running harness, through its command line."""
-    out = subprocess.run([sys.executable, "-m", "conformance.fuzz", "--count", "150", "--seed", "3", "--json"],
+    """A short differential run of the long-running harness, through its command line:
+    the reference decoder accepts and refuses the same mutated streams, with the same hashes."""
+    out = subprocess.run([sys.executable, "-m", "conformance.fuzz", "--count", "150", "--seed", "3", "--json",
+                          "--differential"],
                          capture_output=True, text=True, timeout=600, cwd=make_cases.ROOT.parent)
     assert out.returncode == 0, out.stdout + out.stderr
     summary = json.loads(out.stdout)
