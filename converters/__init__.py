@@ -37,6 +37,7 @@ _WRITERS: dict[str, Callable[..., None]] = {
     ".mdd": pointcache.save_mdd,
 }
 _POINT_CACHE_READERS = (pointcache.load_pc2, pointcache.load_mdd)
+POINT_CACHE_SUFFIXES = (".pc2", ".mdd")
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None,

@@ -1,4 +1,4 @@
-"""The ``meshseq`` command line: encode, decode, info, eval and demo.
+"""The ``meshseq`` command line: encode, decode, convert, info, eval and demo.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -128,18 +128,27 @@ def _stream_context(path: str) -> Iterator[None]:
         raise type(exc)(f"{path}: {exc}") from exc
 
 
-def _load(path: str, fps: float | None) -> MeshSequence:
-    """A sequence from a .msq stream or anything ``converters.load`` reads."""
+def _source_options(args: argparse.Namespace) -> dict:
+    """The input options given (``converters.load`` keywords)."""
+    return {key: value for key in ("base", "animation", "node", "space")
+            if (value := getattr(args, key, None)) is not None}
+
+
+def _load(path: str, fps: float | None, **options) -> MeshSequence:
+    """A sequence from a .msq stream or anything ``converters.load`` reads; ``options``
+    are ``converters.load``'s ``base``, ``animation``, ``node`` and ``space``."""
     _check_exists(path)
     if path.lower().endswith(".msq") and os.path.isfile(path):
         import meshseq_format as msq
+        if options:
+            raise InvalidOptionsError(f"{path}: --{' --'.join(options)} do not apply to a .msq stream")
         data = _read_stream(path)
         with _stream_context(path):
             seq = msq.decode(data)
         return dataclasses.replace(seq, fps=fps) if fps is not None else seq
     import converters
     with _progress("reading", "frame") as progress:
-        return converters.load(path, fps=fps, progress=progress)
+        return converters.load(path, fps=fps, progress=progress, **options)
 
 
 def _atomic_write(path: str, data: bytes) -> None:
@@ -209,11 +218,26 @@ def _encode_parent() -> argparse.ArgumentParser:
     return parent
 
 
+def _animation(text: str) -> str | int:
+    return int(text) if text.isdigit() else text
+
+
 def _input_parent() -> argparse.ArgumentParser:
     parent = _Parser(add_help=False)
-    parent.add_argument("--fps", type=_positive_float, metavar="F",
-                        help="frame rate of inputs that carry none, e.g. OBJ sequences "
-                             "(default: the input's own, else 30)")
+    group = parent.add_argument_group("input options")
+    group.add_argument("--fps", type=_positive_float, metavar="F",
+                       help="frame rate of inputs that carry none, e.g. OBJ sequences; the glTF sampling "
+                            "rate; for PC2 the scene rate its frame numbers count (default: the input's "
+                            "own, else 30)")
+    group.add_argument("--base", metavar="MESH",
+                       help="for a .pc2/.mdd point cache: the mesh it was baked from (OBJ or glTF), "
+                            "which gives the faces")
+    group.add_argument("--animation", type=_animation, metavar="NAME|INDEX",
+                       help="glTF: the animation to sample, by name or index (default: the first)")
+    group.add_argument("--node", metavar="NAME", help="glTF: read only this node's mesh (default: every mesh)")
+    group.add_argument("--space", choices=("world", "local"),
+                       help="glTF: world positions as a renderer shows them, or the mesh's local space "
+                            "(default: world)")
     return parent
 
 
@@ -307,7 +331,7 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
     options = _options(args)
     _check_output(args.input, args.output)
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
         size = msq.write(args.output, seq, options, progress)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
@@ -326,6 +350,19 @@ def _cmd_decode(args: argparse.Namespace) -> int:
     with _progress("writing", "frame") as progress:
         converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
+    return 0
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    import converters
+
+    _check_output(args.input, args.output)
+    seq = _load(args.input, args.fps, **_source_options(args))
+    with _progress("writing", "frame") as progress:
+        converters.save(seq, args.output, progress=progress)
+    note = ", positions only" if args.output.lower().endswith(converters.POINT_CACHE_SUFFIXES) else ""
+    print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
+          f"{seq.n_faces:,} faces{note}")
     return 0
 
 
@@ -388,7 +425,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     options = _options(args)
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     result, _ = _evaluate(seq, options)
     if args.json:
         _print_json({"input": args.input, **result})
@@ -426,7 +463,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     encode_opts, input_opts = _encode_parent(), _input_parent()
-    inputs = "INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, or a .msq stream"
+    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
+              "point cache (with --base), or a .msq stream")
+    outputs = ("OUTPUT's type follows its name: .npz, .pc2/.mdd (positions only), or OBJ frames "
+               "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
                        description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
@@ -434,12 +474,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
     p.set_defaults(run=_cmd_encode)
 
-    p = sub.add_parser("decode", help="expand a .msq file to .npz or OBJ frames",
-                       description="Decode a .msq file.  OUTPUT's type follows its name: a .npz file, or "
-                                   "OBJ frames (a directory, or a pattern such as 'out/frame_####.obj').")
+    p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
+                       description=f"Decode a .msq file.  {outputs}.")
     p.add_argument("input", metavar="IN.msq", help="the stream to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
+
+    p = sub.add_parser("convert", parents=[input_opts], help="convert between interchange formats (no coding)",
+                       description=f"Read a sequence and write it in another format, without compressing.  "
+                                   f"{inputs}.  {outputs}.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to read")
+    p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
+    p.set_defaults(run=_cmd_convert)
 
     p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
                        description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
