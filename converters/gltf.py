@@ -94,6 +94,8 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: no such file") from err
     except OSError as err:
         raise InputFormatError(f"{source}: cannot read ({err})") from err
+    if not data:
+        raise InputFormatError(f"{source}: empty file")
     binary = None
     if data[:4] == _GLB_MAGIC:
         if len(data) < 12:
@@ -639,6 +641,11 @@ class _Document:
         joints = list(_get(skin, "joints", []))
         if not joints:
             raise self.fail(f"skins[{skin_index}] has no joints")
+        n_nodes = len(self.gltf.nodes or [])
+        for k, j in enumerate(joints):
+            if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < n_nodes:
+                raise self.fail(f"skins[{skin_index}].joints[{k}] is node {j!r}, which does not exist "
+                                f"({n_nodes} nodes defined)")
         ibm_index = _get(skin, "inverseBindMatrices")
         if ibm_index is None:
             ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4))
