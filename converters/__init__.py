@@ -29,6 +29,8 @@ _READERS: dict[str, Callable[..., MeshSequence]] = {
 _WRITERS: dict[str, Callable[..., None]] = {
     ".npz": npz.save,
     ".obj": obj.save,
+    ".gltf": gltf.save,
+    ".glb": gltf.save,
 }
 
 

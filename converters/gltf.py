@@ -27,11 +27,13 @@ import struct
 import urllib.parse
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pygltflib
 
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
 from meshseq_format.model import MeshSequence, SubMesh
 
@@ -678,3 +680,247 @@ def _element_size(ctype: int, type_: str) -> int:
     if cols == 1:
         return rows * size
     return (rows * size + 3) // 4 * 4 * cols
+
+
+# --------------------------------------------------------------------------- export
+
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_INTERPOLATIONS = ("STEP", "LINEAR")
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """How ``build``/``save`` lay a sequence out as glTF.
+
+    interpolation: "STEP" (frame i is shown from its time until the next frame's) or
+        "LINEAR" (neighbouring frames blend in between).
+    keyframe_interval: 0: every frame's morph target is its offset from frame 0.
+        K > 0: frames at multiples of K are key frames, stored relative to frame 0,
+        and the others relative to the key frame before them; such a frame plays with
+        weight 1 on its own target and on its key frame's.  Smaller deltas, for targets
+        that are quantised or compressed afterwards.
+    """
+
+    interpolation: str = "STEP"
+    keyframe_interval: int = 0
+
+    def __post_init__(self) -> None:
+        if self.interpolation not in _INTERPOLATIONS:
+            raise InvalidOptionsError(f"interpolation must be one of {', '.join(_INTERPOLATIONS)}, "
+                                      f"got {self.interpolation!r}")
+        k = self.keyframe_interval
+        if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+            raise InvalidOptionsError(f"keyframe_interval must be an integer >= 0, got {k!r}")
+
+
+@dataclass(frozen=True)
+class GltfExport:
+    """A sequence laid out as glTF 2.0.
+
+    document: the glTF JSON (a dict); its one buffer is ``binary`` and has no uri (the
+        GLB binary chunk; ``gltf_bytes`` embeds it as a data URI instead).
+    frame_accessors[t][p]: index of the accessor holding frame t of primitive p
+        (primitives in sub-mesh order): POSITION for t = 0, else the POSITION of morph
+        target t - 1, which is frame t minus frame ``references[t]``.
+    references[t]: 0, or with a key-frame interval K the key frame before t (for a key
+        frame t: 0); ``references[0]`` is 0 and unused.
+    """
+
+    document: dict
+    binary: bytes
+    frame_accessors: tuple[tuple[int, ...], ...]
+    references: tuple[int, ...]
+
+
+def build(seq: MeshSequence, options: ExportOptions | None = None,
+          progress: Progress | None = None) -> GltfExport:
+    """Lay ``seq`` out as glTF: per sub-mesh a primitive (consecutive sub-meshes of one
+    node and mesh share a node and mesh; a sequence without sub-meshes is one
+    primitive) whose POSITION is frame 0, one morph target per further frame and, for
+    each node, an animation channel of its morph weights keyed at the frame times.
+
+    Key times are float32 rounded down, so that a player sampling at a frame's own time
+    shows exactly that frame; when the last time is not a float32 a closing key one
+    float32 step later repeats the last frame, so that the animation's duration covers it.
+    progress: ``progress(done, total)`` is called as frames are laid out.
+    """
+    options = options or ExportOptions()
+    n_frames = seq.n_frames
+    groups = _primitive_groups(seq)
+    references = _references(n_frames, options.keyframe_interval)
+    out = _Binary()
+    meshes, nodes, prim_slices = [], [], []
+    for node_name, mesh_name, subs in groups:
+        primitives = []
+        for sub in subs:
+            faces = seq.faces[sub.face_start:sub.face_start + sub.face_count] - sub.vertex_start
+            primitive = {"attributes": {"POSITION": out.positions(seq.positions[0, sub.vertex_start:
+                                                                                   sub.vertex_start + sub.vertex_count])}}
+            if len(faces):
+                ctype, dtype = ((_UNSIGNED_SHORT, "<u2") if sub.vertex_count <= 0xFFFF
+                                else (_UNSIGNED_INT, "<u4"))
+                primitive["indices"] = out.accessor(faces.astype(dtype).ravel(), ctype, "SCALAR",
+                                                    _ELEMENT_ARRAY_BUFFER)
+            primitives.append(primitive)
+            prim_slices.append(slice(sub.vertex_start, sub.vertex_start + sub.vertex_count))
+        mesh = {"primitives": primitives}
+        node = {"mesh": len(meshes)}
+        if mesh_name:
+            mesh["name"] = mesh_name
+        if node_name:
+            node["name"] = node_name
+        meshes.append(mesh)
+        nodes.append(node)
+    primitives = [p for mesh in meshes for p in mesh["primitives"]]
+    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in primitives)]
+    if progress is not None:
+        progress(1, n_frames)
+    for t in range(1, n_frames):
+        delta = seq.positions[t] - seq.positions[references[t]]
+        row = []
+        for primitive, part in zip(primitives, prim_slices):
+            index = out.positions(delta[part])
+            primitive.setdefault("targets", []).append({"POSITION": index})
+            row.append(index)
+        frame_accessors.append(tuple(row))
+        if progress is not None:
+            progress(t + 1, n_frames)
+    document: dict = {"asset": {"version": "2.0", "generator": "meshseq"}, "scene": 0,
+                      "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes, "meshes": meshes}
+    if seq.name:
+        document["scenes"][0]["name"] = seq.name
+    if n_frames > 1:
+        keys, weights = _weight_keys(seq, references)
+        time_accessor = out.accessor(keys, _FLOAT, "SCALAR", None, bounds=True)
+        weight_accessor = out.accessor(weights.ravel(), _FLOAT, "SCALAR", None)
+        document["animations"] = [{
+            "name": seq.name or "frames",
+            "samplers": [{"input": time_accessor, "output": weight_accessor,
+                          "interpolation": options.interpolation} for _ in nodes],
+            "channels": [{"sampler": i, "target": {"node": i, "path": "weights"}} for i in range(len(nodes))],
+        }]
+    document["accessors"], document["bufferViews"] = out.accessors, out.views
+    binary = out.getvalue()
+    document["buffers"] = [{"byteLength": len(binary)}]
+    return GltfExport(document, binary, tuple(frame_accessors), tuple(references))
+
+
+def glb_bytes(document: dict, binary: bytes) -> bytes:
+    """A ``.glb`` file: the JSON chunk (space-padded) and the binary chunk (zero-padded)."""
+    text = json.dumps(document, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), _CHUNK_JSON) + text
+    if binary:
+        padded = binary + b"\x00" * (-len(binary) % 4)
+        body += struct.pack("<II", len(padded), _CHUNK_BIN) + padded
+    return _GLB_MAGIC + struct.pack("<II", 2, 12 + len(body)) + body
+
+
+def gltf_bytes(document: dict, binary: bytes) -> bytes:
+    """A self-contained ``.gltf`` file: buffer 0 becomes a base64 data URI."""
+    document = dict(document)
+    document["buffers"] = [dict(document["buffers"][0],
+                                uri="data:application/octet-stream;base64," + base64.b64encode(binary).decode("ascii"))]
+    return json.dumps(document, separators=(",", ":")).encode("utf-8")
+
+
+def save(seq: MeshSequence, path: str | os.PathLike, *, options: ExportOptions | None = None,
+         progress: Progress | None = None) -> None:
+    """Write ``seq`` as ``.glb`` (or, for any other suffix, a self-contained ``.gltf``),
+    laid out by ``build``; an existing file is replaced atomically."""
+    target = os.fspath(path)
+    exported = build(seq, options, progress)
+    pack = glb_bytes if target.lower().endswith(".glb") else gltf_bytes
+    write_atomically(target, pack(exported.document, exported.binary))
+
+
+def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]:
+    """(node name, mesh name, sub-meshes) per node: consecutive sub-meshes with the same
+    node and mesh names and increasing primitive numbers form one mesh."""
+    subs = seq.submeshes or (SubMesh(seq.name, 0, seq.n_vertices, 0, seq.n_faces),)
+    v = f = 0
+    for sub in subs:
+        if sub.vertex_start != v or sub.face_start != f:
+            raise InvalidSequenceError(f"sub-mesh {sub.name!r}: glTF export needs sub-meshes that tile the "
+                                       f"vertices and faces in order (expected starts {v} and {f})")
+        faces = seq.faces[f:f + sub.face_count]
+        if faces.size and (faces.min() < v or faces.max() >= v + sub.vertex_count):
+            raise InvalidSequenceError(f"sub-mesh {sub.name!r}: a face uses a vertex of another sub-mesh")
+        v += sub.vertex_count
+        f += sub.face_count
+    if v != seq.n_vertices or f != seq.n_faces:
+        raise InvalidSequenceError(f"the sub-meshes cover {v} of {seq.n_vertices} vertices and {f} of "
+                                   f"{seq.n_faces} faces; glTF export needs all of them")
+    groups: list[tuple[str, str, list[SubMesh]]] = []
+    for sub in subs:
+        last = groups[-1] if groups else None
+        if last and (last[0], last[1]) == (sub.name, sub.mesh_name) and last[2][-1].primitive < sub.primitive:
+            last[2].append(sub)
+        else:
+            groups.append((sub.name, sub.mesh_name, [sub]))
+    return groups
+
+
+def _references(n_frames: int, keyframe_interval: int) -> list[int]:
+    if keyframe_interval == 0:
+        return [0] * n_frames
+    return [0 if t % keyframe_interval == 0 else t - t % keyframe_interval for t in range(n_frames)]
+
+
+def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Float32 key times (rounded down, plus a closing key if the last one was rounded)
+    and the (keys, T - 1) weights that select each frame."""
+    times = seq.frame_times()
+    if times[0] < 0:
+        raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
+    keys = times.astype(np.float32)
+    above = keys.astype(np.float64) > times
+    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    n = seq.n_frames
+    weights = np.zeros((n, n - 1), dtype=np.float32)
+    for t in range(1, n):
+        weights[t, t - 1] = 1
+        if references[t]:
+            weights[t, references[t] - 1] = 1
+    if keys[-1] < times[-1]:
+        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
+        weights = np.concatenate([weights, weights[-1:]])
+    if np.any(np.diff(keys) <= 0):
+        raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
+    return keys, weights
+
+
+class _Binary:
+    """The one binary buffer of an export: a 4-byte-aligned buffer view per accessor."""
+
+    def __init__(self) -> None:
+        self._chunks: list[bytes] = []
+        self._length = 0
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def accessor(self, array: np.ndarray, ctype: int, type_: str, target: int | None,
+                 bounds: bool = False) -> int:
+        """Store ``array`` (already of the component type, (count,) or (count, k)) as an accessor."""
+        data = np.ascontiguousarray(array).tobytes()
+        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self._chunks += [data, b"\x00" * (-len(data) % 4)]
+        self._length += len(data) + (-len(data) % 4)
+        self.views.append(view)
+        accessor = {"bufferView": len(self.views) - 1, "componentType": ctype, "count": len(array), "type": type_}
+        if bounds:
+            flat = array.reshape(len(array), -1)
+            accessor["min"] = [float(x) for x in flat.min(axis=0)]
+            accessor["max"] = [float(x) for x in flat.max(axis=0)]
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+    def positions(self, points: np.ndarray) -> int:
+        """(n, 3) float32 positions or deltas, with the exact min/max glTF requires."""
+        return self.accessor(np.asarray(points, dtype="<f4"), _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)
+
+    def getvalue(self) -> bytes:
+        return b"".join(self._chunks)

@@ -1,8 +1,11 @@
-"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions")."""
+"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions"),
+and atomic file writes."""
 
 from __future__ import annotations
 
+import os
 import struct
+import tempfile
 
 from .errors import CorruptStreamError
 
@@ -114,3 +117,18 @@ class ByteReader:
     def expect_end(self) -> None:
         if self.remaining:
             raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
+
+
+def write_atomically(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same directory that
+    replaces the target only when complete (a failure leaves no partial file)."""
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".meshseq-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
