@@ -33,6 +33,8 @@ _READERS: dict[str, Callable[..., MeshSequence]] = {
 _WRITERS: dict[str, Callable[..., None]] = {
     ".npz": npz.save,
     ".obj": obj.save,
+    ".gltf": gltf.save,
+    ".glb": gltf.save,
     ".pc2": pointcache.save_pc2,
     ".mdd": pointcache.save_mdd,
 }
