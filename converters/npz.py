@@ -8,7 +8,9 @@ file that replaces the target only when complete.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import uuid
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -18,8 +20,6 @@ import numpy as np
 
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.model import MeshSequence
-
-from .atomicfile import replace_atomically
 
 REQUIRED_KEYS = ("positions", "faces")
 
@@ -66,8 +66,16 @@ def save(seq: MeshSequence, path: str | os.PathLike, *,
               "name": np.str_(seq.name)}
     if seq.times is not None:
         arrays["times"] = seq.times
-    with replace_atomically(target) as f:
-        np.savez(f, **arrays)
+    directory, base = os.path.split(target)
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with open(staging, "xb") as f:
+            np.savez(f, **arrays)
+        os.replace(staging, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(staging)
+        raise
     if progress is not None:
         progress(seq.n_frames, seq.n_frames)
 

@@ -37,10 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.model import MeshSequence
-
-from .atomicfile import replace_atomically
 
 Progress = Callable[[int, int], None]
 
@@ -173,9 +172,6 @@ def _on_base(positions: np.ndarray, base: MeshSequence, base_label: str, source:
 
 def _write(path: str | os.PathLike, header: bytes, seq: MeshSequence, dtype: str,
            progress: Progress | None) -> None:
-    with replace_atomically(path) as f:
-        f.write(header)
-        for t in range(seq.n_frames):
-            f.write(seq.positions[t].astype(dtype).tobytes())
-            if progress is not None:
-                progress(t + 1, seq.n_frames)
+    write_atomically(path, header + seq.positions.astype(dtype).tobytes())
+    if progress is not None:
+        progress(seq.n_frames, seq.n_frames)

@@ -185,12 +185,13 @@ def test_base_is_required_for_caches_and_refused_elsewhere(tmp_path, base):
         converters.load(cache, base=tmp_path / "missing.obj")
 
 
-def test_failed_write_leaves_no_file(tmp_path):
+def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
     seq = MeshSequence(FRAMES, [[0, 1, 2]])
 
-    def fail(done: int, total: int) -> None:
-        raise KeyboardInterrupt
+    def fail(src, dst):
+        raise OSError(28, "No space left on device")
 
-    with pytest.raises(KeyboardInterrupt):
-        converters.save(seq, tmp_path / "half.pc2", progress=fail)
+    monkeypatch.setattr("os.replace", fail)
+    with pytest.raises(OSError):
+        converters.save(seq, tmp_path / "half.pc2")
     assert list(tmp_path.iterdir()) == []
