@@ -55,7 +55,8 @@ _TYPE_SHAPES = {
 }
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 # Required extensions without which the geometry cannot be read correctly.
-_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
+                         "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
@@ -96,6 +97,12 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: no such file") from err
     except OSError as err:
         raise InputFormatError(f"{source}: cannot read ({err})") from err
+    return parse_container(data, source)
+
+
+def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
+    """The JSON document and GLB binary chunk (None for ``.gltf`` text) of a glTF file's
+    bytes, checked; errors name ``source``."""
     if not data:
         raise InputFormatError(f"{source}: empty file")
     binary = None

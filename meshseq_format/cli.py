@@ -134,17 +134,30 @@ def _source_options(args: argparse.Namespace) -> dict:
             if (value := getattr(args, key, None)) is not None}
 
 
+def _compressed_gltf(path: str) -> bytes | None:
+    """The bytes of a glTF file that uses the meshseq glTF extension, else None."""
+    from . import gltf_extension
+
+    if not (path.lower().endswith((".glb", ".gltf")) and os.path.isfile(path)):
+        return None
+    data = Path(path).read_bytes()
+    return data if gltf_extension.uses_extension(data) else None
+
+
 def _load(path: str, fps: float | None, **options) -> MeshSequence:
-    """A sequence from a .msq stream or anything ``converters.load`` reads; ``options``
-    are ``converters.load``'s ``base``, ``animation``, ``node`` and ``space``."""
+    """A sequence from a .msq stream, a glTF file carrying one (the meshseq extension)
+    or anything ``converters.load`` reads; ``options`` are ``converters.load``'s
+    ``base``, ``animation``, ``node`` and ``space``."""
     _check_exists(path)
-    if path.lower().endswith(".msq") and os.path.isfile(path):
+    is_stream = path.lower().endswith(".msq") and os.path.isfile(path)
+    compressed = None if is_stream else _compressed_gltf(path)
+    if is_stream or compressed is not None:
         import meshseq_format as msq
+        from . import gltf_extension
         if options:
             raise InvalidOptionsError(f"{path}: --{' --'.join(options)} do not apply to a .msq stream")
-        data = _read_stream(path)
         with _stream_context(path):
-            seq = msq.decode(data)
+            seq = msq.decode(_read_stream(path)) if is_stream else gltf_extension.sequence(compressed, path)
         return dataclasses.replace(seq, fps=fps) if fps is not None else seq
     import converters
     with _progress("reading", "frame") as progress:
@@ -331,9 +344,19 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
     options = _options(args)
     _check_output(args.input, args.output)
+    if args.gltf_fallback and not args.gltf_extension:
+        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
+    if args.gltf_extension and not args.output.lower().endswith(".glb"):
+        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
-        size = msq.write(args.output, seq, options, progress)
+        if args.gltf_extension:
+            from . import gltf_extension
+            data = gltf_extension.encode(seq, options, fallback=args.gltf_fallback, progress=progress)
+            _atomic_write(args.output, data)
+            size = len(data)
+        else:
+            size = msq.write(args.output, seq, options, progress)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
           f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
     return 0
@@ -342,11 +365,21 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 def _cmd_decode(args: argparse.Namespace) -> int:
     import converters
     import meshseq_format as msq
+    from . import gltf_extension
 
     data = _read_stream(args.input)
     _check_output(args.input, args.output)
+    compressed = _compressed_gltf(args.input)
+    if compressed is not None and args.output.lower().endswith((".glb", ".gltf")):
+        from converters import gltf
+        with _stream_context(args.input):
+            document, binary = gltf_extension.decode(compressed, args.input)
+        pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
+        _atomic_write(args.output, pack(document, binary))
+        print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
+        return 0
     with _stream_context(args.input):
-        seq = msq.decode(data)
+        seq = msq.decode(data) if compressed is None else gltf_extension.sequence(compressed, args.input)
     with _progress("writing", "frame") as progress:
         converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
@@ -465,18 +498,25 @@ def build_parser() -> argparse.ArgumentParser:
     encode_opts, input_opts = _encode_parent(), _input_parent()
     inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
               "point cache (with --base), or a .msq stream")
-    outputs = ("OUTPUT's type follows its name: .npz, .pc2/.mdd (positions only), or OBJ frames "
+    outputs = ("OUTPUT's type follows its name: .npz, .glb/.gltf, .pc2/.mdd (positions only), or OBJ frames "
                "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
                        description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
     p.add_argument("input", metavar="INPUT", help="the sequence to compress")
     p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
+    p.add_argument("--gltf-extension", action="store_true",
+                   help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
+                        "extension, its frames exposed as morph targets")
+    p.add_argument("--gltf-fallback", action="store_true",
+                   help="with --gltf-extension: also keep the uncompressed morph targets, for loaders "
+                        "without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
     p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
-                       description=f"Decode a .msq file.  {outputs}.")
-    p.add_argument("input", metavar="IN.msq", help="the stream to decode")
+                       description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
+                                   f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
+    p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
 
