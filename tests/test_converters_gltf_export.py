@@ -246,3 +246,127 @@ def test_bad_options_and_sequences_raise_meshseq_errors():
     close = MeshSequence(np.zeros((2, 3, 3)), [[0, 1, 2]], times=[1.0, 1.0 + 1e-9])
     with pytest.raises(InvalidSequenceError, match="same float32"):
         gltf.build(close)
+
+
+# --------------------------------------------------------------------------- third-party checks
+
+SAMPLES = "gltf/{0}/{0}.{1}"
+
+
+@pytest.fixture(scope="module")
+def exports(tmp_path_factory):
+    """Exported files: name -> (sequence, build result, path); synthetic ones with
+    sub-meshes, both interpolations, key frames, a closing key, 32-bit indices, one
+    frame, and two Khronos samples re-exported (two nodes; ten single-primitive nodes)."""
+    folder = tmp_path_factory.mktemp("exports")
+    big = np.zeros((1, 70_000, 3), np.float32)
+    big[0, :, 0] = np.arange(70_000)
+    cases = {
+        "two_step.glb": (two_nodes(5), gltf.ExportOptions()),
+        "two_linear.gltf": (two_nodes(5), gltf.ExportOptions("LINEAR")),
+        "two_keyframes.glb": (two_nodes(7), gltf.ExportOptions("LINEAR", 3)),
+        "late_start.gltf": (two_nodes(9, fps=24, times=np.float32(1 / 24) + np.arange(9) / 24), gltf.ExportOptions()),
+        "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
+        "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
+        "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
+        "BoxAnimated.glb": (gltf.load(shared_path(SAMPLES.format("BoxAnimated", "glb"))), gltf.ExportOptions()),
+        "InterpolationTest.gltf": (gltf.load(shared_path(SAMPLES.format("InterpolationTest", "glb"))),
+                                   gltf.ExportOptions("LINEAR", 8)),
+    }
+    out = {}
+    for name, (seq, options) in cases.items():
+        path = folder / name
+        gltf.save(seq, path, options=options)
+        out[name] = (seq, gltf.build(seq, options), path)
+    return out
+
+
+def test_khronos_validator_finds_no_errors(exports, tmp_path):
+    # a negative control first: a wrong morph-target max is an error the validator reports
+    seq, exported, _ = exports["two_step.glb"]
+    document = json.loads(json.dumps(exported.document))
+    document["accessors"][exported.frame_accessors[2][1]]["max"][0] += 1
+    broken = tmp_path / "broken.glb"
+    broken.write_bytes(gltf.glb_bytes(document, exported.binary))
+    control, *reports = validate([broken] + [path for _, _, path in exports.values()])
+    assert [m["code"] for m in control["messages"]] == ["ACCESSOR_MAX_MISMATCH"]
+    for report in reports:
+        assert (report["numErrors"], report["numWarnings"]) == (0, 0), (report["file"], report["messages"])
+
+
+def test_three_js_plays_the_export_frame_by_frame(exports):
+    names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000]
+    requests = [{"file": str(exports[n][2]), "times": exports[n][0].frame_times().tolist()} for n in names]
+    # between frames: STEP holds frame i, LINEAR is halfway between frames i and i + 1
+    halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"}
+    requests += [{"file": str(exports[n][2]), "times": (exports[n][0].frame_times()[:-1] + 0.125).tolist()}
+                 for n in halfway]
+    played = three_positions(requests)
+    for name, (positions, counts) in zip(names, played):
+        seq, exported, _ = exports[name]
+        assert counts == [s.vertex_count for s in seq.submeshes] or counts == [seq.n_vertices]
+        assert_plays(positions, seq, exported)
+    for (name, interpolation), (positions, _) in zip(halfway.items(), played[len(names):]):
+        frames = exports[name][0].positions.astype(np.float64)
+        expected = frames[:-1] if interpolation == "STEP" else (frames[:-1] + frames[1:]) / 2
+        np.testing.assert_allclose(positions, expected, rtol=0, atol=1e-6)
+
+
+# Morph and skinned samples; BoxAnimated and InterpolationTest move whole nodes
+# (InterpolationTest with all three samplers).  MorphPrimitivesTest has no animation
+# (static morph weights, one frame); every other sample moves.
+CROSS_CHECK = ["SimpleMorph.gltf", "AnimatedMorphCube.glb", "AnimatedMorphSphere.glb", "MorphPrimitivesTest.glb",
+               "SimpleSkin.gltf", "RiggedSimple.glb", "CesiumMan.glb", "RecursiveSkeletons.glb", "BoxAnimated.glb",
+               "InterpolationTest.glb"]
+# Where three.js evaluates differently by design.  SimpleSkin's rotation keys have norms
+# 0.99985 .. 1.00023: we normalise them as the spec says, three.js slerps them as stored.
+DIFFERS_BY_DESIGN = {"SimpleSkin.gltf"}
+
+
+@pytest.fixture(scope="module")
+def cross_check():
+    """name -> (our sequence, frame indices, three.js positions there, mesh vertex counts)."""
+    ours, requests = {}, []
+    for name in CROSS_CHECK:
+        stem, suffix = name.split(".")
+        path = shared_path(SAMPLES.format(stem, suffix))
+        seq = gltf.load(path)
+        frames = np.unique(np.linspace(0, seq.n_frames - 1, 7).round().astype(int))
+        ours[name] = (seq, frames)
+        requests.append({"file": str(path), "times": seq.frame_times()[frames].tolist()})
+    return {name: ours[name] + played for name, played in zip(CROSS_CHECK, three_positions(requests))}
+
+
+@pytest.mark.parametrize("name", CROSS_CHECK)
+def test_import_agrees_with_three_js(cross_check, name):
+    seq, frames, theirs, counts = cross_check[name]
+    assert counts == [s.vertex_count for s in seq.submeshes]
+    points = seq.positions.reshape(-1, 3)
+    diagonal = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    error = np.abs(theirs - seq.positions[frames]).max() / diagonal
+    assert error <= 5e-4
+    if name not in DIFFERS_BY_DESIGN:
+        assert error <= 1e-6  # float32 agreement
+    assert (seq.n_frames > 1 and np.ptp(seq.positions, axis=0).max() > 0) == (name != "MorphPrimitivesTest.glb")
+
+
+@pytest.mark.parametrize("name", ["BoxAnimated.glb", "InterpolationTest.glb", "RiggedSimple.glb"])
+def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
+    stem, suffix = name.split(".")
+    source = gltf.load(shared_path(SAMPLES.format(stem, suffix)))
+    data = ms.encode(source)
+    step = ms.inspect(data)["step"]
+    decoded = ms.decode(data)
+    path = tmp_path / name
+    gltf.save(decoded, path)
+    (report,) = validate([path])
+    assert report["numErrors"] == 0, report["messages"]
+    doc = pygltflib.GLTF2.load(str(path))
+    written = [(doc.nodes[i].name or "", doc.meshes[doc.nodes[i].mesh].name or "", p,
+                doc.accessors[prim.attributes.POSITION].count)
+               for i in doc.scenes[0].nodes for p, prim in enumerate(doc.meshes[doc.nodes[i].mesh].primitives)]
+    assert written == [(s.name, s.mesh_name, s.primitive, s.vertex_count) for s in source.submeshes]
+    back = gltf.load(path, fps=source.fps)
+    assert back.submeshes == source.submeshes and back.n_frames == source.n_frames
+    error = np.abs(back.positions.astype(np.float64) - source.positions)
+    assert error.max() <= step / 2 + 4 * np.spacing(np.abs(source.positions).max())
