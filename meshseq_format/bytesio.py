@@ -3,9 +3,10 @@ and atomic file writes."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
-import tempfile
+import uuid
 
 from .errors import CorruptStreamError
 
@@ -121,14 +122,15 @@ class ByteReader:
 
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete (a failure leaves no partial file)."""
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".meshseq-", suffix=".tmp", dir=directory)
+    replaces the target only when complete (a failure leaves no partial file).  The
+    file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
+    directory, base = os.path.split(os.path.abspath(path))
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
     try:
-        with os.fdopen(fd, "wb") as f:
+        with open(staging, "xb") as f:
             f.write(data)
-        os.replace(tmp, path)
+        os.replace(staging, path)
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        with contextlib.suppress(OSError):
+            os.unlink(staging)
         raise

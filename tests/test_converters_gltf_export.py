@@ -370,3 +370,18 @@ def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
     assert back.submeshes == source.submeshes and back.n_frames == source.n_frames
     error = np.abs(back.positions.astype(np.float64) - source.positions)
     assert error.max() <= step / 2 + 4 * np.spacing(np.abs(source.positions).max())
+
+
+def test_command_line_decodes_to_glb(tmp_path, capsys):
+    from meshseq_format import cli
+
+    seq = two_nodes(6)
+    stream = tmp_path / "two.msq"
+    ms.write(stream, seq)
+    assert cli.main(["decode", str(stream), "-o", str(tmp_path / "two.glb")]) == 0
+    back = gltf.load(tmp_path / "two.glb", fps=seq.fps)
+    assert back.submeshes == seq.submeshes and back.n_frames == 6
+    step = ms.inspect(stream.read_bytes())["step"]
+    assert np.abs(back.positions - seq.positions).max() <= step / 2 + 1e-6
+    assert cli.main(["decode", str(stream), "-o", str(tmp_path / "missing" / "two.glb")]) != 0
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("meshseq: error: ")
