@@ -1,4 +1,4 @@
-"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``).
+"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``) and export.
 
 The triangle primitives of the default scene (or scene 0), in depth-first node order,
 become one ``MeshSequence`` with a sub-mesh per primitive instance.  Every frame is the
@@ -14,6 +14,10 @@ scaled by the key interval), clamped outside the key range.
 
 The container and every accessor are checked (bounds against buffer views and buffers,
 index ranges); a malformed file raises ``InputFormatError`` naming the file.
+
+Export (``build``, ``save``) writes each sub-mesh as a primitive whose POSITION is
+frame 0 with one morph target per further frame, and a STEP or LINEAR ``weights``
+animation keyed at the frame times, so that any glTF player shows the frames.
 """
 
 from __future__ import annotations
@@ -772,14 +776,14 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
             node["name"] = node_name
         meshes.append(mesh)
         nodes.append(node)
-    primitives = [p for mesh in meshes for p in mesh["primitives"]]
-    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in primitives)]
+    all_primitives = [p for mesh in meshes for p in mesh["primitives"]]
+    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in all_primitives)]
     if progress is not None:
         progress(1, n_frames)
     for t in range(1, n_frames):
         delta = seq.positions[t] - seq.positions[references[t]]
         row = []
-        for primitive, part in zip(primitives, prim_slices):
+        for primitive, part in zip(all_primitives, prim_slices):
             index = out.positions(delta[part])
             primitive.setdefault("targets", []).append({"POSITION": index})
             row.append(index)

@@ -253,26 +253,8 @@ def test_bad_options_and_sequences_raise_meshseq_errors():
 SAMPLES = "gltf/{0}/{0}.{1}"
 
 
-@pytest.fixture(scope="module")
-def exports(tmp_path_factory):
-    """Exported files: name -> (sequence, build result, path); synthetic ones with
-    sub-meshes, both interpolations, key frames, a closing key, 32-bit indices, one
-    frame, and two Khronos samples re-exported (two nodes; ten single-primitive nodes)."""
-    folder = tmp_path_factory.mktemp("exports")
-    big = np.zeros((1, 70_000, 3), np.float32)
-    big[0, :, 0] = np.arange(70_000)
-    cases = {
-        "two_step.glb": (two_nodes(5), gltf.ExportOptions()),
-        "two_linear.gltf": (two_nodes(5), gltf.ExportOptions("LINEAR")),
-        "two_keyframes.glb": (two_nodes(7), gltf.ExportOptions("LINEAR", 3)),
-        "late_start.gltf": (two_nodes(9, fps=24, times=np.float32(1 / 24) + np.arange(9) / 24), gltf.ExportOptions()),
-        "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
-        "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
-        "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
-        "BoxAnimated.glb": (gltf.load(shared_path(SAMPLES.format("BoxAnimated", "glb"))), gltf.ExportOptions()),
-        "InterpolationTest.gltf": (gltf.load(shared_path(SAMPLES.format("InterpolationTest", "glb"))),
-                                   gltf.ExportOptions("LINEAR", 8)),
-    }
+def write_exports(folder, cases: dict) -> dict:
+    """name -> (sequence, build result, path) for each ``name: (sequence, options)``."""
     out = {}
     for name, (seq, options) in cases.items():
         path = folder / name
@@ -281,24 +263,59 @@ def exports(tmp_path_factory):
     return out
 
 
-def test_khronos_validator_finds_no_errors(exports, tmp_path):
-    # a negative control first: a wrong morph-target max is an error the validator reports
-    seq, exported, _ = exports["two_step.glb"]
+@pytest.fixture(scope="module")
+def synthetic_exports(tmp_path_factory):
+    """Sub-meshes, both interpolations, key frames, a late start, a closing key, 32-bit
+    indices and a single frame."""
+    big = np.zeros((1, 70_000, 3), np.float32)
+    big[0, :, 0] = np.arange(70_000)
+    return write_exports(tmp_path_factory.mktemp("synthetic"), {
+        "two_step.glb": (two_nodes(5), gltf.ExportOptions()),
+        "two_linear.gltf": (two_nodes(5), gltf.ExportOptions("LINEAR")),
+        "two_keyframes.glb": (two_nodes(7), gltf.ExportOptions("LINEAR", 3)),
+        "late_start.gltf": (two_nodes(9, fps=24, times=np.float32(1 / 24) + np.arange(9) / 24), gltf.ExportOptions()),
+        "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
+        "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
+        "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
+    })
+
+
+@pytest.fixture(scope="module")
+def sample_exports(tmp_path_factory):
+    """Two Khronos samples re-exported: two nodes (STEP, .glb); ten single-primitive
+    nodes and three samplers (LINEAR with key frames, .gltf)."""
+    return write_exports(tmp_path_factory.mktemp("samples"), {
+        "BoxAnimated.glb": (gltf.load(shared_path(SAMPLES.format("BoxAnimated", "glb"))), gltf.ExportOptions()),
+        "InterpolationTest.gltf": (gltf.load(shared_path(SAMPLES.format("InterpolationTest", "glb"))),
+                                   gltf.ExportOptions("LINEAR", 8)),
+    })
+
+
+def test_khronos_validator_detects_a_wrong_morph_target_max(synthetic_exports, tmp_path):
+    """A negative control: the validator really checks morph-target bounds."""
+    _, exported, _ = synthetic_exports["two_step.glb"]
     document = json.loads(json.dumps(exported.document))
     document["accessors"][exported.frame_accessors[2][1]]["max"][0] += 1
     broken = tmp_path / "broken.glb"
     broken.write_bytes(gltf.glb_bytes(document, exported.binary))
-    control, *reports = validate([broken] + [path for _, _, path in exports.values()])
-    assert [m["code"] for m in control["messages"]] == ["ACCESSOR_MAX_MISMATCH"]
-    for report in reports:
+    (report,) = validate([broken])
+    assert [m["code"] for m in report["messages"]] == ["ACCESSOR_MAX_MISMATCH"]
+
+
+@pytest.mark.parametrize("which", ["synthetic_exports", "sample_exports"])
+def test_khronos_validator_finds_no_errors(request, which):
+    exports = request.getfixturevalue(which)
+    for report in validate([path for _, _, path in exports.values()]):
         assert (report["numErrors"], report["numWarnings"]) == (0, 0), (report["file"], report["messages"])
 
 
-def test_three_js_plays_the_export_frame_by_frame(exports):
+@pytest.mark.parametrize("which", ["synthetic_exports", "sample_exports"])
+def test_three_js_plays_the_export_frame_by_frame(request, which):
+    exports = request.getfixturevalue(which)
     names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000]
     requests = [{"file": str(exports[n][2]), "times": exports[n][0].frame_times().tolist()} for n in names]
     # between frames: STEP holds frame i, LINEAR is halfway between frames i and i + 1
-    halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"}
+    halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"} if which == "synthetic_exports" else {}
     requests += [{"file": str(exports[n][2]), "times": (exports[n][0].frame_times()[:-1] + 0.125).tolist()}
                  for n in halfway]
     played = three_positions(requests)
