@@ -690,6 +690,7 @@ def _element_size(ctype: int, type_: str) -> int:
 
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_POINTS = 0
 _INTERPOLATIONS = ("STEP", "LINEAR")
 
 
@@ -743,6 +744,8 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     node and mesh share a node and mesh; a sequence without sub-meshes is one
     primitive) whose POSITION is frame 0, one morph target per further frame and, for
     each node, an animation channel of its morph weights keyed at the frame times.
+    A sub-mesh without faces becomes a POINTS primitive (which ``load`` skips), one
+    without vertices is left out.
 
     Key times are float32 rounded down, so that a player sampling at a frame's own time
     shows exactly that frame; when the last time is not a float32 a closing key one
@@ -758,16 +761,18 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     for node_name, mesh_name, subs in groups:
         primitives = []
         for sub in subs:
+            part = slice(sub.vertex_start, sub.vertex_start + sub.vertex_count)
             faces = seq.faces[sub.face_start:sub.face_start + sub.face_count] - sub.vertex_start
-            primitive = {"attributes": {"POSITION": out.positions(seq.positions[0, sub.vertex_start:
-                                                                                   sub.vertex_start + sub.vertex_count])}}
+            primitive: dict = {"attributes": {"POSITION": out.positions(seq.positions[0, part])}}
             if len(faces):
                 ctype, dtype = ((_UNSIGNED_SHORT, "<u2") if sub.vertex_count <= 0xFFFF
                                 else (_UNSIGNED_INT, "<u4"))
                 primitive["indices"] = out.accessor(faces.astype(dtype).ravel(), ctype, "SCALAR",
                                                     _ELEMENT_ARRAY_BUFFER)
+            else:
+                primitive["mode"] = _POINTS
             primitives.append(primitive)
-            prim_slices.append(slice(sub.vertex_start, sub.vertex_start + sub.vertex_count))
+            prim_slices.append(part)
         mesh = {"primitives": primitives}
         node = {"mesh": len(meshes)}
         if mesh_name:
@@ -858,6 +863,8 @@ def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]
                                    f"{seq.n_faces} faces; glTF export needs all of them")
     groups: list[tuple[str, str, list[SubMesh]]] = []
     for sub in subs:
+        if sub.vertex_count == 0:
+            continue  # nothing to draw (and glTF accessors hold at least one element)
         last = groups[-1] if groups else None
         if last and (last[0], last[1]) == (sub.name, sub.mesh_name) and last[2][-1].primitive < sub.primitive:
             last[2].append(sub)

@@ -93,6 +93,13 @@ def two_nodes(n_frames: int = 3, fps: float = 4.0, times=None) -> MeshSequence:
     return MeshSequence(positions, faces, fps=fps, times=times, name="two", submeshes=subs)
 
 
+def with_points() -> MeshSequence:
+    """A triangle, an empty sub-mesh and two loose vertices."""
+    positions = np.arange(2 * 5 * 3, dtype=np.float32).reshape(2, 5, 3)
+    subs = (SubMesh("tri", 0, 3, 0, 1), SubMesh("empty", 3, 0, 1, 0), SubMesh("points", 3, 2, 1, 0))
+    return MeshSequence(positions, [[0, 1, 2]], submeshes=subs)
+
+
 def random_sequence(n_frames: int, n_vertices: int, seed: int, **fields) -> MeshSequence:
     rng = np.random.default_rng(seed)
     positions = rng.normal(size=(1, n_vertices, 3)) * 3 + np.cumsum(rng.normal(size=(n_frames, n_vertices, 3)), 0)
@@ -168,6 +175,16 @@ def test_key_times_round_down_with_a_closing_key():
     assert np.array_equal(weights[127], weights[126]) and weights[126, 125] == 1
     acc = exported.document["accessors"][sampler["input"]]
     assert (acc["min"], acc["max"]) == ([0.0], [float(keys[127])])
+
+
+def test_faceless_sub_meshes_become_points_and_empty_ones_are_left_out():
+    exported = gltf.build(with_points())
+    assert [n["name"] for n in exported.document["nodes"]] == ["tri", "points"]
+    tri, points = (m["primitives"][0] for m in exported.document["meshes"])
+    assert "mode" not in tri and "indices" in tri
+    assert points["mode"] == 0 and "indices" not in points
+    assert accessor_array(exported, points["attributes"]["POSITION"]).tolist() == [[9, 10, 11], [12, 13, 14]]
+    assert np.all(accessor_array(exported, points["targets"][0]["POSITION"]) == 15)
 
 
 def test_uint32_indices_beyond_65535_vertices():
@@ -266,7 +283,7 @@ def write_exports(folder, cases: dict) -> dict:
 @pytest.fixture(scope="module")
 def synthetic_exports(tmp_path_factory):
     """Sub-meshes, both interpolations, key frames, a late start, a closing key, 32-bit
-    indices and a single frame."""
+    indices, a single frame and a POINTS primitive."""
     big = np.zeros((1, 70_000, 3), np.float32)
     big[0, :, 0] = np.arange(70_000)
     return write_exports(tmp_path_factory.mktemp("synthetic"), {
@@ -277,6 +294,7 @@ def synthetic_exports(tmp_path_factory):
         "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
         "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
         "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
+        "points.glb": (with_points(), gltf.ExportOptions()),
     })
 
 
@@ -312,7 +330,8 @@ def test_khronos_validator_finds_no_errors(request, which):
 @pytest.mark.parametrize("which", ["synthetic_exports", "sample_exports"])
 def test_three_js_plays_the_export_frame_by_frame(request, which):
     exports = request.getfixturevalue(which)
-    names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000]
+    # three.js's Mesh.getVertexPosition covers triangles only; the 70,000-vertex file is slow in JSON
+    names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000 and n != "points.glb"]
     requests = [{"file": str(exports[n][2]), "times": exports[n][0].frame_times().tolist()} for n in names]
     # between frames: STEP holds frame i, LINEAR is halfway between frames i and i + 1
     halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"} if which == "synthetic_exports" else {}
