@@ -35,7 +35,7 @@ def validate(paths) -> list[dict]:
     return run_node("validate.mjs", "gltf-validator", paths)
 
 
-def three_positions(requests) -> list[np.ndarray]:
+def three_positions(requests) -> list[tuple[np.ndarray, list[int]]]:
     """Per request, three.js's world positions (times, V, 3) of all meshes in scene order,
     and the vertex count of each mesh."""
     out = []
@@ -81,7 +81,7 @@ def assert_plays(played: np.ndarray, seq: MeshSequence, exported: gltf.GltfExpor
 
 def two_nodes(n_frames: int = 3, fps: float = 4.0, times=None) -> MeshSequence:
     """Node "a" (mesh "m": a triangle and a quad as two primitives) and node "b" (mesh
-    "n": one triangle); frame t moves vertex v by (t, v, -t) / 4."""
+    "n": one triangle); frame t is the base with vertex v moved by (t, v, -t) / 4."""
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0],                # a/m primitive 0
                      [2, 0, 0], [3, 0, 0], [3, 1, 0], [2, 1, 0],     # a/m primitive 1
                      [0, 0, 2], [1, 0, 2], [0, 1, 2]], dtype=np.float32)  # b/n primitive 0
@@ -233,16 +233,22 @@ def test_pygltflib_reads_the_same_layout(tmp_path):
     assert [doc.accessors[p.attributes.POSITION].count for m in doc.meshes for p in m.primitives] == [3, 4, 3]
 
 
-def test_progress_and_atomic_replacement(tmp_path):
+def test_progress_and_atomic_replacement(tmp_path, monkeypatch):
     path = tmp_path / "out.glb"
     calls = []
     gltf.save(two_nodes(), path, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(1, 3), (2, 3), (3, 3)]
+    gltf.save(two_nodes(4), path)  # an existing file is replaced, as for .npz
+    assert gltf.load(path, fps=4).n_frames == 4
     before = path.read_bytes()
     crossing = MeshSequence(np.zeros((2, 4, 3)), [[0, 1, 3]],
                             submeshes=(SubMesh("x", 0, 3, 0, 1), SubMesh("y", 3, 1, 1, 0)))
     with pytest.raises(InvalidSequenceError, match="a face uses a vertex of another sub-mesh"):
         converters.save(crossing, path)
+    # a failure while the file is written leaves the old one and no temporary file
+    monkeypatch.setattr(gltf, "glb_bytes", lambda document, binary: "not bytes")
+    with pytest.raises(TypeError):
+        gltf.save(two_nodes(), path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["out.glb"]
 
 
@@ -386,7 +392,8 @@ def test_import_agrees_with_three_js(cross_check, name):
     assert (seq.n_frames > 1 and np.ptp(seq.positions, axis=0).max() > 0) == (name != "MorphPrimitivesTest.glb")
 
 
-@pytest.mark.parametrize("name", ["BoxAnimated.glb", "InterpolationTest.glb", "RiggedSimple.glb"])
+@pytest.mark.parametrize("name", ["BoxAnimated.glb", "InterpolationTest.glb", "RiggedSimple.glb",
+                                  "MorphPrimitivesTest.glb"])  # the last: one mesh of two primitives
 def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
     stem, suffix = name.split(".")
     source = gltf.load(shared_path(SAMPLES.format(stem, suffix)))
