@@ -44,7 +44,10 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
     from converters import gltf
 
     stream = codec.encode(seq, options, progress)
-    exported = gltf.build(codec.decode(stream), gltf.ExportOptions(interpolation=interpolation))
+    decoded = codec.decode(stream)
+    exported = gltf.build(decoded, gltf.ExportOptions(interpolation=interpolation))
+    # build() makes a primitive of each sub-mesh that has vertices, in order
+    drawn = [k for k, sub in enumerate(decoded.submeshes or (None,)) if sub is None or sub.vertex_count]
     document = copy.deepcopy(exported.document)
     accessors = document["accessors"]
     primitives = [p for mesh in document["meshes"] for p in mesh["primitives"]]
@@ -55,7 +58,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
             dropped.add(accessors[index].pop("bufferView"))
             accessors[index].pop("byteOffset", None)
     binary, (stream_view,) = _repack(document, exported.binary, dropped, [(stream, None)])
-    for k, primitive in enumerate(primitives):
+    for k, primitive in zip(drawn, primitives, strict=True):
         primitive.setdefault("extensions", {})[EXTENSION] = {"bufferView": stream_view, "submesh": k}
     document["extensionsUsed"] = [EXTENSION]
     if not fallback:

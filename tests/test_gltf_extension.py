@@ -20,6 +20,7 @@ from converters import gltf
 from meshseq_format import gltf_extension as gx
 from meshseq_format.cli import main
 from meshseq_format.errors import CorruptStreamError, InputFormatError
+from meshseq_format.model import MeshSequence, SubMesh
 
 from .conftest import PROJECT_ROOT
 from .test_bad_files import pack_glb, split_glb
@@ -59,9 +60,21 @@ def shared_box() -> Path:
     return shared_path("gltf/BoxAnimated/BoxAnimated.glb")
 
 
-@pytest.mark.parametrize("which", ["small", "box"])
-def test_restore_equals_the_plain_export_of_the_decoded_stream(request, which):
-    seq = small_sequence() if which == "small" else request.getfixturevalue("box")
+def points_and_empty() -> MeshSequence:
+    """Sub-meshes the exporter treats specially: one without faces (a POINTS primitive)
+    and one without vertices (no primitive at all), before a quad."""
+    base = np.array([[3, 0, 0], [3, 1, 0], [4, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], np.float32)
+    positions = np.stack([base + [0, 0, 0.1 * t] * base[:, :1] for t in range(4)])
+    subs = (SubMesh("pts", 0, 3, 0, 0, "p"), SubMesh("empty", 3, 0, 0, 0, "e"), SubMesh("quad", 3, 4, 0, 2, "q"))
+    return MeshSequence(positions, [[3, 4, 5], [3, 5, 6]], submeshes=subs)
+
+
+@pytest.mark.parametrize("which, submeshes", [("small", [0]), ("box", [0, 1]), ("points_and_empty", [0, 2])])
+def test_restore_equals_the_plain_export_of_the_decoded_stream(request, which, submeshes):
+    if which == "box":
+        seq = request.getfixturevalue("box")
+    else:
+        seq = {"small": small_sequence, "points_and_empty": points_and_empty}[which]()
     data = gx.encode(seq)
     document, binary = gx.decode(data, "x.glb")
     plain = gltf.build(ms.decode(ms.encode(seq)))
@@ -71,6 +84,8 @@ def test_restore_equals_the_plain_export_of_the_decoded_stream(request, which):
     decoded = gx.sequence(data, "x.glb")
     assert np.array_equal(decoded.positions, ms.decode(ms.encode(seq)).positions)
     assert decoded.submeshes == ms.decode(ms.encode(seq)).submeshes
+    primitives = [p for mesh in split_glb(data)[0]["meshes"] for p in mesh["primitives"]]
+    assert [p["extensions"][NAME]["submesh"] for p in primitives] == submeshes
 
 
 def test_layout_follows_the_readme_and_schema(box):
