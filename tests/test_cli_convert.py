@@ -100,3 +100,12 @@ def test_errors_are_one_line(tmp_path, obj_dir, capsys, argv, status, words):
     assert err.startswith("meshseq: error: ") and err.count("\n") == 1
     assert words.format(**names) in err
     assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.mark.parametrize("command", ["convert", "encode", "eval"])
+def test_help_documents_the_input_options(command, capsys):
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"usage: meshseq {command}")
+    for option in ("--fps", "--base", "--animation", "--node", "--space"):
+        assert option in out
