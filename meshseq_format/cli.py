@@ -134,13 +134,14 @@ def _source_options(args: argparse.Namespace) -> dict:
             if (value := getattr(args, key, None)) is not None}
 
 
-def _compressed_gltf(path: str) -> bytes | None:
-    """The bytes of a glTF file that uses the meshseq glTF extension, else None."""
+def _compressed_gltf(path: str, data: bytes | None = None) -> bytes | None:
+    """The bytes (``data``, else read) of a glTF file that uses the meshseq glTF
+    extension, else None."""
     from . import gltf_extension
 
     if not (path.lower().endswith((".glb", ".gltf")) and os.path.isfile(path)):
         return None
-    data = Path(path).read_bytes()
+    data = Path(path).read_bytes() if data is None else data
     return data if gltf_extension.uses_extension(data) else None
 
 
@@ -369,7 +370,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 
     data = _read_stream(args.input)
     _check_output(args.input, args.output)
-    compressed = _compressed_gltf(args.input)
+    compressed = _compressed_gltf(args.input, data)
     if compressed is not None and args.output.lower().endswith((".glb", ".gltf")):
         from converters import gltf
         with _stream_context(args.input):
