@@ -144,7 +144,8 @@ def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: not valid glTF JSON ({err})") from err
     if not isinstance(parsed, dict):
         raise InputFormatError(f"{source}: glTF JSON must be an object, got {type(parsed).__name__}")
-    version = str((parsed.get("asset") or {}).get("version", ""))
+    asset = parsed.get("asset")
+    version = str(asset.get("version", "")) if isinstance(asset, dict) else ""
     if not version.startswith("2."):
         raise InputFormatError(f"{source}: glTF asset version {version or '(missing)'}, only 2.x is supported")
     return parsed, binary

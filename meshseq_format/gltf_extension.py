@@ -16,8 +16,9 @@ one, ``sequence`` decodes just the stream.
 
 from __future__ import annotations
 
+import contextlib
 import copy
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -73,6 +74,48 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
     from converters import gltf
 
     document, binary = gltf.parse_container(data, source)
+    with _malformed(source):
+        return _restore(document, binary, source)
+
+
+def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
+    """The mesh sequence of an extension ``.glb``'s one stream."""
+    from converters import gltf
+
+    document, binary = gltf.parse_container(data, source)
+    with _malformed(source):
+        views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
+        if len(views) != 1:
+            raise InputFormatError(f"{source}: {len(views)} {EXTENSION} streams; one sequence needs exactly one")
+        if binary is None:
+            raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb's binary chunk")
+        return _decode_stream(document, binary, views.pop(), source)
+
+
+def uses_extension(data: bytes) -> bool:
+    """Whether glTF/GLB bytes list the extension in ``extensionsUsed``."""
+    from converters import gltf
+
+    try:
+        document, _ = gltf.parse_container(data, "glTF")
+    except InputFormatError:
+        return False
+    used = document.get("extensionsUsed")
+    return isinstance(used, list) and EXTENSION in used
+
+
+# ---------------------------------------------------------------- helpers
+
+@contextlib.contextmanager
+def _malformed(source: str) -> Iterator[None]:
+    """A JSON value of the wrong type or shape somewhere is an ``InputFormatError``."""
+    try:
+        yield
+    except (KeyError, TypeError, AttributeError, IndexError, ValueError) as err:
+        raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
+
+
+def _restore(document: dict, binary: bytes | None, source: str) -> tuple[dict, bytes]:
     users = _extension_primitives(document, source)
     if binary is None or len(document.get("buffers") or []) != 1 or "uri" in document["buffers"][0]:
         raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb with one buffer, its binary chunk")
@@ -102,8 +145,8 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
     for i in filled:
         accessors[i].pop("byteOffset", None)
     order = sorted(filled)
-    new_data = [(filled[i].tobytes(), _ELEMENT_ARRAY_BUFFER if i in _index_accessors(document) else _ARRAY_BUFFER)
-                for i in order]
+    indices = _index_accessors(document)
+    new_data = [(filled[i].tobytes(), _ELEMENT_ARRAY_BUFFER if i in indices else _ARRAY_BUFFER) for i in order]
     binary, views = _repack(document, binary, set(streams) | replaced, new_data)
     for index, view in zip(order, views):
         accessors[index]["bufferView"] = view
@@ -115,32 +158,6 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
             document.pop(key, None)
     return document, binary
 
-
-def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
-    """The mesh sequence of an extension ``.glb``'s one stream."""
-    from converters import gltf
-
-    document, binary = gltf.parse_container(data, source)
-    views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
-    if len(views) != 1:
-        raise InputFormatError(f"{source}: {len(views)} {EXTENSION} streams; one sequence needs exactly one")
-    if binary is None:
-        raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb's binary chunk")
-    return _decode_stream(document, binary, views.pop(), source)
-
-
-def uses_extension(data: bytes) -> bool:
-    """Whether glTF/GLB bytes list the extension in ``extensionsUsed``."""
-    from converters import gltf
-
-    try:
-        document, _ = gltf.parse_container(data, "glTF")
-    except InputFormatError:
-        return False
-    return EXTENSION in (document.get("extensionsUsed") or [])
-
-
-# ---------------------------------------------------------------- helpers
 
 def _is_index(value) -> bool:
     return isinstance(value, int) and not isinstance(value, bool) and value >= 0

@@ -68,6 +68,7 @@ GLB_CASES = [
     ("negative-joint.glb", lambda g: edited(g, set_in(("skins", 0, "joints", 0), -1)),
      "skins[0].joints[0] is node -1, which does not exist"),
     ("version.glb", lambda g: edited(g, set_in(("asset", "version"), "1.0")), "glTF asset version 1.0"),
+    ("asset.glb", lambda g: edited(g, set_in(("asset",), "2.0")), "glTF asset version (missing)"),
 ]
 
 

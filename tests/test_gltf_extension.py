@@ -211,3 +211,38 @@ def test_malformed_extension_files(tmp_path, capsys, edit, error, words):
     err = capsys.readouterr().err
     assert err.startswith(f"meshseq: error: {bad}") and err.count("\n") == 1
     assert not (tmp_path / "out.glb").exists()
+
+
+def json_paths(node, prefix=()):
+    """Every key/index path of a JSON value (the first three items of each list)."""
+    yield prefix
+    items = node.items() if isinstance(node, dict) else enumerate(node[:3]) if isinstance(node, list) else ()
+    for key, value in items:
+        yield from json_paths(value, prefix + (key,))
+
+
+def test_any_json_value_of_the_wrong_kind_is_a_library_error():
+    document, binary = split_glb(gx.encode(small_sequence(3)))
+    tried = 0
+    for path in json_paths(document):
+        if not path or (path[0] == "accessors" and len(path) > 2 and path[2] in ("min", "max")):
+            continue
+        for value in ("x", -1, {}, "delete"):
+            mutated = copy.deepcopy(document)
+            parent = mutated
+            for key in path[:-1]:
+                parent = parent[key]
+            if value != "delete":
+                parent[path[-1]] = value
+            elif isinstance(parent, dict):
+                del parent[path[-1]]
+            else:
+                continue
+            data = pack_glb(mutated, binary)
+            for read in (gx.decode, gx.sequence):
+                try:
+                    read(data, "f.glb")
+                except ms.MeshseqError as err:
+                    assert str(err).startswith("f.glb: ")
+            tried += 1
+    assert tried > 250
