@@ -8,7 +8,8 @@ The public API is small: ``encode``/``decode`` between a ``MeshSequence`` and by
 
 from .codec import StreamDecoder, decode, encode, inspect, iter_frames, read, write
 from .errors import (CorruptStreamError, EncodingError, InputFormatError, InvalidOptionsError, InvalidSequenceError,
-                     LimitExceededError, MeshseqError, NotAStreamError, StreamError, UnsupportedVersionError)
+                     LimitExceededError, MeshseqError, NotAStreamError, StreamError, UnavailableError,
+                     UnsupportedVersionError)
 from .model import MeshSequence, SubMesh
 from .options import EncodeOptions
 
@@ -19,5 +20,5 @@ __all__ = [
     "MeshSequence", "SubMesh", "EncodeOptions", "encode", "decode", "iter_frames", "read", "write", "inspect",
     "StreamDecoder", "MeshseqError", "InvalidSequenceError", "InvalidOptionsError", "InputFormatError",
     "StreamError", "NotAStreamError", "UnsupportedVersionError", "CorruptStreamError", "LimitExceededError",
-    "EncodingError",
+    "EncodingError", "UnavailableError",
 ]

@@ -1,4 +1,4 @@
-"""The ``meshseq`` command line: encode, decode, info, eval and demo.
+"""The ``meshseq`` command line: encode, decode, info, eval, demo, preview and view.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -128,10 +128,14 @@ def _stream_context(path: str) -> Iterator[None]:
         raise type(exc)(f"{path}: {exc}") from exc
 
 
+def _is_stream(path: str) -> bool:
+    return path.lower().endswith(".msq")
+
+
 def _load(path: str, fps: float | None) -> MeshSequence:
     """A sequence from a .msq stream or anything ``converters.load`` reads."""
     _check_exists(path)
-    if path.lower().endswith(".msq") and os.path.isfile(path):
+    if _is_stream(path) and os.path.isfile(path):
         import meshseq_format as msq
         data = _read_stream(path)
         with _stream_context(path):
@@ -416,6 +420,71 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _size(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    try:
+        size = int(width), int(height)
+    except ValueError:
+        size = (0, 0)
+    if not sep or min(size) < 1:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT in pixels, e.g. 800x600, got {text!r}")
+    return size
+
+
+def _cmd_preview(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import meshseq_format as msq
+    from . import preview
+
+    suffix = os.path.splitext(args.output)[1].lower()
+    if suffix not in (".png", ".gif"):
+        raise InvalidOptionsError(f"preview writes .png or .gif, not {args.output!r}")
+    width, height = args.size
+    options = preview.PreviewOptions(width=width, height=height, azimuth=args.azimuth,
+                                     elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)
+    if args.original and not args.error:
+        raise InvalidOptionsError("--original only makes sense with --error")
+    _check_output(args.input, args.output)
+    seq = _load(args.input, args.fps)
+    errors = None
+    if args.error:
+        if _is_stream(args.input):
+            if not args.original:
+                raise InvalidOptionsError("--error on a .msq input needs the sequence it was coded from: "
+                                          "--original PATH")
+            reference, decoded = _load(args.original, None), seq
+            if reference.positions.shape != decoded.positions.shape:
+                raise InvalidOptionsError(f"{args.original} has {reference.n_frames} frames x "
+                                          f"{reference.n_vertices} vertices, {args.input} "
+                                          f"{decoded.n_frames} x {decoded.n_vertices}")
+        else:
+            reference = seq
+            with _progress("encoding", "frame") as progress:
+                decoded = msq.decode(msq.encode(seq, _options(args), progress))
+        errors = preview.vertex_errors(reference.positions, decoded.positions)
+        seq = decoded
+    frames = (preview.parse_frames(args.frames, seq.n_frames) if args.frames
+              else preview.default_frames(seq.n_frames, animated=suffix == ".gif"))
+    render = preview.render_gif if suffix == ".gif" else preview.render_png
+    with _progress("drawing", "frame") as progress:
+        image = render(seq.positions, np.asarray(seq.faces), frames, options, errors, progress)
+    _atomic_write(args.output, image)
+    shown = f"frame {frames[0]}" if len(frames) == 1 else f"{len(frames)} frames"
+    scale = f", errors up to {errors[frames].max():.4g}" if errors is not None else ""
+    print(f"wrote {args.output}: {shown}, {width}x{height}{scale}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from . import viewer
+
+    viewer.check_available()
+    seq = _load(args.input, args.fps)
+    viewer.play(seq, fps=args.play_fps or seq.fps, loop=not args.once)
+    return 0
+
+
 # ---------------------------------------------------------------- parser and entry point
 
 def build_parser() -> argparse.ArgumentParser:
@@ -467,6 +536,38 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_demo)
+
+    p = sub.add_parser("preview", parents=[encode_opts, input_opts], help="draw frames to a PNG or an animated GIF",
+                       description="Render frames of any input (or a .msq stream) headless to a PNG (several "
+                                   "frames: one panel each) or an animated GIF.  With --error, the input is "
+                                   "coded with the encoder options and each vertex is coloured by its "
+                                   "reconstruction error.  Needs matplotlib (the 'preview' extra).")
+    p.add_argument("input", metavar="INPUT", help="the sequence to draw")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png|OUT.gif", help="the picture to write")
+    p.add_argument("--frames", metavar="LIST",
+                   help="frames to draw: N, N,M,... or START:STOP[:STEP] (default: a still shows 4 evenly "
+                        "spaced frames, a GIF every frame)")
+    p.add_argument("--error", action="store_true", help="colour vertices by their error after coding")
+    p.add_argument("--original", metavar="PATH", help="for --error on a .msq input: the sequence it was coded from")
+    p.add_argument("--error-max", type=_positive_float, metavar="E",
+                   help="upper end of the error colour scale (default: the largest error)")
+    p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="picture size (default: 800x600)")
+    p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG",
+                   help="camera angle around the vertical (y) axis (default: %(default)s)")
+    p.add_argument("--elevation", type=float, default=20.0, metavar="DEG",
+                   help="camera angle above the horizontal (default: %(default)s)")
+    p.add_argument("--gif-fps", type=_positive_float, default=15.0, metavar="F",
+                   help="GIF playback rate (default: %(default)s)")
+    p.set_defaults(run=_cmd_preview)
+
+    p = sub.add_parser("view", parents=[input_opts], help="play a sequence in an interactive 3D window",
+                       description="Play a sequence (any input, or a .msq stream) in an open3d window.  Needs "
+                                   "the optional 'viewer' extra (pip install 'meshseq[viewer]') and a display.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to play")
+    p.add_argument("--play-fps", type=_positive_float, metavar="F",
+                   help="playback rate (default: the sequence's frame rate)")
+    p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
+    p.set_defaults(run=_cmd_view)
     return parser
 
 

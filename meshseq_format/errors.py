@@ -43,3 +43,8 @@ class LimitExceededError(StreamError):
 
 class EncodingError(MeshseqError):
     """Valid input that the encoder cannot represent (e.g. coordinates beyond the grid)."""
+
+
+class UnavailableError(MeshseqError):
+    """An optional dependency or facility is missing: matplotlib for pictures, open3d
+    or a display for the interactive viewer."""
