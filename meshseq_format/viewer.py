@@ -21,9 +21,13 @@ def check_available() -> None:
     """Raise ``UnavailableError`` unless open3d imports and a display is reachable."""
     try:
         import open3d  # noqa: F401
-    except ImportError:
+    except ModuleNotFoundError as exc:
+        if exc.name != "open3d":
+            raise UnavailableError(f"open3d is installed but cannot be imported: {exc}") from None
         raise UnavailableError("'meshseq view' needs open3d: pip install 'meshseq[viewer]' "
                                "(or use 'meshseq preview' for pictures)") from None
+    except ImportError as exc:  # typically a missing system library
+        raise UnavailableError(f"open3d is installed but cannot be imported: {exc}") from None
     if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise UnavailableError("'meshseq view' needs a display and neither DISPLAY nor WAYLAND_DISPLAY is set; "
                                "'meshseq preview' draws pictures without one")
