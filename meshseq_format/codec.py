@@ -201,15 +201,25 @@ def _canonical_face_ranges(seq: MeshSequence) -> tuple[SubMesh, ...] | None:
 AUTO_SAMPLE_FRAMES = 8
 
 
-def _choose_weights(motion: np.ndarray, topo: Topology, mode: str) -> WeightTable:
+def _motion(q_rank: np.ndarray, count: int) -> np.ndarray:
+    """Frame-to-frame motion at ``count`` evenly spaced frames (all of them when there
+    are no more), computed without holding the motion of the whole sequence."""
+    n_motion = len(q_rank) - 1
+    if n_motion <= count:
+        return np.diff(q_rank, axis=0)
+    picks = np.unique(np.linspace(0, n_motion - 1, count).round().astype(np.int64))
+    return q_rank[picks + 1] - q_rank[picks]
+
+
+def _choose_weights(q_rank: np.ndarray, topo: Topology, mode: str) -> WeightTable:
     """The weight table of ``mode``; for "auto", the candidate whose sampled frames cost least."""
-    statistics = MotionStatistics(motion, topo)
+    statistics = MotionStatistics(_motion(q_rank, MotionStatistics.MAX_FRAMES), topo)
     if mode != "auto":
         return statistics.table(mode)
-    if len(motion) == 0:
+    if len(q_rank) == 1:
         return statistics.table("uniform")
-    sample = motion[np.unique(np.linspace(0, len(motion) - 1, AUTO_SAMPLE_FRAMES).round().astype(np.int64))]
-    zeros = np.zeros_like(motion[0])
+    sample = _motion(q_rank, AUTO_SAMPLE_FRAMES)
+    zeros = np.zeros_like(q_rank[0])
     best, best_bits = None, np.inf
     for candidate in ("lagrange", "fitted", "uniform"):
         table = statistics.table(candidate)
@@ -271,7 +281,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
     grid = Grid.for_frame(seq.positions[0], options.bits)
-    q = grid.quantize(seq.positions)
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:
@@ -281,10 +290,11 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         else:
             submeshes = remapped
     topo = build_topology(connectivity.faces, connectivity.order)
-    q_rank = np.ascontiguousarray(q[:, connectivity.order])
-    motion_all = np.diff(q_rank, axis=0)
-    table = _choose_weights(motion_all, topo, options.weights)
-    del motion_all
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
+    for t, frame in enumerate(seq.positions):
+        q_rank[t] = grid.quantize(frame[connectivity.order], t)
+    table = _choose_weights(q_rank, topo, options.weights)
     w_flat = table.per_neighbour(topo)
     header = Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)

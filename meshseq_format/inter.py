@@ -139,11 +139,14 @@ class MotionStatistics:
     least-squares fit.  Every weight table of the encoder is derived from them.
     """
 
-    def __init__(self, motion: np.ndarray, topo: Topology, max_frames: int = 64) -> None:
+    #: At most this many motion frames, evenly spaced, enter the sums.
+    MAX_FRAMES = 64
+
+    def __init__(self, motion: np.ndarray, topo: Topology) -> None:
         self._topo = topo
         self._frames = motion
-        if len(motion) > max_frames:
-            self._frames = motion[np.linspace(0, len(motion) - 1, max_frames).round().astype(np.int64)]
+        if len(motion) > self.MAX_FRAMES:
+            self._frames = motion[np.linspace(0, len(motion) - 1, self.MAX_FRAMES).round().astype(np.int64)]
         self._keys = pattern_keys(topo)
         k = np.diff(topo.nbr_indptr)
         self._present = np.unique(self._keys[k > 0])

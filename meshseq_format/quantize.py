@@ -32,11 +32,11 @@ class Grid:
         step = extent / ((1 << bits) - 1) if extent > 0 else 1.0
         return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
 
-    def quantize(self, positions: np.ndarray) -> np.ndarray:
-        """Nearest grid coordinates (int64) of float positions (..., 3)."""
+    def quantize(self, positions: np.ndarray, frame: int = 0) -> np.ndarray:
+        """Nearest grid coordinates (int64) of the float positions (V, 3) of frame ``frame``
+        (the number only names the frame in the error)."""
         scaled = (positions.astype(np.float64) - np.asarray(self.origin)) / self.step
         if np.abs(scaled).max(initial=0.0) >= COORD_LIMIT:
-            frame = int(np.argmax(np.abs(scaled).reshape(len(scaled), -1).max(axis=1))) if scaled.ndim == 3 else 0
             raise EncodingError(
                 f"frame {frame} moves more than {COORD_LIMIT} quantisation steps from frame 0's box; "
                 f"use fewer --bits")
