@@ -1,8 +1,12 @@
-"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions")."""
+"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions"),
+and atomic file writes."""
 
 from __future__ import annotations
 
+import contextlib
+import os
 import struct
+import uuid
 
 from .errors import CorruptStreamError
 
@@ -114,3 +118,19 @@ class ByteReader:
     def expect_end(self) -> None:
         if self.remaining:
             raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
+
+
+def write_atomically(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file in the same directory that
+    replaces the target only when complete (a failure leaves no partial file).  The
+    file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
+    directory, base = os.path.split(os.path.abspath(path))
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
+    try:
+        with open(staging, "xb") as f:
+            f.write(data)
+        os.replace(staging, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(staging)
+        raise
