@@ -59,7 +59,8 @@ _TYPE_SHAPES = {
 }
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 # Required extensions without which the geometry cannot be read correctly.
-_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
+                         "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
@@ -100,6 +101,14 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: no such file") from err
     except OSError as err:
         raise InputFormatError(f"{source}: cannot read ({err})") from err
+    return parse_container(data, source)
+
+
+def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
+    """The JSON document and GLB binary chunk (None for ``.gltf`` text) of a glTF file's
+    bytes, checked; errors name ``source``."""
+    if not data:
+        raise InputFormatError(f"{source}: empty file")
     binary = None
     if data[:4] == _GLB_MAGIC:
         if len(data) < 12:
@@ -645,6 +654,11 @@ class _Document:
         joints = list(_get(skin, "joints", []))
         if not joints:
             raise self.fail(f"skins[{skin_index}] has no joints")
+        n_nodes = len(self.gltf.nodes or [])
+        for k, j in enumerate(joints):
+            if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < n_nodes:
+                raise self.fail(f"skins[{skin_index}].joints[{k}] is node {j!r}, which does not exist "
+                                f"({n_nodes} nodes defined)")
         ibm_index = _get(skin, "inverseBindMatrices")
         if ibm_index is None:
             ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4))

@@ -1,4 +1,5 @@
-"""The ``meshseq`` command line: encode, decode, info, eval, demo, preview, view and conformance.
+"""The ``meshseq`` command line: encode, decode, convert, info, eval, demo, preview, view
+and conformance.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -132,18 +133,40 @@ def _is_stream(path: str) -> bool:
     return path.lower().endswith(".msq")
 
 
-def _load(path: str, fps: float | None) -> MeshSequence:
-    """A sequence from a .msq stream or anything ``converters.load`` reads."""
+def _source_options(args: argparse.Namespace) -> dict:
+    """The input options given (``converters.load`` keywords)."""
+    return {key: value for key in ("base", "animation", "node", "space")
+            if (value := getattr(args, key, None)) is not None}
+
+
+def _compressed_gltf(path: str) -> bytes | None:
+    """The bytes of a glTF file that uses the meshseq glTF extension, else None."""
+    from . import gltf_extension
+
+    if not (path.lower().endswith((".glb", ".gltf")) and os.path.isfile(path)):
+        return None
+    data = Path(path).read_bytes()
+    return data if gltf_extension.uses_extension(data) else None
+
+
+def _load(path: str, fps: float | None, **options) -> MeshSequence:
+    """A sequence from a .msq stream, a glTF file carrying one (the meshseq extension)
+    or anything ``converters.load`` reads; ``options`` are ``converters.load``'s
+    ``base``, ``animation``, ``node`` and ``space``."""
     _check_exists(path)
-    if _is_stream(path) and os.path.isfile(path):
+    is_stream = _is_stream(path) and os.path.isfile(path)
+    compressed = None if is_stream else _compressed_gltf(path)
+    if is_stream or compressed is not None:
         import meshseq_format as msq
-        data = _read_stream(path)
+        from . import gltf_extension
+        if options:
+            raise InvalidOptionsError(f"{path}: --{' --'.join(options)} do not apply to a .msq stream")
         with _stream_context(path):
-            seq = msq.decode(data)
+            seq = msq.decode(_read_stream(path)) if is_stream else gltf_extension.sequence(compressed, path)
         return dataclasses.replace(seq, fps=fps) if fps is not None else seq
     import converters
     with _progress("reading", "frame") as progress:
-        return converters.load(path, fps=fps, progress=progress)
+        return converters.load(path, fps=fps, progress=progress, **options)
 
 
 def _atomic_write(path: str, data: bytes) -> None:
@@ -213,11 +236,26 @@ def _encode_parent() -> argparse.ArgumentParser:
     return parent
 
 
+def _animation(text: str) -> str | int:
+    return int(text) if text.isdigit() else text
+
+
 def _input_parent() -> argparse.ArgumentParser:
     parent = _Parser(add_help=False)
-    parent.add_argument("--fps", type=_positive_float, metavar="F",
-                        help="frame rate of inputs that carry none, e.g. OBJ sequences "
-                             "(default: the input's own, else 30)")
+    group = parent.add_argument_group("input options")
+    group.add_argument("--fps", type=_positive_float, metavar="F",
+                       help="frame rate of inputs that carry none, e.g. OBJ sequences; the glTF sampling "
+                            "rate; for PC2 the scene rate its frame numbers count (default: the input's "
+                            "own, else 30)")
+    group.add_argument("--base", metavar="MESH",
+                       help="for a .pc2/.mdd point cache: the mesh it was baked from (OBJ or glTF), "
+                            "which gives the faces")
+    group.add_argument("--animation", type=_animation, metavar="NAME|INDEX",
+                       help="glTF: the animation to sample, by name or index (default: the first)")
+    group.add_argument("--node", metavar="NAME", help="glTF: read only this node's mesh (default: every mesh)")
+    group.add_argument("--space", choices=("world", "local"),
+                       help="glTF: world positions as a renderer shows them, or the mesh's local space "
+                            "(default: world)")
     return parent
 
 
@@ -311,9 +349,19 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
     options = _options(args)
     _check_output(args.input, args.output)
-    seq = _load(args.input, args.fps)
+    if args.gltf_fallback and not args.gltf_extension:
+        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
+    if args.gltf_extension and not args.output.lower().endswith(".glb"):
+        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
+    seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
-        size = msq.write(args.output, seq, options, progress)
+        if args.gltf_extension:
+            from . import gltf_extension
+            data = gltf_extension.encode(seq, options, fallback=args.gltf_fallback, progress=progress)
+            _atomic_write(args.output, data)
+            size = len(data)
+        else:
+            size = msq.write(args.output, seq, options, progress)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
           f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
     return 0
@@ -322,14 +370,37 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 def _cmd_decode(args: argparse.Namespace) -> int:
     import converters
     import meshseq_format as msq
+    from . import gltf_extension
 
     data = _read_stream(args.input)
     _check_output(args.input, args.output)
+    compressed = _compressed_gltf(args.input)
+    if compressed is not None and args.output.lower().endswith((".glb", ".gltf")):
+        from converters import gltf
+        with _stream_context(args.input):
+            document, binary = gltf_extension.decode(compressed, args.input)
+        pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
+        _atomic_write(args.output, pack(document, binary))
+        print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
+        return 0
     with _stream_context(args.input):
-        seq = msq.decode(data)
+        seq = msq.decode(data) if compressed is None else gltf_extension.sequence(compressed, args.input)
     with _progress("writing", "frame") as progress:
         converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
+    return 0
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    import converters
+
+    _check_output(args.input, args.output)
+    seq = _load(args.input, args.fps, **_source_options(args))
+    with _progress("writing", "frame") as progress:
+        converters.save(seq, args.output, progress=progress)
+    note = ", positions only" if args.output.lower().endswith(converters.POINT_CACHE_SUFFIXES) else ""
+    print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
+          f"{seq.n_faces:,} faces{note}")
     return 0
 
 
@@ -392,7 +463,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     options = _options(args)
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     result, _ = _evaluate(seq, options)
     if args.json:
         _print_json({"input": args.input, **result})
@@ -446,7 +517,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     if args.original and not args.error:
         raise InvalidOptionsError("--original only makes sense with --error")
     _check_output(args.input, args.output)
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     errors = None
     if args.error:
         if _is_stream(args.input):
@@ -480,7 +551,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
     from . import viewer
 
     viewer.check_available()
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     viewer.play(seq, fps=args.play_fps or seq.fps, loop=not args.once)
     return 0
 
@@ -504,20 +575,36 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     encode_opts, input_opts = _encode_parent(), _input_parent()
-    inputs = "INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, or a .msq stream"
+    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
+              "point cache (with --base), or a .msq stream")
+    outputs = ("OUTPUT's type follows its name: .npz, .glb/.gltf, .pc2/.mdd (positions only), or OBJ frames "
+               "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
                        description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
     p.add_argument("input", metavar="INPUT", help="the sequence to compress")
     p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
+    p.add_argument("--gltf-extension", action="store_true",
+                   help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
+                        "extension, its frames exposed as morph targets")
+    p.add_argument("--gltf-fallback", action="store_true",
+                   help="with --gltf-extension: also keep the uncompressed morph targets, for loaders "
+                        "without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
-    p = sub.add_parser("decode", help="expand a .msq file to .npz or OBJ frames",
-                       description="Decode a .msq file.  OUTPUT's type follows its name: a .npz file, or "
-                                   "OBJ frames (a directory, or a pattern such as 'out/frame_####.obj').")
-    p.add_argument("input", metavar="IN.msq", help="the stream to decode")
+    p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
+                       description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
+                                   f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
+    p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
+
+    p = sub.add_parser("convert", parents=[input_opts], help="convert between interchange formats (no coding)",
+                       description=f"Read a sequence and write it in another format, without compressing.  "
+                                   f"{inputs}.  {outputs}.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to read")
+    p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
+    p.set_defaults(run=_cmd_convert)
 
     p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
                        description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
