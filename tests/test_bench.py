@@ -1,0 +1,135 @@
+"""The benchmark's baselines are real codecs: their decoders give back what their
+encoders were given (on meshseq's grid, or within the codec's stated error), and
+bench/rd.py writes rows whose figures agree with an independent recomputation."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from bench import rd
+from bench.baselines import deltas, draco, elp, meshopt, pca
+from meshseq_format.connectivity import canonical_faces
+from meshseq_format.demo import demo_sequence
+from meshseq_format.model import MeshSequence
+from meshseq_format.quantize import Grid
+from tests.conftest import node_package
+
+BITS = 10
+
+
+@pytest.fixture(scope="module")
+def seq() -> MeshSequence:
+    return demo_sequence(frames=8, resolution=6)
+
+
+def on_grid(seq: MeshSequence, bits: int = BITS) -> np.ndarray:
+    grid = Grid.for_frame(seq.positions[0], bits)
+    return grid.dequantize(grid.quantize(seq.positions))
+
+
+def same_triangles(a: np.ndarray, b: np.ndarray) -> bool:
+    """Same oriented triangles, whatever the face order and each face's first vertex."""
+    return len(a) == len(b) and np.array_equal(np.unique(canonical_faces(a)[0], axis=0),
+                                               np.unique(canonical_faces(b)[0], axis=0))
+
+
+def test_elp_is_lossless_on_the_grid(seq):
+    out = elp.decode(elp.encode(seq, BITS))
+    assert np.array_equal(out.positions, on_grid(seq))
+    assert same_triangles(out.faces, seq.faces)
+
+
+def test_elp_predicts_a_translation_exactly(seq):
+    """Under a translation by a whole number of grid steps every displacement is the
+    same vector, and a parallelogram of a constant field is that vector: each extra
+    frame's only non-zero residual is rank 0's (nothing earlier to predict from), so it
+    costs a few dozen bits plus the zero flags (a wrong predictor: ~3 bits per vertex)."""
+    grid = Grid.for_frame(seq.positions[0], BITS)
+    q0 = grid.quantize(seq.positions[0])
+    moving = np.stack([grid.dequantize(q0 + t * np.array([7, -3, 2])) for t in range(20)])
+    translated = MeshSequence(moving, seq.faces)
+    still = MeshSequence(moving[:1], seq.faces)
+    extra_bits = 8 * (len(elp.encode(translated, BITS)) - len(elp.encode(still, BITS)))
+    assert extra_bits < 19 * (32 + 0.2 * seq.n_vertices)
+    assert np.array_equal(elp.decode(elp.encode(translated, BITS)).positions, on_grid(translated))
+
+
+def test_pca_full_rank_is_exact_on_the_grid(seq):
+    data = pca.encode(seq, pca.PcaOptions(BITS, k=seq.n_frames, precision=1 / 16))
+    out = pca.decode(data)
+    assert np.array_equal(out.positions, on_grid(seq))
+    assert same_triangles(out.faces, seq.faces)
+
+
+def test_pca_rank_one_motion_needs_one_shape(seq):
+    """mean + a(t) * shape: one basis vector carries it to within a grid step (the
+    grid's own rounding is not rank one; each quantisation adds <= 0.5/sqrt(12) RMS)."""
+    a = np.linspace(-1, 1, 12, dtype=np.float32)[:, None, None]
+    shape = seq.positions[3] - seq.positions[0]
+    rank_one = MeshSequence(seq.positions[0] + a * shape, seq.faces)
+    grid = Grid.for_frame(rank_one.positions[0], BITS)
+    decoded = pca.decode(pca.encode(rank_one, pca.PcaOptions(BITS, k=1)))
+    error_steps = np.abs(grid.quantize(decoded.positions) - grid.quantize(rank_one.positions))
+    assert error_steps.max() <= 1
+
+
+def test_pca_error_falls_with_k(seq):
+    errors = [np.abs(pca.decode(pca.encode(seq, pca.PcaOptions(BITS, k=k))).positions - seq.positions).max()
+              for k in (1, 3, seq.n_frames)]
+    assert errors[0] > errors[1] > errors[2]
+
+
+@pytest.mark.parametrize("name", sorted(deltas.compressors()))
+def test_delta_compressors_are_lossless_on_the_grid(seq, name):
+    out = deltas.decode(deltas.encode(seq, BITS, name), name)
+    assert np.array_equal(out.positions, on_grid(seq))
+    assert np.array_equal(out.faces, seq.faces)
+
+
+@pytest.mark.parametrize("mode,zstd", [("positions", False), ("deltas", False), ("deltas", True)])
+def test_meshopt_is_lossless_on_the_grid(seq, mode, zstd):
+    node_package("meshoptimizer")
+    out = meshopt.decode(meshopt.encode(seq, BITS, mode, zstd), zstd)
+    assert np.array_equal(out.positions, on_grid(seq))
+    assert same_triangles(out.faces, seq.faces)
+
+
+def test_draco_errors_stay_within_its_half_step(seq):
+    """Draco quantises each frame's bounding box with 2^bits - 1 steps of its largest
+    extent; after matching vertices every coordinate is within half a step."""
+    pytest.importorskip("DracoPy")
+    frames = draco.decode(draco.encode(seq, BITS))
+    decoded = draco.input_order(seq, frames, BITS)
+    for t, frame in enumerate(seq.positions):
+        step = float((frame.max(axis=0) - frame.min(axis=0)).max()) / (2**BITS - 1)
+        assert np.abs(decoded[t] - frame).max() <= 0.5 * step * (1 + 1e-5) + 1e-6
+
+
+def test_rd_rows_agree_with_a_recomputation(seq, tmp_path):
+    source = tmp_path / "tiny.npz"
+    np.savez(source, positions=seq.positions, faces=seq.faces)
+    assert rd.main(["--sequence", str(source), "--bits", "8", "--methods", "meshseq", "elp", "pca-k2",
+                    "--pca-k", "2", "--out", str(tmp_path)]) == 0
+    report = json.loads((tmp_path / "rd-tiny.json").read_text())
+    rows = {r["method"]: r for r in report["rows"]}
+    assert set(rows) == {"meshseq", "elp", "pca-k2"}
+    with open(tmp_path / "rd-tiny.csv") as f:
+        assert len(list(csv.DictReader(f))) == 3
+    vf = seq.n_vertices * seq.n_frames
+    step = Grid.for_frame(seq.positions[0], 8).step
+    diagonal = np.linalg.norm(seq.positions.max(axis=(0, 1)) - seq.positions.min(axis=(0, 1)))
+    for name in ("meshseq", "elp"):
+        row = rows[name]
+        assert row["lossless_on_grid"]
+        assert row["bpvf"] == pytest.approx(8 * row["bytes"] / vf)
+        assert row["bpvf_without_frame0"] == pytest.approx(
+            8 * (row["bytes"] - row["bytes_frame0"]) / (seq.n_vertices * (seq.n_frames - 1)))
+        assert row["max_error_rel"] * diagonal <= 0.5 * step * np.sqrt(3) * (1 + 1e-6)
+        ref = on_grid(seq, 8).astype(np.float64)
+        snr = 10 * np.log10((seq.positions.astype(np.float64) ** 2).sum() / ((seq.positions - ref) ** 2).sum())
+        assert row["snr_db"] == pytest.approx(snr)
+    assert rows["pca-k2"]["k"] == 2 and not rows["pca-k2"]["lossless_on_grid"]
