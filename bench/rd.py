@@ -73,8 +73,9 @@ def _meshseq(options: dict) -> tuple[Callable, Callable]:
     return (lambda seq, bits: msq.encode(seq, msq.EncodeOptions(bits=bits, **options)), msq.decode)
 
 
-def methods(draco_level: int, pca_k: list[int]) -> list[Method]:
-    """Every method of the study, PCA once per basis size."""
+def methods(draco_level: int, pca_k: list[int], fps: float) -> list[Method]:
+    """Every method of the study, PCA once per basis size; ``fps``: the sequence's frame
+    rate, at which gltfpack's output is sampled back."""
     out = [Method(name, *_meshseq(options)) for name, options in MESHSEQ_VARIANTS.items()]
     out.append(Method("elp", elp.encode, elp.decode))
     out += [Method(f"pca-k{k}", lambda seq, bits, k=k: pca.encode(seq, pca.PcaOptions(bits, k)), pca.decode,
@@ -89,8 +90,8 @@ def methods(draco_level: int, pca_k: list[int]) -> list[Method]:
                           partial(meshopt.encode, mode=mode, zstd=zstd), partial(meshopt.decode, zstd=zstd),
                           child_process=True))
     for mode in gltfpack.MODES:
-        out.append(Method(f"gltfpack{mode}", partial(gltfpack.encode, mode=mode), gltfpack.decode,
-                          gltfpack.positions, child_process=True))
+        out.append(Method(f"gltfpack{mode}", partial(gltfpack.encode, mode=mode),
+                          partial(gltfpack.decode, fps=fps), gltfpack.positions, child_process=True))
     return out
 
 
@@ -269,7 +270,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="method names or shell patterns (default: all; see bench/README.md)")
     parser.add_argument("--pca-k", type=int, nargs="+", default=[2, 4, 8, 16, 32, 64], metavar="K",
                         help="PCA basis sizes (default: %(default)s)")
-    parser.add_argument("--fps", type=float, default=30.0, help="glTF sampling rate (default: 30)")
+    parser.add_argument("--fps", type=float, default=30.0, help="sampling rate of glTF inputs (default: 30)")
     parser.add_argument("--frames", type=int, metavar="T", help="use only the first T frames")
     parser.add_argument("--repeat", type=int, default=1, metavar="R",
                         help="time each run R times and keep the best (default: 1)")
@@ -293,11 +294,11 @@ def main(argv: list[str] | None = None) -> int:
             return 1
         print(f"rd: skipped: {message} (pass --sequence)", file=sys.stderr)
         return 0
-    every = methods(args.draco_level, sorted(set(args.pca_k)))
-    chosen = [m for m in every if any(fnmatch.fnmatchcase(m.name, p) for p in args.methods)]
+    names = [m.name for m in methods(args.draco_level, args.pca_k, 30.0)]
+    chosen = [n for n in names if any(fnmatch.fnmatchcase(n, p) for p in args.methods)]
     if not chosen:
-        print(f"rd: error: no method matches {' '.join(args.methods)} "
-              f"(known: {', '.join(m.name for m in every)})", file=sys.stderr)
+        print(f"rd: error: no method matches {' '.join(args.methods)} (known: {', '.join(names)})",
+              file=sys.stderr)
         return 1
     out_dir = Path(args.out) if Path(args.out).is_absolute() else PROJECT_ROOT / args.out
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -310,7 +311,9 @@ def main(argv: list[str] | None = None) -> int:
         if seq is None:
             print(f"{path.name}: not animated (one frame, or no vertex moves); skipped", file=sys.stderr)
             continue
-        run_sequence(seq, os.path.relpath(path, PROJECT_ROOT), chosen, args, out_dir)
+        every = methods(args.draco_level, sorted(set(args.pca_k)), seq.fps)
+        run_sequence(seq, os.path.relpath(path, PROJECT_ROOT), [m for m in every if m.name in chosen], args,
+                     out_dir)
     return 0
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from bench import rd
-from bench.baselines import deltas, draco, elp, meshopt, pca
+from bench.baselines import deltas, draco, elp, gltfpack, meshopt, pca
 from meshseq_format.connectivity import canonical_faces
 from meshseq_format.demo import demo_sequence
 from meshseq_format.model import MeshSequence
@@ -133,3 +133,16 @@ def test_rd_rows_agree_with_a_recomputation(seq, tmp_path):
         snr = 10 * np.log10((seq.positions.astype(np.float64) ** 2).sum() / ((seq.positions - ref) ** 2).sum())
         assert row["snr_db"] == pytest.approx(snr)
     assert rows["pca-k2"]["k"] == 2 and not rows["pca-k2"]["lossless_on_grid"]
+
+
+@pytest.mark.parametrize("mode", ["", "-cc"])
+def test_gltfpack_round_trip_stays_near_its_grid(seq, mode):
+    """Our export, gltfpack -vp BITS, meshopt decompression and our import: every vertex
+    within two steps of a BITS grid over the sequence's box (gltfpack quantises the base
+    positions and the morph deltas, each to half a step of its own grid)."""
+    node_package("gltfpack")
+    node_package("meshoptimizer")
+    data = gltfpack.encode(seq, BITS, mode)
+    decoded = gltfpack.positions(seq, BITS, gltfpack.decode(data, fps=seq.fps))
+    extent = float((seq.positions.max(axis=(0, 1)) - seq.positions.min(axis=(0, 1))).max())
+    assert np.abs(decoded - seq.positions).max() <= 2 * extent / (2**BITS - 1)
