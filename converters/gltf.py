@@ -816,7 +816,7 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     if n_frames > 1:
         keys, weights = _weight_keys(seq, references)
         time_accessor = out.accessor(keys, _FLOAT, "SCALAR", None, bounds=True)
-        weight_accessor = out.accessor(weights.ravel(), _FLOAT, "SCALAR", None)
+        weight_accessor = out.scalars(weights.ravel())
         document["animations"] = [{
             "name": seq.name or "frames",
             "samplers": [{"input": time_accessor, "output": weight_accessor,
@@ -928,20 +928,39 @@ class _Binary:
     def accessor(self, array: np.ndarray, ctype: int, type_: str, target: int | None,
                  bounds: bool = False) -> int:
         """Store ``array`` (already of the component type, (count,) or (count, k)) as an accessor."""
-        data = np.ascontiguousarray(array).tobytes()
-        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
-        if target is not None:
-            view["target"] = target
-        self._chunks += [data, b"\x00" * (-len(data) % 4)]
-        self._length += len(data) + (-len(data) % 4)
-        self.views.append(view)
-        accessor = {"bufferView": len(self.views) - 1, "componentType": ctype, "count": len(array), "type": type_}
+        accessor = {"bufferView": self.view(np.ascontiguousarray(array).tobytes(), target),
+                    "componentType": ctype, "count": len(array), "type": type_}
         if bounds:
             flat = array.reshape(len(array), -1)
             accessor["min"] = [float(x) for x in flat.min(axis=0)]
             accessor["max"] = [float(x) for x in flat.max(axis=0)]
         self.accessors.append(accessor)
         return len(self.accessors) - 1
+
+    def scalars(self, values: np.ndarray) -> int:
+        """float32 scalars, as a sparse accessor over zeros when that is smaller: the
+        one-hot morph weights of T frames are T * (T - 1) floats of which about T are
+        non-zero, so storing them densely would grow with the square of the frame count."""
+        values = np.asarray(values, dtype="<f4")
+        nonzero = np.flatnonzero(values)
+        if 8 * len(nonzero) >= 4 * len(values):
+            return self.accessor(values, _FLOAT, "SCALAR", None)
+        self.accessors.append({"componentType": _FLOAT, "count": len(values), "type": "SCALAR", "sparse": {
+            "count": len(nonzero),
+            "indices": {"bufferView": self.view(nonzero.astype("<u4").tobytes(), None),
+                        "componentType": _UNSIGNED_INT},
+            "values": {"bufferView": self.view(values[nonzero].tobytes(), None)}}})
+        return len(self.accessors) - 1
+
+    def view(self, data: bytes, target: int | None) -> int:
+        """A 4-byte-aligned buffer view of ``data``; its index."""
+        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self._chunks += [data, b"\x00" * (-len(data) % 4)]
+        self._length += len(data) + (-len(data) % 4)
+        self.views.append(view)
+        return len(self.views) - 1
 
     def positions(self, points: np.ndarray) -> int:
         """(n, 3) float32 positions or deltas, with the exact min/max glTF requires."""

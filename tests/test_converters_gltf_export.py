@@ -47,14 +47,31 @@ def three_positions(requests) -> list[tuple[np.ndarray, list[int]]]:
     return out
 
 
-def accessor_array(exported: gltf.GltfExport, index: int) -> np.ndarray:
-    """Accessor ``index`` read straight from the buffer (tightly packed, as exported)."""
-    acc = exported.document["accessors"][index]
-    view = exported.document["bufferViews"][acc["bufferView"]]
-    dtype = {5126: "<f4", 5123: "<u2", 5125: "<u4"}[acc["componentType"]]
+def view_array(document: dict, binary: bytes, view_index: int, ctype: int, count: int) -> np.ndarray:
+    view = document["bufferViews"][view_index]
+    dtype = {5126: "<f4", 5121: "<u1", 5123: "<u2", 5125: "<u4"}[ctype]
+    return np.frombuffer(binary, dtype=dtype, count=count, offset=view["byteOffset"])
+
+
+def document_array(document: dict, binary: bytes, index: int) -> np.ndarray:
+    """Accessor ``index`` read straight from the buffer (tightly packed, as exported),
+    a sparse one (zeros plus the listed values; SCALAR only) expanded."""
+    acc = document["accessors"][index]
     width = {"SCALAR": 1, "VEC3": 3}[acc["type"]]
-    data = np.frombuffer(exported.binary, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
+    if "sparse" in acc:
+        sparse = acc["sparse"]
+        data = np.zeros(acc["count"], dtype="<f4")
+        indices = view_array(document, binary, sparse["indices"]["bufferView"], sparse["indices"]["componentType"],
+                             sparse["count"])
+        data[indices] = view_array(document, binary, sparse["values"]["bufferView"], acc["componentType"],
+                                   sparse["count"])
+        return data
+    data = view_array(document, binary, acc["bufferView"], acc["componentType"], acc["count"] * width)
     return data.reshape(acc["count"], width) if width > 1 else data
+
+
+def accessor_array(exported: gltf.GltfExport, index: int) -> np.ndarray:
+    return document_array(exported.document, exported.binary, index)
 
 
 def playback_bound(seq: MeshSequence, exported: gltf.GltfExport) -> np.ndarray:

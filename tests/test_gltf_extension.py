@@ -24,7 +24,7 @@ from meshseq_format.errors import CorruptStreamError, InputFormatError
 from .conftest import PROJECT_ROOT
 from .test_bad_files import pack_glb, split_glb
 from .test_cli import small_sequence
-from .test_converters_gltf_export import validate
+from .test_converters_gltf_export import document_array, validate
 
 NAME = "MSQ_mesh_sequence_compression"
 SCHEMA = PROJECT_ROOT / "spec" / "extensions" / NAME / "schema" / f"mesh.primitive.{NAME}.schema.json"
@@ -38,15 +38,10 @@ def views_stripped(document: dict) -> dict:
     for accessor in out.get("accessors", []):
         accessor.pop("bufferView", None)
         accessor.pop("byteOffset", None)
+        for block in ("indices", "values"):
+            accessor.get("sparse", {}).get(block, {}).pop("bufferView", None)
     return out
 
-
-def accessor_bytes(document: dict, binary: bytes, index: int) -> bytes:
-    acc = document["accessors"][index]
-    view = document["bufferViews"][acc["bufferView"]]
-    size = {5126: 4, 5125: 4, 5123: 2, 5121: 1}[acc["componentType"]] * {"SCALAR": 1, "VEC3": 3}[acc["type"]]
-    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
-    return binary[start:start + size * acc["count"]]
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +62,8 @@ def test_restore_equals_the_plain_export_of_the_decoded_stream(request, which):
     plain = gltf.build(ms.decode(ms.encode(seq)))
     assert views_stripped(document) == views_stripped(plain.document)
     for index in range(len(plain.document["accessors"])):
-        assert accessor_bytes(document, binary, index) == accessor_bytes(plain.document, plain.binary, index)
+        ours, theirs = document_array(document, binary, index), document_array(plain.document, plain.binary, index)
+        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
     decoded = gx.sequence(data, "x.glb")
     assert np.array_equal(decoded.positions, ms.decode(ms.encode(seq)).positions)
     assert decoded.submeshes == ms.decode(ms.encode(seq)).submeshes
@@ -170,7 +166,7 @@ def _corrupt_stream(document: dict, binary: bytes) -> None:
 
 
 @pytest.mark.parametrize("edit, error, words", [
-    (_corrupt_stream, CorruptStreamError, "bad.glb: bufferViews[2]: "),
+    (_corrupt_stream, CorruptStreamError, "bad.glb: bufferViews["),
     (lambda d, b: d["meshes"][0]["primitives"][0]["targets"].pop(), InputFormatError,
      "bad.glb: meshes[0].primitives[0] has 4 morph targets, the stream 6 frames"),
     (lambda d, b: d["meshes"][0]["primitives"][0]["extensions"][NAME].update(submesh=3), InputFormatError,
