@@ -31,7 +31,7 @@ import numpy as np
 
 import converters
 import meshseq_format as msq
-from meshseq_format.cli import _atomic_write
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import MeshseqError
 from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
 from meshseq_format.model import MeshSequence
@@ -210,12 +210,12 @@ def write_results(out_dir: Path, seq: MeshSequence, source: str, rows: list[dict
     report = {"sequence": seq.name, "source": source, "frames": seq.n_frames, "vertices": seq.n_vertices,
               "faces": seq.n_faces, "fps": seq.fps, "notes": notes,
               "rows": [{k: _json_safe(v) for k, v in r.items()} for r in rows]}
-    _atomic_write(str(out_dir / f"rd-{seq.name}.json"), (json.dumps(report, indent=1) + "\n").encode())
+    write_atomically(str(out_dir / f"rd-{seq.name}.json"), (json.dumps(report, indent=1) + "\n").encode())
     text = io.StringIO()
     writer = csv.DictWriter(text, COLUMNS, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    _atomic_write(str(out_dir / f"rd-{seq.name}.csv"), text.getvalue().encode())
+    write_atomically(str(out_dir / f"rd-{seq.name}.csv"), text.getvalue().encode())
 
 
 def _pca_runs(seq: MeshSequence, bits: int, k: int, ks: list[int], ranks: dict) -> bool:

@@ -23,7 +23,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
 from matplotlib.ticker import FormatStrFormatter  # noqa: E402
 
-from meshseq_format.cli import _atomic_write  # noqa: E402
+from meshseq_format.bytesio import write_atomically  # noqa: E402
 
 PROJECT_ROOT = Path(__file__).resolve().parent.parent
 
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
         rd_plot(result, "snr_db", "SNR, dB (paper eq. 17)", folder / f"rd-{result['sequence']}-snr.png")
         rd_plot(result, "kg_error", "Karni–Gotsman error, %", folder / f"rd-{result['sequence']}-kg.png")
     ablation_plot(results, folder / "ablations.png")
-    _atomic_write(str(folder / "report.md"), (markdown(results, args.headline_bits) + "\n").encode())
+    write_atomically(str(folder / "report.md"), (markdown(results, args.headline_bits) + "\n").encode())
     print(f"report: {len(results)} sequences -> {folder / 'report.md'}", file=sys.stderr)
     return 0
 

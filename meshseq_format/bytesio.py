@@ -122,13 +122,16 @@ class ByteReader:
 
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete (a failure leaves no partial file).  The
+    replaces the target only when complete and flushed to disk (a failure or a crash
+    leaves no partial file).  The
     file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
     directory, base = os.path.split(os.path.abspath(path))
     staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
     try:
         with open(staging, "xb") as f:
             f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
         os.replace(staging, path)
     except BaseException:
         with contextlib.suppress(OSError):

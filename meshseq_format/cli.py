@@ -16,13 +16,13 @@ import json
 import math
 import os
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from .bytesio import write_atomically
 from .errors import InvalidOptionsError, MeshseqError, StreamError
 from .metrics import bpvf, kg_error, max_error, rms_error, snr_db
 from .model import MeshSequence
@@ -167,21 +167,6 @@ def _load(path: str, fps: float | None, **options) -> MeshSequence:
     import converters
     with _progress("reading", "frame") as progress:
         return converters.load(path, fps=fps, progress=progress, **options)
-
-
-def _atomic_write(path: str, data: bytes) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".meshseq-", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _check_output(source: str | None, output: str) -> None:
@@ -358,7 +343,7 @@ def _cmd_encode(args: argparse.Namespace) -> int:
         if args.gltf_extension:
             from . import gltf_extension
             data = gltf_extension.encode(seq, options, fallback=args.gltf_fallback, progress=progress)
-            _atomic_write(args.output, data)
+            write_atomically(args.output, data)
             size = len(data)
         else:
             size = msq.write(args.output, seq, options, progress)
@@ -380,7 +365,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
         with _stream_context(args.input):
             document, binary = gltf_extension.decode(compressed, args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
-        _atomic_write(args.output, pack(document, binary))
+        write_atomically(args.output, pack(document, binary))
         print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
         return 0
     with _stream_context(args.input):
@@ -481,7 +466,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     seq = demo_sequence(frames=args.frames, resolution=args.resolution)
     result, data = _evaluate(seq, options)
     if args.output:
-        _atomic_write(args.output, data)
+        write_atomically(args.output, data)
     if args.json:
         _print_json(result)
         return 0
@@ -540,7 +525,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     render = preview.render_gif if suffix == ".gif" else preview.render_png
     with _progress("drawing", "frame") as progress:
         image = render(seq.positions, np.asarray(seq.faces), frames, options, errors, progress)
-    _atomic_write(args.output, image)
+    write_atomically(args.output, image)
     shown = f"frame {frames[0]}" if len(frames) == 1 else f"{len(frames)} frames"
     scale = f", errors up to {errors[frames].max():.4g}" if errors is not None else ""
     print(f"wrote {args.output}: {shown}, {width}x{height}{scale}")

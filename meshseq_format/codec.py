@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
@@ -21,7 +20,7 @@ from typing import BinaryIO
 import numpy as np
 
 from . import container
-from .bytesio import ByteReader, ByteWriter
+from .bytesio import ByteReader, ByteWriter, write_atomically
 from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
 from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
 from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
@@ -553,16 +552,7 @@ def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | N
           progress: Progress | None = None) -> int:
     """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
     data = encode(seq, options, progress)
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, data)
     return len(data)
 
 
