@@ -865,7 +865,7 @@ def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]
     subs = seq.submeshes or (SubMesh(seq.name, 0, seq.n_vertices, 0, seq.n_faces),)
     v = f = 0
     for sub in subs:
-        if sub.vertex_start != v or sub.face_start != f:
+        if sub.vertex_start != v or (sub.face_start != f and sub.face_count):  # an empty range may start anywhere
             raise InvalidSequenceError(f"sub-mesh {sub.name!r}: glTF export needs sub-meshes that tile the "
                                        f"vertices and faces in order (expected starts {v} and {f})")
         faces = seq.faces[f:f + sub.face_count]

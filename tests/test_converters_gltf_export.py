@@ -204,6 +204,15 @@ def test_faceless_sub_meshes_become_points_and_empty_ones_are_left_out():
     assert np.all(accessor_array(exported, points["targets"][0]["POSITION"]) == 15)
 
 
+def test_faceless_sub_meshes_survive_the_codec():
+    """The codec stores a faceless sub-mesh's face range as (0, 0) wherever it stood;
+    the exporter must accept an empty range at any start."""
+    seq = with_points()
+    decoded = ms.decode(ms.encode(seq))
+    exported = gltf.build(decoded)
+    assert [n["name"] for n in exported.document["nodes"]] == ["tri", "points"]
+
+
 def test_uint32_indices_beyond_65535_vertices():
     n = 70_000
     positions = np.zeros((1, n, 3), np.float32)
