@@ -399,9 +399,15 @@ def _chunk_type(value) -> str:
 def _cmd_info(args: argparse.Namespace) -> int:
     import meshseq_format as msq
 
+    from . import gltf_extension
+
     data = _read_stream(args.input)
+    compressed = _compressed_gltf(args.input, data)
     with _stream_context(args.input):
-        info = msq.inspect(data)
+        stream = data if compressed is None else gltf_extension.stream(compressed, args.input)
+        info = msq.inspect(stream)
+    if compressed is not None:
+        info["container"] = f"glTF {gltf_extension.EXTENSION}, {len(data):,} bytes in all"
     info = {**info, "chunks": [{**c, "type": _chunk_type(c["type"])} for c in info.get("chunks", [])]}
     if args.json:
         _print_json({"file": args.input, **info})
@@ -421,6 +427,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
         ("size", f"{size:,} bytes"),
         ("bpvf", f"{info['bpvf']:.3f}"),
     ]
+    if "container" in info:
+        rows.append(("container", f"{info['container']} ({8 * len(data) / (info['vertices'] * info['frames']):.3f} "
+                                  f"bpvf with the glTF)"))
     for key, value in rows:
         print(f"{key:<10} {value}")
 
@@ -594,7 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
                        description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
-                                   "error-vector modes its inter frames use.  Does not decode the geometry.")
+                                   "error-vector modes its inter frames use; for a .glb carrying a stream "
+                                   "(MSQ_mesh_sequence_compression), that stream's.  Does not decode the geometry.")
     p.add_argument("input", metavar="IN.msq", help="the stream to inspect")
     p.add_argument("--json", action="store_true", help="print everything as JSON")
     p.add_argument("--chunks", action="store_true", help="also list every chunk with its offset and length")

@@ -78,8 +78,8 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
         return _restore(document, binary, source)
 
 
-def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
-    """The mesh sequence of an extension ``.glb``'s one stream."""
+def stream(data: bytes, source: str = "glTF") -> bytes:
+    """The ``.msq`` stream an extension ``.glb`` carries (exactly one)."""
     from converters import gltf
 
     document, binary = gltf.parse_container(data, source)
@@ -89,7 +89,15 @@ def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
             raise InputFormatError(f"{source}: {len(views)} {EXTENSION} streams; one sequence needs exactly one")
         if binary is None:
             raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb's binary chunk")
-        return _decode_stream(document, binary, views.pop(), source)
+        return _stream_bytes(document, binary, views.pop(), source)
+
+
+def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
+    """The mesh sequence of an extension ``.glb``'s one stream."""
+    try:
+        return codec.decode(stream(data, source))
+    except StreamError as exc:
+        raise type(exc)(f"{source}: the {EXTENSION} stream: {exc}") from exc
 
 
 def uses_extension(data: bytes) -> bool:
@@ -190,6 +198,14 @@ def _extension_primitives(document: dict, source: str) -> list[tuple[str, dict, 
 
 
 def _decode_stream(document: dict, binary: bytes, view: int, source: str) -> MeshSequence:
+    data = _stream_bytes(document, binary, view, source)
+    try:
+        return codec.decode(data)
+    except StreamError as exc:
+        raise type(exc)(f"{source}: bufferViews[{view}]: {exc}") from exc
+
+
+def _stream_bytes(document: dict, binary: bytes, view: int, source: str) -> bytes:
     views = document.get("bufferViews") or []
     if not _is_index(view) or view >= len(views):
         raise InputFormatError(f"{source}: {EXTENSION} names bufferViews[{view}], which does not exist")
@@ -198,10 +214,7 @@ def _decode_stream(document: dict, binary: bytes, view: int, source: str) -> Mes
     if bv.get("buffer") != 0 or not _is_index(start) or not _is_index(length) or start + length > len(binary):
         raise InputFormatError(f"{source}: bufferViews[{view}] (the {EXTENSION} stream) lies outside the "
                                f"binary chunk ({len(binary)} bytes)")
-    try:
-        return codec.decode(binary[start:start + length])
-    except StreamError as exc:
-        raise type(exc)(f"{source}: bufferViews[{view}]: {exc}") from exc
+    return bytes(binary[start:start + length])
 
 
 def _fills(seq: MeshSequence, sub: SubMesh, primitive: dict, label: str, source: str) -> dict[int, np.ndarray]:

@@ -167,6 +167,11 @@ def test_cli_encode_decode_and_read(tmp_path, capsys):
     for name in ("frames.npz", "again.npz"):
         assert np.array_equal(converters.load(tmp_path / name).positions, gx.sequence(out.read_bytes()).positions)
     capsys.readouterr()
+    assert main(["info", str(out), "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    stream = gx.stream(out.read_bytes())
+    assert stream[:8] == b"\x89MSQ\r\n\x1a\n" and info["file_bytes"] == len(stream) < out.stat().st_size
+    assert info["bits"] == 11 and NAME in info["container"]
     assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-extension"]) == 2
     assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-fallback"]) == 2
     err = capsys.readouterr().err.splitlines()
