@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
 import sys
+import zlib
 from collections import Counter
 from pathlib import Path
 from unittest import mock
@@ -32,7 +34,7 @@ from meshseq_format.rangecoder import BitEncoder, new_probs
 
 from . import reference
 from .canonical import sha256
-from .decoders import builtin, reference as reference_decoder
+from .decoders import builtin_bytes, reference_bytes
 from .reference import connectivity as ref_conn, container as ref_container, geometry as ref_geom
 
 ROOT = Path(__file__).resolve().parent
@@ -192,11 +194,23 @@ def fallback_conn(faces: list[tuple[int, int, int]], n_vertices: int) -> bytes:
     return b"\x00" + enc.finish()
 
 
+def single_vertex_segm(residual_frames: list[tuple[int, int, int]]) -> bytes:
+    """A SEGM payload (spec 3.6) for one vertex with no neighbours: its residuals are
+    its key-frame coordinates, then (mode none, no prediction) its motion vectors."""
+    from meshseq_format.residuals import INTER, INTRA, ResidualModel, encode_residuals
+
+    enc, model = BitEncoder(), ResidualModel()
+    indptr, indices = np.zeros(2, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    prev = np.zeros((1, 3), dtype=np.int64)          # r_prev: zero for the first inter frame (section 11)
+    for t, residual in enumerate(residual_frames):
+        res = np.array([residual], dtype=np.int64)
+        encode_residuals(enc, model, INTRA if t == 0 else INTER, res, indptr, indices, prev)
+        prev = res if t > 0 else prev
+    return varuints(0, len(residual_frames)) + bytes(len(residual_frames) - 1) + enc.finish()
+
+
 def with_table(data: bytes, *, major: int | None = None, count: int | None = None) -> bytes:
     """The stream with its header's major version or chunk count changed, table CRC recomputed."""
-    import struct
-    import zlib
-
     out = bytearray(data)
     if major is not None:
         out[8] = major
@@ -284,6 +298,13 @@ def positive_cases() -> dict[str, dict]:
     reordered = [plain[3], plain[2], plain[1], plain[0]] + plain[4:]
     add("chunk-order", container.pack(reordered), "container", ["2", "3"],
         "The keyframes stream with its non-SEGM chunks in reverse order.")
+    point = encode(ms.MeshSequence(np.zeros((2, 1, 3), dtype=np.float32), np.zeros((0, 3), dtype=np.int64)))
+    limit = 1 << 30
+    add("coordinate-limit", replace_chunk(point, b"SEGM", single_vertex_segm([(limit - 1, -limit, 0), (1, 0, 0)])),
+        "extended", ["4", "8.3", "10"], "One vertex reaching the grid's bounds: x = 2^30 in frame 1, y = -2^30.")
+    head = payload_of(base, b"HEAD")
+    add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
+        "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
     return cases
 
 
@@ -301,6 +322,10 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     add("truncated-magic", base[:5], "corrupt", ["2"], "The first 5 bytes of the magic only.")
     add("major-2", with_table(base, major=2), "unsupported", ["2", "13"], "Major version 2 (table CRC recomputed).")
     chunks = chunks_of(base)
+    xtra = container.pack(chunks[:4] + [(b"XTRA", 0, b"optional")] + chunks[4:])
+    lo, hi = span_of(xtra, b"XTRA")
+    add("crc-unknown-optional-chunk", xtra[:lo] + b"X" + xtra[lo + 1:], "corrupt", ["2"],
+        "An unknown optional chunk (skipped) whose payload does not match its CRC.")
     add("unknown-required-chunk", container.pack(chunks[:4] + [(b"XTRA", container.FLAG_REQUIRED, b"")] + chunks[4:]),
         "unsupported", ["2"], "An unknown chunk with the REQUIRED bit.")
     add("chunk-count-zero", with_table(base, count=0), "corrupt", ["2"], "chunk_count 0 (table CRC recomputed).")
@@ -350,6 +375,12 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
         ["3.3"], "PRED claims 40 patterns (at most n_vertices = 44), the data holds fewer.")
     add("pred-k-9", replace_chunk(base, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt", ["3.3"],
         "A PRED pattern with 9 neighbours.")
+    point = positive["coordinate-limit"]["stream"]
+    add("coordinate-beyond-limit", replace_chunk(point, b"SEGM", single_vertex_segm([(1 << 30, 0, 0), (1, 0, 0)])),
+        "corrupt", ["4"], "One vertex at x = 2^30 + 1 in frame 1: a reconstruction beyond the grid's bounds.")
+    one = positive["one-frame"]["stream"]
+    add("pred-k-9-one-frame", replace_chunk(one, b"PRED", bytes([12]) + varuints(1, 9, 0) + bytes(9)), "corrupt",
+        ["3.3"], "The same bad PRED entry in a one-frame stream, which never uses PRED: still corrupt.")
     segm = payload_of(multi, b"SEGM")
     add("segm-mode-3", replace_chunk(multi, b"SEGM", segm[:2] + b"\x03" + segm[3:]), "corrupt", ["3.6", "10"],
         "An inter frame with error-prediction mode 3.")
@@ -406,6 +437,8 @@ CLAIMS = {
     "no-faces": lambda e: e["components"] == 0,
     "optional-chunk-minor": lambda e: e["version"] == "1.3" and "XTRA" in e["chunks"],
     "chunk-order": lambda e: e["segments"] == 3,
+    "coordinate-limit": lambda e: e["longest_residual_bits"] == 31 and e["vertices"] == 1,
+    "keyframe-interval-informative": lambda e: e["keyframe_interval"] == (1 << 70) - 1,
 }
 
 
@@ -453,6 +486,7 @@ def probe(data: bytes) -> dict:
         "longest_residual_bits": counts["longest"],
         "pred_patterns": len(ref_container.read_pred(payload_of(data, b"PRED"), info["vertices"])[1]),
         "step": info["step"],
+        "keyframe_interval": result["header"]["keyframe_interval"],
         "frames": result["header"]["n_frames"], "vertices": result["header"]["n_vertices"],
         "faces": result["header"]["n_faces"],
     }
@@ -492,7 +526,7 @@ def build() -> dict[str, bytes]:
                   "description": case["description"], "features": features(case["features"]),
                   "stream_sha256": sha256(data), "stream_bytes": len(data)}
         if "error" in case:
-            outcomes = {"meshseq_format": _outcome(builtin, data), "reference": _outcome(reference_decoder, data)}
+            outcomes = {"meshseq_format": builtin_bytes(data), "reference": reference_bytes(data)}
             for decoder, outcome in outcomes.items():
                 assert outcome.decoded is None and outcome.error_kind == case["error"], (
                     f"{name}: {decoder} gave {outcome.error_kind or 'a decoded stream'} ({outcome.message}), "
@@ -500,7 +534,7 @@ def build() -> dict[str, bytes]:
             record["expect"] = "error"
             record["error"] = case["error"]
         else:
-            ours, theirs = _outcome(builtin, data), _outcome(reference_decoder, data)
+            ours, theirs = builtin_bytes(data), reference_bytes(data)
             assert ours.decoded is not None, f"{name}: meshseq_format refused it: {ours.message}"
             assert theirs.decoded is not None, f"{name}: the reference decoder refused it: {theirs.message}"
             assert ours.decoded.hashes() == theirs.decoded.hashes(), f"{name}: the two decoders disagree"
@@ -522,15 +556,6 @@ def build() -> dict[str, bytes]:
     files["README.md"] = _with_coverage(README.read_text(encoding="utf-8"), coverage, read_by,
                                         len(positive)).encode()
     return files
-
-
-def _outcome(decoder, data: bytes):
-    import tempfile
-
-    with tempfile.TemporaryDirectory() as tmp:
-        path = Path(tmp) / "case.msq"
-        path.write_bytes(data)
-        return decoder(path)
 
 
 def _with_coverage(readme: str, coverage: dict[str, list[str]], read_by: Counter, n_positive: int) -> str:
