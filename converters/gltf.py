@@ -1,4 +1,4 @@
-"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``).
+"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``) and export.
 
 The triangle primitives of the default scene (or scene 0), in depth-first node order,
 become one ``MeshSequence`` with a sub-mesh per primitive instance.  Every frame is the
@@ -14,6 +14,10 @@ scaled by the key interval), clamped outside the key range.
 
 The container and every accessor are checked (bounds against buffer views and buffers,
 index ranges); a malformed file raises ``InputFormatError`` naming the file.
+
+Export (``build``, ``save``) writes each sub-mesh as a primitive whose POSITION is
+frame 0 with one morph target per further frame, and a STEP or LINEAR ``weights``
+animation keyed at the frame times, so that any glTF player shows the frames.
 """
 
 from __future__ import annotations
@@ -27,11 +31,13 @@ import struct
 import urllib.parse
 import warnings
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pygltflib
 
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
 from meshseq_format.model import MeshSequence, SubMesh
 
@@ -53,7 +59,8 @@ _TYPE_SHAPES = {
 }
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 # Required extensions without which the geometry cannot be read correctly.
-_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
+                         "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
@@ -94,6 +101,14 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: no such file") from err
     except OSError as err:
         raise InputFormatError(f"{source}: cannot read ({err})") from err
+    return parse_container(data, source)
+
+
+def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
+    """The JSON document and GLB binary chunk (None for ``.gltf`` text) of a glTF file's
+    bytes, checked; errors name ``source``."""
+    if not data:
+        raise InputFormatError(f"{source}: empty file")
     binary = None
     if data[:4] == _GLB_MAGIC:
         if len(data) < 12:
@@ -129,7 +144,8 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: not valid glTF JSON ({err})") from err
     if not isinstance(parsed, dict):
         raise InputFormatError(f"{source}: glTF JSON must be an object, got {type(parsed).__name__}")
-    version = str((parsed.get("asset") or {}).get("version", ""))
+    asset = parsed.get("asset")
+    version = str(asset.get("version", "")) if isinstance(asset, dict) else ""
     if not version.startswith("2."):
         raise InputFormatError(f"{source}: glTF asset version {version or '(missing)'}, only 2.x is supported")
     return parsed, binary
@@ -639,6 +655,11 @@ class _Document:
         joints = list(_get(skin, "joints", []))
         if not joints:
             raise self.fail(f"skins[{skin_index}] has no joints")
+        n_nodes = len(self.gltf.nodes or [])
+        for k, j in enumerate(joints):
+            if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < n_nodes:
+                raise self.fail(f"skins[{skin_index}].joints[{k}] is node {j!r}, which does not exist "
+                                f"({n_nodes} nodes defined)")
         ibm_index = _get(skin, "inverseBindMatrices")
         if ibm_index is None:
             ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4))
@@ -678,3 +699,273 @@ def _element_size(ctype: int, type_: str) -> int:
     if cols == 1:
         return rows * size
     return (rows * size + 3) // 4 * 4 * cols
+
+
+# --------------------------------------------------------------------------- export
+
+_ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
+_FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_POINTS = 0
+_INTERPOLATIONS = ("STEP", "LINEAR")
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """How ``build``/``save`` lay a sequence out as glTF.
+
+    interpolation: "STEP" (frame i is shown from its time until the next frame's) or
+        "LINEAR" (neighbouring frames blend in between).
+    keyframe_interval: 0: every frame's morph target is its offset from frame 0.
+        K > 0: frames at multiples of K are key frames, stored relative to frame 0,
+        and the others relative to the key frame before them; such a frame plays with
+        weight 1 on its own target and on its key frame's.  Smaller deltas, for targets
+        that are quantised or compressed afterwards.
+    """
+
+    interpolation: str = "STEP"
+    keyframe_interval: int = 0
+
+    def __post_init__(self) -> None:
+        if self.interpolation not in _INTERPOLATIONS:
+            raise InvalidOptionsError(f"interpolation must be one of {', '.join(_INTERPOLATIONS)}, "
+                                      f"got {self.interpolation!r}")
+        k = self.keyframe_interval
+        if not isinstance(k, int) or isinstance(k, bool) or k < 0:
+            raise InvalidOptionsError(f"keyframe_interval must be an integer >= 0, got {k!r}")
+
+
+@dataclass(frozen=True)
+class GltfExport:
+    """A sequence laid out as glTF 2.0.
+
+    document: the glTF JSON (a dict); its one buffer is ``binary`` and has no uri (the
+        GLB binary chunk; ``gltf_bytes`` embeds it as a data URI instead).
+    frame_accessors[t][p]: index of the accessor holding frame t of primitive p
+        (primitives in sub-mesh order): POSITION for t = 0, else the POSITION of morph
+        target t - 1, which is frame t minus frame ``references[t]``.
+    references[t]: 0, or with a key-frame interval K the key frame before t (for a key
+        frame t: 0); ``references[0]`` is 0 and unused.
+    """
+
+    document: dict
+    binary: bytes
+    frame_accessors: tuple[tuple[int, ...], ...]
+    references: tuple[int, ...]
+
+
+def build(seq: MeshSequence, options: ExportOptions | None = None,
+          progress: Progress | None = None) -> GltfExport:
+    """Lay ``seq`` out as glTF: per sub-mesh a primitive (consecutive sub-meshes of one
+    node and mesh share a node and mesh; a sequence without sub-meshes is one
+    primitive) whose POSITION is frame 0, one morph target per further frame and, for
+    each node, an animation channel of its morph weights keyed at the frame times.
+    A sub-mesh without faces becomes a POINTS primitive (which ``load`` skips), one
+    without vertices is left out.
+
+    Key times are float32 rounded down, so that a player sampling at a frame's own time
+    shows exactly that frame; when the last time is not a float32 a closing key one
+    float32 step later repeats the last frame, so that the animation's duration covers it.
+    progress: ``progress(done, total)`` is called as frames are laid out.
+    """
+    options = options or ExportOptions()
+    n_frames = seq.n_frames
+    groups = _primitive_groups(seq)
+    references = _references(n_frames, options.keyframe_interval)
+    out = _Binary()
+    meshes, nodes, prim_slices = [], [], []
+    for node_name, mesh_name, subs in groups:
+        primitives = []
+        for sub in subs:
+            part = slice(sub.vertex_start, sub.vertex_start + sub.vertex_count)
+            faces = seq.faces[sub.face_start:sub.face_start + sub.face_count] - sub.vertex_start
+            primitive: dict = {"attributes": {"POSITION": out.positions(seq.positions[0, part])}}
+            if len(faces):
+                ctype, dtype = ((_UNSIGNED_SHORT, "<u2") if sub.vertex_count <= 0xFFFF
+                                else (_UNSIGNED_INT, "<u4"))
+                primitive["indices"] = out.accessor(faces.astype(dtype).ravel(), ctype, "SCALAR",
+                                                    _ELEMENT_ARRAY_BUFFER)
+            else:
+                primitive["mode"] = _POINTS
+            primitives.append(primitive)
+            prim_slices.append(part)
+        mesh = {"primitives": primitives}
+        node = {"mesh": len(meshes)}
+        if mesh_name:
+            mesh["name"] = mesh_name
+        if node_name:
+            node["name"] = node_name
+        meshes.append(mesh)
+        nodes.append(node)
+    all_primitives = [p for mesh in meshes for p in mesh["primitives"]]
+    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in all_primitives)]
+    if progress is not None:
+        progress(1, n_frames)
+    for t in range(1, n_frames):
+        delta = seq.positions[t] - seq.positions[references[t]]
+        row = []
+        for primitive, part in zip(all_primitives, prim_slices):
+            index = out.positions(delta[part])
+            primitive.setdefault("targets", []).append({"POSITION": index})
+            row.append(index)
+        frame_accessors.append(tuple(row))
+        if progress is not None:
+            progress(t + 1, n_frames)
+    document: dict = {"asset": {"version": "2.0", "generator": "meshseq"}, "scene": 0,
+                      "scenes": [{"nodes": list(range(len(nodes)))}], "nodes": nodes, "meshes": meshes}
+    if seq.name:
+        document["scenes"][0]["name"] = seq.name
+    if n_frames > 1:
+        keys, weights = _weight_keys(seq, references)
+        time_accessor = out.accessor(keys, _FLOAT, "SCALAR", None, bounds=True)
+        weight_accessor = out.scalars(weights.ravel())
+        document["animations"] = [{
+            "name": seq.name or "frames",
+            "samplers": [{"input": time_accessor, "output": weight_accessor,
+                          "interpolation": options.interpolation} for _ in nodes],
+            "channels": [{"sampler": i, "target": {"node": i, "path": "weights"}} for i in range(len(nodes))],
+        }]
+    document["accessors"], document["bufferViews"] = out.accessors, out.views
+    binary = out.getvalue()
+    document["buffers"] = [{"byteLength": len(binary)}]
+    return GltfExport(document, binary, tuple(frame_accessors), tuple(references))
+
+
+def glb_bytes(document: dict, binary: bytes) -> bytes:
+    """A ``.glb`` file: the JSON chunk (space-padded) and the binary chunk (zero-padded)."""
+    text = json.dumps(document, separators=(",", ":")).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<II", len(text), _CHUNK_JSON) + text
+    if binary:
+        padded = binary + b"\x00" * (-len(binary) % 4)
+        body += struct.pack("<II", len(padded), _CHUNK_BIN) + padded
+    return _GLB_MAGIC + struct.pack("<II", 2, 12 + len(body)) + body
+
+
+def gltf_bytes(document: dict, binary: bytes) -> bytes:
+    """A self-contained ``.gltf`` file: buffer 0 becomes a base64 data URI."""
+    document = dict(document)
+    document["buffers"] = [dict(document["buffers"][0],
+                                uri="data:application/octet-stream;base64," + base64.b64encode(binary).decode("ascii"))]
+    return json.dumps(document, separators=(",", ":")).encode("utf-8")
+
+
+def save(seq: MeshSequence, path: str | os.PathLike, *, options: ExportOptions | None = None,
+         progress: Progress | None = None) -> None:
+    """Write ``seq`` as ``.glb`` (or, for any other suffix, a self-contained ``.gltf``),
+    laid out by ``build``; an existing file is replaced atomically."""
+    target = os.fspath(path)
+    exported = build(seq, options, progress)
+    pack = glb_bytes if target.lower().endswith(".glb") else gltf_bytes
+    write_atomically(target, pack(exported.document, exported.binary))
+
+
+def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]:
+    """(node name, mesh name, sub-meshes) per node: consecutive sub-meshes with the same
+    node and mesh names and increasing primitive numbers form one mesh."""
+    subs = seq.submeshes or (SubMesh(seq.name, 0, seq.n_vertices, 0, seq.n_faces),)
+    v = f = 0
+    for sub in subs:
+        if sub.vertex_start != v or (sub.face_start != f and sub.face_count):  # an empty range may start anywhere
+            raise InvalidSequenceError(f"sub-mesh {sub.name!r}: glTF export needs sub-meshes that tile the "
+                                       f"vertices and faces in order (expected starts {v} and {f})")
+        faces = seq.faces[f:f + sub.face_count]
+        if faces.size and (faces.min() < v or faces.max() >= v + sub.vertex_count):
+            raise InvalidSequenceError(f"sub-mesh {sub.name!r}: a face uses a vertex of another sub-mesh")
+        v += sub.vertex_count
+        f += sub.face_count
+    if v != seq.n_vertices or f != seq.n_faces:
+        raise InvalidSequenceError(f"the sub-meshes cover {v} of {seq.n_vertices} vertices and {f} of "
+                                   f"{seq.n_faces} faces; glTF export needs all of them")
+    groups: list[tuple[str, str, list[SubMesh]]] = []
+    for sub in subs:
+        if sub.vertex_count == 0:
+            continue  # nothing to draw (and glTF accessors hold at least one element)
+        last = groups[-1] if groups else None
+        if last and (last[0], last[1]) == (sub.name, sub.mesh_name) and last[2][-1].primitive < sub.primitive:
+            last[2].append(sub)
+        else:
+            groups.append((sub.name, sub.mesh_name, [sub]))
+    return groups
+
+
+def _references(n_frames: int, keyframe_interval: int) -> list[int]:
+    if keyframe_interval == 0:
+        return [0] * n_frames
+    return [0 if t % keyframe_interval == 0 else t - t % keyframe_interval for t in range(n_frames)]
+
+
+def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """Float32 key times (rounded down, plus a closing key if the last one was rounded)
+    and the (keys, T - 1) weights that select each frame."""
+    times = seq.frame_times()
+    if times[0] < 0:
+        raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
+    keys = times.astype(np.float32)
+    above = keys.astype(np.float64) > times
+    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    n = seq.n_frames
+    weights = np.zeros((n, n - 1), dtype=np.float32)
+    for t in range(1, n):
+        weights[t, t - 1] = 1
+        if references[t]:
+            weights[t, references[t] - 1] = 1
+    if keys[-1] < times[-1]:
+        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
+        weights = np.concatenate([weights, weights[-1:]])
+    if np.any(np.diff(keys) <= 0):
+        raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
+    return keys, weights
+
+
+class _Binary:
+    """The one binary buffer of an export: a 4-byte-aligned buffer view per accessor."""
+
+    def __init__(self) -> None:
+        self._chunks: list[bytes] = []
+        self._length = 0
+        self.views: list[dict] = []
+        self.accessors: list[dict] = []
+
+    def accessor(self, array: np.ndarray, ctype: int, type_: str, target: int | None,
+                 bounds: bool = False) -> int:
+        """Store ``array`` (already of the component type, (count,) or (count, k)) as an accessor."""
+        accessor = {"bufferView": self.view(np.ascontiguousarray(array).tobytes(), target),
+                    "componentType": ctype, "count": len(array), "type": type_}
+        if bounds:
+            flat = array.reshape(len(array), -1)
+            accessor["min"] = [float(x) for x in flat.min(axis=0)]
+            accessor["max"] = [float(x) for x in flat.max(axis=0)]
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+    def scalars(self, values: np.ndarray) -> int:
+        """float32 scalars, as a sparse accessor over zeros when that is smaller: the
+        one-hot morph weights of T frames are T * (T - 1) floats of which about T are
+        non-zero, so storing them densely would grow with the square of the frame count."""
+        values = np.asarray(values, dtype="<f4")
+        nonzero = np.flatnonzero(values)
+        if 8 * len(nonzero) >= 4 * len(values):
+            return self.accessor(values, _FLOAT, "SCALAR", None)
+        self.accessors.append({"componentType": _FLOAT, "count": len(values), "type": "SCALAR", "sparse": {
+            "count": len(nonzero),
+            "indices": {"bufferView": self.view(nonzero.astype("<u4").tobytes(), None),
+                        "componentType": _UNSIGNED_INT},
+            "values": {"bufferView": self.view(values[nonzero].tobytes(), None)}}})
+        return len(self.accessors) - 1
+
+    def view(self, data: bytes, target: int | None) -> int:
+        """A 4-byte-aligned buffer view of ``data``; its index."""
+        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self._chunks += [data, b"\x00" * (-len(data) % 4)]
+        self._length += len(data) + (-len(data) % 4)
+        self.views.append(view)
+        return len(self.views) - 1
+
+    def positions(self, points: np.ndarray) -> int:
+        """(n, 3) float32 positions or deltas, with the exact min/max glTF requires."""
+        return self.accessor(np.asarray(points, dtype="<f4"), _FLOAT, "VEC3", _ARRAY_BUFFER, bounds=True)
+
+    def getvalue(self) -> bytes:
+        return b"".join(self._chunks)
