@@ -32,6 +32,7 @@ from numba import njit
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .arrays import isin, unique
 from .errors import CorruptStreamError, InvalidSequenceError, LimitExceededError
 from .rangecoder import (D_ERROR, BitDecoder, BitEncoder, decode_bit, decode_direct, encode_bit,
                          encode_direct, new_probs)
@@ -165,7 +166,7 @@ def _fast_path(canonical: np.ndarray, n_vertices: int) -> np.ndarray:
     ids = np.flatnonzero(keep)
     tail, head = canonical[ids], np.roll(canonical[ids], -1, axis=1)
     lo, hi = np.minimum(tail, head).ravel(), np.maximum(tail, head).ravel()
-    _, inverse, counts = np.unique(lo * n_vertices + hi, return_inverse=True, return_counts=True)
+    _, _, inverse, counts = unique(lo * n_vertices + hi)
     over = counts[inverse].reshape(-1, 3) > 2
     keep[ids[over.any(axis=1)]] = False
     ids = np.flatnonzero(keep)
@@ -223,13 +224,13 @@ def _close_boundaries(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, i
         return faces.reshape(0, 3), 0
     tail, head = faces.ravel(), np.roll(faces, -1, axis=1).ravel()
     key = tail * n_vertices + head
-    boundary = ~np.isin(head * n_vertices + tail, key)
+    boundary = ~isin(head * n_vertices + tail, key)
     bt, bh = tail[boundary], head[boundary]
     if not len(bt):
         return faces, 0
     graph = coo_matrix((np.ones(len(bt), dtype=np.int8), (bt, bh)), shape=(n_vertices, n_vertices))
     _, label = connected_components(graph, directed=False)
-    loops, dense = np.unique(label[bt], return_inverse=True)
+    loops, _, dense, _ = unique(label[bt])
     dummy = n_vertices + dense
     return np.concatenate([faces, np.stack([bh, bt, dummy], axis=1)]), len(loops)
 
@@ -1124,7 +1125,7 @@ def _traverse(canonical: np.ndarray, n_vertices: int,
     face_label = label[closed[:, 0]]
     comp_faces = np.bincount(face_label, minlength=n)
     real_label = face_label[:len(fast)]
-    firsts = np.sort(np.unique(real_label, return_index=True)[1])
+    firsts = np.sort(unique(real_label).first)
     comps = real_label[firsts]
     # Half-edges tail -> head of face f, with its third vertex, grouped by tail, sorted by head.
     tail, head = closed.ravel(), np.roll(closed, -1, axis=1).ravel()
@@ -1136,7 +1137,7 @@ def _traverse(canonical: np.ndarray, n_vertices: int,
         np.bincount(closed.ravel(), minlength=n), n_vertices, firsts, comp_faces[comps], budget)
     fallback = np.ones(len(canonical), dtype=bool)
     fallback[fast] = False
-    fallback[fast[np.isin(real_label, comps[~coded])]] = True
+    fallback[fast[isin(real_label, comps[~coded])]] = True
     return symbols, visit, refs, np.flatnonzero(fallback)
 
 

@@ -25,6 +25,7 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
+from .arrays import unique
 from .errors import CorruptStreamError
 from .quantize import COORD_LIMIT
 from .topology import MAX_NEIGHBOURS, Topology
@@ -149,7 +150,7 @@ class MotionStatistics:
             self._frames = motion[np.linspace(0, len(motion) - 1, self.MAX_FRAMES).round().astype(np.int64)]
         self._keys = pattern_keys(topo)
         k = np.diff(topo.nbr_indptr)
-        self._present = np.unique(self._keys[k > 0])
+        self._present = unique(self._keys[k > 0]).values
         self._rows, self._p, self._q = _pair_structure(topo)
         self._local_p = self._p - topo.nbr_indptr[self._rows]
         self._local_q = self._q - topo.nbr_indptr[self._rows]
@@ -182,14 +183,20 @@ class MotionStatistics:
     def table(self, mode: str) -> WeightTable:
         """The weight table of ``mode``: "lagrange", "fitted" or "uniform"."""
         weights = []
-        for key in self._present:
+        if mode == "fitted":
+            # The pairs grouped by pattern, each group in its original order (a stable sort).
+            pair_keys = self._keys[self._rows]
+            by_key = np.argsort(pair_keys, kind="stable")
+            bounds = np.searchsorted(pair_keys[by_key], self._present, side="left")
+            ends = np.searchsorted(pair_keys[by_key], self._present, side="right")
+        for i, key in enumerate(self._present):
             kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
             if mode == "uniform":
                 weights.append(_uniform_fixed(kk))
                 continue
             w = None
             if mode == "fitted":
-                sel = self._keys[self._rows] == key
+                sel = by_key[bounds[i]:ends[i]]
                 gram = np.zeros((kk, kk))
                 np.add.at(gram, (self._local_p[sel], self._local_q[sel]), self._gram_flat[sel])
                 w = _constrained_weights(gram)

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .arrays import unique, unique_rows
+
 MAX_NEIGHBOURS = 8
 
 
@@ -40,12 +42,14 @@ class Topology:
 
 def _rank_edges(faces_rank: np.ndarray) -> np.ndarray:
     """Unique undirected edges (lo, hi) of the faces, lexicographically sorted."""
-    if len(faces_rank) == 0:
-        return np.zeros((0, 2), dtype=np.int64)
     e = np.concatenate([faces_rank[:, [0, 1]], faces_rank[:, [1, 2]], faces_rank[:, [2, 0]]])
     e = e[e[:, 0] != e[:, 1]]
-    e = np.sort(e, axis=1)
-    return np.unique(e, axis=0)
+    if len(e) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    lo, hi = np.minimum(e[:, 0], e[:, 1]), np.maximum(e[:, 0], e[:, 1])
+    n = int(hi.max()) + 1  # ranks < 2^26, so lo * n + hi < 2^52
+    keys = unique(lo * n + hi).values
+    return np.stack([keys // n, keys % n], axis=1)
 
 
 @njit(cache=True)
@@ -178,7 +182,7 @@ def build_topology(faces: np.ndarray, order: np.ndarray) -> Topology:
         pv, pa, pb, pc = _parallelograms(np.ascontiguousarray(good), keys[sort], opp[sort], n)
     else:
         pv = pa = pb = pc = np.zeros(0, dtype=np.int64)
-    triples = np.unique(np.stack([pv, pa, pb, pc], axis=1), axis=0) if len(pv) else np.zeros((0, 4), np.int64)
+    triples = unique_rows(np.stack([pv, pa, pb, pc], axis=1)) if len(pv) else np.zeros((0, 4), np.int64)
     par_indptr = np.zeros(n + 1, dtype=np.int64)
     np.add.at(par_indptr, triples[:, 0] + 1, 1)
     par_indptr = np.cumsum(par_indptr)
