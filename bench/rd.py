@@ -242,10 +242,11 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
             continue
         method.decode(method.encode(_first_frames(seq, 2), args.bits[0]))   # warm up (numba, caches)
         for bits in args.bits:
-            if "k" in method.knob and not _pca_runs(seq, bits, method.knob["k"], args.pca_k, ranks):
+            if "k" in method.knob and (bits not in args.pca_bits
+                                       or not _pca_runs(seq, bits, method.knob["k"], args.pca_k, ranks)):
                 continue
             try:
-                row = measure(method, seq, bits, args.repeat, not args.no_memory)
+                row = measure(method, seq, bits, args.repeat, bits in args.memory_bits)
             except (MeshseqError, RuntimeError) as err:
                 notes.append(f"{method.name} at {bits} bits: failed: {err}")
                 print(f"  {notes[-1]}", file=sys.stderr)
@@ -270,13 +271,17 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="method names or shell patterns (default: all; see bench/README.md)")
     parser.add_argument("--pca-k", type=int, nargs="+", default=[2, 4, 8, 16, 32, 64], metavar="K",
                         help="PCA basis sizes (default: %(default)s)")
+    parser.add_argument("--pca-bits", type=int, nargs="+", default=[8, 10, 12, 14], metavar="N",
+                        help="bit depths at which PCA runs, if also in --bits (default: %(default)s)")
     parser.add_argument("--fps", type=float, default=30.0, help="sampling rate of glTF inputs (default: 30)")
     parser.add_argument("--frames", type=int, metavar="T", help="use only the first T frames")
     parser.add_argument("--repeat", type=int, default=1, metavar="R",
                         help="time each run R times and keep the best (default: 1)")
     parser.add_argument("--draco-level", type=int, default=7, metavar="L",
                         help="Draco compression level 0..10 (default: 7, draco_encoder's)")
-    parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory passes")
+    parser.add_argument("--memory-bits", type=int, nargs="*", default=[12], metavar="N",
+                        help="bit depths at which to measure peak memory, in extra untimed runs "
+                             "(default: 12; none: give the option without a value)")
     parser.add_argument("--out", default="bench/results", metavar="DIR",
                         help="output folder, relative to the project root (default: %(default)s)")
     return parser.parse_args(argv)
