@@ -146,3 +146,24 @@ def test_gltfpack_round_trip_stays_near_its_grid(seq, mode):
     decoded = gltfpack.positions(seq, BITS, gltfpack.decode(data, fps=seq.fps))
     extent = float((seq.positions.max(axis=(0, 1)) - seq.positions.min(axis=(0, 1))).max())
     assert np.abs(decoded - seq.positions).max() <= 2 * extent / (2**BITS - 1)
+
+
+def test_report_plots_and_tables(seq, tmp_path):
+    """report.py turns rd.py's rows into the two RD plots, the ablation plot and a
+    markdown table that carries the measured figures."""
+    from bench import report
+
+    source = tmp_path / "tiny.npz"
+    np.savez(source, positions=seq.positions, faces=seq.faces)
+    assert rd.main(["--sequence", str(source), "--bits", "8", "10", "--methods", "meshseq", "meshseq-no-evp",
+                    "xz-deltas", "--memory-bits", "--out", str(tmp_path)]) == 0
+    assert report.main(["--results", str(tmp_path), "--headline-bits", "10"]) == 0
+    for name in ("rd-tiny-snr.png", "rd-tiny-kg.png", "ablations.png"):
+        png = (tmp_path / name).read_bytes()
+        assert png.startswith(b"\x89PNG") and len(png) > 10_000
+    rows = json.loads((tmp_path / "rd-tiny.json").read_text())["rows"]
+    ours = next(r for r in rows if r["method"] == "meshseq" and r["bits"] == 10)
+    xz = next(r for r in rows if r["method"] == "xz-deltas" and r["bits"] == 10)
+    text = (tmp_path / "report.md").read_text()
+    assert f"**{ours['bpvf']:.2f}**" in text
+    assert f"{xz['bpvf']:.2f} ({xz['bpvf'] / ours['bpvf']:.2f}×)" in text
