@@ -231,6 +231,12 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
                  out_dir: Path) -> list[dict]:
     rows: list[dict] = []
     notes: list[str] = []
+    previous = out_dir / f"rd-{seq.name}.json"
+    if args.update and previous.exists():
+        names = {m.name for m in chosen}
+        old = json.loads(previous.read_text())
+        rows = [r for r in old["rows"] if r["method"] not in names]
+        notes = [n for n in old["notes"] if n.split(":")[0].split(" at ")[0] not in names]
     ranks: dict[int, int] = {}
     print(f"{seq.name}: {seq.n_frames} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces",
           file=sys.stderr)
@@ -282,6 +288,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--memory-bits", type=int, nargs="*", default=[12], metavar="N",
                         help="bit depths at which to measure peak memory, in extra untimed runs "
                              "(default: 12; none: give the option without a value)")
+    parser.add_argument("--update", action="store_true",
+                        help="keep the other methods' rows (and notes) of an existing OUT/rd-<sequence>.json")
     parser.add_argument("--out", default="bench/results", metavar="DIR",
                         help="output folder, relative to the project root (default: %(default)s)")
     return parser.parse_args(argv)

@@ -150,7 +150,8 @@ def bpvf_at_snr(rows: list[dict], method: str, snr: float) -> float | None:
 def headline(result: dict, bits: int) -> dict[str, dict]:
     """At ``bits``: each HEADLINE baseline's row and its bpvf / meshseq's.  For PCA,
     lossy through k, the ratio is at equal SNR: the PCA stream that reaches meshseq's
-    SNR, or else its best one against meshseq's bpvf interpolated at that SNR."""
+    SNR, or else its best one against meshseq's bpvf interpolated at that SNR.  Other
+    baselines less accurate than meshseq at these bits also get ``equal_snr_ratio``."""
     rows = result["rows"]
     ours = next((r for r in rows if r["method"] == "meshseq" and r["bits"] == bits), None)
     if ours is None:
@@ -170,6 +171,9 @@ def headline(result: dict, bits: int) -> dict[str, dict]:
         row = next((r for r in rows if r["method"] == name and r["bits"] == bits), None)
         if row:
             out[name] = {"row": row, "ratio": row["bpvf"] / ours["bpvf"], "reference": ours["bpvf"]}
+            if row["snr_db"] is not None and ours["snr_db"] is not None and row["snr_db"] < ours["snr_db"] - 0.1:
+                at = bpvf_at_snr(rows, "meshseq", row["snr_db"])
+                out[name]["equal_snr_ratio"] = row["bpvf"] / at if at else None
     return out
 
 
@@ -187,7 +191,10 @@ def markdown(results: list[dict], bits: int) -> str:
              f"other method divided by meshseq's at {bits} bits, in the same run (> 1: meshseq is smaller).  "
              "PCA, lossy through its basis size k, is compared at equal SNR: the smallest k at that grid "
              "whose SNR reaches meshseq's, or else the k with the best SNR against meshseq's bpvf "
-             "interpolated (between bit depths) at that SNR.  Peak memory is Python-tracked (tracemalloc); for methods run in a child "
+             "interpolated (between bit depths) at that SNR; a baseline whose SNR at those bits is lower "
+             "than meshseq's (gltfpack quantises base positions and morph deltas separately) also gets "
+             "its ratio at equal SNR.  Speeds are wall time on a shared 2-core machine (other jobs "
+             "running: load average about 7), so they are rough.  Peak memory is Python-tracked (tracemalloc); for methods run in a child "
              "process (meshopt, gltfpack) the child's memory is not included.", "",
              "## Headline", "",
              "| sequence | meshseq bpvf | " + " | ".join(HEADLINE) + " |",
@@ -206,6 +213,9 @@ def markdown(results: list[dict], bits: int) -> str:
             if "k" in row:
                 cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×; k={row['k']}, {row['snr_db']:.1f} dB, "
                              f"meshseq {head[name]['reference']:.2f} there)")
+            elif "equal_snr_ratio" in head[name]:
+                cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×; {row['snr_db']:.1f} dB: "
+                             f"{_fmt(head[name]['equal_snr_ratio'], '.2f')}× at equal SNR)")
             else:
                 cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×)")
         lines.append(f"| {result['sequence']} | **{ours['bpvf']:.2f}** | " + " | ".join(cells) + " |")

@@ -3,8 +3,8 @@
 Each frame is ``DracoPy.encode(frame, faces, quantization_bits=bits, compression_level)``
 (edgebreaker); the stream is the frames' buffers, each length-prefixed.  Draco's own
 quantisation spans each frame's bounding box with ``bits`` bits, close to meshseq's grid.
-Draco reorders vertices: ``input_order`` recovers the correspondence from a second
-encoding that carries each vertex's index as a generic attribute.
+Draco reorders, merges and splits vertices: ``input_order`` recovers the correspondence
+from a second encoding that carries each vertex's index as a generic attribute.
 """
 
 from __future__ import annotations
@@ -52,8 +52,9 @@ def input_order(seq: MeshSequence, frames: list[np.ndarray], bits: int, level: i
                                              generic_attributes={ID_ATTRIBUTE: ids}))
         order = np.asarray(mesh.get_attribute_by_unique_id(ID_ATTRIBUTE)["data"]).ravel().astype(np.int64)
         tagged = np.asarray(mesh.points)
-        if len(order) != seq.n_vertices or not np.array_equal(np.unique(tagged, axis=0),
-                                                              np.unique(frames[t], axis=0)):
+        # Draco may split a vertex (edgebreaker on non-manifold parts): ids repeat, same point.
+        if np.unique(order).size != seq.n_vertices or not np.array_equal(np.unique(tagged, axis=0),
+                                                                         np.unique(frames[t], axis=0)):
             raise RuntimeError(f"Draco frame {t}: cannot match decoded vertices to the input")
         out[t, order] = tagged
     return out
