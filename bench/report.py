@@ -21,7 +21,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-from matplotlib.ticker import FormatStrFormatter  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from meshseq_format.cli import _atomic_write  # noqa: E402
 
@@ -68,6 +68,12 @@ def _finite(rows: list[dict], key: str) -> list[dict]:
     return [r for r in rows if r[key] is not None and math.isfinite(r[key]) and r[key] > 0]
 
 
+def _tick(value: float, _position) -> str:
+    """Log-axis labels at 1, 2 and 5 times powers of ten only, so they do not overlap."""
+    text = f"{value:g}"
+    return text if text.lstrip("0.")[:1] in ("1", "2", "5") else ""
+
+
 def rd_plot(result: dict, key: str, label: str, path: Path) -> None:
     """bpvf against ``key`` for every method of one sequence; PCA as its points over
     (bits, k) and their Pareto front."""
@@ -82,13 +88,13 @@ def rd_plot(result: dict, key: str, label: str, path: Path) -> None:
                                      linestyle="--" if name.startswith("meshseq-") else "-"))
         ax.plot([r["bpvf"] for r in rows], [r[key] for r in rows], label=name, **style)
     if pca_rows:
-        ax.scatter([r["bpvf"] for r in pca_rows], [r[key] for r in pca_rows], s=8, color="grey", alpha=0.5)
+        ax.scatter([r["bpvf"] for r in pca_rows], [r[key] for r in pca_rows], s=8, color="darkgoldenrod", alpha=0.5)
         front = _pareto(pca_rows, key, larger)
-        ax.plot([r["bpvf"] for r in front], [r[key] for r in front], "--", color="grey",
+        ax.plot([r["bpvf"] for r in front], [r[key] for r in front], "--", color="darkgoldenrod",
                 label="pca (front over bits, k)")
     ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
-    ax.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_major_formatter(FuncFormatter(_tick))
+    ax.xaxis.set_minor_formatter(FuncFormatter(_tick))
     if not larger:
         ax.set_yscale("log")
     ax.set_xlabel("bits per vertex per frame (everything counted)")
