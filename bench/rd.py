@@ -205,12 +205,19 @@ def _json_safe(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
+def dump_json(report: dict) -> str:
+    """The result as JSON with one line per row (small files, readable diffs)."""
+    head = json.dumps({k: v for k, v in report.items() if k != "rows"})[:-1]
+    rows = ",\n".join(json.dumps(r) for r in report["rows"])
+    return f"{head}, \"rows\": [\n{rows}\n]}}\n"
+
+
 def write_results(out_dir: Path, seq: MeshSequence, source: str, rows: list[dict], notes: list[str]) -> None:
     """``rd-<name>.json`` (sequence facts, notes, rows) and ``rd-<name>.csv``, atomically."""
     report = {"sequence": seq.name, "source": source, "frames": seq.n_frames, "vertices": seq.n_vertices,
               "faces": seq.n_faces, "fps": seq.fps, "notes": notes,
               "rows": [{k: _json_safe(v) for k, v in r.items()} for r in rows]}
-    _atomic_write(str(out_dir / f"rd-{seq.name}.json"), (json.dumps(report, indent=1) + "\n").encode())
+    _atomic_write(str(out_dir / f"rd-{seq.name}.json"), dump_json(report).encode())
     text = io.StringIO()
     writer = csv.DictWriter(text, COLUMNS, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -257,6 +264,8 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
                 notes.append(f"{method.name} at {bits} bits: failed: {err}")
                 print(f"  {notes[-1]}", file=sys.stderr)
                 continue
+            if "k" in method.knob:
+                row["k"] = min(method.knob["k"], ranks[bits])   # the basis size actually stored
             rows.append(row)
             print(f"  {method.name:<20} {bits:>2} bits  {row['bpvf']:8.3f} bpvf  {row['snr_db']:7.2f} dB  "
                   f"KG {row['kg_error']:8.4f} %  enc {row['encode_vfps'] / 1e6:6.2f}  "
