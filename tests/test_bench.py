@@ -167,3 +167,18 @@ def test_report_plots_and_tables(seq, tmp_path):
     text = (tmp_path / "report.md").read_text()
     assert f"**{ours['bpvf']:.2f}**" in text
     assert f"{xz['bpvf']:.2f} ({xz['bpvf'] / ours['bpvf']:.2f}×)" in text
+
+
+def test_weights_study_of_a_translation(seq):
+    """Every weight set sums to one, so a translation by (7, -3, 2) grid steps per frame
+    is predicted exactly except at rank 0, which has no earlier neighbour: the mean
+    square error component is (49 + 9 + 4) / (3 V) for every mode."""
+    from bench import weights
+
+    grid = Grid.for_frame(seq.positions[0], BITS)
+    q0 = grid.quantize(seq.positions[0])
+    moving = MeshSequence(np.stack([grid.dequantize(q0 + t * np.array([7, -3, 2])) for t in range(6)]), seq.faces)
+    result = weights.study(moving, BITS, samples=3)
+    assert result["sampled_frames"] == 3
+    for mode in weights.MODES:
+        assert result["modes"][mode]["mse"] == pytest.approx(62 / (3 * seq.n_vertices))
