@@ -1,4 +1,4 @@
-"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``).
+"""glTF 2.0 import (``.gltf`` with data-URI or external buffers, and ``.glb``) and export.
 
 The triangle primitives of the default scene (or scene 0), in depth-first node order,
 become one ``MeshSequence`` with a sub-mesh per primitive instance.  Every frame is the
@@ -14,6 +14,10 @@ scaled by the key interval), clamped outside the key range.
 
 The container and every accessor are checked (bounds against buffer views and buffers,
 index ranges); a malformed file raises ``InputFormatError`` naming the file.
+
+Export (``build``, ``save``) writes each sub-mesh as a primitive whose POSITION is
+frame 0 with one morph target per further frame, and a STEP or LINEAR ``weights``
+animation keyed at the frame times, so that any glTF player shows the frames.
 """
 
 from __future__ import annotations
@@ -55,7 +59,8 @@ _TYPE_SHAPES = {
 }
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 # Required extensions without which the geometry cannot be read correctly.
-_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
+_UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
+                         "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
@@ -96,6 +101,14 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: no such file") from err
     except OSError as err:
         raise InputFormatError(f"{source}: cannot read ({err})") from err
+    return parse_container(data, source)
+
+
+def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
+    """The JSON document and GLB binary chunk (None for ``.gltf`` text) of a glTF file's
+    bytes, checked; errors name ``source``."""
+    if not data:
+        raise InputFormatError(f"{source}: empty file")
     binary = None
     if data[:4] == _GLB_MAGIC:
         if len(data) < 12:
@@ -131,7 +144,8 @@ def _read_container(source: str) -> tuple[dict, bytes | None]:
         raise InputFormatError(f"{source}: not valid glTF JSON ({err})") from err
     if not isinstance(parsed, dict):
         raise InputFormatError(f"{source}: glTF JSON must be an object, got {type(parsed).__name__}")
-    version = str((parsed.get("asset") or {}).get("version", ""))
+    asset = parsed.get("asset")
+    version = str(asset.get("version", "")) if isinstance(asset, dict) else ""
     if not version.startswith("2."):
         raise InputFormatError(f"{source}: glTF asset version {version or '(missing)'}, only 2.x is supported")
     return parsed, binary
@@ -641,6 +655,11 @@ class _Document:
         joints = list(_get(skin, "joints", []))
         if not joints:
             raise self.fail(f"skins[{skin_index}] has no joints")
+        n_nodes = len(self.gltf.nodes or [])
+        for k, j in enumerate(joints):
+            if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < n_nodes:
+                raise self.fail(f"skins[{skin_index}].joints[{k}] is node {j!r}, which does not exist "
+                                f"({n_nodes} nodes defined)")
         ibm_index = _get(skin, "inverseBindMatrices")
         if ibm_index is None:
             ibm = np.broadcast_to(np.eye(4), (len(joints), 4, 4))
@@ -686,6 +705,7 @@ def _element_size(ctype: int, type_: str) -> int:
 
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
 _FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
+_POINTS = 0
 _INTERPOLATIONS = ("STEP", "LINEAR")
 
 
@@ -739,6 +759,8 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     node and mesh share a node and mesh; a sequence without sub-meshes is one
     primitive) whose POSITION is frame 0, one morph target per further frame and, for
     each node, an animation channel of its morph weights keyed at the frame times.
+    A sub-mesh without faces becomes a POINTS primitive (which ``load`` skips), one
+    without vertices is left out.
 
     Key times are float32 rounded down, so that a player sampling at a frame's own time
     shows exactly that frame; when the last time is not a float32 a closing key one
@@ -754,16 +776,18 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     for node_name, mesh_name, subs in groups:
         primitives = []
         for sub in subs:
+            part = slice(sub.vertex_start, sub.vertex_start + sub.vertex_count)
             faces = seq.faces[sub.face_start:sub.face_start + sub.face_count] - sub.vertex_start
-            primitive = {"attributes": {"POSITION": out.positions(seq.positions[0, sub.vertex_start:
-                                                                                   sub.vertex_start + sub.vertex_count])}}
+            primitive: dict = {"attributes": {"POSITION": out.positions(seq.positions[0, part])}}
             if len(faces):
                 ctype, dtype = ((_UNSIGNED_SHORT, "<u2") if sub.vertex_count <= 0xFFFF
                                 else (_UNSIGNED_INT, "<u4"))
                 primitive["indices"] = out.accessor(faces.astype(dtype).ravel(), ctype, "SCALAR",
                                                     _ELEMENT_ARRAY_BUFFER)
+            else:
+                primitive["mode"] = _POINTS
             primitives.append(primitive)
-            prim_slices.append(slice(sub.vertex_start, sub.vertex_start + sub.vertex_count))
+            prim_slices.append(part)
         mesh = {"primitives": primitives}
         node = {"mesh": len(meshes)}
         if mesh_name:
@@ -772,14 +796,14 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
             node["name"] = node_name
         meshes.append(mesh)
         nodes.append(node)
-    primitives = [p for mesh in meshes for p in mesh["primitives"]]
-    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in primitives)]
+    all_primitives = [p for mesh in meshes for p in mesh["primitives"]]
+    frame_accessors = [tuple(p["attributes"]["POSITION"] for p in all_primitives)]
     if progress is not None:
         progress(1, n_frames)
     for t in range(1, n_frames):
         delta = seq.positions[t] - seq.positions[references[t]]
         row = []
-        for primitive, part in zip(primitives, prim_slices):
+        for primitive, part in zip(all_primitives, prim_slices):
             index = out.positions(delta[part])
             primitive.setdefault("targets", []).append({"POSITION": index})
             row.append(index)
@@ -793,7 +817,7 @@ def build(seq: MeshSequence, options: ExportOptions | None = None,
     if n_frames > 1:
         keys, weights = _weight_keys(seq, references)
         time_accessor = out.accessor(keys, _FLOAT, "SCALAR", None, bounds=True)
-        weight_accessor = out.accessor(weights.ravel(), _FLOAT, "SCALAR", None)
+        weight_accessor = out.scalars(weights.ravel())
         document["animations"] = [{
             "name": seq.name or "frames",
             "samplers": [{"input": time_accessor, "output": weight_accessor,
@@ -841,7 +865,7 @@ def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]
     subs = seq.submeshes or (SubMesh(seq.name, 0, seq.n_vertices, 0, seq.n_faces),)
     v = f = 0
     for sub in subs:
-        if sub.vertex_start != v or sub.face_start != f:
+        if sub.vertex_start != v or (sub.face_start != f and sub.face_count):  # an empty range may start anywhere
             raise InvalidSequenceError(f"sub-mesh {sub.name!r}: glTF export needs sub-meshes that tile the "
                                        f"vertices and faces in order (expected starts {v} and {f})")
         faces = seq.faces[f:f + sub.face_count]
@@ -854,6 +878,8 @@ def _primitive_groups(seq: MeshSequence) -> list[tuple[str, str, list[SubMesh]]]
                                    f"{seq.n_faces} faces; glTF export needs all of them")
     groups: list[tuple[str, str, list[SubMesh]]] = []
     for sub in subs:
+        if sub.vertex_count == 0:
+            continue  # nothing to draw (and glTF accessors hold at least one element)
         last = groups[-1] if groups else None
         if last and (last[0], last[1]) == (sub.name, sub.mesh_name) and last[2][-1].primitive < sub.primitive:
             last[2].append(sub)
@@ -903,20 +929,39 @@ class _Binary:
     def accessor(self, array: np.ndarray, ctype: int, type_: str, target: int | None,
                  bounds: bool = False) -> int:
         """Store ``array`` (already of the component type, (count,) or (count, k)) as an accessor."""
-        data = np.ascontiguousarray(array).tobytes()
-        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
-        if target is not None:
-            view["target"] = target
-        self._chunks += [data, b"\x00" * (-len(data) % 4)]
-        self._length += len(data) + (-len(data) % 4)
-        self.views.append(view)
-        accessor = {"bufferView": len(self.views) - 1, "componentType": ctype, "count": len(array), "type": type_}
+        accessor = {"bufferView": self.view(np.ascontiguousarray(array).tobytes(), target),
+                    "componentType": ctype, "count": len(array), "type": type_}
         if bounds:
             flat = array.reshape(len(array), -1)
             accessor["min"] = [float(x) for x in flat.min(axis=0)]
             accessor["max"] = [float(x) for x in flat.max(axis=0)]
         self.accessors.append(accessor)
         return len(self.accessors) - 1
+
+    def scalars(self, values: np.ndarray) -> int:
+        """float32 scalars, as a sparse accessor over zeros when that is smaller: the
+        one-hot morph weights of T frames are T * (T - 1) floats of which about T are
+        non-zero, so storing them densely would grow with the square of the frame count."""
+        values = np.asarray(values, dtype="<f4")
+        nonzero = np.flatnonzero(values)
+        if 8 * len(nonzero) >= 4 * len(values):
+            return self.accessor(values, _FLOAT, "SCALAR", None)
+        self.accessors.append({"componentType": _FLOAT, "count": len(values), "type": "SCALAR", "sparse": {
+            "count": len(nonzero),
+            "indices": {"bufferView": self.view(nonzero.astype("<u4").tobytes(), None),
+                        "componentType": _UNSIGNED_INT},
+            "values": {"bufferView": self.view(values[nonzero].tobytes(), None)}}})
+        return len(self.accessors) - 1
+
+    def view(self, data: bytes, target: int | None) -> int:
+        """A 4-byte-aligned buffer view of ``data``; its index."""
+        view = {"buffer": 0, "byteOffset": self._length, "byteLength": len(data)}
+        if target is not None:
+            view["target"] = target
+        self._chunks += [data, b"\x00" * (-len(data) % 4)]
+        self._length += len(data) + (-len(data) % 4)
+        self.views.append(view)
+        return len(self.views) - 1
 
     def positions(self, points: np.ndarray) -> int:
         """(n, 3) float32 positions or deltas, with the exact min/max glTF requires."""

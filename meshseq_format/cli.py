@@ -1,4 +1,5 @@
-"""The ``meshseq`` command line: encode, decode, info, eval and demo.
+"""The ``meshseq`` command line: encode, decode, convert, info, eval, demo, preview, view
+and conformance.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -15,13 +16,13 @@ import json
 import math
 import os
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from .bytesio import write_atomically
 from .errors import InvalidOptionsError, MeshseqError, StreamError
 from .metrics import bpvf, kg_error, max_error, rms_error, snr_db
 from .model import MeshSequence
@@ -128,33 +129,45 @@ def _stream_context(path: str) -> Iterator[None]:
         raise type(exc)(f"{path}: {exc}") from exc
 
 
-def _load(path: str, fps: float | None) -> MeshSequence:
-    """A sequence from a .msq stream or anything ``converters.load`` reads."""
+def _is_stream(path: str) -> bool:
+    return path.lower().endswith(".msq")
+
+
+def _source_options(args: argparse.Namespace) -> dict:
+    """The input options given (``converters.load`` keywords)."""
+    return {key: value for key in ("base", "animation", "node", "space")
+            if (value := getattr(args, key, None)) is not None}
+
+
+def _compressed_gltf(path: str, data: bytes | None = None) -> bytes | None:
+    """The bytes (``data``, else read) of a glTF file that uses the meshseq glTF
+    extension, else None."""
+    from . import gltf_extension
+
+    if not (path.lower().endswith((".glb", ".gltf")) and os.path.isfile(path)):
+        return None
+    data = Path(path).read_bytes() if data is None else data
+    return data if gltf_extension.uses_extension(data) else None
+
+
+def _load(path: str, fps: float | None, **options) -> MeshSequence:
+    """A sequence from a .msq stream, a glTF file carrying one (the meshseq extension)
+    or anything ``converters.load`` reads; ``options`` are ``converters.load``'s
+    ``base``, ``animation``, ``node`` and ``space``."""
     _check_exists(path)
-    if path.lower().endswith(".msq") and os.path.isfile(path):
+    is_stream = _is_stream(path) and os.path.isfile(path)
+    compressed = None if is_stream else _compressed_gltf(path)
+    if is_stream or compressed is not None:
         import meshseq_format as msq
-        data = _read_stream(path)
+        from . import gltf_extension
+        if options:
+            raise InvalidOptionsError(f"{path}: --{' --'.join(options)} do not apply to a .msq stream")
         with _stream_context(path):
-            seq = msq.decode(data)
+            seq = msq.decode(_read_stream(path)) if is_stream else gltf_extension.sequence(compressed, path)
         return dataclasses.replace(seq, fps=fps) if fps is not None else seq
     import converters
     with _progress("reading", "frame") as progress:
-        return converters.load(path, fps=fps, progress=progress)
-
-
-def _atomic_write(path: str, data: bytes) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".meshseq-", suffix=".tmp", dir=directory)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        return converters.load(path, fps=fps, progress=progress, **options)
 
 
 def _check_output(source: str | None, output: str) -> None:
@@ -209,11 +222,26 @@ def _encode_parent() -> argparse.ArgumentParser:
     return parent
 
 
+def _animation(text: str) -> str | int:
+    return int(text) if text.isdigit() else text
+
+
 def _input_parent() -> argparse.ArgumentParser:
     parent = _Parser(add_help=False)
-    parent.add_argument("--fps", type=_positive_float, metavar="F",
-                        help="frame rate of inputs that carry none, e.g. OBJ sequences "
-                             "(default: the input's own, else 30)")
+    group = parent.add_argument_group("input options")
+    group.add_argument("--fps", type=_positive_float, metavar="F",
+                       help="frame rate of inputs that carry none, e.g. OBJ sequences; the glTF sampling "
+                            "rate; for PC2 the scene rate its frame numbers count (default: the input's "
+                            "own, else 30)")
+    group.add_argument("--base", metavar="MESH",
+                       help="for a .pc2/.mdd point cache: the mesh it was baked from (OBJ or glTF), "
+                            "which gives the faces")
+    group.add_argument("--animation", type=_animation, metavar="NAME|INDEX",
+                       help="glTF: the animation to sample, by name or index (default: the first)")
+    group.add_argument("--node", metavar="NAME", help="glTF: read only this node's mesh (default: every mesh)")
+    group.add_argument("--space", choices=("world", "local"),
+                       help="glTF: world positions as a renderer shows them, or the mesh's local space "
+                            "(default: world)")
     return parent
 
 
@@ -307,9 +335,19 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
     options = _options(args)
     _check_output(args.input, args.output)
-    seq = _load(args.input, args.fps)
+    if args.gltf_fallback and not args.gltf_extension:
+        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
+    if args.gltf_extension and not args.output.lower().endswith(".glb"):
+        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
+    seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
-        size = msq.write(args.output, seq, options, progress)
+        if args.gltf_extension:
+            from . import gltf_extension
+            data = gltf_extension.encode(seq, options, fallback=args.gltf_fallback, progress=progress)
+            write_atomically(args.output, data)
+            size = len(data)
+        else:
+            size = msq.write(args.output, seq, options, progress)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
           f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
     return 0
@@ -318,14 +356,37 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 def _cmd_decode(args: argparse.Namespace) -> int:
     import converters
     import meshseq_format as msq
+    from . import gltf_extension
 
     data = _read_stream(args.input)
     _check_output(args.input, args.output)
+    compressed = _compressed_gltf(args.input, data)
+    if compressed is not None and args.output.lower().endswith((".glb", ".gltf")):
+        from converters import gltf
+        with _stream_context(args.input):
+            document, binary = gltf_extension.decode(compressed, args.input)
+        pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
+        write_atomically(args.output, pack(document, binary))
+        print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
+        return 0
     with _stream_context(args.input):
-        seq = msq.decode(data)
+        seq = msq.decode(data) if compressed is None else gltf_extension.sequence(compressed, args.input)
     with _progress("writing", "frame") as progress:
         converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
+    return 0
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    import converters
+
+    _check_output(args.input, args.output)
+    seq = _load(args.input, args.fps, **_source_options(args))
+    with _progress("writing", "frame") as progress:
+        converters.save(seq, args.output, progress=progress)
+    note = ", positions only" if args.output.lower().endswith(converters.POINT_CACHE_SUFFIXES) else ""
+    print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
+          f"{seq.n_faces:,} faces{note}")
     return 0
 
 
@@ -338,9 +399,15 @@ def _chunk_type(value) -> str:
 def _cmd_info(args: argparse.Namespace) -> int:
     import meshseq_format as msq
 
+    from . import gltf_extension
+
     data = _read_stream(args.input)
+    compressed = _compressed_gltf(args.input, data)
     with _stream_context(args.input):
-        info = msq.inspect(data)
+        stream = data if compressed is None else gltf_extension.stream(compressed, args.input)
+        info = msq.inspect(stream)
+    if compressed is not None:
+        info["container"] = f"glTF {gltf_extension.EXTENSION}, {len(data):,} bytes in all"
     info = {**info, "chunks": [{**c, "type": _chunk_type(c["type"])} for c in info.get("chunks", [])]}
     if args.json:
         _print_json({"file": args.input, **info})
@@ -360,6 +427,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
         ("size", f"{size:,} bytes"),
         ("bpvf", f"{info['bpvf']:.3f}"),
     ]
+    if "container" in info:
+        rows.append(("container", f"{info['container']} ({8 * len(data) / (info['vertices'] * info['frames']):.3f} "
+                                  f"bpvf with the glTF)"))
     for key, value in rows:
         print(f"{key:<10} {value}")
 
@@ -388,7 +458,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_eval(args: argparse.Namespace) -> int:
     options = _options(args)
-    seq = _load(args.input, args.fps)
+    seq = _load(args.input, args.fps, **_source_options(args))
     result, _ = _evaluate(seq, options)
     if args.json:
         _print_json({"input": args.input, **result})
@@ -406,7 +476,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     seq = demo_sequence(frames=args.frames, resolution=args.resolution)
     result, data = _evaluate(seq, options)
     if args.output:
-        _atomic_write(args.output, data)
+        write_atomically(args.output, data)
     if args.json:
         _print_json(result)
         return 0
@@ -414,6 +484,80 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if args.output:
         print(f"\nwrote {args.output}; try: {PROG} info {args.output}")
     return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    width, sep, height = text.lower().partition("x")
+    try:
+        size = int(width), int(height)
+    except ValueError:
+        size = (0, 0)
+    if not sep or min(size) < 1:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT in pixels, e.g. 800x600, got {text!r}")
+    return size
+
+
+def _cmd_preview(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import meshseq_format as msq
+    from . import preview
+
+    suffix = os.path.splitext(args.output)[1].lower()
+    if suffix not in (".png", ".gif"):
+        raise InvalidOptionsError(f"preview writes .png or .gif, not {args.output!r}")
+    width, height = args.size
+    options = preview.PreviewOptions(width=width, height=height, azimuth=args.azimuth,
+                                     elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)
+    if args.original and not args.error:
+        raise InvalidOptionsError("--original only makes sense with --error")
+    _check_output(args.input, args.output)
+    seq = _load(args.input, args.fps, **_source_options(args))
+    errors = None
+    if args.error:
+        if _is_stream(args.input):
+            if not args.original:
+                raise InvalidOptionsError("--error on a .msq input needs the sequence it was coded from: "
+                                          "--original PATH")
+            reference, decoded = _load(args.original, None), seq
+            if reference.positions.shape != decoded.positions.shape:
+                raise InvalidOptionsError(f"{args.original} has {reference.n_frames} frames x "
+                                          f"{reference.n_vertices} vertices, {args.input} "
+                                          f"{decoded.n_frames} x {decoded.n_vertices}")
+        else:
+            reference = seq
+            with _progress("encoding", "frame") as progress:
+                decoded = msq.decode(msq.encode(seq, _options(args), progress))
+        errors = preview.vertex_errors(reference.positions, decoded.positions)
+        seq = decoded
+    frames = (preview.parse_frames(args.frames, seq.n_frames) if args.frames
+              else preview.default_frames(seq.n_frames, animated=suffix == ".gif"))
+    render = preview.render_gif if suffix == ".gif" else preview.render_png
+    with _progress("drawing", "frame") as progress:
+        image = render(seq.positions, np.asarray(seq.faces), frames, options, errors, progress)
+    write_atomically(args.output, image)
+    shown = f"frame {frames[0]}" if len(frames) == 1 else f"{len(frames)} frames"
+    scale = f", errors up to {errors[frames].max():.4g}" if errors is not None else ""
+    print(f"wrote {args.output}: {shown}, {width}x{height}{scale}")
+    return 0
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from . import viewer
+
+    viewer.check_available()
+    seq = _load(args.input, args.fps, **_source_options(args))
+    viewer.play(seq, fps=args.play_fps or seq.fps, loop=not args.once)
+    return 0
+
+
+def _cmd_conformance(args: argparse.Namespace) -> int:
+    from conformance.runner import run
+
+    try:
+        return run(args)
+    except ValueError as exc:
+        raise InvalidOptionsError(str(exc)) from None
 
 
 # ---------------------------------------------------------------- parser and entry point
@@ -426,24 +570,41 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     encode_opts, input_opts = _encode_parent(), _input_parent()
-    inputs = "INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, or a .msq stream"
+    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
+              "point cache (with --base), or a .msq stream")
+    outputs = ("OUTPUT's type follows its name: .npz, .glb/.gltf, .pc2/.mdd (positions only), or OBJ frames "
+               "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
                        description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
     p.add_argument("input", metavar="INPUT", help="the sequence to compress")
     p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
+    p.add_argument("--gltf-extension", action="store_true",
+                   help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
+                        "extension, its frames exposed as morph targets")
+    p.add_argument("--gltf-fallback", action="store_true",
+                   help="with --gltf-extension: also keep the uncompressed morph targets, for loaders "
+                        "without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
-    p = sub.add_parser("decode", help="expand a .msq file to .npz or OBJ frames",
-                       description="Decode a .msq file.  OUTPUT's type follows its name: a .npz file, or "
-                                   "OBJ frames (a directory, or a pattern such as 'out/frame_####.obj').")
-    p.add_argument("input", metavar="IN.msq", help="the stream to decode")
+    p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
+                       description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
+                                   f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
+    p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
 
+    p = sub.add_parser("convert", parents=[input_opts], help="convert between interchange formats (no coding)",
+                       description=f"Read a sequence and write it in another format, without compressing.  "
+                                   f"{inputs}.  {outputs}.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to read")
+    p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
+    p.set_defaults(run=_cmd_convert)
+
     p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
                        description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
-                                   "error-vector modes its inter frames use.  Does not decode the geometry.")
+                                   "error-vector modes its inter frames use; for a .glb carrying a stream "
+                                   "(MSQ_mesh_sequence_compression), that stream's.  Does not decode the geometry.")
     p.add_argument("input", metavar="IN.msq", help="the stream to inspect")
     p.add_argument("--json", action="store_true", help="print everything as JSON")
     p.add_argument("--chunks", action="store_true", help="also list every chunk with its offset and length")
@@ -467,6 +628,47 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_demo)
+
+    p = sub.add_parser("preview", parents=[encode_opts, input_opts], help="draw frames to a PNG or an animated GIF",
+                       description="Render frames of any input (or a .msq stream) headless to a PNG (several "
+                                   "frames: one panel each) or an animated GIF.  With --error, the input is "
+                                   "coded with the encoder options and each vertex is coloured by its "
+                                   "reconstruction error.  Needs matplotlib (the 'preview' extra).")
+    p.add_argument("input", metavar="INPUT", help="the sequence to draw")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.png|OUT.gif", help="the picture to write")
+    p.add_argument("--frames", metavar="LIST",
+                   help="frames to draw: N, N,M,... or START:STOP[:STEP] (default: a still shows 4 evenly "
+                        "spaced frames, a GIF every frame)")
+    p.add_argument("--error", action="store_true", help="colour vertices by their error after coding")
+    p.add_argument("--original", metavar="PATH", help="for --error on a .msq input: the sequence it was coded from")
+    p.add_argument("--error-max", type=_positive_float, metavar="E",
+                   help="upper end of the error colour scale (default: the largest error)")
+    p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="picture size (default: 800x600)")
+    p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG",
+                   help="camera angle around the vertical (y) axis (default: %(default)s)")
+    p.add_argument("--elevation", type=float, default=20.0, metavar="DEG",
+                   help="camera angle above the horizontal (default: %(default)s)")
+    p.add_argument("--gif-fps", type=_positive_float, default=15.0, metavar="F",
+                   help="GIF playback rate (default: %(default)s)")
+    p.set_defaults(run=_cmd_preview)
+
+    p = sub.add_parser("view", parents=[input_opts], help="play a sequence in an interactive 3D window",
+                       description="Play a sequence (any input, or a .msq stream) in an open3d window.  Needs "
+                                   "the optional 'viewer' extra (pip install 'meshseq[viewer]') and a display.")
+    p.add_argument("input", metavar="INPUT", help="the sequence to play")
+    p.add_argument("--play-fps", type=_positive_float, metavar="F",
+                   help="playback rate (default: the sequence's frame rate)")
+    p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
+    p.set_defaults(run=_cmd_view)
+
+    from conformance.runner import add_arguments
+
+    p = sub.add_parser("conformance", help="run the conformance suite against a decoder",
+                       description="Decode every conformance case (conformance/manifest.json) with the built-in "
+                                   "decoder, the reference decoder or an external command, and print a pass/fail "
+                                   "table; exit status 1 if any case fails.")
+    add_arguments(p)
+    p.set_defaults(run=_cmd_conformance)
     return parser
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
@@ -21,7 +20,7 @@ from typing import BinaryIO
 import numpy as np
 
 from . import container
-from .bytesio import ByteReader, ByteWriter
+from .bytesio import ByteReader, ByteWriter, write_atomically
 from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
 from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
 from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
@@ -38,6 +37,8 @@ Progress = Callable[[int, int], None]
 
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
 MAX_EXPANSION = 4096
+#: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
+MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
@@ -105,7 +106,7 @@ def _read_head(payload: memoryview) -> Header:
         fps = float((n_frames - 1) / (times[-1] - times[0])) if n_frames > 1 else 30.0
     else:
         raise CorruptStreamError(f"HEAD chunk: unknown time mode {time_mode}")
-    keyframe_interval = r.varuint(MAX_FRAMES, "key-frame interval")
+    keyframe_interval = r.varuint(MAX_INFORMATIVE, "key-frame interval")  # informative: any varuint
     r.expect_end()
     return Header(n_vertices, n_faces, n_frames, Grid(origin, step, bits), fps, times, keyframe_interval)
 
@@ -201,15 +202,25 @@ def _canonical_face_ranges(seq: MeshSequence) -> tuple[SubMesh, ...] | None:
 AUTO_SAMPLE_FRAMES = 8
 
 
-def _choose_weights(motion: np.ndarray, topo: Topology, mode: str) -> WeightTable:
+def _motion(q_rank: np.ndarray, count: int) -> np.ndarray:
+    """Frame-to-frame motion at ``count`` evenly spaced frames (all of them when there
+    are no more), computed without holding the motion of the whole sequence."""
+    n_motion = len(q_rank) - 1
+    if n_motion <= count:
+        return np.diff(q_rank, axis=0)
+    picks = np.unique(np.linspace(0, n_motion - 1, count).round().astype(np.int64))
+    return q_rank[picks + 1] - q_rank[picks]
+
+
+def _choose_weights(q_rank: np.ndarray, topo: Topology, mode: str) -> WeightTable:
     """The weight table of ``mode``; for "auto", the candidate whose sampled frames cost least."""
-    statistics = MotionStatistics(motion, topo)
+    statistics = MotionStatistics(_motion(q_rank, MotionStatistics.MAX_FRAMES), topo)
     if mode != "auto":
         return statistics.table(mode)
-    if len(motion) == 0:
+    if len(q_rank) == 1:
         return statistics.table("uniform")
-    sample = motion[np.unique(np.linspace(0, len(motion) - 1, AUTO_SAMPLE_FRAMES).round().astype(np.int64))]
-    zeros = np.zeros_like(motion[0])
+    sample = _motion(q_rank, AUTO_SAMPLE_FRAMES)
+    zeros = np.zeros_like(q_rank[0])
     best, best_bits = None, np.inf
     for candidate in ("lagrange", "fitted", "uniform"):
         table = statistics.table(candidate)
@@ -271,7 +282,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
     grid = Grid.for_frame(seq.positions[0], options.bits)
-    q = grid.quantize(seq.positions)
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:
@@ -281,10 +291,11 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         else:
             submeshes = remapped
     topo = build_topology(connectivity.faces, connectivity.order)
-    q_rank = np.ascontiguousarray(q[:, connectivity.order])
-    motion_all = np.diff(q_rank, axis=0)
-    table = _choose_weights(motion_all, topo, options.weights)
-    del motion_all
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
+    for t, frame in enumerate(seq.positions):
+        q_rank[t] = grid.quantize(frame[connectivity.order], t)
+    table = _choose_weights(q_rank, topo, options.weights)
     w_flat = table.per_neighbour(topo)
     header = Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)
@@ -361,8 +372,10 @@ class StreamDecoder:
         entries = self._source.entries
         by_type: dict[bytes, list] = {}
         for entry in entries:
-            if entry[0] not in KNOWN_CHUNKS and entry[1] & container.FLAG_REQUIRED:
-                raise UnsupportedVersionError(f"stream needs chunk type {entry[0]!r}, unknown to this decoder")
+            if entry[0] not in KNOWN_CHUNKS:
+                if entry[1] & container.FLAG_REQUIRED:
+                    raise UnsupportedVersionError(f"stream needs chunk type {entry[0]!r}, unknown to this decoder")
+                self._source.payload(entry)  # skipped, but its CRC must match too (spec section 2)
             by_type.setdefault(entry[0], []).append(entry)
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
@@ -380,12 +393,18 @@ class StreamDecoder:
         if h.n_faces > MAX_EXPANSION * (len(self._conn_payload) + 64):
             raise LimitExceededError(
                 f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
-        self._pred_payload = self._source.payload(by_type[b"PRED"][0])
+        self.weights = _read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
         self.segment_starts = _read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
                 f"FIDX lists {len(self.segment_starts)} segments but the stream holds {len(self._segments)}")
+        for index, entry in enumerate(self._segments):
+            start, stop = self._segment_bounds(index)
+            if (stop - start) * h.n_vertices > MAX_EXPANSION * (entry[3] + 64):
+                raise LimitExceededError(
+                    f"SEGM chunk {index}: {stop - start} frames x {h.n_vertices} vertices cannot fit in "
+                    f"{entry[3]} bytes")
         self.name, self.submeshes = "", ()
         if b"META" in by_type:
             self.name, self.submeshes = _read_meta(self._source.payload(by_type[b"META"][0]), h.n_vertices,
@@ -403,10 +422,6 @@ class StreamDecoder:
     @cached_property
     def topology(self) -> Topology:
         return build_topology(self.connectivity.faces, self.connectivity.order)
-
-    @cached_property
-    def weights(self) -> WeightTable:
-        return _read_pred(self._pred_payload, self.header.n_vertices)
 
     @cached_property
     def _w_flat(self) -> np.ndarray:
@@ -434,8 +449,6 @@ class StreamDecoder:
             raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
         if r.varuint(self.header.n_frames, "segment length") != stop - start:
             raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-        if (stop - start) * self.header.n_vertices > MAX_EXPANSION * (len(payload) + 64):
-            raise LimitExceededError(f"SEGM chunk {index}: {stop - start} frames cannot fit in {len(payload)} bytes")
         modes = list(bytes(r.take(stop - start - 1)))
         if any(m > 2 for m in modes):
             raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")
@@ -481,11 +494,16 @@ class StreamDecoder:
             yield self.header.grid.dequantize(q)
 
     def sequence(self) -> MeshSequence:
+        """All frames.  The output array is allocated only after the connectivity and every
+        segment's header have been read, so frames the stream only claims cost no memory."""
         h = self.header
+        faces = self.connectivity.faces
+        for index in range(len(self.segment_starts)):
+            self._open_segment(index)
         positions = np.empty((h.n_frames, h.n_vertices, 3), dtype=np.float32)
         for t, frame in enumerate(self.iter_frames()):
             positions[t] = frame
-        return MeshSequence(positions, self.connectivity.faces, fps=h.fps, times=h.times, name=self.name,
+        return MeshSequence(positions, faces, fps=h.fps, times=h.times, name=self.name,
                             submeshes=self.submeshes)
 
 
@@ -539,16 +557,7 @@ def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | N
           progress: Progress | None = None) -> int:
     """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
     data = encode(seq, options, progress)
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-        os.replace(tmp, target)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomically(path, data)
     return len(data)
 
 

@@ -35,7 +35,7 @@ def validate(paths) -> list[dict]:
     return run_node("validate.mjs", "gltf-validator", paths)
 
 
-def three_positions(requests) -> list[np.ndarray]:
+def three_positions(requests) -> list[tuple[np.ndarray, list[int]]]:
     """Per request, three.js's world positions (times, V, 3) of all meshes in scene order,
     and the vertex count of each mesh."""
     out = []
@@ -47,14 +47,31 @@ def three_positions(requests) -> list[np.ndarray]:
     return out
 
 
-def accessor_array(exported: gltf.GltfExport, index: int) -> np.ndarray:
-    """Accessor ``index`` read straight from the buffer (tightly packed, as exported)."""
-    acc = exported.document["accessors"][index]
-    view = exported.document["bufferViews"][acc["bufferView"]]
-    dtype = {5126: "<f4", 5123: "<u2", 5125: "<u4"}[acc["componentType"]]
+def view_array(document: dict, binary: bytes, view_index: int, ctype: int, count: int) -> np.ndarray:
+    view = document["bufferViews"][view_index]
+    dtype = {5126: "<f4", 5121: "<u1", 5123: "<u2", 5125: "<u4"}[ctype]
+    return np.frombuffer(binary, dtype=dtype, count=count, offset=view["byteOffset"])
+
+
+def document_array(document: dict, binary: bytes, index: int) -> np.ndarray:
+    """Accessor ``index`` read straight from the buffer (tightly packed, as exported),
+    a sparse one (zeros plus the listed values; SCALAR only) expanded."""
+    acc = document["accessors"][index]
     width = {"SCALAR": 1, "VEC3": 3}[acc["type"]]
-    data = np.frombuffer(exported.binary, dtype=dtype, count=acc["count"] * width, offset=view["byteOffset"])
+    if "sparse" in acc:
+        sparse = acc["sparse"]
+        data = np.zeros(acc["count"], dtype="<f4")
+        indices = view_array(document, binary, sparse["indices"]["bufferView"], sparse["indices"]["componentType"],
+                             sparse["count"])
+        data[indices] = view_array(document, binary, sparse["values"]["bufferView"], acc["componentType"],
+                                   sparse["count"])
+        return data
+    data = view_array(document, binary, acc["bufferView"], acc["componentType"], acc["count"] * width)
     return data.reshape(acc["count"], width) if width > 1 else data
+
+
+def accessor_array(exported: gltf.GltfExport, index: int) -> np.ndarray:
+    return document_array(exported.document, exported.binary, index)
 
 
 def playback_bound(seq: MeshSequence, exported: gltf.GltfExport) -> np.ndarray:
@@ -81,7 +98,7 @@ def assert_plays(played: np.ndarray, seq: MeshSequence, exported: gltf.GltfExpor
 
 def two_nodes(n_frames: int = 3, fps: float = 4.0, times=None) -> MeshSequence:
     """Node "a" (mesh "m": a triangle and a quad as two primitives) and node "b" (mesh
-    "n": one triangle); frame t moves vertex v by (t, v, -t) / 4."""
+    "n": one triangle); frame t is the base with vertex v moved by (t, v, -t) / 4."""
     base = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0],                # a/m primitive 0
                      [2, 0, 0], [3, 0, 0], [3, 1, 0], [2, 1, 0],     # a/m primitive 1
                      [0, 0, 2], [1, 0, 2], [0, 1, 2]], dtype=np.float32)  # b/n primitive 0
@@ -91,6 +108,13 @@ def two_nodes(n_frames: int = 3, fps: float = 4.0, times=None) -> MeshSequence:
     faces = np.array([[0, 1, 2], [3, 4, 5], [3, 5, 6], [7, 8, 9]])
     subs = (SubMesh("a", 0, 3, 0, 1, "m", 0), SubMesh("a", 3, 4, 1, 2, "m", 1), SubMesh("b", 7, 3, 3, 1, "n", 0))
     return MeshSequence(positions, faces, fps=fps, times=times, name="two", submeshes=subs)
+
+
+def with_points() -> MeshSequence:
+    """A triangle, an empty sub-mesh and two loose vertices."""
+    positions = np.arange(2 * 5 * 3, dtype=np.float32).reshape(2, 5, 3)
+    subs = (SubMesh("tri", 0, 3, 0, 1), SubMesh("empty", 3, 0, 1, 0), SubMesh("points", 3, 2, 1, 0))
+    return MeshSequence(positions, [[0, 1, 2]], submeshes=subs)
 
 
 def random_sequence(n_frames: int, n_vertices: int, seed: int, **fields) -> MeshSequence:
@@ -170,6 +194,25 @@ def test_key_times_round_down_with_a_closing_key():
     assert (acc["min"], acc["max"]) == ([0.0], [float(keys[127])])
 
 
+def test_faceless_sub_meshes_become_points_and_empty_ones_are_left_out():
+    exported = gltf.build(with_points())
+    assert [n["name"] for n in exported.document["nodes"]] == ["tri", "points"]
+    tri, points = (m["primitives"][0] for m in exported.document["meshes"])
+    assert "mode" not in tri and "indices" in tri
+    assert points["mode"] == 0 and "indices" not in points
+    assert accessor_array(exported, points["attributes"]["POSITION"]).tolist() == [[9, 10, 11], [12, 13, 14]]
+    assert np.all(accessor_array(exported, points["targets"][0]["POSITION"]) == 15)
+
+
+def test_faceless_sub_meshes_survive_the_codec():
+    """The codec stores a faceless sub-mesh's face range as (0, 0) wherever it stood;
+    the exporter must accept an empty range at any start."""
+    seq = with_points()
+    decoded = ms.decode(ms.encode(seq))
+    exported = gltf.build(decoded)
+    assert [n["name"] for n in exported.document["nodes"]] == ["tri", "points"]
+
+
 def test_uint32_indices_beyond_65535_vertices():
     n = 70_000
     positions = np.zeros((1, n, 3), np.float32)
@@ -216,16 +259,22 @@ def test_pygltflib_reads_the_same_layout(tmp_path):
     assert [doc.accessors[p.attributes.POSITION].count for m in doc.meshes for p in m.primitives] == [3, 4, 3]
 
 
-def test_progress_and_atomic_replacement(tmp_path):
+def test_progress_and_atomic_replacement(tmp_path, monkeypatch):
     path = tmp_path / "out.glb"
     calls = []
     gltf.save(two_nodes(), path, progress=lambda done, total: calls.append((done, total)))
     assert calls == [(1, 3), (2, 3), (3, 3)]
+    gltf.save(two_nodes(4), path)  # an existing file is replaced, as for .npz
+    assert gltf.load(path, fps=4).n_frames == 4
     before = path.read_bytes()
     crossing = MeshSequence(np.zeros((2, 4, 3)), [[0, 1, 3]],
                             submeshes=(SubMesh("x", 0, 3, 0, 1), SubMesh("y", 3, 1, 1, 0)))
     with pytest.raises(InvalidSequenceError, match="a face uses a vertex of another sub-mesh"):
         converters.save(crossing, path)
+    # a failure while the file is written leaves the old one and no temporary file
+    monkeypatch.setattr(gltf, "glb_bytes", lambda document, binary: "not bytes")
+    with pytest.raises(TypeError):
+        gltf.save(two_nodes(), path)
     assert path.read_bytes() == before and os.listdir(tmp_path) == ["out.glb"]
 
 
@@ -253,26 +302,8 @@ def test_bad_options_and_sequences_raise_meshseq_errors():
 SAMPLES = "gltf/{0}/{0}.{1}"
 
 
-@pytest.fixture(scope="module")
-def exports(tmp_path_factory):
-    """Exported files: name -> (sequence, build result, path); synthetic ones with
-    sub-meshes, both interpolations, key frames, a closing key, 32-bit indices, one
-    frame, and two Khronos samples re-exported (two nodes; ten single-primitive nodes)."""
-    folder = tmp_path_factory.mktemp("exports")
-    big = np.zeros((1, 70_000, 3), np.float32)
-    big[0, :, 0] = np.arange(70_000)
-    cases = {
-        "two_step.glb": (two_nodes(5), gltf.ExportOptions()),
-        "two_linear.gltf": (two_nodes(5), gltf.ExportOptions("LINEAR")),
-        "two_keyframes.glb": (two_nodes(7), gltf.ExportOptions("LINEAR", 3)),
-        "late_start.gltf": (two_nodes(9, fps=24, times=np.float32(1 / 24) + np.arange(9) / 24), gltf.ExportOptions()),
-        "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
-        "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
-        "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
-        "BoxAnimated.glb": (gltf.load(shared_path(SAMPLES.format("BoxAnimated", "glb"))), gltf.ExportOptions()),
-        "InterpolationTest.gltf": (gltf.load(shared_path(SAMPLES.format("InterpolationTest", "glb"))),
-                                   gltf.ExportOptions("LINEAR", 8)),
-    }
+def write_exports(folder, cases: dict) -> dict:
+    """name -> (sequence, build result, path) for each ``name: (sequence, options)``."""
     out = {}
     for name, (seq, options) in cases.items():
         path = folder / name
@@ -281,24 +312,61 @@ def exports(tmp_path_factory):
     return out
 
 
-def test_khronos_validator_finds_no_errors(exports, tmp_path):
-    # a negative control first: a wrong morph-target max is an error the validator reports
-    seq, exported, _ = exports["two_step.glb"]
+@pytest.fixture(scope="module")
+def synthetic_exports(tmp_path_factory):
+    """Sub-meshes, both interpolations, key frames, a late start, a closing key, 32-bit
+    indices, a single frame and a POINTS primitive."""
+    big = np.zeros((1, 70_000, 3), np.float32)
+    big[0, :, 0] = np.arange(70_000)
+    return write_exports(tmp_path_factory.mktemp("synthetic"), {
+        "two_step.glb": (two_nodes(5), gltf.ExportOptions()),
+        "two_linear.gltf": (two_nodes(5), gltf.ExportOptions("LINEAR")),
+        "two_keyframes.glb": (two_nodes(7), gltf.ExportOptions("LINEAR", 3)),
+        "late_start.gltf": (two_nodes(9, fps=24, times=np.float32(1 / 24) + np.arange(9) / 24), gltf.ExportOptions()),
+        "closing_key.glb": (random_sequence(127, 30, seed=3), gltf.ExportOptions("LINEAR")),
+        "uint32.glb": (MeshSequence(big, [[0, 69_998, 69_999]]), gltf.ExportOptions()),
+        "one_frame.gltf": (random_sequence(1, 5, seed=4), gltf.ExportOptions()),
+        "points.glb": (with_points(), gltf.ExportOptions()),
+    })
+
+
+@pytest.fixture(scope="module")
+def sample_exports(tmp_path_factory):
+    """Two Khronos samples re-exported: two nodes (STEP, .glb); ten single-primitive
+    nodes and three samplers (LINEAR with key frames, .gltf)."""
+    return write_exports(tmp_path_factory.mktemp("samples"), {
+        "BoxAnimated.glb": (gltf.load(shared_path(SAMPLES.format("BoxAnimated", "glb"))), gltf.ExportOptions()),
+        "InterpolationTest.gltf": (gltf.load(shared_path(SAMPLES.format("InterpolationTest", "glb"))),
+                                   gltf.ExportOptions("LINEAR", 8)),
+    })
+
+
+def test_khronos_validator_detects_a_wrong_morph_target_max(synthetic_exports, tmp_path):
+    """A negative control: the validator really checks morph-target bounds."""
+    _, exported, _ = synthetic_exports["two_step.glb"]
     document = json.loads(json.dumps(exported.document))
     document["accessors"][exported.frame_accessors[2][1]]["max"][0] += 1
     broken = tmp_path / "broken.glb"
     broken.write_bytes(gltf.glb_bytes(document, exported.binary))
-    control, *reports = validate([broken] + [path for _, _, path in exports.values()])
-    assert [m["code"] for m in control["messages"]] == ["ACCESSOR_MAX_MISMATCH"]
-    for report in reports:
+    (report,) = validate([broken])
+    assert [m["code"] for m in report["messages"]] == ["ACCESSOR_MAX_MISMATCH"]
+
+
+@pytest.mark.parametrize("which", ["synthetic_exports", "sample_exports"])
+def test_khronos_validator_finds_no_errors(request, which):
+    exports = request.getfixturevalue(which)
+    for report in validate([path for _, _, path in exports.values()]):
         assert (report["numErrors"], report["numWarnings"]) == (0, 0), (report["file"], report["messages"])
 
 
-def test_three_js_plays_the_export_frame_by_frame(exports):
-    names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000]
+@pytest.mark.parametrize("which", ["synthetic_exports", "sample_exports"])
+def test_three_js_plays_the_export_frame_by_frame(request, which):
+    exports = request.getfixturevalue(which)
+    # three.js's Mesh.getVertexPosition covers triangles only; the 70,000-vertex file is slow in JSON
+    names = [n for n, (seq, _, _) in exports.items() if seq.n_vertices < 10_000 and n != "points.glb"]
     requests = [{"file": str(exports[n][2]), "times": exports[n][0].frame_times().tolist()} for n in names]
     # between frames: STEP holds frame i, LINEAR is halfway between frames i and i + 1
-    halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"}
+    halfway = {"two_step.glb": "STEP", "two_linear.gltf": "LINEAR"} if which == "synthetic_exports" else {}
     requests += [{"file": str(exports[n][2]), "times": (exports[n][0].frame_times()[:-1] + 0.125).tolist()}
                  for n in halfway]
     played = three_positions(requests)
@@ -350,7 +418,8 @@ def test_import_agrees_with_three_js(cross_check, name):
     assert (seq.n_frames > 1 and np.ptp(seq.positions, axis=0).max() > 0) == (name != "MorphPrimitivesTest.glb")
 
 
-@pytest.mark.parametrize("name", ["BoxAnimated.glb", "InterpolationTest.glb", "RiggedSimple.glb"])
+@pytest.mark.parametrize("name", ["BoxAnimated.glb", "InterpolationTest.glb", "RiggedSimple.glb",
+                                  "MorphPrimitivesTest.glb"])  # the last: one mesh of two primitives
 def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
     stem, suffix = name.split(".")
     source = gltf.load(shared_path(SAMPLES.format(stem, suffix)))
@@ -370,3 +439,18 @@ def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
     assert back.submeshes == source.submeshes and back.n_frames == source.n_frames
     error = np.abs(back.positions.astype(np.float64) - source.positions)
     assert error.max() <= step / 2 + 4 * np.spacing(np.abs(source.positions).max())
+
+
+def test_command_line_decodes_to_glb(tmp_path, capsys):
+    from meshseq_format import cli
+
+    seq = two_nodes(6)
+    stream = tmp_path / "two.msq"
+    ms.write(stream, seq)
+    assert cli.main(["decode", str(stream), "-o", str(tmp_path / "two.glb")]) == 0
+    back = gltf.load(tmp_path / "two.glb", fps=seq.fps)
+    assert back.submeshes == seq.submeshes and back.n_frames == 6
+    step = ms.inspect(stream.read_bytes())["step"]
+    assert np.abs(back.positions - seq.positions).max() <= step / 2 + 1e-6
+    assert cli.main(["decode", str(stream), "-o", str(tmp_path / "missing" / "two.glb")]) != 0
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("meshseq: error: ")
