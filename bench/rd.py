@@ -186,7 +186,8 @@ def default_sequences() -> list[Path]:
 
 
 def load(path: Path, fps: float, frames: int | None) -> MeshSequence | None:
-    """The sequence at ``path`` (first ``frames`` frames), or None if it does not move."""
+    """The sequence at ``path`` (first ``frames`` frames), or None if it does not move.
+    Explicit frame times are dropped: no baseline stores them."""
     seq = converters.load(str(path), fps=fps if path.suffix in (".glb", ".gltf") else None)
     name = seq.name or path.name.split(".")[0]
     seq = MeshSequence(seq.positions[:frames] if frames else seq.positions, seq.faces, fps=seq.fps,
