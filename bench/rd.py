@@ -186,7 +186,8 @@ def default_sequences() -> list[Path]:
 
 
 def load(path: Path, fps: float, frames: int | None) -> MeshSequence | None:
-    """The sequence at ``path`` (first ``frames`` frames), or None if it does not move."""
+    """The sequence at ``path`` (first ``frames`` frames), or None if it does not move.
+    Explicit frame times are dropped: no baseline stores them."""
     seq = converters.load(str(path), fps=fps if path.suffix in (".glb", ".gltf") else None)
     name = seq.name or path.name.split(".")[0]
     seq = MeshSequence(seq.positions[:frames] if frames else seq.positions, seq.faces, fps=seq.fps,
@@ -205,12 +206,19 @@ def _json_safe(value):
     return None if isinstance(value, float) and not math.isfinite(value) else value
 
 
+def dump_json(report: dict) -> str:
+    """The result as JSON with one line per row (small files, readable diffs)."""
+    head = json.dumps({k: v for k, v in report.items() if k != "rows"})[:-1]
+    rows = ",\n".join(json.dumps(r) for r in report["rows"])
+    return f"{head}, \"rows\": [\n{rows}\n]}}\n"
+
+
 def write_results(out_dir: Path, seq: MeshSequence, source: str, rows: list[dict], notes: list[str]) -> None:
     """``rd-<name>.json`` (sequence facts, notes, rows) and ``rd-<name>.csv``, atomically."""
     report = {"sequence": seq.name, "source": source, "frames": seq.n_frames, "vertices": seq.n_vertices,
               "faces": seq.n_faces, "fps": seq.fps, "notes": notes,
               "rows": [{k: _json_safe(v) for k, v in r.items()} for r in rows]}
-    write_atomically(str(out_dir / f"rd-{seq.name}.json"), (json.dumps(report, indent=1) + "\n").encode())
+    write_atomically(str(out_dir / f"rd-{seq.name}.json"), dump_json(report).encode())
     text = io.StringIO()
     writer = csv.DictWriter(text, COLUMNS, extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
@@ -231,6 +239,12 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
                  out_dir: Path) -> list[dict]:
     rows: list[dict] = []
     notes: list[str] = []
+    previous = out_dir / f"rd-{seq.name}.json"
+    if args.update and previous.exists():
+        names = {m.name for m in chosen}
+        old = json.loads(previous.read_text())
+        rows = [r for r in old["rows"] if r["method"] not in names]
+        notes = [n for n in old["notes"] if n.split(":")[0].split(" at ")[0] not in names]
     ranks: dict[int, int] = {}
     print(f"{seq.name}: {seq.n_frames} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces",
           file=sys.stderr)
@@ -242,14 +256,17 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
             continue
         method.decode(method.encode(_first_frames(seq, 2), args.bits[0]))   # warm up (numba, caches)
         for bits in args.bits:
-            if "k" in method.knob and not _pca_runs(seq, bits, method.knob["k"], args.pca_k, ranks):
+            if "k" in method.knob and (bits not in args.pca_bits
+                                       or not _pca_runs(seq, bits, method.knob["k"], args.pca_k, ranks)):
                 continue
             try:
-                row = measure(method, seq, bits, args.repeat, not args.no_memory)
+                row = measure(method, seq, bits, args.repeat, bits in args.memory_bits)
             except (MeshseqError, RuntimeError) as err:
                 notes.append(f"{method.name} at {bits} bits: failed: {err}")
                 print(f"  {notes[-1]}", file=sys.stderr)
                 continue
+            if "k" in method.knob:
+                row["k"] = min(method.knob["k"], ranks[bits])   # the basis size actually stored
             rows.append(row)
             print(f"  {method.name:<20} {bits:>2} bits  {row['bpvf']:8.3f} bpvf  {row['snr_db']:7.2f} dB  "
                   f"KG {row['kg_error']:8.4f} %  enc {row['encode_vfps'] / 1e6:6.2f}  "
@@ -270,13 +287,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                         help="method names or shell patterns (default: all; see bench/README.md)")
     parser.add_argument("--pca-k", type=int, nargs="+", default=[2, 4, 8, 16, 32, 64], metavar="K",
                         help="PCA basis sizes (default: %(default)s)")
+    parser.add_argument("--pca-bits", type=int, nargs="+", default=[8, 10, 12, 14], metavar="N",
+                        help="bit depths at which PCA runs, if also in --bits (default: %(default)s)")
     parser.add_argument("--fps", type=float, default=30.0, help="sampling rate of glTF inputs (default: 30)")
     parser.add_argument("--frames", type=int, metavar="T", help="use only the first T frames")
     parser.add_argument("--repeat", type=int, default=1, metavar="R",
                         help="time each run R times and keep the best (default: 1)")
     parser.add_argument("--draco-level", type=int, default=7, metavar="L",
                         help="Draco compression level 0..10 (default: 7, draco_encoder's)")
-    parser.add_argument("--no-memory", action="store_true", help="skip the peak-memory passes")
+    parser.add_argument("--memory-bits", type=int, nargs="*", default=[12], metavar="N",
+                        help="bit depths at which to measure peak memory, in extra untimed runs "
+                             "(default: 12; none: give the option without a value)")
+    parser.add_argument("--update", action="store_true",
+                        help="keep the other methods' rows (and notes) of an existing OUT/rd-<sequence>.json")
     parser.add_argument("--out", default="bench/results", metavar="DIR",
                         help="output folder, relative to the project root (default: %(default)s)")
     return parser.parse_args(argv)

@@ -21,7 +21,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-from matplotlib.ticker import FormatStrFormatter  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
 
 from meshseq_format.bytesio import write_atomically  # noqa: E402
 
@@ -68,6 +68,12 @@ def _finite(rows: list[dict], key: str) -> list[dict]:
     return [r for r in rows if r[key] is not None and math.isfinite(r[key]) and r[key] > 0]
 
 
+def _tick(value: float, _position) -> str:
+    """Log-axis labels at 1, 2 and 5 times powers of ten only, so they do not overlap."""
+    text = f"{value:g}"
+    return text if text.lstrip("0.")[:1] in ("1", "2", "5") else ""
+
+
 def rd_plot(result: dict, key: str, label: str, path: Path) -> None:
     """bpvf against ``key`` for every method of one sequence; PCA as its points over
     (bits, k) and their Pareto front."""
@@ -82,13 +88,13 @@ def rd_plot(result: dict, key: str, label: str, path: Path) -> None:
                                      linestyle="--" if name.startswith("meshseq-") else "-"))
         ax.plot([r["bpvf"] for r in rows], [r[key] for r in rows], label=name, **style)
     if pca_rows:
-        ax.scatter([r["bpvf"] for r in pca_rows], [r[key] for r in pca_rows], s=8, color="grey", alpha=0.5)
+        ax.scatter([r["bpvf"] for r in pca_rows], [r[key] for r in pca_rows], s=8, color="darkgoldenrod", alpha=0.5)
         front = _pareto(pca_rows, key, larger)
-        ax.plot([r["bpvf"] for r in front], [r[key] for r in front], "--", color="grey",
+        ax.plot([r["bpvf"] for r in front], [r[key] for r in front], "--", color="darkgoldenrod",
                 label="pca (front over bits, k)")
     ax.set_xscale("log")
-    ax.xaxis.set_major_formatter(FormatStrFormatter("%g"))
-    ax.xaxis.set_minor_formatter(FormatStrFormatter("%g"))
+    ax.xaxis.set_major_formatter(FuncFormatter(_tick))
+    ax.xaxis.set_minor_formatter(FuncFormatter(_tick))
     if not larger:
         ax.set_yscale("log")
     ax.set_xlabel("bits per vertex per frame (everything counted)")
@@ -97,7 +103,7 @@ def rd_plot(result: dict, key: str, label: str, path: Path) -> None:
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=90)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
 
 
@@ -129,7 +135,7 @@ def ablation_plot(results: list[dict], path: Path) -> None:
 
 
 def pca_match(rows: list[dict], bits: int, snr: float) -> dict | None:
-    """The smallest PCA stream at ``bits`` whose SNR reaches ``snr`` (or its best SNR)."""
+    """The smallest PCA stream at ``bits`` whose SNR reaches ``snr``, else the best one."""
     pca = [r for r in rows if r["method"].startswith("pca") and r["bits"] == bits]
     if not pca:
         return None
@@ -137,21 +143,43 @@ def pca_match(rows: list[dict], bits: int, snr: float) -> dict | None:
     return min(good, key=lambda r: r["bpvf"]) if good else max(pca, key=lambda r: r["snr_db"])
 
 
+def bpvf_at_snr(rows: list[dict], method: str, snr: float) -> float | None:
+    """``method``'s bpvf at ``snr``, interpolated linearly between its bit depths
+    (None outside the measured range)."""
+    curve = sorted((r["snr_db"], r["bpvf"]) for r in rows if r["method"] == method and r["snr_db"] is not None)
+    for (s0, b0), (s1, b1) in zip(curve, curve[1:]):
+        if s0 <= snr <= s1:
+            return b0 + (b1 - b0) * (snr - s0) / (s1 - s0) if s1 > s0 else b0
+    return None
+
+
 def headline(result: dict, bits: int) -> dict[str, dict]:
-    """At ``bits``: each HEADLINE baseline's row and its bpvf / meshseq's."""
+    """At ``bits``: each HEADLINE baseline's row and its bpvf / meshseq's.  For PCA,
+    lossy through k, the ratio is at equal SNR: the PCA stream that reaches meshseq's
+    SNR, or else its best one against meshseq's bpvf interpolated at that SNR.  Other
+    baselines less accurate than meshseq at these bits also get ``equal_snr_ratio``."""
     rows = result["rows"]
-    ours = [r for r in rows if r["method"] == "meshseq" and r["bits"] == bits]
-    if not ours:
+    ours = next((r for r in rows if r["method"] == "meshseq" and r["bits"] == bits), None)
+    if ours is None:
         return {}
-    ours = ours[0]
     out = {}
     for name in HEADLINE:
         if name == "pca":
             row = pca_match(rows, bits, ours["snr_db"] if ours["snr_db"] is not None else math.inf)
-        else:
-            row = next((r for r in rows if r["method"] == name and r["bits"] == bits), None)
+            if row is None:
+                continue
+            reference = ours["bpvf"]
+            if row["snr_db"] is not None and ours["snr_db"] is not None and row["snr_db"] < ours["snr_db"]:
+                reference = bpvf_at_snr(rows, "meshseq", row["snr_db"])
+            if reference:
+                out[name] = {"row": row, "ratio": row["bpvf"] / reference, "reference": reference}
+            continue
+        row = next((r for r in rows if r["method"] == name and r["bits"] == bits), None)
         if row:
-            out[name] = {"row": row, "ratio": row["bpvf"] / ours["bpvf"]}
+            out[name] = {"row": row, "ratio": row["bpvf"] / ours["bpvf"], "reference": ours["bpvf"]}
+            if row["snr_db"] is not None and ours["snr_db"] is not None and row["snr_db"] < ours["snr_db"] - 0.1:
+                at = bpvf_at_snr(rows, "meshseq", row["snr_db"])
+                out[name]["equal_snr_ratio"] = row["bpvf"] / at if at else None
     return out
 
 
@@ -167,9 +195,14 @@ def markdown(results: list[dict], bits: int) -> str:
     lines = ["# Rate–distortion report", "",
              f"Generated by `bench/report.py` from `bench/rd.py`'s results.  Ratios are bpvf of the "
              f"other method divided by meshseq's at {bits} bits, in the same run (> 1: meshseq is smaller).  "
-             "PCA is the smallest basis size at that grid whose SNR reaches meshseq's (lossless on the grid "
-             "needs full rank).  Peak memory is Python-tracked (tracemalloc); for methods run in a child "
-             "process (meshopt, gltfpack) the child's memory is not included.", "",
+             "PCA, lossy through its basis size k, is compared at equal SNR: the smallest k at that grid "
+             "whose SNR reaches meshseq's, or else the k with the best SNR against meshseq's bpvf "
+             "interpolated (between bit depths) at that SNR; a baseline whose SNR at those bits is lower "
+             "than meshseq's (gltfpack quantises base positions and morph deltas separately) also gets "
+             "its ratio at equal SNR.  Speeds are wall time on a shared 2-core machine (other jobs "
+             "running: load average about 7), so they are rough.  Peak memory is Python-tracked (tracemalloc: Python objects and numpy "
+             "arrays, not DracoPy's native buffers, arrays made inside numba kernels or a child process "
+             "(meshopt, gltfpack)); empty where not measured.", "",
              "## Headline", "",
              "| sequence | meshseq bpvf | " + " | ".join(HEADLINE) + " |",
              "|---|---|" + "---|" * len(HEADLINE)]
@@ -184,8 +217,14 @@ def markdown(results: list[dict], bits: int) -> str:
                 cells.append("–")
                 continue
             row, ratio = head[name]["row"], head[name]["ratio"]
-            extra = f", k={row['k']}" if "k" in row else ""
-            cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×{extra})")
+            if "k" in row:
+                cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×; k={row['k']}, {row['snr_db']:.1f} dB, "
+                             f"meshseq {head[name]['reference']:.2f} there)")
+            elif "equal_snr_ratio" in head[name]:
+                cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×; {row['snr_db']:.1f} dB: "
+                             f"{_fmt(head[name]['equal_snr_ratio'], '.2f')}× at equal SNR)")
+            else:
+                cells.append(f"{row['bpvf']:.2f} ({ratio:.2f}×)")
         lines.append(f"| {result['sequence']} | **{ours['bpvf']:.2f}** | " + " | ".join(cells) + " |")
 
     lines += ["", "## Ablations (bpvf saving in %, > 0: the first of the pair is smaller)", ""]
