@@ -17,8 +17,8 @@ Growth is the least-squares slope of log(time) and log(memory above the baseline
 against log(size); 1.0 is linear.  From the decode fit the report extrapolates the
 largest vertex count whose streaming decode fits in a given memory budget.
 
-    PYTHONPATH=. python3 bench/scaling.py                       # the default study (a few minutes)
-    PYTHONPATH=. python3 bench/scaling.py --resolutions 18 36 --frame-counts 10 20 --json out.json
+    python3 -m bench.scaling                       # the default study (a few minutes)
+    python3 -m bench.scaling --resolutions 18 36 --frame-counts 10 20 --json out.json
 """
 
 from __future__ import annotations
@@ -120,8 +120,13 @@ def summarise(by_vertices: list[dict], by_frames: list[dict], baseline_rss: int,
     vertices = [r["vertices"] for r in by_vertices]
     frames = [r["frames"] for r in by_frames]
     decode_per_vertex, decode_fixed = _linear_fit(vertices, [r["decode_rss"] for r in by_vertices])
-    encode_per_vf, encode_fixed = _linear_fit([r["vertices"] * r["frames"] for r in by_vertices],
-                                              [r["encode_rss"] for r in by_vertices])
+    # Encoder peak = fixed + per vertex (connectivity, topology, statistics) + per vertex-frame
+    # (the sequence and its grid coordinates), fitted over both sweeps.
+    rows = by_vertices + by_frames
+    design = np.array([[1.0, r["vertices"], r["vertices"] * r["frames"]] for r in rows])
+    encode_fixed, encode_per_vertex, encode_per_vf = np.linalg.lstsq(
+        design, np.array([r["encode_rss"] for r in rows], float), rcond=None)[0]
+    million_frames = (budget - encode_fixed - encode_per_vertex * 1e6) / (encode_per_vf * 1e6)
     big = [r for r in by_vertices if r["vertices"] >= 10_000] or by_vertices
     return {
         "baseline_rss": baseline_rss,
@@ -138,10 +143,11 @@ def summarise(by_vertices: list[dict], by_frames: list[dict], baseline_rss: int,
             "decode_memory_MiB": [round(r["decode_rss"] / 2**20) for r in by_frames],
         },
         "decode_bytes_per_vertex": decode_per_vertex,
-        "encode_bytes_per_vertex_frame": encode_per_vf,
+        "encode_bytes_per_vertex": float(encode_per_vertex),
+        "encode_bytes_per_vertex_frame": float(encode_per_vf),
         "budget_bytes": budget,
         "max_vertices_streaming_decode": int((budget - decode_fixed) / decode_per_vertex),
-        "max_vertex_frames_encode": int((budget - encode_fixed) / encode_per_vf),
+        "max_frames_encode_1M_vertices": int(million_frames),
     }
 
 
@@ -175,9 +181,11 @@ def markdown(by_vertices: list[dict], by_frames: list[dict], summary: dict) -> s
         f"{summary['decode_bytes_per_vertex']:.0f} bytes per vertex, independent of the frame count, so "
         f"{budget_gib:.0f} GiB decodes sequences of up to about "
         f"{summary['max_vertices_streaming_decode'] / 1e6:.0f} M vertices (the format's limit is 2^26 = 67 M) "
-        f"with any number of frames.  The encoder holds the whole sequence: "
-        f"{summary['encode_bytes_per_vertex_frame']:.0f} bytes per vertex-frame, about "
-        f"{summary['max_vertex_frames_encode'] / 1e9:.2f} G vertex-frames in {budget_gib:.0f} GiB.\n"
+        f"with any number of frames.  The encoder holds the whole sequence: its peak fits "
+        f"{summary['encode_bytes_per_vertex']:.0f} bytes per vertex plus "
+        f"{summary['encode_bytes_per_vertex_frame']:.0f} bytes per vertex-frame (float32 input and int64 grid "
+        f"coordinates, 36, plus building the synthetic input), so {budget_gib:.0f} GiB encodes a 1 M-vertex "
+        f"sequence of up to about {summary['max_frames_encode_1M_vertices']:,} frames in one call.\n"
     )
 
 
