@@ -36,6 +36,17 @@ def warm_kernels():
         fuzz.classify(data)
 
 
+def refused_with_peak(decode, *raises_args, **raises_kwargs) -> int:
+    """Run ``decode`` under ``pytest.raises(...)``; the peak of traced allocations meanwhile."""
+    tracemalloc.start()
+    try:
+        with pytest.raises(*raises_args, **raises_kwargs):
+            decode()
+        return tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+
+
 def _decode_within_bound(data: bytes) -> None:
     start = time.perf_counter()
     try:
@@ -80,11 +91,7 @@ def test_face_count_within_the_limit_costs_no_memory_the_data_cannot_fill():
     data = SEEDS[0]
     conn = make_cases.payload_of(data, b"CONN")
     hostile = make_cases.head_with_counts(data, faces=4096 * (len(conn) + 64) - 1)
-    tracemalloc.start()
-    with pytest.raises(ms.CorruptStreamError):
-        ms.decode(hostile)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
+    peak = refused_with_peak(lambda: ms.decode(hostile), ms.CorruptStreamError)
     assert peak < 32 << 20, peak
 
 
@@ -108,11 +115,7 @@ def test_segment_too_small_for_its_vertices_is_refused_before_the_connectivity()
     vertices = 4096 * (len(segm) + 64) + 1
     assert vertices <= 4096 * len(data)
     hostile = make_cases.head_with_counts(data, vertices=vertices)
-    tracemalloc.start()
-    with pytest.raises(ms.LimitExceededError, match="SEGM"):
-        ms.StreamDecoder(hostile)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
+    peak = refused_with_peak(lambda: ms.StreamDecoder(hostile), ms.LimitExceededError, match="SEGM")
     assert peak < 1 << 20, peak
 
 
@@ -159,9 +162,5 @@ def test_claimed_frames_cost_no_memory_before_the_segments_are_read():
     segm = make_cases.payload_of(data, b"SEGM")
     frames = 4096 * (len(segm) + 64) // ms.StreamDecoder(data).header.n_vertices   # all the one SEGM may hold
     fidx = make_cases.head_with_counts(data, frames=frames)
-    tracemalloc.start()
-    with pytest.raises(ms.CorruptStreamError, match="frame count disagrees"):
-        ms.decode(fidx)
-    peak = tracemalloc.get_traced_memory()[1]
-    tracemalloc.stop()
+    peak = refused_with_peak(lambda: ms.decode(fidx), ms.CorruptStreamError, match="frame count disagrees")
     assert peak < 2 << 20, peak
