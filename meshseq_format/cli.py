@@ -506,6 +506,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     suffix = os.path.splitext(args.output)[1].lower()
     if suffix not in (".png", ".gif"):
         raise InvalidOptionsError(f"preview writes .png or .gif, not {args.output!r}")
+    preview.check_available()
     width, height = args.size
     options = preview.PreviewOptions(width=width, height=height, azimuth=args.azimuth,
                                      elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)

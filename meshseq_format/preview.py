@@ -89,6 +89,15 @@ def parse_frames(spec: str, n_frames: int) -> list[int]:
     return frames
 
 
+def check_available() -> None:
+    """matplotlib (and Pillow, which it depends on) or an ``UnavailableError``."""
+    try:
+        import matplotlib  # noqa: F401
+        import PIL  # noqa: F401
+    except ImportError:
+        raise UnavailableError("pictures need matplotlib: pip install 'meshseq[preview]'") from None
+
+
 class _Camera:
     """Orthographic view of a fixed box: rotation, projection and axis limits."""
 
@@ -128,13 +137,11 @@ class _Renderer:
 
     def __init__(self, positions: np.ndarray, faces: np.ndarray, options: PreviewOptions,
                  errors: np.ndarray | None, panels: int = 1):
-        try:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.collections import PolyCollection
-            from matplotlib.figure import Figure
-        except ImportError:
-            raise UnavailableError("pictures need matplotlib: pip install 'meshseq[preview]'") from None
+        check_available()
         import matplotlib
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.collections import PolyCollection
+        from matplotlib.figure import Figure
 
         self.faces = np.asarray(faces, dtype=np.int64)
         lo, hi = positions.min(axis=(0, 1)).astype(np.float64), positions.max(axis=(0, 1)).astype(np.float64)
@@ -201,6 +208,7 @@ def render_png(positions: np.ndarray, faces: np.ndarray, frames: Sequence[int], 
 
     positions: (T, V, 3); errors: (T, V) per-vertex errors to colour by, or None.
     """
+    check_available()
     from PIL import Image
 
     renderer = _Renderer(positions, faces, options, errors, panels=len(frames))
@@ -216,6 +224,7 @@ def render_png(positions: np.ndarray, faces: np.ndarray, frames: Sequence[int], 
 def render_gif(positions: np.ndarray, faces: np.ndarray, frames: Sequence[int], options: PreviewOptions,
                errors: np.ndarray | None = None, progress: Progress | None = None) -> bytes:
     """An endlessly looping GIF playing the chosen frames at ``options.fps``."""
+    check_available()
     from PIL import Image
 
     if len(frames) > MAX_GIF_FRAMES:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import sys
 
 import numpy as np
 import pytest
@@ -138,3 +139,15 @@ def test_view_says_what_is_missing(tmp_path, capsys, monkeypatch):
     with pytest.raises(UnavailableError):
         from meshseq_format import viewer
         viewer.check_available()
+
+
+def test_preview_without_matplotlib_says_so(tmp_path, capsys, monkeypatch):
+    source = tmp_path / "sheet.npz"
+    seq = sheet()
+    np.savez(source, positions=seq.positions, faces=seq.faces)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # makes `import matplotlib` fail
+    assert cli.main(["preview", str(source), "-o", str(tmp_path / "x.png")]) == 1
+    assert capsys.readouterr().err == "meshseq: error: pictures need matplotlib: pip install 'meshseq[preview]'\n"
+    assert not (tmp_path / "x.png").exists()
+    with pytest.raises(UnavailableError):
+        preview.render_png(seq.positions, seq.faces, [0], preview.PreviewOptions())
