@@ -456,11 +456,19 @@ class StreamDecoder:
 
     def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
+        order = self.connectivity.order
+        for q_rank in self._iter_rank_frames(start, stop):
+            out = np.empty_like(q_rank)
+            out[order] = q_rank
+            yield out
+
+    def _iter_rank_frames(self, start: int, stop: int | None) -> Iterator[np.ndarray]:
+        """Grid coordinates of frames start..stop-1 in rank (decoding) order; each array
+        is the decoder's working state, valid until the next one is produced."""
         n_frames = self.header.n_frames
         stop = n_frames if stop is None else stop
         if not 0 <= start <= stop <= n_frames:
             raise ValueError(f"frame range {start}..{stop} outside 0..{n_frames}")
-        order = self.connectivity.order
         topo = self.topology
         first = int(np.searchsorted(self.segment_starts, start, side="right")) - 1
         for index in range(max(first, 0), len(self.segment_starts)):
@@ -483,15 +491,15 @@ class StreamDecoder:
                 if t >= start:
                     if t >= stop:
                         return
-                    out = np.empty_like(q_rank)
-                    out[order] = q_rank
-                    yield out
+                    yield q_rank
             dec.check()
 
     def iter_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Decoded float32 positions (V, 3) of frames start..stop-1."""
-        for q in self.iter_grid_frames(start, stop):
-            yield self.header.grid.dequantize(q)
+        for q_rank in self._iter_rank_frames(start, stop):
+            out = np.empty(q_rank.shape, dtype=np.float32)
+            self.header.grid.dequantize_scatter(q_rank, self.connectivity.order, out)
+            yield out
 
     def sequence(self) -> MeshSequence:
         """All frames.  The output array is allocated only after the connectivity and every
@@ -501,8 +509,8 @@ class StreamDecoder:
         for index in range(len(self.segment_starts)):
             self._open_segment(index)
         positions = np.empty((h.n_frames, h.n_vertices, 3), dtype=np.float32)
-        for t, frame in enumerate(self.iter_frames()):
-            positions[t] = frame
+        for t, q_rank in enumerate(self._iter_rank_frames(0, None)):
+            h.grid.dequantize_scatter(q_rank, self.connectivity.order, positions[t])
         return MeshSequence(positions, faces, fps=h.fps, times=h.times, name=self.name,
                             submeshes=self.submeshes)
 

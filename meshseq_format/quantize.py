@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .errors import EncodingError
 
@@ -45,3 +46,17 @@ class Grid:
     def dequantize(self, q: np.ndarray) -> np.ndarray:
         """float32 positions of grid coordinates, by the formula the spec fixes."""
         return (np.asarray(self.origin) + q.astype(np.float64) * self.step).astype(np.float32)
+
+    def dequantize_scatter(self, q_rank: np.ndarray, order: np.ndarray, out: np.ndarray) -> None:
+        """``out[order] = dequantize(q_rank)`` in one pass (the decoder's last step per frame)."""
+        _dequantize_scatter(q_rank, order, np.asarray(self.origin, dtype=np.float64), float(self.step), out)
+
+
+@njit(cache=True)
+def _dequantize_scatter(q_rank, order, origin, step, out):
+    # Plain binary64 multiply and add, then one rounding to binary32: as ``dequantize``
+    # (numba contracts nothing into fused multiply-adds without fastmath).
+    for j in range(q_rank.shape[0]):
+        v = order[j]
+        for axis in range(3):
+            out[v, axis] = np.float32(origin[axis] + np.float64(q_rank[j, axis]) * step)
