@@ -91,6 +91,8 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
         if progress is not None:
             progress(*reported)
     if not frames:
+        if is_glob(source) and not os.path.exists(source) and not glob.glob(source, recursive=True):
+            raise InputFormatError(f"{source}: no file matches this pattern")
         raise InputFormatError(f"{source}: no .obj files found")
     if progress is not None and reported != (len(frames), len(frames)):
         progress(len(frames), len(frames))

@@ -129,6 +129,14 @@ def test_glob_natural_order(tmp_path):
     assert seq.positions[:, 0, 0].tolist() == [1, 2, 10]
 
 
+def test_glob_matching_nothing_says_so(tmp_path):
+    write(tmp_path / "f" / "notes.txt", "not a frame")
+    with pytest.raises(InputFormatError, match="no file matches this pattern"):
+        converters.load(str(tmp_path / "g*" / "*.gltf"))
+    with pytest.raises(InputFormatError, match=r"no \.obj files found"):
+        converters.load(str(tmp_path / "f" / "*.txt"))
+
+
 def make_archive(path: Path, mode: str, members: list[tuple[str, str]]) -> Path:
     with tarfile.open(path, mode) as tar:
         folder = tarfile.TarInfo("shots")
