@@ -189,7 +189,7 @@ def test_same_faces_written_differently_are_accepted(tmp_path):
 def test_bad_inputs(tmp_path):
     with pytest.raises(InputFormatError, match="no such file"):
         converters.load(tmp_path / "missing.obj")
-    with pytest.raises(InputFormatError, match="no .obj files"):
+    with pytest.raises(InputFormatError, match="no file matches"):
         converters.load(str(tmp_path / "*.obj"))
     with pytest.raises(InputFormatError, match="cannot read this file type"):
         converters.load(write(tmp_path / "x.ply", "ply\n"))
