@@ -34,8 +34,8 @@ from scipy.sparse.csgraph import connected_components
 
 from .arrays import isin, unique
 from .errors import CorruptStreamError, InvalidSequenceError, LimitExceededError
-from .rangecoder import (D_ERROR, BitDecoder, BitEncoder, decode_bit, decode_direct, encode_bit,
-                         encode_direct, new_probs)
+from .rangecoder import (D_ERROR, BitDecoder, BitEncoder, bit_length, decode_bit, decode_direct,
+                         encode_bit, encode_direct, new_probs)
 
 FLAG_KEEP_FACE_ORDER = 0x01
 FLAG_PERMUTATION_DELTA = 0x02
@@ -459,6 +459,16 @@ def _join(t, s, free_a):
 
 
 @njit(cache=True)
+def _walk_and_join(t, start, offset, length, free_a):
+    """WALK from ``start`` then JOIN the slot reached: ``(status, A, B)``."""
+    a = _walk(t, start, offset, length)
+    if a < 0:
+        return a, -1, -1
+    err, b = _join(t, a, free_a)
+    return err, a, b
+
+
+@njit(cache=True)
 def _split(t, offset, free_a):
     """SPLIT: join the focus to the slot ``offset`` steps after it in the current list."""
     slots, _, stack, _, st = t
@@ -467,10 +477,7 @@ def _split(t, offset, free_a):
         return E_SPLIT_OFFSET
     f = st[T_HEAD]
     p = slots[S_PRV, f]
-    a = _walk(t, f, offset, n)
-    if a < 0:
-        return a
-    err, b = _join(t, a, free_a)
+    err, a, b = _walk_and_join(t, f, offset, n, free_a)
     if err:
         return err
     err, rest_head, rest_length = _close_list(t, (b, p), b, n - offset)
@@ -502,10 +509,7 @@ def _merge(t, depth, offset, free_a):
         return E_MERGE_OFFSET
     f = st[T_HEAD]
     p = slots[S_PRV, f]
-    a = _walk(t, other_head, offset, other_length)
-    if a < 0:
-        return a
-    err, b = _join(t, a, free_a)
+    err, a, b = _walk_and_join(t, other_head, offset, other_length, free_a)
     if err:
         return err
     st[T_LENGTH] += other_length + 1
@@ -520,18 +524,9 @@ def _new_probs() -> np.ndarray:
 
 
 @njit(cache=True)
-def _bit_length(x):
-    n = 0
-    while x > 0:
-        n += 1
-        x >>= 1
-    return n
-
-
-@njit(cache=True)
 def _put_eg(state, out, probs, table, value):
     """Exp-Golomb code of ``value >= 0``: adaptive unary prefix n, then n direct bits."""
-    n = _bit_length(value + 1) - 1
+    n = bit_length(value + 1) - 1
     for i in range(n):
         encode_bit(state, out, probs, table + min(i, EG_CONTEXTS - 1), 1)
     encode_bit(state, out, probs, table + min(n, EG_CONTEXTS - 1), 0)

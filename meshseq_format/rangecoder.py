@@ -54,6 +54,16 @@ def new_probs(n: int) -> np.ndarray:
     return np.full(n, PROB_INIT, dtype=np.uint16)
 
 
+@njit(cache=True, inline="always")
+def bit_length(x):
+    """Bit length of x >= 0 (0 for 0), for the binarisations built on this coder."""
+    n = 0
+    while x > 0:
+        n += 1
+        x >>= 1
+    return n
+
+
 def new_encoder_state() -> np.ndarray:
     state = np.zeros(5, dtype=np.uint64)
     state[E_RANGE] = MASK32

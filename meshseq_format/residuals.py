@@ -27,8 +27,8 @@ import numpy as np
 from numba import njit
 
 from .errors import CorruptStreamError, EncodingError
-from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, bit_cost, decode_bit,
-                         decode_direct, encode_bit, encode_direct)
+from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, bit_cost, bit_length,
+                         decode_bit, decode_direct, encode_bit, encode_direct)
 
 INTRA, INTER = 0, 1
 
@@ -63,16 +63,6 @@ class ResidualModel:
         other = ResidualModel.__new__(ResidualModel)
         other.probs = self.probs.copy()
         return other
-
-
-@njit(cache=True, inline="always")
-def _bitlen(x):
-    """Bit length of x >= 0 (0 for 0)."""
-    n = 0
-    while x > 0:
-        n += 1
-        x >>= 1
-    return n
 
 
 @njit(cache=True, inline="always")
@@ -156,7 +146,7 @@ def _encode_value(state, out, probs, x, c):
     negative = np.int64(x < 0)
     encode_bit(state, out, probs, sidx, negative)
     mag = abs(x)
-    n = _bitlen(mag)
+    n = bit_length(mag)
     base = PREFIX_BASE + (m * 3 + (1 - 2 * negative) * lean + 1) * 16
     for i in range(1, n + 1):
         encode_bit(state, out, probs, base + min(i - 1, 15), np.int64(i < n))
@@ -203,7 +193,7 @@ def _value_cost(probs, x, c, cost_of_zero):
     negative = np.int64(x < 0)
     bits += bit_cost(probs, sidx, negative, cost_of_zero)
     mag = abs(x)
-    n = _bitlen(mag)
+    n = bit_length(mag)
     base = PREFIX_BASE + (m * 3 + (1 - 2 * negative) * lean + 1) * 16
     for i in range(1, n + 1):
         bits += bit_cost(probs, base + min(i - 1, 15), np.int64(i < n), cost_of_zero)
