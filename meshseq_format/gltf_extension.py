@@ -80,24 +80,14 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
 
 def stream(data: bytes, source: str = "glTF") -> bytes:
     """The ``.msq`` stream an extension ``.glb`` carries (exactly one)."""
-    from converters import gltf
-
-    document, binary = gltf.parse_container(data, source)
     with _malformed(source):
-        views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
-        if len(views) != 1:
-            raise InputFormatError(f"{source}: {len(views)} {EXTENSION} streams; one sequence needs exactly one")
-        if binary is None:
-            raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb's binary chunk")
-        return _stream_bytes(document, binary, views.pop(), source)
+        return _stream_bytes(*_the_stream(data, source))
 
 
 def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
     """The mesh sequence of an extension ``.glb``'s one stream."""
-    try:
-        return codec.decode(stream(data, source))
-    except StreamError as exc:
-        raise type(exc)(f"{source}: the {EXTENSION} stream: {exc}") from exc
+    with _malformed(source):
+        return _decode_stream(*_the_stream(data, source))
 
 
 def uses_extension(data: bytes) -> bool:
@@ -195,6 +185,19 @@ def _extension_primitives(document: dict, source: str) -> list[tuple[str, dict, 
     if not users:
         raise InputFormatError(f"{source}: no primitive uses {EXTENSION}")
     return users
+
+
+def _the_stream(data: bytes, source: str) -> tuple[dict, bytes, int, str]:
+    """(document, binary, the stream's bufferView, source) of a glb with exactly one stream."""
+    from converters import gltf
+
+    document, binary = gltf.parse_container(data, source)
+    views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
+    if len(views) != 1:
+        raise InputFormatError(f"{source}: {len(views)} {EXTENSION} streams; one sequence needs exactly one")
+    if binary is None:
+        raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb's binary chunk")
+    return document, binary, views.pop(), source
 
 
 def _decode_stream(document: dict, binary: bytes, view: int, source: str) -> MeshSequence:

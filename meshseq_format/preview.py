@@ -137,7 +137,6 @@ class _Renderer:
 
     def __init__(self, positions: np.ndarray, faces: np.ndarray, options: PreviewOptions,
                  errors: np.ndarray | None, panels: int = 1):
-        check_available()
         import matplotlib
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.collections import PolyCollection
