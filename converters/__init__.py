@@ -15,6 +15,7 @@ import os
 from collections.abc import Callable
 
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
+from meshseq_format.limits import Limits
 from meshseq_format.model import MeshSequence
 
 from . import gltf, npz, obj, pointcache
@@ -44,7 +45,8 @@ POINT_CACHE_SUFFIXES = (".pc2", ".mdd")
 
 def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None,
          base: str | os.PathLike | MeshSequence | None = None, animation: str | int | None = None,
-         node: str | None = None, space: str | None = None) -> MeshSequence:
+         node: str | None = None, space: str | None = None, limits: Limits | None = None,
+         resource_root: str | os.PathLike | None = None) -> MeshSequence:
     """Read a mesh sequence from ``path``.
 
     fps: frame rate of the result; for formats that carry one it replaces the file's
@@ -55,8 +57,10 @@ def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progres
     base: for a point cache (required there, refused elsewhere), the mesh it was baked
         from: a ``MeshSequence`` or a file this function reads (OBJ, glTF, ...); its
         faces and sub-meshes are used, its vertex count must equal the cache's.
-    animation, node, space: glTF options (see ``converters.gltf.load``), for a glTF
-        input or a glTF base mesh; refused for other files.
+    animation, node, space, resource_root: glTF options (see ``converters.gltf.load``),
+        for a glTF input or a glTF base mesh; refused for other files.
+    limits: the resource policy every reader obeys (``meshseq_format.limits``; default
+        ``DEFAULT_LIMITS``).
     """
     source = os.fspath(path)
     if fps is not None and not (math.isfinite(fps) and fps > 0):
@@ -67,8 +71,8 @@ def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progres
         raise InputFormatError(f"{source}: no such file or directory")
     else:
         reader = _lookup(_READERS, source, "read")
-    gltf_options = {key: value for key, value in (("animation", animation), ("node", node), ("space", space))
-                    if value is not None}
+    gltf_options = {key: value for key, value in (("animation", animation), ("node", node), ("space", space),
+                                                  ("resource_root", resource_root)) if value is not None}
     if reader in _POINT_CACHE_READERS:
         if base is None:
             raise InvalidOptionsError(f"{source}: a point cache has no faces; give the mesh it was baked "
@@ -77,13 +81,13 @@ def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progres
             base_seq, label = base, base.name
         else:
             label = os.fspath(base)
-            base_seq = load(label, **gltf_options)
-        return reader(source, base=base_seq, base_label=label, fps=fps, progress=progress)
+            base_seq = load(label, limits=limits, **gltf_options)
+        return reader(source, base=base_seq, base_label=label, fps=fps, progress=progress, limits=limits)
     if base is not None:
         raise InvalidOptionsError(f"{source}: a base mesh applies to point caches (.pc2, .mdd) only")
     if gltf_options and reader is not gltf.load:
         raise InvalidOptionsError(f"{source}: glTF option(s) {', '.join(gltf_options)} apply to glTF input only")
-    return reader(source, fps=fps, progress=progress, **gltf_options)
+    return reader(source, fps=fps, progress=progress, limits=limits, **gltf_options)
 
 
 def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | None = None) -> None:

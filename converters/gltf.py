@@ -37,8 +37,10 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
-from meshseq_format.bytesio import write_atomically
-from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
+from meshseq_format.bytesio import read_file, write_atomically
+from meshseq_format.errors import (InputFormatError, InvalidOptionsError, InvalidSequenceError, LimitExceededError,
+                                   quoted)
+from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import MeshSequence, SubMesh
 
 Progress = Callable[[int, int], None]
@@ -58,14 +60,25 @@ _TYPE_SHAPES = {
     "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4),
 }
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
+#: Evaluation (sampled channels, node matrices, morph deltas, skinning, float64 positions)
+#: may build this multiple of ``Limits.max_sequence_bytes`` in per-frame arrays.
+EVALUATION_FACTOR = 4
 # Required extensions without which the geometry cannot be read correctly.
 _UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
                          "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
-         node: str | None = None, space: str = "world", progress: Progress | None = None) -> MeshSequence:
+         node: str | None = None, space: str = "world", progress: Progress | None = None,
+         limits: Limits | None = None, resource_root: str | os.PathLike | None = None) -> MeshSequence:
     """Read a glTF 2.0 file as a mesh sequence.
+
+    External buffers (relative ``uri``s) are read only from inside ``resource_root``
+    (default: the asset's own folder), after percent-decoding and resolving ``..`` and
+    symbolic links, only from regular files, and only their declared ``byteLength``.
+    ``resource_root`` opts a trusted tree in (e.g. a folder of shared buffers above the
+    asset's); absolute paths and URLs are always refused.  ``limits``: the resource
+    policy (``meshseq_format.limits``).
 
     fps: sampling rate (None means 30).
     animation: name or index of the animation to sample; default the first.
@@ -81,9 +94,10 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
         raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
     if space not in ("world", "local"):
         raise InvalidOptionsError(f"space must be 'world' or 'local', got {space!r}")
-    doc = _Document(source)
+    doc = _Document(source, limits or DEFAULT_LIMITS, resource_root)
     try:
-        return doc.sequence(float(fps), animation, node, space, progress)
+        with np.errstate(all="ignore"):   # non-finite results are refused by MeshSequence
+            return doc.sequence(float(fps), animation, node, space, progress)
     except InvalidSequenceError as err:
         raise InputFormatError(f"{source}: {err}") from err
     except (TypeError, ValueError, KeyError, AttributeError, IndexError) as err:
@@ -94,19 +108,13 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
 # --------------------------------------------------------------------------- container
 
 
-def _read_container(source: str) -> tuple[dict, bytes | None]:
-    try:
-        data = Path(source).read_bytes()
-    except FileNotFoundError as err:
-        raise InputFormatError(f"{source}: no such file") from err
-    except OSError as err:
-        raise InputFormatError(f"{source}: cannot read ({err})") from err
-    return parse_container(data, source)
+def _read_container(source: str, limits: Limits) -> tuple[dict, bytes | None]:
+    return parse_container(read_file(source, limits.max_input_bytes), source, limits)
 
 
-def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
+def parse_container(data: bytes, source: str, limits: Limits | None = None) -> tuple[dict, bytes | None]:
     """The JSON document and GLB binary chunk (None for ``.gltf`` text) of a glTF file's
-    bytes, checked; errors name ``source``."""
+    bytes, checked (the JSON no deeper than ``limits.max_json_depth``); errors name ``source``."""
     if not data:
         raise InputFormatError(f"{source}: empty file")
     binary = None
@@ -138,10 +146,15 @@ def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
             binary = chunks[1][1]
     else:
         text = data
+    max_depth = (limits or DEFAULT_LIMITS).max_json_depth
     try:
         parsed = json.loads(text.decode("utf-8").rstrip(" \x00"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:
         raise InputFormatError(f"{source}: not valid glTF JSON ({err})") from err
+    except RecursionError:
+        raise LimitExceededError(f"{source}: glTF JSON nested deeper than {max_depth} levels") from None
+    if _json_depth(parsed, max_depth) > max_depth:
+        raise LimitExceededError(f"{source}: glTF JSON nested deeper than {max_depth} levels")
     if not isinstance(parsed, dict):
         raise InputFormatError(f"{source}: glTF JSON must be an object, got {type(parsed).__name__}")
     asset = parsed.get("asset")
@@ -149,6 +162,23 @@ def parse_container(data: bytes, source: str) -> tuple[dict, bytes | None]:
     if not version.startswith("2."):
         raise InputFormatError(f"{source}: glTF asset version {version or '(missing)'}, only 2.x is supported")
     return parsed, binary
+
+
+def _json_depth(value, limit: int) -> int:
+    """Nesting depth of a parsed JSON value (a scalar is 0), counted without recursion
+    and no further than ``limit + 1``."""
+    deepest = 0
+    stack = [(value, 1)]
+    while stack:
+        item, depth = stack.pop()
+        children = item.values() if isinstance(item, dict) else item if isinstance(item, list) else None
+        if children is None:
+            continue
+        deepest = max(deepest, depth)
+        if depth > limit:
+            break
+        stack.extend((child, depth + 1) for child in children if isinstance(child, (dict, list)))
+    return deepest
 
 
 def _get(obj, key, default=None):
@@ -238,9 +268,14 @@ def sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolatio
 
 
 class _Document:
-    def __init__(self, source: str):
+    def __init__(self, source: str, limits: Limits, resource_root: str | os.PathLike | None = None):
         self.source = source
-        parsed, self.binary = _read_container(source)
+        self.limits = limits
+        self.folder = os.path.realpath(os.path.dirname(os.path.abspath(source)))
+        self.resource_root = os.path.realpath(resource_root) if resource_root is not None else self.folder
+        self._input_bytes = 0      # of external buffers and data URIs, read so far
+        self._reserved = 0         # bytes of per-frame arrays evaluation has built so far
+        parsed, self.binary = _read_container(source, limits)
         self.raw = parsed  # pygltflib's Node has no ``weights``; read those from the JSON
         try:
             with warnings.catch_warnings():
@@ -273,31 +308,66 @@ class _Document:
             return self._buffers[index]
         buf = self.item("buffers", index)
         uri = _get(buf, "uri")
+        length = _get(buf, "byteLength", 0)
+        if not isinstance(length, int) or isinstance(length, bool) or length < 0:
+            raise self.fail(f"buffers[{index}]: bad byteLength {length!r}")
         if uri is None:
             if self.binary is None:
                 raise self.fail(f"buffers[{index}] has no uri and the file has no GLB binary chunk")
             data = self.binary
-        elif uri.startswith("data:"):
-            header, sep, payload = uri.partition(",")
-            if not sep or not header.endswith(";base64"):
-                raise self.fail(f"buffers[{index}]: only base64 data URIs are supported")
-            try:
-                data = base64.b64decode(payload, validate=False)
-            except (binascii.Error, ValueError) as err:
-                raise self.fail(f"buffers[{index}]: bad base64 data URI ({err})") from err
+        elif not isinstance(uri, str):
+            raise self.fail(f"buffers[{index}]: uri must be a string")
         else:
-            target = Path(self.source).parent / urllib.parse.unquote(uri)
-            try:
-                data = target.read_bytes()
-            except OSError as err:
-                raise self.fail(f"buffers[{index}]: cannot read external buffer {uri!r} ({err})") from err
-        length = _get(buf, "byteLength", 0)
-        if not isinstance(length, int) or length < 0:
-            raise self.fail(f"buffers[{index}]: bad byteLength {length!r}")
+            self._input_bytes += length
+            self.limits.check_input(self._input_bytes, f"{self.source}: buffers[{index}]")
+            if uri.startswith("data:"):
+                data = self._data_uri(uri, length, index)
+            else:
+                data = read_file(self.resource(uri, f"buffers[{index}]"), length,
+                                 f"{self.source}: buffers[{index}]: external buffer {quoted(uri)}", prefix=True)
         if len(data) < length:
             raise self.fail(f"buffers[{index}] holds {len(data)} bytes, byteLength says {length} (truncated?)")
         self._buffers[index] = data
         return data
+
+    def _data_uri(self, uri: str, length: int, index: int) -> bytes:
+        """A base64 data URI's bytes; its text may be no longer than ``length`` needs."""
+        header, sep, payload = uri.partition(",")
+        if not sep or not header.endswith(";base64"):
+            raise self.fail(f"buffers[{index}]: only base64 data URIs are supported")
+        if len(payload) > 4 * (length // 3 + 1) + 4 + payload.count("\n") + payload.count("\r"):
+            raise self.fail(f"buffers[{index}]: data URI of {len(payload):,} characters, more than "
+                            f"byteLength {length:,} needs")
+        try:
+            return base64.b64decode(payload, validate=False)[:length]
+        except (binascii.Error, ValueError) as err:
+            raise self.fail(f"buffers[{index}]: bad base64 data URI ({err})") from err
+
+    def resource(self, uri: str, label: str) -> str:
+        """The path of an external resource ``uri``: relative to the asset's folder and,
+        resolved (percent-encoding, ``..``, symbolic links), inside ``resource_root``."""
+        if urllib.parse.urlsplit(uri).scheme or uri.startswith(("/", "\\")):
+            raise self.fail(f"{label}: uri {quoted(uri)} is not a relative reference; only files in the "
+                            f"asset's folder are read")
+        relative = urllib.parse.unquote(uri)
+        if "\x00" in relative or os.path.isabs(relative):
+            raise self.fail(f"{label}: uri {quoted(uri)} is not a relative file name")
+        target = os.path.realpath(os.path.join(self.folder, relative))
+        if os.path.commonpath([self.resource_root, target]) != self.resource_root:
+            where = "the asset's folder" if self.resource_root == self.folder else "the resource root"
+            raise self.fail(f"{label}: uri {quoted(uri)} resolves outside {where} {self.resource_root}; "
+                            f"refused (resource_root= trusts a wider tree)")
+        return target
+
+    def reserve(self, nbytes: int, what: str) -> None:
+        """Account for a per-frame array of ``nbytes`` before building it: evaluation may
+        build EVALUATION_FACTOR x ``limits.max_sequence_bytes`` in all."""
+        self._reserved += nbytes
+        budget = EVALUATION_FACTOR * self.limits.max_sequence_bytes
+        if self._reserved > budget:
+            raise LimitExceededError(
+                f"{self.source}: evaluating {what} would take more than {budget / (1 << 20):,.0f} MiB "
+                f"({EVALUATION_FACTOR} x Limits.max_sequence_bytes; raise it for trusted data)")
 
     def view(self, index: int) -> tuple[bytes, int, int, int | None]:
         """(buffer data, view start, view length, byteStride) with the view checked."""
@@ -362,7 +432,8 @@ class _Document:
         rows, cols = _TYPE_SHAPES[type_]
         normalized = bool(_get(acc, "normalized", False))
         view = _get(acc, "bufferView")
-        if view is None:
+        if view is None:   # all zeros (before sparse values): nothing bounds count but the limits
+            self.reserve(8 * count * rows * cols, label)
             raw = np.zeros((count, rows * cols), dtype=_COMPONENT_DTYPES[ctype])
         else:
             raw = self._raw(label, view, _get(acc, "byteOffset", 0), count, ctype, type_)
@@ -508,11 +579,18 @@ class _Document:
             start = min(k[0] for _, _, k, _, _ in channels)
             end = max(k[-1] for _, _, k, _, _ in channels)
             count = math.floor((end - start) * fps + 1e-9) + 1
+            if count > self.limits.max_frames:
+                raise LimitExceededError(
+                    f"{self.source}: {end - start:g} s of animation at {fps:g} fps is {count:,} frames, more than "
+                    f"the limit of {self.limits.max_frames:,}")
+            self.reserve(8 * count, "the frame times")
             times = start + np.arange(count, dtype=np.float64) / fps
         else:
             start, times = 0.0, np.zeros(1)
         n_frames = len(times)
 
+        self.reserve(sum(8 * n_frames * (4 if path == "rotation" else 3 if path != "weights" else values.shape[1])
+                         for _, path, _, values, _ in channels), "the sampled channels")
         # Per-node local TRS, animated where a channel targets it.
         trs: dict[int, dict[str, np.ndarray]] = {}
         node_weights: dict[int, np.ndarray] = {}
@@ -544,16 +622,21 @@ class _Document:
             m[:, 3, 3] = 1
             return m
 
-        def world(i: int, depth: int = 0) -> np.ndarray:
-            if i in world_cache:
-                return world_cache[i]
-            if depth > len(nodes):
-                raise self.fail("the node hierarchy has a cycle")
-            m = local(i)
-            if i in parents:
-                m = world(parents[i], depth + 1) @ m
-            world_cache[i] = m
-            return m
+        def world(i: int) -> np.ndarray:
+            """Node i's world matrix per frame: the chain up to its root, walked without recursion."""
+            chain = [i]
+            while chain[-1] not in world_cache and chain[-1] in parents:
+                chain.append(parents[chain[-1]])
+                if len(chain) > len(nodes):
+                    raise self.fail("the node hierarchy has a cycle")
+            m = world_cache.get(chain[-1])
+            for j in reversed(chain):
+                if j in world_cache:
+                    continue
+                self.reserve(128 * n_frames, f"the matrices of nodes[{j}]")
+                m = local(j) if m is None else m @ local(j)
+                world_cache[j] = m
+            return world_cache[i]
 
         parts, faces, submeshes = [], [], []
         v_total = f_total = 0
@@ -578,6 +661,8 @@ class _Document:
                     continue
                 base = self.floats(pos_index, 3, f"{label}.POSITION")
                 nv = len(base)
+                self.limits.check_sequence(n_frames, v_total + nv, self.source, f_total)
+                self.reserve(24 * n_frames * nv, f"{label}'s positions")
                 tri = self.triangles(prim, nv, mode, label)
                 pos = self.morph(prim, mesh, i, base, node_weights, n_frames, label)
                 if skin_index is not None:
@@ -632,6 +717,7 @@ class _Document:
         if not targets:
             return pos
         m = len(targets)
+        self.reserve(24 * m * len(base) + 8 * n_frames * m + 24 * n_frames * len(base), f"{label}'s morph targets")
         raw_node = (self.raw.get("nodes") or [])[node]
         weights = (raw_node.get("weights") if isinstance(raw_node, dict) else None) or _get(mesh, "weights") \
             or [0.0] * m
@@ -668,6 +754,7 @@ class _Document:
             if len(raw) < len(joints):
                 raise self.fail(f"skins[{skin_index}]: {len(raw)} inverse bind matrices for {len(joints)} joints")
             ibm = raw[:len(joints)].reshape(-1, 4, 4).transpose(0, 2, 1)
+        self.reserve(128 * pos.shape[0] * len(joints), f"skins[{skin_index}]'s joint matrices")
         joint_mats = np.stack([world(j) for j in joints], axis=1) @ ibm[None]  # (T, J, 4, 4)
         attrs = _get(prim, "attributes")
         sets_j, sets_w = [], []
@@ -686,6 +773,7 @@ class _Document:
             raise self.fail(f"{label}: skinned node but the primitive has no JOINTS_0/WEIGHTS_0")
         jidx = np.concatenate(sets_j, axis=1)
         wts = np.concatenate(sets_w, axis=1)
+        self.reserve(128 * nv * jidx.shape[1] + 24 * pos.shape[0] * nv, f"{label}'s skinning")
         out = np.empty(pos.shape)
         for t in range(pos.shape[0]):
             mats = np.einsum("vs,vsij->vij", wts, joint_mats[t][jidx])

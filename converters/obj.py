@@ -35,6 +35,7 @@ import contextlib
 import glob
 import lzma
 import os
+import posixpath
 import re
 import shutil
 import tarfile
@@ -46,7 +47,9 @@ from pathlib import Path
 
 import numpy as np
 
-from meshseq_format.errors import InputFormatError, InvalidSequenceError
+from meshseq_format.bytesio import open_regular_file, read_file
+from meshseq_format.errors import InputFormatError, InvalidSequenceError, quoted
+from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import MeshSequence
 
 DEFAULT_FPS = 30.0
@@ -63,41 +66,57 @@ _DIGITS = re.compile(r"(\d+)")
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None,
-         progress: Progress | None = None) -> MeshSequence:
+         progress: Progress | None = None, limits: Limits | None = None) -> MeshSequence:
     """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive).
 
     fps: frame rate of the result (OBJ carries no timing; default 30).
     progress: called as ``progress(done, total)`` after each frame; for archives
         ``total`` is an estimate (from how much of the archive has been read) until
         the final call, which is exact.
+    limits: the resource policy (``meshseq_format.limits``): the bytes read (for an
+        archive: every member's expanded size, checked from its header before it is
+        inflated), the members and the frames x vertices.
     """
     source = os.fspath(path)
-    frames: list[tuple[str, _Frame]] = []
+    limits = limits or DEFAULT_LIMITS
+    frames: dict[str, _Frame] = {}     # by member name: a later member of the same name replaces it
+    links: dict[str, str] = {}         # symbolic links, resolved when the archive has been read
     reference: _Frame | None = None
     reported = (0, 0)
-    for key, label, data, total in _frame_files(source):
-        frame = _scan(data, label)
-        if reference is None:
-            reference = frame
-            frame.faces = _faces(frame)
-        elif _same_face_text(frame, reference):
-            frame.faces = reference.faces
+    for key, label, data, total in _frame_files(source, limits):
+        frames.pop(key, None)
+        links.pop(key, None)
+        if isinstance(data, _Link):
+            if data.hard:
+                frames[key] = _linked_frame(frames, data.target, label)
+            else:
+                links[key] = data.target
         else:
-            frame.faces = _faces(frame)
-        if frame is not reference:
-            frame.release_text()
-        frames.append((key, frame))
-        reported = (len(frames), max(total, len(frames)))
+            frame = _scan(data, label)
+            if reference is None:
+                reference = frame
+                frame.faces = _faces(frame)
+            elif _same_face_text(frame, reference):
+                frame.faces = reference.faces
+            else:
+                frame.faces = _faces(frame)
+            if frame is not reference:
+                frame.release_text()
+            frames[key] = frame
+            limits.check_sequence(len(frames) + len(links), len(frame.vertices), source)
+        count = len(frames) + len(links)
+        reported = (count, max(total, count))
         if progress is not None:
             progress(*reported)
+    for key, target in links.items():
+        frames[key] = _linked_frame(frames, _follow(links, key, source), f"{source} (member {key})")
     if not frames:
         if is_glob(source) and not os.path.exists(source) and not glob.glob(source, recursive=True):
             raise InputFormatError(f"{source}: no file matches this pattern")
         raise InputFormatError(f"{source}: no .obj files found")
     if progress is not None and reported != (len(frames), len(frames)):
         progress(len(frames), len(frames))
-    frames.sort(key=lambda item: _natural_key(item[0]))
-    ordered = [frame for _, frame in frames]
+    ordered = [frames[key] for key in sorted(frames, key=_natural_key)]
     _check_consistent(ordered)
     try:
         return MeshSequence(np.stack([f.vertices for f in ordered]), ordered[0].faces,
@@ -146,47 +165,99 @@ def is_glob(path: str) -> bool:
 
 # ---------------------------------------------------------------- finding the frames
 
-def _frame_files(source: str) -> Iterator[tuple[str, str, bytes, int]]:
-    """(sort key, label for messages, file bytes, estimated frame count) per frame."""
+@dataclass(frozen=True)
+class _Link:
+    """An archive member that is a link to the member named ``target`` (a normalised name)."""
+
+    target: str
+    hard: bool
+
+
+def _linked_frame(frames: dict[str, _Frame], target: str, label: str) -> _Frame:
+    if target not in frames:
+        raise InputFormatError(f"{label}: links to {target!r}, which is not an .obj frame of the archive "
+                               f"(before it, for a hard link)")
+    return frames[target]
+
+
+def _follow(links: dict[str, str], key: str, source: str) -> str:
+    """The member a chain of symbolic links starting at ``key`` ends at."""
+    target, seen = links[key], {key}
+    while target in links:
+        if target in seen:
+            raise InputFormatError(f"{source} (member {key}): symbolic links form a loop")
+        seen.add(target)
+        target = links[target]
+    return target
+
+
+def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int]]:
+    """(sort key, label for messages, file bytes or link, estimated frame count) per frame."""
     if os.path.isdir(source):
+        # a frame name that is not a regular file (a FIFO, a device) is refused when read, not skipped
         files = [(entry.name, entry.path) for entry in os.scandir(source)
-                 if entry.is_file() and _is_frame_name(entry.name)]
+                 if not entry.is_dir() and _is_frame_name(entry.name)]
     elif os.path.isfile(source):
         if source.lower().endswith(ARCHIVE_SUFFIXES):
-            yield from _archive_members(source)
+            yield from _archive_members(source, limits)
             return
         files = [(os.path.basename(source), source)]
     elif is_glob(source):
         files = [(p, p) for p in glob.glob(source, recursive=True)
-                 if os.path.isfile(p) and _is_frame_name(os.path.basename(p))]
+                 if not os.path.isdir(p) and _is_frame_name(os.path.basename(p))]
     else:
         raise InputFormatError(f"{source}: no such file or directory")
+    limits.check_members(len(files), source)
+    remaining = limits.max_input_bytes
     for key, file in files:
-        try:
-            data = Path(file).read_bytes()
-        except OSError as err:
-            raise InputFormatError(f"{file}: cannot read ({err.strerror or err})") from err
+        data = read_file(file, remaining, file)
+        remaining -= len(data)
         yield key, file, data, len(files)
 
 
-def _archive_members(archive: str) -> Iterator[tuple[str, str, bytes, int]]:
+def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int]]:
     """Frames of a tar archive, read strictly in stream order (seeking back in a
-    compressed archive would decompress it again)."""
+    compressed archive would decompress it again).  Each member's header is checked
+    before its data is inflated: the archive's expanded size (skipped members included)
+    and its member count are bounded by ``limits``.  Links between members are kept as
+    ``_Link``; a link to a path outside the archive is refused."""
     count = 0
     try:
-        with open(archive, "rb") as raw:
+        with open_regular_file(archive) as raw:
             size = max(os.fstat(raw.fileno()).st_size, 1)
             with tarfile.open(fileobj=raw, mode="r|*") as tar:
-                for member in tar:
-                    if not (member.isfile() and _is_frame_name(os.path.basename(member.name))):
+                for index, member in enumerate(tar):
+                    label = f"{archive} (member {member.name})"
+                    limits.check_members(index + 1, archive)
+                    limits.check_input(member.offset_data + member.size, f"{archive}: expanded up to member "
+                                                                         f"{member.name}")
+                    name = posixpath.normpath(member.name)
+                    if not _is_frame_name(posixpath.basename(name)):
                         continue
-                    handle = tar.extractfile(member)
-                    data = handle.read() if handle is not None else b""
+                    if member.issym() or member.islnk():
+                        data: bytes | _Link = _Link(_link_target(member, name, label), member.islnk())
+                    elif member.isfile():
+                        handle = tar.extractfile(member)
+                        data = handle.read(member.size) if handle is not None else b""
+                    else:
+                        continue
                     count += 1
                     estimate = round(count * size / max(raw.tell(), 1))
-                    yield member.name, f"{archive} (member {member.name})", data, estimate
+                    yield name, label, data, estimate
     except (tarfile.TarError, lzma.LZMAError, zlib.error, EOFError, OSError) as err:
         raise InputFormatError(f"{archive}: cannot read the archive ({err})") from err
+
+
+def _link_target(member: tarfile.TarInfo, name: str, label: str) -> str:
+    """The normalised member name a link member points at, which must lie inside the archive
+    (a symbolic link is relative to its own directory, a hard link to the archive's root)."""
+    target = member.linkname
+    if not member.islnk():
+        target = posixpath.join(posixpath.dirname(name), target)
+    target = posixpath.normpath(target)
+    if posixpath.isabs(member.linkname) or target == ".." or target.startswith("../"):
+        raise InputFormatError(f"{label}: links to {member.linkname!r}, outside the archive; refused")
+    return target
 
 
 def _is_frame_name(name: str) -> bool:
@@ -296,8 +367,9 @@ def _vertices(text: bytes, line_numbers: np.ndarray, label: str) -> np.ndarray:
         values = None
     if values is None or values.size != counts.sum() or (counts < 3).any():
         row = _first_bad_vertex_line(text)
-        line = text.split(b"\n")[row].decode("utf-8", "replace").strip()[:80]
-        raise InputFormatError(f"{label}, line {line_numbers[row]}: cannot read three coordinates from 'v {line}'")
+        line = "v " + text.split(b"\n")[row].decode("utf-8", "replace").strip()
+        raise InputFormatError(f"{label}, line {line_numbers[row]}: cannot read three coordinates from "
+                               f"{quoted(line, 80)}")
     if (counts == 3).all():
         xyz = values.reshape(n, 3)
     else:

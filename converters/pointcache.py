@@ -37,8 +37,9 @@ from pathlib import Path
 
 import numpy as np
 
-from meshseq_format.bytesio import write_atomically
+from meshseq_format.bytesio import read_file, write_atomically
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
+from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import MeshSequence
 
 Progress = Callable[[int, int], None]
@@ -53,10 +54,11 @@ _MDD_HEADER = struct.Struct(">ii")
 # ---------------------------------------------------------------- PC2
 
 def load_pc2(path: str | os.PathLike, *, base: MeshSequence, base_label: str = "",
-             fps: float | None = None, progress: Progress | None = None) -> MeshSequence:
+             fps: float | None = None, progress: Progress | None = None,
+             limits: Limits | None = None) -> MeshSequence:
     """Read a PC2 cache onto ``base`` (its faces and sub-meshes); see the module docstring."""
     source = os.fspath(path)
-    data = _read(source)
+    data = read_file(source, (limits or DEFAULT_LIMITS).max_input_bytes)
     if len(data) < _PC2_HEADER.size:
         raise InputFormatError(f"{source}: truncated PC2 header ({len(data)} of {_PC2_HEADER.size} bytes)")
     signature, version, points, start, rate, samples = _PC2_HEADER.unpack_from(data)
@@ -84,10 +86,11 @@ def save_pc2(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress |
 # ---------------------------------------------------------------- MDD
 
 def load_mdd(path: str | os.PathLike, *, base: MeshSequence, base_label: str = "",
-             fps: float | None = None, progress: Progress | None = None) -> MeshSequence:
+             fps: float | None = None, progress: Progress | None = None,
+             limits: Limits | None = None) -> MeshSequence:
     """Read an MDD cache onto ``base`` (its faces and sub-meshes); see the module docstring."""
     source = os.fspath(path)
-    data = _read(source)
+    data = read_file(source, (limits or DEFAULT_LIMITS).max_input_bytes)
     if len(data) < _MDD_HEADER.size:
         raise InputFormatError(f"{source}: truncated MDD header ({len(data)} of {_MDD_HEADER.size} bytes)")
     frames, points = _MDD_HEADER.unpack_from(data)
@@ -130,15 +133,6 @@ def _mdd_timing(times: np.ndarray) -> tuple[float, np.ndarray | None]:
 
 
 # ---------------------------------------------------------------- shared
-
-def _read(source: str) -> bytes:
-    try:
-        return Path(source).read_bytes()
-    except FileNotFoundError as err:
-        raise InputFormatError(f"{source}: no such file") from err
-    except OSError as err:
-        raise InputFormatError(f"{source}: cannot read ({err.strerror or err})") from err
-
 
 def _points(data: bytes, offset: int, frames: int, points: int, dtype: str, source: str,
             unit: str) -> np.ndarray:

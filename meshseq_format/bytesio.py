@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import struct
 import uuid
+from typing import BinaryIO
 
-from .errors import CorruptStreamError
+from .errors import CorruptStreamError, InputFormatError, LimitExceededError
 
 MAX_VARINT_BYTES = 10
 
@@ -137,3 +139,41 @@ def write_atomically(path: str | os.PathLike, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(staging)
         raise
+
+
+def open_regular_file(path: str | os.PathLike, what: str | None = None) -> BinaryIO:
+    """``path`` opened for binary reading; a FIFO, a device or a directory is refused
+    (``InputFormatError``, starting with ``what``, default the path) without blocking on it."""
+    label = os.fspath(path) if what is None else what
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as err:
+        raise InputFormatError(f"{label}: cannot read ({err.strerror or err})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        kind = "a directory" if stat.S_ISDIR(mode) else "not a regular file (a FIFO, device or socket)"
+        raise InputFormatError(f"{label}: {kind}; refused")
+    os.set_blocking(fd, True)
+    return os.fdopen(fd, "rb")
+
+
+def read_file(path: str | os.PathLike, max_bytes: int, what: str | None = None, *, prefix: bool = False) -> bytes:
+    """The bytes of the regular file ``path`` (``open_regular_file``), never more than
+    ``max_bytes``: a longer file raises ``LimitExceededError`` unless ``prefix``, which
+    reads just its first ``max_bytes`` bytes."""
+    label = os.fspath(path) if what is None else what
+    with open_regular_file(path, what) as f:
+        size = os.fstat(f.fileno()).st_size
+        if size > max_bytes and not prefix:
+            raise LimitExceededError(f"{label}: {size:,} bytes, more than the limit of {max_bytes:,} "
+                                     f"(raise Limits.max_input_bytes for trusted data)")
+        try:
+            # reads what fstat announced (read(n) allocates n up front), plus one byte to
+            # tell a file that grew meanwhile
+            data = f.read(min(size, max_bytes) + (0 if prefix and size >= max_bytes else 1))
+        except OSError as err:
+            raise InputFormatError(f"{label}: cannot read ({err.strerror or err})") from None
+    if len(data) > max_bytes:
+        raise LimitExceededError(f"{label}: more than the limit of {max_bytes:,} bytes (it grew while read)")
+    return data

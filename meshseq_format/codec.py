@@ -22,7 +22,8 @@ import numpy as np
 from . import container
 from .bytesio import ByteReader, ByteWriter, write_atomically
 from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
-from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
+from .errors import CorruptStreamError, InvalidOptionsError, LimitExceededError, UnsupportedVersionError
+from .limits import DEFAULT_LIMITS, VERTEX_FRAME_BYTES, Limits
 from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
                     MotionStatistics, first_stage, inter_reconstruct, mode_residuals, threshold_mode)
 from .intra import intra_reconstruct, intra_residuals
@@ -42,6 +43,10 @@ MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
+#: The decoder's working memory, bounded above (measured: samba, 9,971 vertices and
+#: 19,938 faces, peaks at 1,116 bytes per vertex), plus two copies of the stream.
+WORKING_BYTES_PER_VERTEX = 640
+WORKING_BYTES_PER_FACE = 256
 
 
 @dataclass(frozen=True)
@@ -365,9 +370,16 @@ class _Source:
 
 
 class StreamDecoder:
-    """Parses a stream's header chunks; decodes frames on demand, from any segment."""
+    """Parses a stream's header chunks; decodes frames on demand, from any segment.
 
-    def __init__(self, source) -> None:
+    limits: the resource policy (``meshseq_format.limits``): the working memory (linear
+    in the vertices and faces) and, for ``sequence()``, the frames it returns, may take
+    ``limits.decode_budget(stream size)`` bytes; beyond, ``LimitExceededError`` is raised
+    before anything is allocated for them.
+    """
+
+    def __init__(self, source, limits: Limits | None = None) -> None:
+        self.limits = limits or DEFAULT_LIMITS
         self._source = _Source(source)
         entries = self._source.entries
         by_type: dict[bytes, list] = {}
@@ -413,10 +425,27 @@ class StreamDecoder:
     def close(self) -> None:
         self._source.close()
 
+    def memory_needed(self, frames: int = 0) -> int:
+        """Bytes the decoder allocates at most: its working memory and ``frames`` decoded frames."""
+        h = self.header
+        return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces
+                + 2 * self._source.size + VERTEX_FRAME_BYTES * frames * h.n_vertices)
+
+    def _check_memory(self, frames: int, advice: str) -> None:
+        need, budget = self.memory_needed(frames), self.limits.decode_budget(self._source.size)
+        if need > budget:
+            h = self.header
+            raise LimitExceededError(
+                f"decoding {frames or 'any'} frame(s) of {h.n_vertices:,} vertices and {h.n_faces:,} faces takes "
+                f"about {need / (1 << 20):,.0f} MiB, more than this {self._source.size:,}-byte stream may ask "
+                f"({budget / (1 << 20):,.0f} MiB: the larger of Limits.max_sequence_bytes and "
+                f"{self.limits.decode_expansion} x its size){advice}")
+
     @cached_property
     def connectivity(self) -> Connectivity:
         """Decoded faces and coding order (decoded on first use)."""
         h = self.header
+        self._check_memory(0, "")
         return decode_connectivity(self._conn_payload, h.n_vertices, h.n_faces)
 
     @cached_property
@@ -468,7 +497,8 @@ class StreamDecoder:
         n_frames = self.header.n_frames
         stop = n_frames if stop is None else stop
         if not 0 <= start <= stop <= n_frames:
-            raise ValueError(f"frame range {start}..{stop} outside 0..{n_frames}")
+            raise InvalidOptionsError(f"frame range {start}..{stop} outside 0..{n_frames} (the stream has "
+                                      f"{n_frames} frames)")
         topo = self.topology
         first = int(np.searchsorted(self.segment_starts, start, side="right")) - 1
         for index in range(max(first, 0), len(self.segment_starts)):
@@ -505,6 +535,8 @@ class StreamDecoder:
         """All frames.  The output array is allocated only after the connectivity and every
         segment's header have been read, so frames the stream only claims cost no memory."""
         h = self.header
+        self._check_memory(h.n_frames, "; iter_frames() decodes one frame at a time, its memory bounded "
+                                       "by one key interval's state, or raise the limits")
         faces = self.connectivity.faces
         for index in range(len(self.segment_starts)):
             self._open_segment(index)
@@ -515,15 +547,19 @@ class StreamDecoder:
                             submeshes=self.submeshes)
 
 
-def decode(data: bytes) -> MeshSequence:
-    """Decompress a whole meshseq stream."""
-    decoder = StreamDecoder(data)
+def decode(data: bytes, limits: Limits | None = None) -> MeshSequence:
+    """Decompress a whole meshseq stream.  It may allocate ``limits.decode_budget(len(data))``
+    bytes (default: the larger of 1 GiB and 256 x its size); a stream that needs more
+    raises ``LimitExceededError`` before the frames are allocated (``iter_frames`` decodes
+    one frame at a time)."""
+    decoder = StreamDecoder(data, limits)
     return decoder.sequence()
 
 
-def iter_frames(source, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
+def iter_frames(source, start: int = 0, stop: int | None = None,
+                limits: Limits | None = None) -> Iterator[np.ndarray]:
     """Frames of a stream (bytes, a path or a binary file), decoded one at a time."""
-    decoder = StreamDecoder(source)
+    decoder = StreamDecoder(source, limits)
     try:
         yield from decoder.iter_frames(start, stop)
     finally:
@@ -556,9 +592,9 @@ def inspect(data: bytes) -> dict:
     }
 
 
-def read(path: str | os.PathLike) -> MeshSequence:
-    """Decode a ``.msq`` file."""
-    return decode(Path(path).read_bytes())
+def read(path: str | os.PathLike, limits: Limits | None = None) -> MeshSequence:
+    """Decode a ``.msq`` file (``limits`` as for ``decode``)."""
+    return decode(Path(path).read_bytes(), limits)
 
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,

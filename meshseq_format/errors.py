@@ -5,6 +5,12 @@ command line) catch that one class.  The subclasses say what kind of problem it 
 """
 
 
+def quoted(text: str, limit: int = 120) -> str:
+    """``text`` from an input file, for a message: quoted with control characters escaped
+    (as Python's ``repr``), cut after ``limit`` characters."""
+    return repr(text[:limit]) + ("..." if len(text) > limit else "")
+
+
 class MeshseqError(Exception):
     """Base class of every error meshseq raises on purpose."""
 

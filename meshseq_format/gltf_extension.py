@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from . import codec
-from .errors import InputFormatError, StreamError
+from .errors import InputFormatError, LimitExceededError, StreamError
 from .model import MeshSequence, SubMesh
 from .options import EncodeOptions
 
@@ -96,7 +96,7 @@ def uses_extension(data: bytes) -> bool:
 
     try:
         document, _ = gltf.parse_container(data, "glTF")
-    except InputFormatError:
+    except (InputFormatError, LimitExceededError):
         return False
     used = document.get("extensionsUsed")
     return isinstance(used, list) and EXTENSION in used
