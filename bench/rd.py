@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-import converters
+import meshseq_converters
 import meshseq_format as msq
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import MeshseqError
@@ -188,7 +188,7 @@ def default_sequences() -> list[Path]:
 def load(path: Path, fps: float, frames: int | None) -> MeshSequence | None:
     """The sequence at ``path`` (first ``frames`` frames), or None if it does not move.
     Explicit frame times are dropped: no baseline stores them."""
-    seq = converters.load(str(path), fps=fps if path.suffix in (".glb", ".gltf") else None)
+    seq = meshseq_converters.load(str(path), fps=fps if path.suffix in (".glb", ".gltf") else None)
     name = seq.name or path.name.split(".")[0]
     seq = MeshSequence(seq.positions[:frames] if frames else seq.positions, seq.faces, fps=seq.fps,
                        name=name, submeshes=seq.submeshes)
@@ -279,7 +279,7 @@ def run_sequence(seq: MeshSequence, source: str, chosen: list[Method], args: arg
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sequence", nargs="+", metavar="PATH",
-                        help="inputs converters.load reads, relative to the project root or absolute "
+                        help="inputs meshseq_converters.load reads, relative to the project root or absolute "
                              "(default: samba and the moving glTF samples of ../shared/data/gltf)")
     parser.add_argument("--bits", type=int, nargs="+", default=list(range(6, 15)), metavar="N",
                         help="quantisation bits (default: 6 to 14)")

@@ -1,6 +1,6 @@
 """How encode and decode time and memory grow with the vertex count and the frame count.
 
-Synthetic input: ``meshseq_format.demo.demo_sequence`` (the curling tentacle) at
+Synthetic input: ``meshseq.demo.demo_sequence`` (the curling tentacle) at
 resolutions giving about 1k to 1M vertices, and at one resolution with a growing
 number of frames.  Each measurement runs in a fresh child process so that its peak
 resident set size (``ru_maxrss``) belongs to that measurement alone:
@@ -52,7 +52,7 @@ def _peak_rss_bytes() -> int:
 def _child(job: str, resolution: int, frames: int, path: str) -> dict:
     """One measurement, run inside a fresh process."""
     import meshseq_format as msq
-    from meshseq_format.demo import demo_sequence
+    from meshseq.demo import demo_sequence
 
     msq.decode(msq.encode(demo_sequence(frames=3, resolution=4)))  # load the cached kernels before timing
     if job == "baseline":
@@ -165,7 +165,7 @@ def markdown(by_vertices: list[dict], by_frames: list[dict], summary: dict) -> s
     budget_gib = summary["budget_bytes"] / GIB
     return (
         "# Scaling of encode and decode\n\n"
-        "Written by `bench/scaling.py` (synthetic tentacle of `meshseq_format.demo`, 12 bits, default options; "
+        "Written by `bench/scaling.py` (synthetic tentacle of `meshseq.demo`, 12 bits, default options; "
         "each measurement in a fresh process; peak RSS includes the interpreter, numpy and numba, "
         f"{summary['baseline_rss'] / 2**20:.0f} MiB for a trivial run).\n\n"
         f"## Growing the vertex count\n\n{head}{rows(by_vertices)}\n"

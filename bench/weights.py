@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-import converters
+import meshseq_converters
 from meshseq_format.connectivity import encode_connectivity
 from meshseq_format.errors import MeshseqError
 from meshseq_format.inter import MotionStatistics, first_stage
@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.sequence:
         path = Path(name) if Path(name).is_absolute() else PROJECT_ROOT / name
         try:
-            seq = converters.load(str(path))
+            seq = meshseq_converters.load(str(path))
         except MeshseqError as err:
             print(f"weights: error: {err}", file=sys.stderr)
             return 1

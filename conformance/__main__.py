@@ -1,4 +1,4 @@
-"""``python -m conformance``: run the conformance suite (see ``conformance/runner.py``)."""
+"""``python -m meshseq_conformance``: run the conformance suite (see ``conformance/runner.py``)."""
 
 import sys
 

@@ -1,8 +1,8 @@
-"""The reference decoder as an external command: ``python -m conformance.external_reference IN OUT``.
+"""The reference decoder as an external command: ``python -m meshseq_conformance.external_reference IN OUT``.
 
 Writes the canonical layout (``conformance/canonical.py``) of IN's decoding to OUT and
 exits 0, or prints one line ``reference: error: KIND: message`` and exits 1.  An example
-of what ``python -m conformance --decoder "COMMAND {in} {out}"`` runs.
+of what ``python -m meshseq_conformance --decoder "COMMAND {in} {out}"`` runs.
 """
 
 import sys
@@ -14,7 +14,7 @@ from .reference import ReferenceDecodeError, decode
 
 def main(argv: list[str]) -> int:
     if len(argv) != 2:
-        print("usage: python -m conformance.external_reference IN.msq OUT", file=sys.stderr)
+        print("usage: python -m meshseq_conformance.external_reference IN.msq OUT", file=sys.stderr)
         return 2
     source, target = (Path(a) for a in argv)
     try:

@@ -1,4 +1,4 @@
-"""Mutation fuzzing of the built-in decoder: ``python -m conformance.fuzz --count 100000 --seed 1``.
+"""Mutation fuzzing of the built-in decoder: ``python -m meshseq_conformance.fuzz --count 100000 --seed 1``.
 
 Mutates the positive conformance streams (``conformance.mutate``: most mutations rebuild
 the container with fresh CRCs, so they reach the chunk parsers and the range decoders)
@@ -133,7 +133,7 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
 # ---------------------------------------------------------------- the parent
 
 def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
-    cmd = [sys.executable, "-m", "conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
+    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
@@ -221,7 +221,7 @@ def fuzz(args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m conformance.fuzz", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.fuzz", description=__doc__.split("\n\n")[0])
     parser.add_argument("--count", type=int, default=10000, help="number of mutated inputs (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=1, help="run seed (default: %(default)s)")
     parser.add_argument("--start", type=int, default=0, help="index of the first input (default: 0)")

@@ -1,4 +1,4 @@
-"""The conformance runner: ``python -m conformance`` (also ``meshseq conformance``).
+"""The conformance runner: ``python -m meshseq_conformance`` (also ``meshseq conformance``).
 
 Decodes every case of ``manifest.json`` with one decoder (the built-in one by default,
 the reference decoder with ``--reference``, or an external command with ``--decoder``)
@@ -66,7 +66,7 @@ def check_case(case: dict, decode, kinds_known: bool) -> dict:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The runner's options (shared by ``python -m conformance`` and ``meshseq conformance``)."""
+    """The runner's options (shared by ``python -m meshseq_conformance`` and ``meshseq conformance``)."""
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--decoder", metavar="COMMAND",
                        help='external decoder, e.g. "mydec {in} {out}": exit 0 writing the canonical layout '
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m conformance", description=__doc__.split("\n\n")[1])
+    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance", description=__doc__.split("\n\n")[1])
     add_arguments(parser)
     args = parser.parse_args(argv)
     try:

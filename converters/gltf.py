@@ -33,15 +33,16 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 import pygltflib
 
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
-from meshseq_format.model import MeshSequence, SubMesh
+from meshseq_format.model import MeshSequence, Progress, SubMesh
 
-Progress = Callable[[int, int], None]
+from .registry import FormatSpec, register
 
 _GLB_MAGIC = b"glTF"
 _CHUNK_JSON = 0x4E4F534A
@@ -60,7 +61,7 @@ _TYPE_SHAPES = {
 _TRIANGLES, _TRIANGLE_STRIP, _TRIANGLE_FAN = 4, 5, 6
 # Required extensions without which the geometry cannot be read correctly.
 _UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression",
-                         "MSQ_mesh_sequence_compression")  # the last: meshseq_format.gltf_extension decodes it
+                         "MSQ_mesh_sequence_compression")  # the last: gltf_extension decodes it
 
 
 def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
@@ -969,3 +970,11 @@ class _Binary:
 
     def getvalue(self) -> bytes:
         return b"".join(self._chunks)
+
+
+def _sniff(file: BinaryIO) -> bool:
+    return file.read(4) == _GLB_MAGIC
+
+
+register(FormatSpec("gltf", (".glb", ".gltf"), load=load, save=save, sniff=_sniff,
+                    load_options=("animation", "node", "space"), save_options=("options",)))

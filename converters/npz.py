@@ -13,19 +13,21 @@ import os
 import uuid
 import zipfile
 import zlib
-from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
-from meshseq_format.model import MeshSequence
+from meshseq_format.model import MeshSequence, Progress
+
+from .registry import FormatSpec, register
 
 REQUIRED_KEYS = ("positions", "faces")
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None,
-         progress: Callable[[int, int], None] | None = None) -> MeshSequence:
+         progress: Progress | None = None) -> MeshSequence:
     """Read an ``.npz`` sequence.  ``fps``, when given, replaces the file's own frame
     rate; without either the rate is the model's default (30).  The name defaults to
     the file's stem."""
@@ -59,7 +61,7 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
 
 
 def save(seq: MeshSequence, path: str | os.PathLike, *,
-         progress: Callable[[int, int], None] | None = None) -> None:
+         progress: Progress | None = None) -> None:
     """Write ``seq`` to ``path`` (replacing it atomically if it exists)."""
     target = os.fspath(path)
     arrays = {"positions": seq.positions, "faces": seq.faces, "fps": np.float64(seq.fps),
@@ -92,3 +94,15 @@ def _name(data: np.lib.npyio.NpzFile, source: str) -> str:
         raise InputFormatError(f"{source}: 'name' must be one string, got {value.dtype} of shape {value.shape}")
     item = value.reshape(()).item()
     return item.decode("utf-8", "replace") if isinstance(item, bytes) else item
+
+
+def _sniff(file: BinaryIO) -> bool:
+    """A zip archive whose first member is a ``.npy`` array (as ``numpy.savez`` writes)."""
+    header = file.read(30)
+    if len(header) < 30 or header[:4] != b"PK\x03\x04":
+        return False
+    name_length = int.from_bytes(header[26:28], "little")
+    return file.read(name_length).endswith(b".npy")
+
+
+register(FormatSpec("npz", (".npz",), load=load, save=save, sniff=_sniff))

@@ -47,13 +47,14 @@ from pathlib import Path
 import numpy as np
 
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
-from meshseq_format.model import MeshSequence
+from meshseq_format.model import MeshSequence, Progress
+
+from .registry import FormatSpec, register
 
 DEFAULT_FPS = 30.0
 ARCHIVE_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
 DEFAULT_PATTERN = "frame_####.obj"
 
-Progress = Callable[[int, int], None]
 
 _NEWLINE, _SPACE, _TAB, _MINUS = 10, 32, 9, ord("-")
 _SLASH_PART = re.compile(rb"/\S*")
@@ -422,3 +423,12 @@ def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
         raise InputFormatError(f"{target}: {os.path.join(directory, existing[0])} already exists "
                                f"({len(existing)} file(s) in the way); OBJ output never overwrites")
     return directory, names
+
+
+def _is_source(path: str) -> bool:
+    return os.path.isdir(path) or (not os.path.exists(path) and is_glob(path))
+
+
+register(FormatSpec("obj", (".obj",), load=load, save=save, claims_source=_is_source,
+                    claims_target=is_directory_target))
+register(FormatSpec("obj-archive", ARCHIVE_SUFFIXES, load=load))

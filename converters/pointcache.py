@@ -2,7 +2,7 @@
 
 A point cache stores only the moving points, one float32 ``x y z`` per point per
 frame, in the vertex order of the mesh it was baked from; the faces come from that
-*base mesh* (``MeshSequence`` or any file ``converters.load`` reads: OBJ, glTF, ...),
+*base mesh* (``MeshSequence`` or any file ``meshseq_converters.load`` reads: OBJ, glTF, ...),
 whose vertex count must equal the cache's point count.  The base's own positions are
 not used; its faces and sub-meshes are.
 
@@ -34,16 +34,19 @@ import os
 import struct
 from collections.abc import Callable
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
 from meshseq_format.bytesio import write_atomically
-from meshseq_format.errors import InputFormatError, InvalidSequenceError
-from meshseq_format.model import MeshSequence
+from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
+from meshseq_format.model import MeshSequence, Progress
 
-Progress = Callable[[int, int], None]
+from . import registry
+from .registry import FormatSpec, register
 
 DEFAULT_FPS = 30.0
+SUFFIXES = (".pc2", ".mdd")
 PC2_SIGNATURE = b"POINTCACHE2\0"
 PC2_VERSION = 1
 _PC2_HEADER = struct.Struct("<12siiffi")
@@ -175,3 +178,37 @@ def _write(path: str | os.PathLike, header: bytes, seq: MeshSequence, dtype: str
     write_atomically(path, header + seq.positions.astype(dtype).tobytes())
     if progress is not None:
         progress(seq.n_frames, seq.n_frames)
+
+
+# ---------------------------------------------------------------- registry
+
+_BASE_OPTIONS = ("animation", "node", "space")
+
+
+def _on_base_file(reader: Callable[..., MeshSequence]) -> Callable[..., MeshSequence]:
+    """``reader`` for the registry: ``base`` is a ``MeshSequence`` or a file that
+    ``meshseq_converters.load`` reads, with the glTF options (for a glTF base)."""
+
+    def load(path: str, *, base: str | os.PathLike | MeshSequence | None = None, fps: float | None = None,
+             progress: Progress | None = None, **base_options) -> MeshSequence:
+        if base is None:
+            raise InvalidOptionsError(f"{path}: a point cache has no faces; give the mesh it was baked "
+                                      f"from as its base (an OBJ or glTF file)")
+        if isinstance(base, MeshSequence):
+            base_seq, label = base, base.name
+        else:
+            label = os.fspath(base)
+            base_seq = registry.load(label, **base_options)
+        return reader(path, base=base_seq, base_label=label, fps=fps, progress=progress)
+
+    return load
+
+
+def _is_pc2(file: BinaryIO) -> bool:
+    return file.read(len(PC2_SIGNATURE)) == PC2_SIGNATURE
+
+
+register(FormatSpec("pc2", (".pc2",), load=_on_base_file(load_pc2), save=save_pc2, sniff=_is_pc2,
+                    load_options=("base", *_BASE_OPTIONS)))
+register(FormatSpec("mdd", (".mdd",), load=_on_base_file(load_mdd), save=save_mdd,
+                    load_options=("base", *_BASE_OPTIONS)))

@@ -6,6 +6,7 @@ validated once, on construction; afterwards every stage may rely on its invarian
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -15,6 +16,9 @@ from .errors import InvalidSequenceError
 MAX_VERTICES = 1 << 26
 MAX_FACES = 1 << 27
 MAX_FRAMES = 1 << 24
+
+Progress = Callable[[int, int], None]
+"""The progress protocol: ``progress(done, total)`` after each unit of work (frames)."""
 
 
 @dataclass(frozen=True)

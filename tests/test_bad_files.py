@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-import converters
-from meshseq_format.cli import main
+import meshseq_converters
+from meshseq.cli import main
 from meshseq_format.errors import InputFormatError
 from meshseq_format.model import MeshSequence
 
@@ -77,7 +77,7 @@ def test_bad_glb(tmp_path, rigged, capsys, name, make, words):
     bad = tmp_path / name
     bad.write_bytes(make(rigged))
     with pytest.raises(InputFormatError) as caught:
-        converters.load(bad)
+        meshseq_converters.load(bad)
     message = str(caught.value)
     assert message.startswith(f"{bad}: ") and words in message
     assert main(["convert", str(bad), str(tmp_path / "out.npz")]) == 1
@@ -91,7 +91,7 @@ def test_gltf_json_syntax_error(tmp_path, shared, capsys):
     bad = tmp_path / "syntax.gltf"
     bad.write_text(text.replace("}", "},", 1))
     with pytest.raises(InputFormatError, match=r"syntax\.gltf: not valid glTF JSON \(.*line \d+ column \d+"):
-        converters.load(bad)
+        meshseq_converters.load(bad)
     assert main(["encode", str(bad), "-o", str(tmp_path / "x.msq")]) == 1
     out, err = capsys.readouterr()
     assert err.startswith(f"meshseq: error: {bad}: not valid glTF JSON") and err.count("\n") == 1
@@ -109,7 +109,7 @@ def test_mismatched_obj_frames(tmp_path, capsys):
     assert f"{tmp_path / 'f' / 'frame_2.obj'}: frame 1 has different faces from frame 0" in err
     (tmp_path / "f" / "frame_2.obj").unlink()
     with pytest.raises(InputFormatError, match=r"frame_10\.obj: frame 1 has 4 vertices, frame 0 \(.*frame_1\.obj\) has 3"):
-        converters.load(tmp_path / "f")
+        meshseq_converters.load(tmp_path / "f")
 
 
 @pytest.mark.parametrize("name, make, words", [
@@ -120,7 +120,7 @@ def test_mismatched_obj_frames(tmp_path, capsys):
 ])
 def test_bad_point_cache(tmp_path, capsys, name, make, words):
     base = tmp_path / "base.obj"
-    converters.save(MeshSequence(FRAMES[:1], [[0, 1, 2], [0, 2, 3]]), base)
+    meshseq_converters.save(MeshSequence(FRAMES[:1], [[0, 1, 2], [0, 2, 3]]), base)
     bad = tmp_path / name
     bad.write_bytes(make(pc2_bytes(FRAMES)))
     assert main(["convert", str(bad), str(tmp_path / "out.npz"), "--base", str(base)]) == 1

@@ -13,7 +13,7 @@ import pytest
 from bench import rd
 from bench.baselines import deltas, draco, elp, gltfpack, meshopt, pca
 from meshseq_format.connectivity import canonical_faces
-from meshseq_format.demo import demo_sequence
+from meshseq.demo import demo_sequence
 from meshseq_format.model import MeshSequence
 from meshseq_format.quantize import Grid
 from tests.conftest import node_package

@@ -1,4 +1,4 @@
-"""The ``meshseq`` command line, in process (``main``) and as ``python -m meshseq_format``."""
+"""The ``meshseq`` command line, in process (``main``) and as ``python -m meshseq``."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import converters
-from meshseq_format.cli import main
-from meshseq_format.demo import demo_sequence
+import meshseq_converters
+from meshseq.cli import main
+from meshseq.demo import demo_sequence
 from meshseq_format.model import MeshSequence
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -82,7 +82,7 @@ def read_obj_dir(folder: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def run_module(*args: str, cwd: Path) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    return subprocess.run([sys.executable, "-m", "meshseq_format", *args], cwd=cwd, env=env,
+    return subprocess.run([sys.executable, "-m", "meshseq", *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=300)
 
 
@@ -102,7 +102,7 @@ def run_json(capsys, argv: list[str]) -> dict:
 def npz_input(tmp_path: Path) -> tuple[MeshSequence, Path]:
     seq = small_sequence()
     path = tmp_path / "grid.npz"
-    converters.save(seq, str(path))
+    meshseq_converters.save(seq, str(path))
     return seq, path
 
 
@@ -191,7 +191,7 @@ def test_npz_encode_info_decode(tmp_path: Path, npz_input, msq_file: Path, capsy
 
     out = tmp_path / "decoded.npz"
     assert main(["decode", str(msq_file), "-o", str(out)]) == 0
-    decoded = converters.load(str(out))
+    decoded = meshseq_converters.load(str(out))
     assert decoded.positions.shape == seq.positions.shape
     assert np.abs(decoded.positions.astype(np.float64) - seq.positions).max() <= tolerance(seq, info["step"])
     assert np.array_equal(canonical_faces(decoded.faces), canonical_faces(seq.faces))

@@ -45,8 +45,8 @@ def canonical_faces(faces: np.ndarray) -> list[tuple[int, int, int]]:
 
 @lru_cache(maxsize=1)
 def samba() -> ms.MeshSequence:
-    import converters
-    return converters.load(shared_path("seq/samba/samba.obj.tar.xz"))
+    import meshseq_converters
+    return meshseq_converters.load(shared_path("seq/samba/samba.obj.tar.xz"))
 
 
 def test_round_trip_keeps_vertices_faces_and_grid():

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 
 import meshseq_format as ms
-from conformance import make_cases, runner
-from conformance.canonical import Decoded, LayoutError
-from meshseq_format.cli import main as cli_main
+from meshseq_conformance import make_cases, runner
+from meshseq_conformance.canonical import Decoded, LayoutError
+from meshseq.cli import main as cli_main
 
-EXTERNAL = f"{sys.executable} -m conformance.external_reference {{in}} {{out}}"
+EXTERNAL = f"{sys.executable} -m meshseq_conformance.external_reference {{in}} {{out}}"
 #: The external-command run starts one Python per case (~0.3 s each), so it takes a
 #: sample of both kinds; the in-process reference run below covers every case.
 EXTERNAL_SAMPLE = ["golden-grid6x6-bits10-key3-1.0", "modes-mixed", "large-motion", "fallback-keep-order",
@@ -75,8 +75,8 @@ def test_runner_fails_a_wrong_external_decoder(tmp_path, capsys):
     """One grid coordinate off by one (and positions and faces right): the case fails."""
     wrong = _script(tmp_path, """
         import sys
-        from conformance.canonical import from_reference
-        from conformance.reference import ReferenceDecodeError, decode
+        from meshseq_conformance.canonical import from_reference
+        from meshseq_conformance.reference import ReferenceDecodeError, decode
         try:
             d = from_reference(decode(open(sys.argv[1], "rb").read()))
         except ReferenceDecodeError:

@@ -13,9 +13,9 @@ import numpy as np
 import pygltflib
 import pytest
 
-import converters
+import meshseq_converters
 import meshseq_format as ms
-from converters import gltf
+from meshseq_converters import gltf
 from meshseq_format.errors import InputFormatError
 from tests.conftest import shared_path
 
@@ -116,7 +116,7 @@ def test_morph_weights_linear_by_hand(tmp_path, suffix):
         expected = [[10, 0, w0], [11 + w1, 0, w0], [10, 1, w0]]
         np.testing.assert_allclose(seq.positions[frame], expected, atol=1e-6)
     # the dispatch table knows the suffix
-    np.testing.assert_array_equal(converters.load(tmp_path / f"m{suffix}", fps=4).positions, seq.positions)
+    np.testing.assert_array_equal(meshseq_converters.load(tmp_path / f"m{suffix}", fps=4).positions, seq.positions)
 
 
 def test_static_node_weights_override_mesh_weights_and_no_animation_gives_one_frame(tmp_path):
@@ -304,7 +304,7 @@ def test_truncated_glb_and_bad_json_and_overrunning_accessor(tmp_path):
             gltf.load(tmp_path / "cut.glb")
     (tmp_path / "bad.gltf").write_text('{"asset": {"version": "2.0"}, "nodes": [')
     with pytest.raises(InputFormatError, match="bad.gltf.*JSON"):
-        converters.load(tmp_path / "bad.gltf")
+        meshseq_converters.load(tmp_path / "bad.gltf")
     b.doc.accessors[1].count = 2  # indices: a partial triangle
     with pytest.raises(InputFormatError, match="not a multiple of 3"):
         gltf.load(b.save(tmp_path / "partial.gltf"))

@@ -12,9 +12,9 @@ import numpy as np
 import pygltflib
 import pytest
 
-import converters
+import meshseq_converters
 import meshseq_format as ms
-from converters import gltf
+from meshseq_converters import gltf
 from meshseq_format.errors import InvalidOptionsError, InvalidSequenceError
 from meshseq_format.model import MeshSequence, SubMesh
 from tests.conftest import PROJECT_ROOT, node_package, shared_path
@@ -237,7 +237,7 @@ def test_our_importer_reads_the_export_back(tmp_path, suffix, interpolation, key
     for s in (seq, late):
         path = tmp_path / f"{s.name or 'seq'}{suffix}"
         if options == gltf.ExportOptions():
-            converters.save(s, path)  # dispatch by suffix
+            meshseq_converters.save(s, path)  # dispatch by suffix
         else:
             gltf.save(s, path, options=options)
         back = gltf.load(path, fps=s.fps)
@@ -270,7 +270,7 @@ def test_progress_and_atomic_replacement(tmp_path, monkeypatch):
     crossing = MeshSequence(np.zeros((2, 4, 3)), [[0, 1, 3]],
                             submeshes=(SubMesh("x", 0, 3, 0, 1), SubMesh("y", 3, 1, 1, 0)))
     with pytest.raises(InvalidSequenceError, match="a face uses a vertex of another sub-mesh"):
-        converters.save(crossing, path)
+        meshseq_converters.save(crossing, path)
     # a failure while the file is written leaves the old one and no temporary file
     monkeypatch.setattr(gltf, "glb_bytes", lambda document, binary: "not bytes")
     with pytest.raises(TypeError):
@@ -442,7 +442,7 @@ def test_gltf_msq_gltf_keeps_the_sub_mesh_split(tmp_path, name):
 
 
 def test_command_line_decodes_to_glb(tmp_path, capsys):
-    from meshseq_format import cli
+    from meshseq import cli
 
     seq = two_nodes(6)
     stream = tmp_path / "two.msq"

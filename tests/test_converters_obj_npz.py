@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-import converters
+import meshseq_converters
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.model import MeshSequence
 
@@ -53,14 +53,14 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> bool:
 @pytest.mark.parametrize("corner", ["{}", "{}/{}", "{}/{}/{}", "{}//{}"])
 def test_face_corner_syntaxes(tmp_path, corner):
     faces = "".join("f " + " ".join(corner.format(i, i, i) for i in tri) + "\n" for tri in [(1, 2, 3), (3, 4, 1)])
-    seq = converters.load(write(tmp_path / "a.obj", "# header\n" + VERTS + "vt 0 0\nvn 0 0 1\n" + faces))
+    seq = meshseq_converters.load(write(tmp_path / "a.obj", "# header\n" + VERTS + "vt 0 0\nvn 0 0 1\n" + faces))
     assert same_bits(seq.positions[0], VERTS_ARRAY)
     assert seq.faces.tolist() == [[0, 1, 2], [2, 3, 0]]
     assert (seq.n_frames, seq.fps, seq.name) == (1, 30.0, "a")
 
 
 def test_polygons_are_fan_triangulated(tmp_path):
-    seq = converters.load(write(tmp_path / "p.obj", VERTS + "f 1 2 3 4\nf 2/1/1 3/1/1 4/1/1 5/1/1 6/1/1\nf 6 5 4\n"))
+    seq = meshseq_converters.load(write(tmp_path / "p.obj", VERTS + "f 1 2 3 4\nf 2/1/1 3/1/1 4/1/1 5/1/1 6/1/1\nf 6 5 4\n"))
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3],
                                   [1, 2, 3], [1, 3, 4], [1, 4, 5],
                                   [5, 4, 3]]
@@ -68,12 +68,12 @@ def test_polygons_are_fan_triangulated(tmp_path):
 
 def test_negative_indices_count_back_from_the_vertices_defined_so_far(tmp_path):
     text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3 -2 -1\nv 1 1 0\nf -1//1 -2//1 -3//1\nf -4 1 -1\n"
-    seq = converters.load(write(tmp_path / "n.obj", text))
+    seq = meshseq_converters.load(write(tmp_path / "n.obj", text))
     assert seq.faces.tolist() == [[0, 1, 2], [3, 2, 1], [0, 0, 3]]
 
 
 def test_vertices_keep_file_order_and_unreferenced_vertices(tmp_path):
-    seq = converters.load(write(tmp_path / "u.obj", "o thing\ns 1\n" + VERTS + "usemtl m\nf 5 4 3\n"))
+    seq = meshseq_converters.load(write(tmp_path / "u.obj", "o thing\ns 1\n" + VERTS + "usemtl m\nf 5 4 3\n"))
     assert same_bits(seq.positions[0], VERTS_ARRAY)
     assert seq.faces.tolist() == [[4, 3, 2]]
 
@@ -81,7 +81,7 @@ def test_vertices_keep_file_order_and_unreferenced_vertices(tmp_path):
 def test_odd_but_legal_lines(tmp_path):
     text = ("#c\r\n  v 1 2 3 # trailing comment\r\nv\t4\t5\t6 1.0\r\nv 7 8 9 0.1 0.2 0.3\r\n"
             "vn 1 0 0\r\n\r\n\tf 1 2 3")   # CRLF, leading blanks, w and colours, no final newline
-    seq = converters.load(write(tmp_path / "odd.obj", text))
+    seq = meshseq_converters.load(write(tmp_path / "odd.obj", text))
     assert seq.positions[0].tolist() == [[1, 2, 3], [4, 5, 6], [7, 8, 9]]
     assert seq.faces.tolist() == [[0, 1, 2]]
 
@@ -101,7 +101,7 @@ def test_odd_but_legal_lines(tmp_path):
 def test_malformed_files_name_file_and_line(tmp_path, bad, line, words):
     path = write(tmp_path / "bad.obj", bad)
     with pytest.raises(InputFormatError) as info:
-        converters.load(path)
+        meshseq_converters.load(path)
     message = str(info.value)
     assert str(path) in message and words in message
     if line is not None:
@@ -115,7 +115,7 @@ def test_directory_natural_order(tmp_path):
         write(tmp_path / "seq" / f"{number}.obj", frame_text(number))
     write(tmp_path / "seq" / "notes.txt", "not a frame")
     write(tmp_path / "seq" / ".hidden.obj", "garbage")
-    seq = converters.load(tmp_path / "seq", fps=24)
+    seq = meshseq_converters.load(tmp_path / "seq", fps=24)
     assert seq.positions[:, 0, 0].tolist() == [1, 2, 10, 33]
     assert (seq.n_frames, seq.n_vertices, seq.fps, seq.name) == (4, 4, 24.0, "seq")
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
@@ -125,16 +125,16 @@ def test_glob_natural_order(tmp_path):
     for number in (2, 10, 1):
         write(tmp_path / "f" / f"frame_{number}.obj", frame_text(number))
     write(tmp_path / "f" / "other_5.obj", frame_text(5))
-    seq = converters.load(str(tmp_path / "f" / "frame_*.obj"))
+    seq = meshseq_converters.load(str(tmp_path / "f" / "frame_*.obj"))
     assert seq.positions[:, 0, 0].tolist() == [1, 2, 10]
 
 
 def test_glob_matching_nothing_says_so(tmp_path):
     write(tmp_path / "f" / "notes.txt", "not a frame")
     with pytest.raises(InputFormatError, match="no file matches this pattern"):
-        converters.load(str(tmp_path / "g*" / "*.gltf"))
+        meshseq_converters.load(str(tmp_path / "g*" / "*.gltf"))
     with pytest.raises(InputFormatError, match=r"no \.obj files found"):
-        converters.load(str(tmp_path / "f" / "*.txt"))
+        meshseq_converters.load(str(tmp_path / "f" / "*.txt"))
 
 
 def make_archive(path: Path, mode: str, members: list[tuple[str, str]]) -> Path:
@@ -156,7 +156,7 @@ def test_archives_sorted_after_stream_order_reading(tmp_path, suffix, mode):
     members.insert(2, ("shots/README.txt", "hello"))
     archive = make_archive(tmp_path / f"shots{suffix}", mode, members)
     calls: list[tuple[int, int]] = []
-    seq = converters.load(archive, progress=lambda done, total: calls.append((done, total)))
+    seq = meshseq_converters.load(archive, progress=lambda done, total: calls.append((done, total)))
     assert seq.positions[:, 0, 0].tolist() == [0, 2, 7, 10]
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
     assert seq.name == "shots"
@@ -167,7 +167,7 @@ def test_frame_with_other_vertex_count_is_named(tmp_path):
     write(tmp_path / "s" / "f1.obj", frame_text(1))
     write(tmp_path / "s" / "f2.obj", frame_text(2) + "v 0 0 0\n")
     with pytest.raises(InputFormatError, match=r"f2\.obj.*5 vertices.*f1\.obj.*has 4"):
-        converters.load(tmp_path / "s")
+        meshseq_converters.load(tmp_path / "s")
 
 
 @pytest.mark.parametrize("faces, words", [("f 1 2 3\n", "1 triangles"), ("f 1 2 3\nf 1 4 3\n", "triangle 1 is 1 4 3")])
@@ -175,30 +175,30 @@ def test_frame_with_other_faces_is_named(tmp_path, faces, words):
     archive = make_archive(tmp_path / "a.tar.xz", "w:xz",
                            [("a/m_2.obj", frame_text(2, faces)), ("a/m_1.obj", frame_text(1))])
     with pytest.raises(InputFormatError) as info:
-        converters.load(archive)
+        meshseq_converters.load(archive)
     assert "a/m_2.obj" in str(info.value) and "a/m_1.obj" in str(info.value) and words in str(info.value)
 
 
 def test_same_faces_written_differently_are_accepted(tmp_path):
     write(tmp_path / "s" / "1.obj", frame_text(1, "f 1/1/1 2/2/2 3/3/3 4/4/4\n"))
     write(tmp_path / "s" / "2.obj", frame_text(2, "f 1//7 2//8 3//9\nf -4 -2 -1\n"))
-    seq = converters.load(tmp_path / "s")
+    seq = meshseq_converters.load(tmp_path / "s")
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
 
 
 def test_bad_inputs(tmp_path):
     with pytest.raises(InputFormatError, match="no such file"):
-        converters.load(tmp_path / "missing.obj")
+        meshseq_converters.load(tmp_path / "missing.obj")
     with pytest.raises(InputFormatError, match="no file matches"):
-        converters.load(str(tmp_path / "*.obj"))
+        meshseq_converters.load(str(tmp_path / "*.obj"))
     with pytest.raises(InputFormatError, match="cannot read this file type"):
-        converters.load(write(tmp_path / "x.ply", "ply\n"))
+        meshseq_converters.load(write(tmp_path / "x.ply", "ply\n"))
     broken = tmp_path / "broken.tar.xz"
     broken.write_bytes(b"\xfd7zXZ\x00 this is no archive")
     with pytest.raises(InputFormatError, match="broken.tar.xz"):
-        converters.load(broken)
+        meshseq_converters.load(broken)
     with pytest.raises(InvalidSequenceError):
-        converters.load(write(tmp_path / "ok.obj", frame_text(0)), fps=0)
+        meshseq_converters.load(write(tmp_path / "ok.obj", frame_text(0)), fps=0)
 
 
 # ---------------------------------------------------------------- OBJ output
@@ -206,11 +206,11 @@ def test_bad_inputs(tmp_path):
 def test_obj_write_read_is_bit_exact_and_trimesh_agrees(tmp_path):
     seq = random_sequence()
     calls: list[tuple[int, int]] = []
-    converters.save(seq, tmp_path / "out/", progress=lambda done, total: calls.append((done, total)))
+    meshseq_converters.save(seq, tmp_path / "out/", progress=lambda done, total: calls.append((done, total)))
     assert calls == [(1, 3), (2, 3), (3, 3)]
     files = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert files == ["frame_0000.obj", "frame_0001.obj", "frame_0002.obj"]
-    back = converters.load(tmp_path / "out", fps=seq.fps)
+    back = meshseq_converters.load(tmp_path / "out", fps=seq.fps)
     assert same_bits(back.positions, seq.positions)
     assert np.array_equal(back.faces, seq.faces)
     for t, name in enumerate(files):
@@ -221,24 +221,24 @@ def test_obj_write_read_is_bit_exact_and_trimesh_agrees(tmp_path):
 
 def test_obj_pattern_output_names(tmp_path):
     seq = random_sequence(frames=12, vertices=6)
-    converters.save(seq, tmp_path / "o" / "take_#.obj")
+    meshseq_converters.save(seq, tmp_path / "o" / "take_#.obj")
     names = sorted((tmp_path / "o").iterdir(), key=lambda p: p.name)
     assert [p.name for p in names] == [f"take_{t:02d}.obj" for t in range(12)]
-    assert same_bits(converters.load(str(tmp_path / "o" / "take_*.obj")).positions, seq.positions)
-    converters.save(random_sequence(frames=1, vertices=6), tmp_path / "single.obj")
-    assert converters.load(tmp_path / "single.obj").n_frames == 1
+    assert same_bits(meshseq_converters.load(str(tmp_path / "o" / "take_*.obj")).positions, seq.positions)
+    meshseq_converters.save(random_sequence(frames=1, vertices=6), tmp_path / "single.obj")
+    assert meshseq_converters.load(tmp_path / "single.obj").n_frames == 1
     with pytest.raises(InputFormatError, match="pattern"):
-        converters.save(seq, tmp_path / "many.obj")
+        meshseq_converters.save(seq, tmp_path / "many.obj")
 
 
 def test_obj_output_never_overwrites(tmp_path):
     seq = random_sequence(frames=2, vertices=6)
-    converters.save(seq, tmp_path / "out")
+    meshseq_converters.save(seq, tmp_path / "out")
     before = {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()}
     with pytest.raises(InputFormatError, match="never overwrites"):
-        converters.save(random_sequence(frames=2, vertices=6, seed=9), tmp_path / "out")
+        meshseq_converters.save(random_sequence(frames=2, vertices=6, seed=9), tmp_path / "out")
     with pytest.raises(InputFormatError, match="never overwrites"):
-        converters.save(seq, tmp_path / "out" / "frame_##.obj")
+        meshseq_converters.save(seq, tmp_path / "out" / "frame_##.obj")
     assert {p.name: p.read_bytes() for p in (tmp_path / "out").iterdir()} == before
 
 
@@ -247,10 +247,10 @@ def test_failed_obj_write_leaves_nothing(tmp_path):
         if done == 2:
             raise KeyboardInterrupt
     with pytest.raises(KeyboardInterrupt):
-        converters.save(random_sequence(), tmp_path / "new", progress=fail_at_second)
+        meshseq_converters.save(random_sequence(), tmp_path / "new", progress=fail_at_second)
     write(tmp_path / "old" / "keep.txt", "x")
     with pytest.raises(KeyboardInterrupt):
-        converters.save(random_sequence(), tmp_path / "old" / "f_###.obj", progress=fail_at_second)
+        meshseq_converters.save(random_sequence(), tmp_path / "old" / "f_###.obj", progress=fail_at_second)
     assert sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*")) == ["old", "old/keep.txt"]
 
 
@@ -260,34 +260,34 @@ def test_npz_round_trip_keeps_every_key(tmp_path):
     seq = random_sequence()
     seq = MeshSequence(seq.positions, seq.faces, fps=25.0, times=np.array([0.0, 0.5, 2.25]), name="rand")
     path = tmp_path / "s.npz"
-    converters.save(seq, path)
+    meshseq_converters.save(seq, path)
     with np.load(path, allow_pickle=False) as raw:
         assert sorted(raw.files) == ["faces", "fps", "name", "positions", "times"]
         assert same_bits(raw["positions"], seq.positions)
         assert raw["faces"].dtype == np.int64 and np.array_equal(raw["faces"], seq.faces)
         assert float(raw["fps"]) == 25.0 and str(raw["name"]) == "rand"
-    back = converters.load(path)
+    back = meshseq_converters.load(path)
     assert same_bits(back.positions, seq.positions) and np.array_equal(back.faces, seq.faces)
     assert (back.fps, back.name) == (25.0, "rand") and back.times.tolist() == [0.0, 0.5, 2.25]
-    assert converters.load(path, fps=10).fps == 10.0
-    converters.save(back, path)   # replaces an existing npz
+    assert meshseq_converters.load(path, fps=10).fps == 10.0
+    meshseq_converters.save(back, path)   # replaces an existing npz
     assert [p.name for p in tmp_path.iterdir()] == ["s.npz"]
 
 
 def test_npz_minimal_keys_and_errors(tmp_path):
     np.savez(tmp_path / "min.npz", positions=np.zeros((2, 3, 3), np.float64), faces=np.array([[0, 1, 2]], np.int32))
-    seq = converters.load(tmp_path / "min.npz")
+    seq = meshseq_converters.load(tmp_path / "min.npz")
     assert seq.positions.dtype == np.float32 and seq.faces.dtype == np.int64
     assert (seq.n_frames, seq.fps, seq.name, seq.times) == (2, 30.0, "min", None)
     np.savez(tmp_path / "nofaces.npz", positions=np.zeros((2, 3, 3)))
     with pytest.raises(InputFormatError, match="nofaces.npz.*faces"):
-        converters.load(tmp_path / "nofaces.npz")
+        meshseq_converters.load(tmp_path / "nofaces.npz")
     np.savez(tmp_path / "badidx.npz", positions=np.zeros((1, 3, 3)), faces=np.array([[0, 1, 3]]))
     with pytest.raises(InputFormatError, match="badidx.npz"):
-        converters.load(tmp_path / "badidx.npz")
+        meshseq_converters.load(tmp_path / "badidx.npz")
     (tmp_path / "junk.npz").write_bytes(b"PK\x03\x04 not really")
     with pytest.raises(InputFormatError, match="junk.npz"):
-        converters.load(tmp_path / "junk.npz")
+        meshseq_converters.load(tmp_path / "junk.npz")
 
 
 # ---------------------------------------------------------------- real data
@@ -312,7 +312,7 @@ def assert_frame_matches_trimesh(positions: np.ndarray, faces: np.ndarray, path:
 
 def test_samba(tmp_path, shared):
     archive = shared("seq/samba/samba.obj.tar.xz")
-    seq = converters.load(archive)
+    seq = meshseq_converters.load(archive)
     assert seq.positions.shape == (175, 9971, 3) and seq.faces.shape == (19938, 3)
     assert (seq.name, seq.fps) == ("samba", 30.0)
     files = members(archive, {"samba/mesh_0000.obj", "samba/mesh_0174.obj"}, tmp_path)
@@ -322,7 +322,7 @@ def test_samba(tmp_path, shared):
 
 def test_lion_poses(tmp_path, shared):
     archive = shared("seq/lion-poses/lion-poses.tgz")
-    seq = converters.load(archive)
+    seq = meshseq_converters.load(archive)
     assert seq.positions.shape == (10, 5000, 3) and seq.faces.shape == (9996, 3)
     files = members(archive, {"lion-poses/lion-01.obj", "lion-poses/lion-02.obj", "lion-poses/lion-reference.obj"},
                     tmp_path)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import converters
+import meshseq_converters
 from meshseq_format.errors import InputFormatError, InvalidOptionsError
 from meshseq_format.model import MeshSequence
 
@@ -56,7 +56,7 @@ def mdd_bytes(frames: np.ndarray, times: list[float], rest_frame: bool = False) 
 def test_hand_made_pc2_on_an_obj_base(tmp_path, base):
     cache = tmp_path / "anim.pc2"
     cache.write_bytes(pc2_bytes(FRAMES))
-    seq = converters.load(cache, base=base)
+    seq = meshseq_converters.load(cache, base=base)
     assert same_bits(seq.positions, FRAMES)
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3]]
     assert (seq.fps, seq.times, seq.name) == (30.0, None, "anim")
@@ -65,7 +65,7 @@ def test_hand_made_pc2_on_an_obj_base(tmp_path, base):
 def test_pc2_start_frame_and_sample_rate_count_scene_frames(tmp_path, base):
     cache = tmp_path / "late.pc2"
     cache.write_bytes(pc2_bytes(FRAMES, start=10.0, rate=2.0))
-    seq = converters.load(cache, base=base, fps=24)
+    seq = meshseq_converters.load(cache, base=base, fps=24)
     # samples every 2 scene frames of 1/24 s, the first at scene frame 10
     assert seq.fps == 12.0
     np.testing.assert_allclose(seq.frame_times(), [10 / 24, 12 / 24])
@@ -75,7 +75,7 @@ def test_pc2_start_frame_and_sample_rate_count_scene_frames(tmp_path, base):
 def test_hand_made_mdd_with_and_without_blenders_rest_frame(tmp_path, base, rest_frame):
     cache = tmp_path / "anim.mdd"
     cache.write_bytes(mdd_bytes(FRAMES, [0.0, 1 / 24], rest_frame))
-    seq = converters.load(cache, base=base)
+    seq = meshseq_converters.load(cache, base=base)
     assert same_bits(seq.positions, FRAMES)
     assert (seq.fps, seq.times) == (24.0, None)
 
@@ -84,20 +84,20 @@ def test_mdd_times_irregular_kept_and_zero_times_ignored(tmp_path, base):
     frames = np.stack([FRAMES[0], FRAMES[1], FRAMES[0]])
     cache = tmp_path / "irregular.mdd"
     cache.write_bytes(mdd_bytes(frames, [0.5, 0.75, 1.5]))
-    seq = converters.load(cache, base=base)
+    seq = meshseq_converters.load(cache, base=base)
     assert seq.times.tolist() == [0.5, 0.75, 1.5]
     cache.write_bytes(mdd_bytes(frames, [0.0, 0.0, 0.0]))
-    seq = converters.load(cache, base=base)
+    seq = meshseq_converters.load(cache, base=base)
     assert (seq.fps, seq.times) == (30.0, None)
-    assert converters.load(cache, base=base, fps=50).fps == 50.0
+    assert meshseq_converters.load(cache, base=base, fps=50).fps == 50.0
 
 
 # ---------------------------------------------------------------- writing
 
 def test_written_pc2_and_mdd_bytes_match_the_layouts(tmp_path):
     seq = MeshSequence(FRAMES, [[0, 1, 2], [0, 2, 3]], fps=24)
-    converters.save(seq, tmp_path / "out.pc2")
-    converters.save(seq, tmp_path / "out.mdd")
+    meshseq_converters.save(seq, tmp_path / "out.pc2")
+    meshseq_converters.save(seq, tmp_path / "out.mdd")
     assert (tmp_path / "out.pc2").read_bytes() == pc2_bytes(FRAMES)
     assert (tmp_path / "out.mdd").read_bytes() == mdd_bytes(FRAMES, [0.0, np.float32(1 / 24)])
 
@@ -106,8 +106,8 @@ def test_written_pc2_and_mdd_bytes_match_the_layouts(tmp_path):
 def test_write_read_round_trip_is_bit_exact(tmp_path, suffix):
     seq = random_sequence(frames=4, vertices=50)
     path = tmp_path / f"rand{suffix}"
-    converters.save(seq, path)
-    back = converters.load(path, base=seq, fps=None if suffix == ".mdd" else seq.fps)
+    meshseq_converters.save(seq, path)
+    back = meshseq_converters.load(path, base=seq, fps=None if suffix == ".mdd" else seq.fps)
     assert same_bits(back.positions, seq.positions)
     assert np.array_equal(back.faces, seq.faces)
     assert back.fps == seq.fps == 12.5 and back.times is None
@@ -116,16 +116,16 @@ def test_write_read_round_trip_is_bit_exact(tmp_path, suffix):
 @pytest.mark.parametrize("suffix", [".pc2", ".mdd"])
 def test_times_of_a_late_start_survive(tmp_path, suffix):
     seq = MeshSequence(FRAMES, [[0, 1, 2]], fps=30, times=[2.0, 2.0 + 1 / 30])
-    converters.save(seq, tmp_path / f"late{suffix}")
-    back = converters.load(tmp_path / f"late{suffix}", base=seq)
+    meshseq_converters.save(seq, tmp_path / f"late{suffix}")
+    back = meshseq_converters.load(tmp_path / f"late{suffix}", base=seq)
     np.testing.assert_allclose(back.frame_times(), seq.frame_times(), rtol=1e-6)
 
 
 def test_gltf_base_gives_faces_and_submeshes(tmp_path, shared):
     asset = shared("gltf/BoxAnimated/BoxAnimated.glb")
-    seq = converters.load(asset)
-    converters.save(seq, tmp_path / "box.mdd")
-    back = converters.load(tmp_path / "box.mdd", base=asset, fps=seq.fps)
+    seq = meshseq_converters.load(asset)
+    meshseq_converters.save(seq, tmp_path / "box.mdd")
+    back = meshseq_converters.load(tmp_path / "box.mdd", base=asset, fps=seq.fps)
     assert same_bits(back.positions, seq.positions)
     assert np.array_equal(back.faces, seq.faces)
     assert back.submeshes == seq.submeshes and len(seq.submeshes) == 2
@@ -138,7 +138,7 @@ def test_point_count_must_match_the_base(tmp_path, base):
     cache.write_bytes(pc2_bytes(FRAMES[:, :3]))
     with pytest.raises(InputFormatError, match=r"three\.pc2: the cache has 3 points but the base mesh "
                                                r".*base\.obj has 4 vertices"):
-        converters.load(cache, base=base)
+        meshseq_converters.load(cache, base=base)
 
 
 @pytest.mark.parametrize("name, mutate, words", [
@@ -156,7 +156,7 @@ def test_bad_pc2_files(tmp_path, base, name, mutate, words):
     cache = tmp_path / name
     cache.write_bytes(mutate(pc2_bytes(FRAMES)))
     with pytest.raises(InputFormatError, match=rf"{name}: .*{words}"):
-        converters.load(cache, base=base)
+        meshseq_converters.load(cache, base=base)
 
 
 @pytest.mark.parametrize("name, mutate, words", [
@@ -169,20 +169,20 @@ def test_bad_mdd_files(tmp_path, base, name, mutate, words):
     cache = tmp_path / name
     cache.write_bytes(mutate(mdd_bytes(FRAMES, [0.0, 0.04])))
     with pytest.raises(InputFormatError, match=rf"{name}: .*{words}"):
-        converters.load(cache, base=base)
+        meshseq_converters.load(cache, base=base)
 
 
 def test_base_is_required_for_caches_and_refused_elsewhere(tmp_path, base):
     cache = tmp_path / "anim.pc2"
     cache.write_bytes(pc2_bytes(FRAMES))
     with pytest.raises(InvalidOptionsError, match="anim.pc2: a point cache has no faces"):
-        converters.load(cache)
-    with pytest.raises(InvalidOptionsError, match="base.obj: a base mesh applies to point caches"):
-        converters.load(base, base=base)
-    with pytest.raises(InvalidOptionsError, match=r"base.obj: glTF option\(s\) node apply to glTF input only"):
-        converters.load(cache, base=base, node="x")
+        meshseq_converters.load(cache)
+    with pytest.raises(InvalidOptionsError, match=r"base.obj: option\(s\) base do not apply to obj input"):
+        meshseq_converters.load(base, base=base)
+    with pytest.raises(InvalidOptionsError, match=r"base.obj: option\(s\) node do not apply to obj input"):
+        meshseq_converters.load(cache, base=base, node="x")
     with pytest.raises(InputFormatError, match="missing.obj: no such file"):
-        converters.load(cache, base=tmp_path / "missing.obj")
+        meshseq_converters.load(cache, base=tmp_path / "missing.obj")
 
 
 def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
@@ -193,5 +193,5 @@ def test_failed_write_leaves_no_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr("os.replace", fail)
     with pytest.raises(OSError):
-        converters.save(seq, tmp_path / "half.pc2")
+        meshseq_converters.save(seq, tmp_path / "half.pc2")
     assert list(tmp_path.iterdir()) == []

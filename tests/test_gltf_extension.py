@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 import referencing
 
-import converters
+import meshseq_converters
 import meshseq_format as ms
-from converters import gltf
-from meshseq_format import gltf_extension as gx
-from meshseq_format.cli import main
+from meshseq_converters import gltf
+from meshseq_converters import gltf_extension as gx
+from meshseq.cli import main
 from meshseq_format.errors import CorruptStreamError, InputFormatError
 from meshseq_format.model import MeshSequence, SubMesh
 
@@ -47,7 +47,7 @@ def views_stripped(document: dict) -> dict:
 
 @pytest.fixture(scope="module")
 def box():
-    return converters.load(shared_box())
+    return meshseq_converters.load(shared_box())
 
 
 def shared_box() -> Path:
@@ -121,7 +121,7 @@ def test_layout_follows_the_readme_and_schema(box):
 
 def test_validator_and_sizes_on_cesium_man(tmp_path, shared):
     asset = shared("gltf/CesiumMan/CesiumMan.glb")
-    seq = converters.load(asset)
+    seq = meshseq_converters.load(asset)
     files = {"ext": gx.encode(seq), "fallback": gx.encode(seq, fallback=True)}
     files["restored"] = gltf.glb_bytes(*gx.decode(files["ext"], "ext"))
     plain = gltf.build(seq)
@@ -145,12 +145,16 @@ def test_validator_and_sizes_on_cesium_man(tmp_path, shared):
 def test_fallback_is_what_loaders_without_the_extension_see(tmp_path, box):
     (tmp_path / "fallback.glb").write_bytes(gx.encode(box, fallback=True))
     (tmp_path / "required.glb").write_bytes(gx.encode(box))
-    seen = converters.load(tmp_path / "fallback.glb")
+    seen = gltf.load(tmp_path / "fallback.glb")   # the plain glTF reader: no extension support
     frames = gx.sequence((tmp_path / "required.glb").read_bytes()).positions
     # frame 0 plus a float32 delta: equal up to that sum's float32 rounding
     assert np.all(np.abs(seen.positions - frames) <= np.spacing(np.abs(frames) + np.abs(frames[:1])))
     with pytest.raises(InputFormatError, match=f"required.glb: requires unsupported extension.*{NAME}"):
-        converters.load(tmp_path / "required.glb")
+        gltf.load(tmp_path / "required.glb")
+    # the registry recognises the extension by content, whatever the name, and decodes the stream
+    for name in ("fallback.glb", "required.glb"):
+        assert meshseq_converters.detect(tmp_path / name).name == "msq.glb"
+        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions, frames)
     assert gltf.glb_bytes(*gx.decode((tmp_path / "fallback.glb").read_bytes())) == \
         gltf.glb_bytes(*gx.decode((tmp_path / "required.glb").read_bytes()))
 
@@ -159,13 +163,13 @@ def test_cli_encode_decode_and_read(tmp_path, capsys):
     asset = shared_box()
     out = tmp_path / "box.msq.glb"
     assert main(["encode", str(asset), "-o", str(out), "--gltf-extension", "--bits", "11"]) == 0
-    assert out.read_bytes() == gx.encode(converters.load(asset), ms.EncodeOptions(bits=11))
+    assert out.read_bytes() == gx.encode(meshseq_converters.load(asset), ms.EncodeOptions(bits=11))
     assert main(["decode", str(out), "-o", str(tmp_path / "plain.glb")]) == 0
     assert (tmp_path / "plain.glb").read_bytes() == gltf.glb_bytes(*gx.decode(out.read_bytes()))
     assert main(["decode", str(out), "-o", str(tmp_path / "frames.npz")]) == 0
     assert main(["convert", str(out), str(tmp_path / "again.npz")]) == 0
     for name in ("frames.npz", "again.npz"):
-        assert np.array_equal(converters.load(tmp_path / name).positions, gx.sequence(out.read_bytes()).positions)
+        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions, gx.sequence(out.read_bytes()).positions)
     capsys.readouterr()
     assert main(["info", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)

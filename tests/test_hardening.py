@@ -3,7 +3,7 @@
 The mutations (conformance/mutate.py) mostly rebuild the container with recomputed
 lengths, offsets and CRCs, so they reach the chunk parsers, the connectivity decoder
 and the range-coded residuals instead of stopping at a checksum.  The long run of the
-same target is ``python -m conformance.fuzz``.
+same target is ``python -m meshseq_conformance.fuzz``.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import meshseq_format as ms
-from conformance import fuzz, make_cases
-from conformance.mutate import mutate
+from meshseq_conformance import fuzz, make_cases
+from meshseq_conformance.mutate import mutate
 from meshseq_format import container
 
 SEEDS = fuzz.seed_streams()
@@ -76,7 +76,7 @@ def test_chunk_payload_replaced_by_junk_with_valid_crcs(which, ctype, junk, cut)
 def test_fuzz_run_reports_its_outcomes():
     """A short differential run of the long-running harness, through its command line:
     the reference decoder accepts and refuses the same mutated streams, with the same hashes."""
-    out = subprocess.run([sys.executable, "-m", "conformance.fuzz", "--count", "150", "--seed", "3", "--json",
+    out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--count", "150", "--seed", "3", "--json",
                           "--differential"],
                          capture_output=True, text=True, timeout=600, cwd=make_cases.ROOT.parent)
     assert out.returncode == 0, out.stdout + out.stderr

@@ -11,7 +11,7 @@ import pytest
 pytest.importorskip("matplotlib", reason="the preview extra (matplotlib) is not installed")
 from PIL import Image  # noqa: E402  (matplotlib depends on Pillow)
 
-from meshseq_format import cli, preview  # noqa: E402
+from meshseq import cli, preview  # noqa: E402
 from meshseq_format.errors import InvalidOptionsError, UnavailableError  # noqa: E402
 from meshseq_format.model import MeshSequence  # noqa: E402
 
@@ -137,7 +137,7 @@ def test_view_says_what_is_missing(tmp_path, capsys, monkeypatch):
     message = capsys.readouterr().err
     assert message.startswith("meshseq: error: 'meshseq view' needs") and len(message.splitlines()) == 1
     with pytest.raises(UnavailableError):
-        from meshseq_format import viewer
+        from meshseq import viewer
         viewer.check_available()
 
 

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 import meshseq_format as M
-from conformance.reference import ReferenceDecodeError, decode as ref_decode
-from conformance.reference.container import MAGIC, parse_container
+from meshseq_conformance.reference import ReferenceDecodeError, decode as ref_decode
+from meshseq_conformance.reference.container import MAGIC, parse_container
 
 GOLDEN = Path(__file__).resolve().parent / "golden" / "grid6x6-bits10-key3.1.0.msq"
 

@@ -15,8 +15,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conformance.reference import geometry as reference
-from conformance.reference.rangecoder import RangeDecoder
+from meshseq_conformance.reference import geometry as reference
+from meshseq_conformance.reference.rangecoder import RangeDecoder
 
 from meshseq_format.errors import CorruptStreamError, EncodingError
 from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs

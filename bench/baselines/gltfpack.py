@@ -1,6 +1,6 @@
 """gltfpack (npm ``gltfpack``) on the glTF our exporter writes, as a glTF user would.
 
-``converters.save`` writes the sequence as ``.glb``: frame 0 as POSITION and one morph
+``meshseq_converters.save`` writes the sequence as ``.glb``: frame 0 as POSITION and one morph
 target per further frame, with a weights animation at the frame times.  gltfpack then
 packs it with ``-vp bits`` (its position quantisation, on its own grid over the mesh's
 bounding box; morph target deltas are quantised too), in its default mode (quantised,
@@ -11,7 +11,7 @@ t + 1 (checked on CesiumMan: 6.5e-4 max error after a one-frame shift, 4.5e-2 wi
 an error of the resampling, not of the geometry coding.  The size is the output ``.glb``.
 
 Decoding: ``gltf_unpack.mjs`` undoes the meshopt compression with meshoptimizer's
-decoder, ``converters.load`` samples the animation at ``fps`` (the exporter's frame
+decoder, ``meshseq_converters.load`` samples the animation at ``fps`` (the exporter's frame
 rate).  gltfpack merges vertices with the same attributes and reorders them, so
 ``positions`` matches every input vertex to the decoded vertex with the nearest
 trajectory (positions at four frames) before errors are measured.
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-import converters
+import meshseq_converters
 from meshseq_format.model import MeshSequence
 
 ROOT = Path(__file__).resolve().parent.parent.parent
@@ -54,7 +54,7 @@ def _run(*command: str) -> None:
 def encode(seq: MeshSequence, bits: int, mode: str) -> bytes:
     with tempfile.TemporaryDirectory() as tmp:
         source, target = Path(tmp) / "in.glb", Path(tmp) / "out.glb"
-        converters.save(seq, source)
+        meshseq_converters.save(seq, source)
         _run(str(GLTFPACK), "-i", str(source), "-o", str(target), "-vp", str(bits), "-af", "0",
              *([mode] if mode else []))
         return target.read_bytes()
@@ -65,7 +65,7 @@ def decode(data: bytes, fps: float = 30.0) -> MeshSequence:
         packed, plain = Path(tmp) / "packed.glb", Path(tmp) / "plain.glb"
         packed.write_bytes(data)
         _run("node", str(UNPACK), str(packed), str(plain))
-        return converters.load(plain, fps=fps)
+        return meshseq_converters.load(plain, fps=fps)
 
 
 def positions(seq: MeshSequence, bits: int, decoded: MeshSequence) -> np.ndarray:

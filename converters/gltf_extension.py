@@ -2,7 +2,7 @@
 ``spec/extensions/MSQ_mesh_sequence_compression/README.md``).
 
 A ``.glb`` whose animated geometry travels as one ``.msq`` stream in a bufferView.  The
-document is the plain morph-target export of ``converters.gltf.build`` of the *decoded*
+document is the plain morph-target export of ``gltf.build`` of the *decoded*
 sequence: per sub-mesh a primitive whose POSITION is frame 0 and whose morph target j
 is frame j + 1 minus frame 0, with a ``weights`` animation that selects the frames.
 Those POSITION, target and index accessors have no bufferView (unless an uncompressed
@@ -11,24 +11,34 @@ its sub-mesh, and a decoder fills the accessors from the decoded stream.  Becaus
 document describes the decoded values, its min/max are exact.
 
 ``encode`` writes such a file, ``decode`` restores the plain morph-target ``.glb`` from
-one, ``sequence`` decodes just the stream.
+one, ``sequence`` decodes just the stream.  In the registry it is the format
+``msq.glb``: a ``.glb`` that lists the extension in ``extensionsUsed`` (whatever its
+name), or any file named ``.msq.glb``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
-from collections.abc import Callable, Iterator
+import dataclasses
+import json
+import struct
+from collections.abc import Iterator
+from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
-from . import codec
-from .errors import InputFormatError, StreamError
-from .model import MeshSequence, SubMesh
-from .options import EncodeOptions
+from meshseq_format import codec
+from meshseq_format.bytesio import write_atomically
+from meshseq_format.errors import InputFormatError, StreamError
+from meshseq_format.model import MeshSequence, Progress, SubMesh
+from meshseq_format.options import EncodeOptions
+
+from . import gltf
+from .registry import FormatSpec, register
 
 EXTENSION = "MSQ_mesh_sequence_compression"
-Progress = Callable[[int, int], None]
 
 _FLOAT, _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 5126, 34962, 34963
 _INDEX_DTYPES = {5121: np.dtype("<u1"), 5123: np.dtype("<u2"), 5125: np.dtype("<u4")}
@@ -40,10 +50,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
 
     fallback: also keep the uncompressed accessors, so that loaders without the
         extension show the same frames (the extension is then used, not required).
-    interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``converters.gltf``).
+    interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``gltf``).
     """
-    from converters import gltf
-
     stream = codec.encode(seq, options, progress)
     decoded = codec.decode(stream)
     exported = gltf.build(decoded, gltf.ExportOptions(interpolation=interpolation))
@@ -71,8 +79,6 @@ def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
     """The plain morph-target glTF (document, binary) of an extension ``.glb``: every
     accessor the extension covers filled from the decoded stream, the stream (and any
     fallback data it replaces) removed, the extension gone from the document."""
-    from converters import gltf
-
     document, binary = gltf.parse_container(data, source)
     with _malformed(source):
         return _restore(document, binary, source)
@@ -92,13 +98,15 @@ def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
 
 def uses_extension(data: bytes) -> bool:
     """Whether glTF/GLB bytes list the extension in ``extensionsUsed``."""
-    from converters import gltf
-
     try:
         document, _ = gltf.parse_container(data, "glTF")
     except InputFormatError:
         return False
-    used = document.get("extensionsUsed")
+    return _lists_extension(document)
+
+
+def _lists_extension(document) -> bool:
+    used = document.get("extensionsUsed") if isinstance(document, dict) else None
     return isinstance(used, list) and EXTENSION in used
 
 
@@ -189,8 +197,6 @@ def _extension_primitives(document: dict, source: str) -> list[tuple[str, dict, 
 
 def _the_stream(data: bytes, source: str) -> tuple[dict, bytes, int, str]:
     """(document, binary, the stream's bufferView, source) of a glb with exactly one stream."""
-    from converters import gltf
-
     document, binary = gltf.parse_container(data, source)
     views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
     if len(views) != 1:
@@ -302,3 +308,33 @@ def _repack(document: dict, binary: bytes, dropped: set[int],
     out = b"".join(chunks)
     document["buffers"] = [{"byteLength": len(out)}]
     return out, added
+
+
+# ---------------------------------------------------------------- registry
+
+def _load(path: str, *, fps: float | None = None, progress: Progress | None = None) -> MeshSequence:
+    seq = sequence(Path(path).read_bytes(), path)
+    return dataclasses.replace(seq, fps=fps) if fps is not None else seq
+
+
+def _save(seq: MeshSequence, path: str, *, options: EncodeOptions | None = None, fallback: bool = False,
+          interpolation: str = "STEP", progress: Progress | None = None) -> None:
+    write_atomically(path, encode(seq, options, fallback=fallback, interpolation=interpolation, progress=progress))
+
+
+def _sniff(file: BinaryIO) -> bool:
+    """A GLB whose JSON chunk lists the extension in ``extensionsUsed``."""
+    header = file.read(20)
+    if len(header) < 20 or header[:4] != b"glTF":  # GLB header, then the JSON chunk's header
+        return False
+    length, kind = struct.unpack_from("<II", header, 12)
+    if kind != 0x4E4F534A:
+        return False
+    try:
+        return _lists_extension(json.loads(file.read(length).decode("utf-8").rstrip(" \x00")))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return False
+
+
+register(FormatSpec("msq.glb", (".msq.glb",), load=_load, save=_save, sniff=_sniff,
+                    save_options=("options", "fallback", "interpolation")))

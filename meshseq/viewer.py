@@ -13,8 +13,8 @@ import time
 
 import numpy as np
 
-from .errors import UnavailableError
-from .model import MeshSequence
+from meshseq_format.errors import UnavailableError
+from meshseq_format.model import MeshSequence
 
 
 def check_available() -> None:

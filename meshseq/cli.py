@@ -22,15 +22,15 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from .bytesio import write_atomically
-from .errors import InvalidOptionsError, MeshseqError, StreamError
-from .metrics import bpvf, kg_error, max_error, rms_error, snr_db
-from .model import MeshSequence
-from .options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+from meshseq_format.bytesio import write_atomically
+from meshseq_format.errors import InvalidOptionsError, MeshseqError, NotAStreamError
+from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
+from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
 
 PROG = "meshseq"
 DEFAULTS = EncodeOptions()
-Progress = Callable[[int, int], None]
+STREAM_FORMATS = ("msq", "msq.glb")   # registry formats that carry a .msq stream
 
 
 class _Parser(argparse.ArgumentParser):
@@ -46,7 +46,7 @@ def _one_line(message: str) -> str:
 
 
 def _version() -> str:
-    from . import SPEC_VERSION, __version__
+    from meshseq_format import SPEC_VERSION, __version__
     return f"{PROG} {__version__} (format {SPEC_VERSION})"
 
 
@@ -111,63 +111,31 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
-def _read_stream(path: str) -> bytes:
+def _stream_format(path: str):
+    """The registry format of a stream input (``.msq``, or a ``.glb`` carrying one); any
+    other input is read as a ``.msq`` stream, which says what is wrong with it."""
+    import meshseq_converters
+
     _check_exists(path)
     if os.path.isdir(path):
         raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
-    return Path(path).read_bytes()
-
-
-@contextmanager
-def _stream_context(path: str) -> Iterator[None]:
-    """Prefix stream errors with the file they come from."""
-    try:
-        yield
-    except StreamError as exc:
-        if str(exc).startswith(path):
-            raise
-        raise type(exc)(f"{path}: {exc}") from exc
-
-
-def _is_stream(path: str) -> bool:
-    return path.lower().endswith(".msq")
+    spec = meshseq_converters.detect(path) if os.path.isfile(path) else None
+    return spec if spec is not None and spec.name in STREAM_FORMATS else meshseq_converters.msq.FORMAT
 
 
 def _source_options(args: argparse.Namespace) -> dict:
-    """The input options given (``converters.load`` keywords)."""
+    """The input options given (``meshseq_converters.load`` keywords)."""
     return {key: value for key in ("base", "animation", "node", "space")
             if (value := getattr(args, key, None)) is not None}
 
 
-def _compressed_gltf(path: str, data: bytes | None = None) -> bytes | None:
-    """The bytes (``data``, else read) of a glTF file that uses the meshseq glTF
-    extension, else None."""
-    from . import gltf_extension
-
-    if not (path.lower().endswith((".glb", ".gltf")) and os.path.isfile(path)):
-        return None
-    data = Path(path).read_bytes() if data is None else data
-    return data if gltf_extension.uses_extension(data) else None
-
-
 def _load(path: str, fps: float | None, **options) -> MeshSequence:
-    """A sequence from a .msq stream, a glTF file carrying one (the meshseq extension)
-    or anything ``converters.load`` reads; ``options`` are ``converters.load``'s
-    ``base``, ``animation``, ``node`` and ``space``."""
+    """A sequence from anything the registry reads; ``options`` are its keywords."""
+    import meshseq_converters
+
     _check_exists(path)
-    is_stream = _is_stream(path) and os.path.isfile(path)
-    compressed = None if is_stream else _compressed_gltf(path)
-    if is_stream or compressed is not None:
-        import meshseq_format as msq
-        from . import gltf_extension
-        if options:
-            raise InvalidOptionsError(f"{path}: --{' --'.join(options)} do not apply to a .msq stream")
-        with _stream_context(path):
-            seq = msq.decode(_read_stream(path)) if is_stream else gltf_extension.sequence(compressed, path)
-        return dataclasses.replace(seq, fps=fps) if fps is not None else seq
-    import converters
     with _progress("reading", "frame") as progress:
-        return converters.load(path, fps=fps, progress=progress, **options)
+        return meshseq_converters.load(path, fps=fps, progress=progress, **options)
 
 
 def _check_output(source: str | None, output: str) -> None:
@@ -331,7 +299,7 @@ def _print_table(r: dict) -> None:
 # ---------------------------------------------------------------- commands
 
 def _cmd_encode(args: argparse.Namespace) -> int:
-    import meshseq_format as msq
+    import meshseq_converters
 
     options = _options(args)
     _check_output(args.input, args.output)
@@ -342,49 +310,43 @@ def _cmd_encode(args: argparse.Namespace) -> int:
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
         if args.gltf_extension:
-            from . import gltf_extension
-            data = gltf_extension.encode(seq, options, fallback=args.gltf_fallback, progress=progress)
-            write_atomically(args.output, data)
-            size = len(data)
+            meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
+                                    fallback=args.gltf_fallback, progress=progress)
         else:
-            size = msq.write(args.output, seq, options, progress)
+            meshseq_converters.save(seq, args.output, format="msq", options=options, progress=progress)
+    size = os.path.getsize(args.output)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
           f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
     return 0
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
-    import converters
-    import meshseq_format as msq
-    from . import gltf_extension
+    import meshseq_converters
+    from meshseq_converters import gltf, gltf_extension
 
-    data = _read_stream(args.input)
+    spec = _stream_format(args.input)
     _check_output(args.input, args.output)
-    compressed = _compressed_gltf(args.input, data)
-    if compressed is not None and args.output.lower().endswith((".glb", ".gltf")):
-        from converters import gltf
-        with _stream_context(args.input):
-            document, binary = gltf_extension.decode(compressed, args.input)
+    if spec.name == "msq.glb" and args.output.lower().endswith((".glb", ".gltf")):
+        document, binary = gltf_extension.decode(Path(args.input).read_bytes(), args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
         write_atomically(args.output, pack(document, binary))
         print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
         return 0
-    with _stream_context(args.input):
-        seq = msq.decode(data) if compressed is None else gltf_extension.sequence(compressed, args.input)
+    seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
-        converters.save(seq, args.output, progress=progress)
+        meshseq_converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
     return 0
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
-    import converters
+    import meshseq_converters
 
     _check_output(args.input, args.output)
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("writing", "frame") as progress:
-        converters.save(seq, args.output, progress=progress)
-    note = ", positions only" if args.output.lower().endswith(converters.POINT_CACHE_SUFFIXES) else ""
+        meshseq_converters.save(seq, args.output, progress=progress)
+    note = ", positions only" if args.output.lower().endswith(meshseq_converters.POINT_CACHE_SUFFIXES) else ""
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
           f"{seq.n_faces:,} faces{note}")
     return 0
@@ -398,15 +360,15 @@ def _chunk_type(value) -> str:
 
 def _cmd_info(args: argparse.Namespace) -> int:
     import meshseq_format as msq
+    from meshseq_converters import gltf_extension
+    from meshseq_converters.msq import errors_named
 
-    from . import gltf_extension
-
-    data = _read_stream(args.input)
-    compressed = _compressed_gltf(args.input, data)
-    with _stream_context(args.input):
-        stream = data if compressed is None else gltf_extension.stream(compressed, args.input)
+    compressed = _stream_format(args.input).name == "msq.glb"
+    data = Path(args.input).read_bytes()
+    with errors_named(args.input):
+        stream = gltf_extension.stream(data, args.input) if compressed else data
         info = msq.inspect(stream)
-    if compressed is not None:
+    if compressed:
         info["container"] = f"glTF {gltf_extension.EXTENSION}, {len(data):,} bytes in all"
     info = {**info, "chunks": [{**c, "type": _chunk_type(c["type"])} for c in info.get("chunks", [])]}
     if args.json:
@@ -500,7 +462,9 @@ def _size(text: str) -> tuple[int, int]:
 def _cmd_preview(args: argparse.Namespace) -> int:
     import numpy as np
 
+    import meshseq_converters
     import meshseq_format as msq
+
     from . import preview
 
     suffix = os.path.splitext(args.output)[1].lower()
@@ -516,7 +480,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     seq = _load(args.input, args.fps, **_source_options(args))
     errors = None
     if args.error:
-        if _is_stream(args.input):
+        if meshseq_converters.detect(args.input).name in STREAM_FORMATS:
             if not args.original:
                 raise InvalidOptionsError("--error on a .msq input needs the sequence it was coded from: "
                                           "--original PATH")
@@ -553,7 +517,7 @@ def _cmd_view(args: argparse.Namespace) -> int:
 
 
 def _cmd_conformance(args: argparse.Namespace) -> int:
-    from conformance.runner import run
+    from meshseq_conformance.runner import run
 
     try:
         return run(args)
@@ -662,7 +626,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
     p.set_defaults(run=_cmd_view)
 
-    from conformance.runner import add_arguments
+    from meshseq_conformance.runner import add_arguments
 
     p = sub.add_parser("conformance", help="run the conformance suite against a decoder",
                        description="Decode every conformance case (conformance/manifest.json) with the built-in "

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InvalidOptionsError
-from .model import MeshSequence
+from meshseq_format.errors import InvalidOptionsError
+from meshseq_format.model import MeshSequence
 
 LENGTH = 1.0
 BASE_RADIUS = 0.12

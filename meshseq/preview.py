@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidOptionsError, UnavailableError
+from meshseq_format.errors import InvalidOptionsError, UnavailableError
 
 Progress = Callable[[int, int], None]
 

@@ -1,0 +1,49 @@
+"""The project's own stream, ``.msq`` (``meshseq_format.read`` / ``write``), in the
+registry: recognised by its magic bytes or its suffix."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+from collections.abc import Iterator
+from typing import BinaryIO
+
+from meshseq_format import codec, container
+from meshseq_format.errors import StreamError
+from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.options import EncodeOptions
+
+from .registry import FormatSpec, register
+
+
+@contextlib.contextmanager
+def errors_named(source: str) -> Iterator[None]:
+    """Prefix a ``StreamError`` raised inside with ``source`` (once)."""
+    try:
+        yield
+    except StreamError as exc:
+        if str(exc).startswith(source):
+            raise
+        raise type(exc)(f"{source}: {exc}") from exc
+
+
+def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None) -> MeshSequence:
+    """Decode a ``.msq`` file; ``fps``, when given, replaces the stream's frame rate."""
+    source = os.fspath(path)
+    with errors_named(source):
+        seq = codec.read(source)
+    return dataclasses.replace(seq, fps=fps) if fps is not None else seq
+
+
+def save(seq: MeshSequence, path: str | os.PathLike, *, options: EncodeOptions | None = None,
+         progress: Progress | None = None) -> None:
+    """Encode ``seq`` with ``options`` into a ``.msq`` file (written atomically)."""
+    codec.write(path, seq, options, progress)
+
+
+def _sniff(file: BinaryIO) -> bool:
+    return file.read(len(container.MAGIC)) == container.MAGIC
+
+
+FORMAT = register(FormatSpec("msq", (".msq",), load=load, save=save, sniff=_sniff, save_options=("options",)))

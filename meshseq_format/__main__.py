@@ -1,5 +1,0 @@
-"""``python -m meshseq_format``: the ``meshseq`` command line."""
-
-from .cli import main
-
-raise SystemExit(main())
