@@ -14,13 +14,12 @@ import os
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
 
 from . import container
-from .bytesio import ByteReader, ByteWriter, write_atomically
+from .bytesio import ByteReader, ByteWriter, read_file, write_atomically
 from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
 from .errors import CorruptStreamError, InvalidOptionsError, LimitExceededError, UnsupportedVersionError
 from .limits import DEFAULT_LIMITS, VERTEX_FRAME_BYTES, Limits
@@ -593,8 +592,9 @@ def inspect(data: bytes) -> dict:
 
 
 def read(path: str | os.PathLike, limits: Limits | None = None) -> MeshSequence:
-    """Decode a ``.msq`` file (``limits`` as for ``decode``)."""
-    return decode(Path(path).read_bytes(), limits)
+    """Decode a ``.msq`` file, a regular file of at most ``limits.max_input_bytes``
+    (``limits`` as for ``decode``)."""
+    return decode(read_file(path, (limits or DEFAULT_LIMITS).max_input_bytes), limits)
 
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,

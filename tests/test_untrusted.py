@@ -1,4 +1,4 @@
-"""Untrusted input files: the hostile corpus of ``conformance.hostile`` (each case run
+"""Untrusted input files: the hostile corpus of ``bench.hostile`` (each case run
 through the command line in a child under a 1 GiB address-space limit, reading nothing
 outside the asset's folder), and the resource policy (``meshseq_format.limits``) through
 the API."""
@@ -12,10 +12,11 @@ import tarfile
 import numpy as np
 import pytest
 
-import converters
+import meshseq_converters as converters
 import meshseq_format as ms
-from conformance import hostile, make_cases
-from meshseq_format.demo import demo_sequence
+from bench import hostile
+from meshseq.demo import demo_sequence
+from meshseq_conformance import make_cases
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
 
 #: Peak RSS of a refused case: the interpreter with numpy and numba imported is ~120 MiB.

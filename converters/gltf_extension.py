@@ -2,7 +2,7 @@
 ``spec/extensions/MSQ_mesh_sequence_compression/README.md``).
 
 A ``.glb`` whose animated geometry travels as one ``.msq`` stream in a bufferView.  The
-document is the plain morph-target export of ``converters.gltf.build`` of the *decoded*
+document is the plain morph-target export of ``gltf.build`` of the *decoded*
 sequence: per sub-mesh a primitive whose POSITION is frame 0 and whose morph target j
 is frame j + 1 minus frame 0, with a ``weights`` animation that selects the frames.
 Those POSITION, target and index accessors have no bufferView (unless an uncompressed
@@ -11,24 +11,35 @@ its sub-mesh, and a decoder fills the accessors from the decoded stream.  Becaus
 document describes the decoded values, its min/max are exact.
 
 ``encode`` writes such a file, ``decode`` restores the plain morph-target ``.glb`` from
-one, ``sequence`` decodes just the stream.
+one, ``sequence`` decodes just the stream.  In the registry it is the format
+``msq.glb``: a ``.glb`` that lists the extension in ``extensionsUsed`` (whatever its
+name), or any file named ``.msq.glb``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
-from collections.abc import Callable, Iterator
+import dataclasses
+import json
+import os
+import struct
+from collections.abc import Iterator
+from typing import BinaryIO
 
 import numpy as np
 
-from . import codec
-from .errors import InputFormatError, LimitExceededError, StreamError
-from .model import MeshSequence, SubMesh
-from .options import EncodeOptions
+from meshseq_format import codec
+from meshseq_format.bytesio import read_file, write_atomically
+from meshseq_format.errors import InputFormatError, LimitExceededError, StreamError
+from meshseq_format.limits import DEFAULT_LIMITS, Limits
+from meshseq_format.model import MeshSequence, Progress, SubMesh
+from meshseq_format.options import EncodeOptions
+
+from . import gltf
+from .registry import FormatSpec, register
 
 EXTENSION = "MSQ_mesh_sequence_compression"
-Progress = Callable[[int, int], None]
 
 _FLOAT, _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 5126, 34962, 34963
 _INDEX_DTYPES = {5121: np.dtype("<u1"), 5123: np.dtype("<u2"), 5125: np.dtype("<u4")}
@@ -40,10 +51,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
 
     fallback: also keep the uncompressed accessors, so that loaders without the
         extension show the same frames (the extension is then used, not required).
-    interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``converters.gltf``).
+    interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``gltf``).
     """
-    from converters import gltf
-
     stream = codec.encode(seq, options, progress)
     decoded = codec.decode(stream)
     exported = gltf.build(decoded, gltf.ExportOptions(interpolation=interpolation))
@@ -67,15 +76,13 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
     return gltf.glb_bytes(document, binary)
 
 
-def decode(data: bytes, source: str = "glTF") -> tuple[dict, bytes]:
+def decode(data: bytes, source: str = "glTF", limits: Limits | None = None) -> tuple[dict, bytes]:
     """The plain morph-target glTF (document, binary) of an extension ``.glb``: every
     accessor the extension covers filled from the decoded stream, the stream (and any
     fallback data it replaces) removed, the extension gone from the document."""
-    from converters import gltf
-
     document, binary = gltf.parse_container(data, source)
     with _malformed(source):
-        return _restore(document, binary, source)
+        return _restore(document, binary, source, limits)
 
 
 def stream(data: bytes, source: str = "glTF") -> bytes:
@@ -84,21 +91,23 @@ def stream(data: bytes, source: str = "glTF") -> bytes:
         return _stream_bytes(*_the_stream(data, source))
 
 
-def sequence(data: bytes, source: str = "glTF") -> MeshSequence:
+def sequence(data: bytes, source: str = "glTF", limits: Limits | None = None) -> MeshSequence:
     """The mesh sequence of an extension ``.glb``'s one stream."""
     with _malformed(source):
-        return _decode_stream(*_the_stream(data, source))
+        return _decode_stream(*_the_stream(data, source), limits)
 
 
 def uses_extension(data: bytes) -> bool:
     """Whether glTF/GLB bytes list the extension in ``extensionsUsed``."""
-    from converters import gltf
-
     try:
         document, _ = gltf.parse_container(data, "glTF")
     except (InputFormatError, LimitExceededError):
         return False
-    used = document.get("extensionsUsed")
+    return _lists_extension(document)
+
+
+def _lists_extension(document) -> bool:
+    used = document.get("extensionsUsed") if isinstance(document, dict) else None
     return isinstance(used, list) and EXTENSION in used
 
 
@@ -113,7 +122,7 @@ def _malformed(source: str) -> Iterator[None]:
         raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
 
 
-def _restore(document: dict, binary: bytes | None, source: str) -> tuple[dict, bytes]:
+def _restore(document: dict, binary: bytes | None, source: str, limits: Limits | None) -> tuple[dict, bytes]:
     users = _extension_primitives(document, source)
     if binary is None or len(document.get("buffers") or []) != 1 or "uri" in document["buffers"][0]:
         raise InputFormatError(f"{source}: {EXTENSION} is read from a .glb with one buffer, its binary chunk")
@@ -125,7 +134,7 @@ def _restore(document: dict, binary: bytes | None, source: str) -> tuple[dict, b
         if not _is_index(view) or not _is_index(k):
             raise InputFormatError(f"{source}: {label}.extensions.{EXTENSION} needs integer bufferView and submesh")
         if view not in streams:
-            streams[view] = _decode_stream(document, binary, view, source)
+            streams[view] = _decode_stream(document, binary, view, source, limits)
         seq = streams[view]
         subs = seq.submeshes or (SubMesh("", 0, seq.n_vertices, 0, seq.n_faces),)
         if k >= len(subs):
@@ -189,8 +198,6 @@ def _extension_primitives(document: dict, source: str) -> list[tuple[str, dict, 
 
 def _the_stream(data: bytes, source: str) -> tuple[dict, bytes, int, str]:
     """(document, binary, the stream's bufferView, source) of a glb with exactly one stream."""
-    from converters import gltf
-
     document, binary = gltf.parse_container(data, source)
     views = {ext.get("bufferView") for _, _, ext in _extension_primitives(document, source)}
     if len(views) != 1:
@@ -200,10 +207,11 @@ def _the_stream(data: bytes, source: str) -> tuple[dict, bytes, int, str]:
     return document, binary, views.pop(), source
 
 
-def _decode_stream(document: dict, binary: bytes, view: int, source: str) -> MeshSequence:
+def _decode_stream(document: dict, binary: bytes, view: int, source: str,
+                   limits: Limits | None = None) -> MeshSequence:
     data = _stream_bytes(document, binary, view, source)
     try:
-        return codec.decode(data)
+        return codec.decode(data, limits)
     except StreamError as exc:
         raise type(exc)(f"{source}: bufferViews[{view}]: {exc}") from exc
 
@@ -302,3 +310,34 @@ def _repack(document: dict, binary: bytes, dropped: set[int],
     out = b"".join(chunks)
     document["buffers"] = [{"byteLength": len(out)}]
     return out, added
+
+
+# ---------------------------------------------------------------- registry
+
+def _load(path: str, *, fps: float | None = None, progress: Progress | None = None,
+          limits: Limits | None = None) -> MeshSequence:
+    seq = sequence(read_file(path, (limits or DEFAULT_LIMITS).max_input_bytes), path, limits)
+    return dataclasses.replace(seq, fps=fps) if fps is not None else seq
+
+
+def _save(seq: MeshSequence, path: str, *, options: EncodeOptions | None = None, fallback: bool = False,
+          interpolation: str = "STEP", progress: Progress | None = None) -> None:
+    write_atomically(path, encode(seq, options, fallback=fallback, interpolation=interpolation, progress=progress))
+
+
+def _sniff(file: BinaryIO) -> bool:
+    """A GLB whose JSON chunk lists the extension in ``extensionsUsed``."""
+    header = file.read(20)
+    if len(header) < 20 or header[:4] != b"glTF":  # GLB header, then the JSON chunk's header
+        return False
+    length, kind = struct.unpack_from("<II", header, 12)
+    if kind != 0x4E4F534A or 20 + length > os.fstat(file.fileno()).st_size:   # read() would allocate length
+        return False
+    try:
+        return _lists_extension(json.loads(file.read(length).decode("utf-8").rstrip(" \x00")))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+        return False
+
+
+register(FormatSpec("msq.glb", (".msq.glb",), load=_load, save=_save, sniff=_sniff,
+                    save_options=("options", "fallback", "interpolation")))
