@@ -1065,4 +1065,4 @@ def _sniff(file: BinaryIO) -> bool:
 
 
 register(FormatSpec("gltf", (".glb", ".gltf"), load=load, save=save, sniff=_sniff,
-                    load_options=("animation", "node", "space", "resource_root"), save_options=("options",)))
+                    load_options=("animation", "node", "space", "resource_root", "limits"), save_options=("options",)))

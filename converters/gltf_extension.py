@@ -339,5 +339,5 @@ def _sniff(file: BinaryIO) -> bool:
         return False
 
 
-register(FormatSpec("msq.glb", (".msq.glb",), load=_load, save=_save, sniff=_sniff,
+register(FormatSpec("msq.glb", (".msq.glb",), load=_load, save=_save, sniff=_sniff, load_options=("limits",),
                     save_options=("options", "fallback", "interpolation")))

@@ -48,4 +48,5 @@ def _sniff(file: BinaryIO) -> bool:
     return file.read(len(container.MAGIC)) == container.MAGIC
 
 
-FORMAT = register(FormatSpec("msq", (".msq",), load=load, save=save, sniff=_sniff, save_options=("options",)))
+FORMAT = register(FormatSpec("msq", (".msq",), load=load, save=save, sniff=_sniff, load_options=("limits",),
+                            save_options=("options",)))

@@ -154,4 +154,4 @@ def _sniff(file: BinaryIO) -> bool:
     return file.read(name_length).endswith(b".npy")
 
 
-register(FormatSpec("npz", (".npz",), load=load, save=save, sniff=_sniff))
+register(FormatSpec("npz", (".npz",), load=load, save=save, sniff=_sniff, load_options=("limits",)))

@@ -502,5 +502,5 @@ def _is_source(path: str) -> bool:
 
 
 register(FormatSpec("obj", (".obj",), load=load, save=save, claims_source=_is_source,
-                    claims_target=is_directory_target))
-register(FormatSpec("obj-archive", ARCHIVE_SUFFIXES, load=load))
+                    claims_target=is_directory_target, load_options=("limits",)))
+register(FormatSpec("obj-archive", ARCHIVE_SUFFIXES, load=load, load_options=("limits",)))

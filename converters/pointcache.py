@@ -203,6 +203,6 @@ def _is_pc2(file: BinaryIO) -> bool:
 
 
 register(FormatSpec("pc2", (".pc2",), load=_on_base_file(load_pc2), save=save_pc2, sniff=_is_pc2,
-                    load_options=("base", *_BASE_OPTIONS)))
+                    load_options=("base", "limits", *_BASE_OPTIONS)))
 register(FormatSpec("mdd", (".mdd",), load=_on_base_file(load_mdd), save=save_mdd,
-                    load_options=("base", *_BASE_OPTIONS)))
+                    load_options=("base", "limits", *_BASE_OPTIONS)))

@@ -15,8 +15,7 @@ Which format writes a path: ``format=NAME`` when given; else the first format wh
 ``claims_target`` accepts the path (a directory target), else the longest matching
 suffix.  An unknown type is an ``InputFormatError``.
 
-A reader is called as ``load(path, *, fps, progress, limits, **options)`` (``limits``:
-the resource policy of ``meshseq_format.limits``, None for the default) and a writer as
+A reader is called as ``load(path, *, fps, progress, **options)`` and a writer as
 ``save(seq, path, *, progress, **options)``; ``options`` are the keywords the caller
 gave that are not None, and each must be listed in the spec's ``load_options`` /
 ``save_options`` (anything else is an ``InvalidOptionsError`` naming the format).
@@ -31,7 +30,6 @@ from dataclasses import dataclass
 from typing import BinaryIO
 
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
-from meshseq_format.limits import Limits
 from meshseq_format.model import MeshSequence, Progress
 
 __all__ = ["FormatSpec", "register", "formats", "detect", "load", "save"]
@@ -44,7 +42,7 @@ class FormatSpec:
     name: short unique name ("npz", "obj", "glb", "msq", ...), used in messages and
         by ``save(..., format=name)``.
     suffixes: lower-case file-name endings with their dot (".npz", ".tar.gz").
-    load: ``load(path, *, fps, progress, limits, **options) -> MeshSequence``, or None.
+    load: ``load(path, *, fps, progress, **options) -> MeshSequence``, or None.
     save: ``save(seq, path, *, progress, **options)``, or None.
     sniff: ``sniff(file) -> bool``: whether an open binary file (at offset 0) holds
         this format; it reads only what it needs.  None: suffix only.
@@ -101,24 +99,24 @@ def detect(path: str | os.PathLike) -> FormatSpec:
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None,
-         limits: Limits | None = None, **options) -> MeshSequence:
+         **options) -> MeshSequence:
     """Read a mesh sequence from ``path`` in whatever registered format it is.
 
     fps: frame rate of the result; for formats that carry one it replaces the file's.
     progress: ``progress(done, total)`` is called as frames are read; where the count
         is not known in advance (compressed archives) ``total`` is an estimate that
         may change from call to call, and the last call is ``(T, T)``.
-    limits: the resource policy every reader obeys (``meshseq_format.limits``; None:
-        ``DEFAULT_LIMITS``).
     options: the format's own keywords (e.g. glTF ``animation``, ``node``, ``space``,
         ``resource_root``; a point cache's ``base`` mesh); None values count as not given.
+        Every built-in reader takes ``limits``, the resource policy it obeys
+        (``meshseq_format.limits``; default ``DEFAULT_LIMITS``).
     """
     source = os.fspath(path)
     if fps is not None and not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidSequenceError(f"fps must be a positive number, got {fps}")
     spec = detect(source)
     given = _given(options, spec.load_options, source, f"{spec.name} input")
-    return spec.load(source, fps=fps, progress=progress, limits=limits, **given)
+    return spec.load(source, fps=fps, progress=progress, **given)
 
 
 def save(seq: MeshSequence, path: str | os.PathLike, *, format: str | None = None,
