@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import struct
 import uuid
 
@@ -120,13 +121,16 @@ class ByteReader:
             raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
 
 
+_STAGING_HEX = 12
+
+
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same directory that
     replaces the target only when complete and flushed to disk (a failure or a crash
     leaves no partial file).  The
     file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
     directory, base = os.path.split(os.path.abspath(path))
-    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
     try:
         with open(staging, "xb") as f:
             f.write(data)
@@ -137,3 +141,13 @@ def write_atomically(path: str | os.PathLike, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(staging)
         raise
+
+
+def stale_staging_files(path: str | os.PathLike) -> list[str]:
+    """The temporary files that ``write_atomically(path, ...)`` calls killed before
+    they finished left beside ``path``."""
+    directory, base = os.path.split(os.path.abspath(path))
+    pattern = re.compile(rf"\.{re.escape(base)}\.[0-9a-f]{{{_STAGING_HEX}}}\.tmp")
+    with contextlib.suppress(FileNotFoundError):
+        return sorted(os.path.join(directory, name) for name in os.listdir(directory) if pattern.fullmatch(name))
+    return []
