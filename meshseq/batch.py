@@ -291,7 +291,7 @@ def _from_manifest(path: str, options: ConvertOptions) -> list[_Found]:
             raise InvalidOptionsError(f"{where}: {source} is not a file or folder meshseq converts")
         if base is not None and kind != "point-cache":
             raise InvalidOptionsError(f"{where}: \"base\" applies to point caches (.pc2, .mdd) only")
-        found.append(_single(source, kind, parent, asset_options, base=base, output=output))
+        found.append(_single(source, kind, os.path.dirname(source), asset_options, base=base, output=output))
     return found
 
 
@@ -378,8 +378,9 @@ def input_digest(asset: Asset) -> tuple[int, str]:
     if len(asset.files) == 1:
         return size, _sha256_file(asset.files[0])
     folder = asset.path if os.path.isdir(asset.path) else os.path.dirname(asset.path)
-    lines = sorted(f"{_sha256_file(f)}  {os.path.relpath(f, folder)}\n" for f in asset.files)
-    return size, hashlib.sha256("".join(lines).encode("utf-8")).hexdigest()
+    names = sorted((os.path.relpath(f, folder), f) for f in asset.files)
+    lines = "".join(f"{_sha256_file(f)}  {name}\n" for name, f in names)
+    return size, hashlib.sha256(lines.encode("utf-8")).hexdigest()
 
 
 def _npz_shape(path: str) -> tuple[int, int]:
@@ -388,7 +389,8 @@ def _npz_shape(path: str) -> tuple[int, int]:
     import numpy as np
     with zipfile.ZipFile(path) as archive, archive.open("positions.npy") as member:
         version = np.lib.format.read_magic(member)
-        shape = np.lib.format._read_array_header(member, version)[0]
+        header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape = header(member)[0]
     return int(shape[0]), int(shape[1])
 
 
