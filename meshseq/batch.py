@@ -47,6 +47,7 @@ import multiprocessing
 import os
 import resource
 import struct
+import sys
 import tarfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -61,14 +62,7 @@ MANIFEST = "meshseq-batch.jsonl"
 LOCK = ".meshseq-batch.lock"
 FORMATS = ("msq", "msq.glb")
 
-GLTF_SUFFIXES = (".glb", ".gltf")
-POINT_CACHE_SUFFIXES = (".pc2", ".mdd")
-ARCHIVE_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
-BASE_SUFFIXES = (".obj", ".glb", ".gltf", ".npz")
-OUTPUT_SUFFIXES = (".msq", ".msq.glb")
 MANIFEST_SUFFIX = ".jsonl"
-_INPUT_SUFFIXES = sorted(ARCHIVE_SUFFIXES + GLTF_SUFFIXES + POINT_CACHE_SUFFIXES + (".npz", ".obj"),
-                         key=len, reverse=True)
 
 # Memory model of one conversion (bytes), fitted by bench/batch.py on the real data:
 # the encoder's 1.75 kB per vertex and 62 B per vertex-frame (README, scaling), plus
@@ -84,7 +78,8 @@ _OBJ_BYTES_PER_VERTEX = 24  # a 'v x y z' line is at least this long in practice
 @dataclass(frozen=True)
 class ConvertOptions:
     """How to convert one asset: the encoder's options, the output format and the
-    input options of ``converters.load`` (``base`` is per asset, in a manifest).
+    input options of ``meshseq_converters.load``, given to the assets whose format takes
+    them (``base`` is per asset: beside the point cache, or in a manifest).
 
     format: "msq" (a stream) or "msq.glb" (a ``.glb`` carrying the stream under the
         MSQ_mesh_sequence_compression extension); gltf_fallback keeps its
@@ -139,10 +134,10 @@ class ConvertOptions:
 
 @dataclass(frozen=True)
 class Asset:
-    """One conversion: ``path`` (absolute) is what ``converters.load`` reads, ``files``
-    every file it reads (hashed together), ``output`` the target relative to the
-    output folder (``/``-separated).  ``problem`` is a reason found while searching
-    that makes the asset fail without being read."""
+    """One conversion: ``path`` (absolute) is what ``meshseq_converters.load`` reads
+    as format ``kind``, ``files`` every file it reads (hashed together), ``output`` the
+    target relative to the output folder (``/``-separated).  ``problem`` is a reason
+    found while searching that makes the asset fail without being read."""
 
     path: str
     kind: str
@@ -158,36 +153,46 @@ class _Found:
     path: str
     kind: str
     files: tuple[str, ...]
-    anchor: str
+    anchor: str  # the folder its output path is relative to, at most
     options: ConvertOptions
     base: str | None = None
     problem: str | None = None
     output: str | None = None
 
 
-def _lower_endswith(name: str, suffixes: Iterable[str]) -> str | None:
-    lower = name.lower()
-    return next((s for s in sorted(suffixes, key=len, reverse=True) if lower.endswith(s)), None)
+def _format(path: str):
+    """The registered format that reads the file ``path``, or None for a file that is
+    not an input (hidden, unknown, or one of the outputs' formats)."""
+    import meshseq_converters
 
-
-def _file_kind(name: str) -> str | None:
-    """The kind of asset a file is on its own, or None (outputs and unknown files)."""
-    if name.startswith(".") or _lower_endswith(name, OUTPUT_SUFFIXES):
+    if os.path.basename(path).startswith("."):
         return None
-    if _lower_endswith(name, ARCHIVE_SUFFIXES):
-        return "obj-sequence"
-    suffix = _lower_endswith(name, GLTF_SUFFIXES + POINT_CACHE_SUFFIXES + (".npz", ".obj"))
-    return {".glb": "gltf", ".gltf": "gltf", ".pc2": "point-cache", ".mdd": "point-cache",
-            ".npz": "npz", ".obj": "obj-frame", None: None}[suffix]
+    try:
+        spec = meshseq_converters.detect(path)
+    except (MeshseqError, OSError):
+        return None
+    return None if spec.name in FORMATS else spec
 
 
-def _base_for(cache: str, names: set[str]) -> str | None:
-    stem = os.path.basename(cache)[: -len(_lower_endswith(cache, POINT_CACHE_SUFFIXES))]
-    directory = os.path.dirname(cache)
-    for suffix in BASE_SUFFIXES:
-        for candidate in (stem + suffix, stem + suffix.upper()):
-            if candidate in names:
-                return os.path.join(directory, candidate)
+def _needs_base(spec) -> bool:
+    return "base" in spec.load_options
+
+
+def _stem(name: str, spec) -> str:
+    suffix = max((s for s in spec.suffixes if name.lower().endswith(s)), key=len, default="")
+    stem = name[: len(name) - len(suffix)]
+    return stem[:-4] if spec.name == "obj-archive" and stem.lower().endswith(".obj") else stem
+
+
+def _base_for(cache: str, spec, formats: Mapping[str, Any]) -> str | None:
+    """The mesh beside a point cache with its stem (``bend.pc2``: ``bend.obj``,
+    ``bend.glb`` ...; the first by name), from ``formats`` (file name: format)."""
+    stem = _stem(os.path.basename(cache), spec)
+    for name in sorted(formats):
+        other = formats[name]
+        if other is not None and not _needs_base(other) and name != os.path.basename(cache) \
+                and _stem(name, other) == stem and other.name != "obj-archive":
+            return os.path.join(os.path.dirname(cache), name)
     return None
 
 
@@ -208,39 +213,40 @@ def _gltf_files(path: str) -> tuple[str, ...]:
     return (path, *dict.fromkeys(e for e in extra if os.path.isfile(e)))
 
 
-def _single(path: str, kind: str, anchor: str, options: ConvertOptions, base: str | None = None,
+def _single(path: str, spec, options: ConvertOptions, base: str | None = None,
             output: str | None = None) -> _Found:
-    """The asset of one named file of ``kind`` (a point cache with ``base`` or its sibling)."""
-    if kind == "gltf":
-        return _Found(path, kind, _gltf_files(path), anchor, options, output=output)
-    if kind == "point-cache":
-        if base is None:
-            directory = os.path.dirname(path)
-            base = _base_for(path, set(os.listdir(directory)))
-        if base is None:
-            stem = os.path.basename(path).rsplit(".", 1)[0]
-            return _Found(path, kind, (path,), anchor, options, output=output,
-                          problem=f"{path}: a point cache needs its base mesh: {stem}.obj, .glb, .gltf or "
-                                  f".npz beside it, or \"base\" in a manifest")
-        return _Found(path, kind, (path, base), anchor, options, base=base, output=output)
-    return _Found(path, "obj-sequence" if kind == "obj-frame" else kind, (path,), anchor, options, output=output)
+    """The asset of one file (a point cache with ``base``, else the mesh beside it)."""
+    anchor = os.path.dirname(path)
+    if spec.name == "gltf":
+        return _Found(path, spec.name, _gltf_files(path), anchor, options, output=output)
+    if not _needs_base(spec):
+        return _Found(path, spec.name, (path,), anchor, options, output=output)
+    if base is None:
+        base = _base_for(path, spec, {n: _format(os.path.join(anchor, n)) for n in os.listdir(anchor)})
+    if base is None:
+        return _Found(path, spec.name, (path,), anchor, options, output=output,
+                      problem=f"{path}: a point cache needs its base mesh: a mesh file with the same stem beside "
+                              f"it ({_stem(os.path.basename(path), spec)}.obj, .glb ...), or \"base\" in a manifest")
+    return _Found(path, spec.name, (path, base), anchor, options, base=base, output=output)
 
 
 def _folder(directory: str, names: list[str], options: ConvertOptions) -> list[_Found]:
-    """The assets among the files ``names`` of one folder (not its sub-folders)."""
-    present = set(names)
-    kinds = {name: _file_kind(name) for name in names}
-    caches = [n for n in names if kinds[n] == "point-cache"]
-    bases = {os.path.basename(b) for c in caches if (b := _base_for(os.path.join(directory, c), present))}
-    found = [_single(os.path.join(directory, n), kinds[n], directory, options) for n in names
-             if kinds[n] in ("gltf", "npz", "obj-sequence", "point-cache") and n not in bases]
-    frames = [os.path.join(directory, n) for n in names if kinds[n] == "obj-frame" and n not in bases]
+    """The assets among the files ``names`` of one folder (not its sub-folders): each
+    file on its own, except that ``.obj`` files are the frames of one sequence, the
+    folder, and a point cache's base mesh belongs to the point cache."""
+    formats = {name: _format(os.path.join(directory, name)) for name in names}
+    caches = {n: _base_for(os.path.join(directory, n), spec, formats) for n, spec in formats.items()
+              if spec is not None and _needs_base(spec)}
+    bases = {os.path.basename(b) for b in caches.values() if b}
+    found = [_single(os.path.join(directory, n), spec, options, base=caches.get(n)) for n, spec in formats.items()
+             if spec is not None and spec.name != "obj" and n not in bases]
+    frames = [n for n, spec in formats.items() if spec is not None and spec.name == "obj" and n not in bases]
     if frames:
-        mixed = sorted(b for b in bases if b.lower().endswith(".obj"))
+        mixed = sorted(b for b in bases if formats[b].name == "obj")
         problem = (f"{directory}: holds OBJ frames and point-cache base meshes ({', '.join(mixed)}); "
                    f"move them apart or name the assets in a manifest" if mixed else None)
-        found.append(_Found(directory, "obj-sequence", tuple(frames), os.path.dirname(directory), options,
-                            problem=problem))
+        found.append(_Found(directory, "obj", tuple(os.path.join(directory, n) for n in frames),
+                            os.path.dirname(directory), options, problem=problem))
     return found
 
 
@@ -254,9 +260,16 @@ def _search(top: str, options: ConvertOptions, skip: str) -> list[_Found]:
     return found
 
 
+def _obj_folder(path: str, options: ConvertOptions, output: str | None = None) -> _Found:
+    frames = tuple(os.path.join(path, n) for n in sorted(os.listdir(path))
+                   if (spec := _format(os.path.join(path, n))) is not None and spec.name == "obj")
+    return _Found(path, "obj", frames, os.path.dirname(path), options, output=output)
+
+
 def _from_manifest(path: str, options: ConvertOptions) -> list[_Found]:
     """The assets a user's manifest lists: one JSON object per line, ``input`` (relative
-    to the manifest's folder) and optionally ``base``, ``output`` and options."""
+    to the manifest's folder; a folder is one OBJ sequence) and optionally ``base``,
+    ``output`` (relative to the output folder) and options."""
     parent = os.path.dirname(path)
     found = []
     with open(path, encoding="utf-8") as f:
@@ -273,8 +286,7 @@ def _from_manifest(path: str, options: ConvertOptions) -> list[_Found]:
             raise InvalidOptionsError(f"{where}: each line must be an object with an \"input\" path")
         entry = dict(entry)
         source = os.path.abspath(os.path.join(parent, entry.pop("input")))
-        base = entry.pop("base", None)
-        output = entry.pop("output", None)
+        base, output = entry.pop("base", None), entry.pop("output", None)
         if base is not None:
             base = os.path.abspath(os.path.join(parent, base))
         if output is not None and (not isinstance(output, str) or os.path.isabs(output)
@@ -282,16 +294,14 @@ def _from_manifest(path: str, options: ConvertOptions) -> list[_Found]:
             raise InvalidOptionsError(f"{where}: \"output\" must be a path inside the output folder")
         asset_options = options.updated(entry, where)
         if os.path.isdir(source):
-            frames = sorted(os.path.join(source, n) for n in os.listdir(source) if _file_kind(n) == "obj-frame")
-            found.append(_Found(source, "obj-sequence", tuple(frames), os.path.dirname(source), asset_options,
-                                output=output))
+            found.append(_obj_folder(source, asset_options, output))
             continue
-        kind = _file_kind(os.path.basename(source)) if os.path.isfile(source) else None
-        if kind is None:
+        spec = _format(source) if os.path.isfile(source) else None
+        if spec is None:
             raise InvalidOptionsError(f"{where}: {source} is not a file or folder meshseq converts")
-        if base is not None and kind != "point-cache":
-            raise InvalidOptionsError(f"{where}: \"base\" applies to point caches (.pc2, .mdd) only")
-        found.append(_single(source, kind, os.path.dirname(source), asset_options, base=base, output=output))
+        if base is not None and not _needs_base(spec):
+            raise InvalidOptionsError(f"{where}: \"base\" applies to point caches only")
+        found.append(_single(source, spec, asset_options, base=base, output=output))
     return found
 
 
@@ -308,19 +318,11 @@ def _expand(source: str, options: ConvertOptions, skip: str) -> list[_Found]:
         raise FileNotFoundError(errno.ENOENT, "no such file or directory", source)
     if path.lower().endswith(MANIFEST_SUFFIX):
         return _from_manifest(path, options)
-    kind = _file_kind(os.path.basename(path))
-    if kind is None:
-        raise InvalidOptionsError(f"{source}: not a file meshseq converts (glTF, .npz, OBJ frames or archive, "
-                                  f".pc2/.mdd point cache, or a {MANIFEST_SUFFIX} manifest)")
-    return [_single(path, kind, os.path.dirname(path), options)]
-
-
-def _output_stem(relative: str) -> str:
-    suffix = _lower_endswith(relative, _INPUT_SUFFIXES)
-    stem = relative[: -len(suffix)] if suffix else relative
-    if suffix in ARCHIVE_SUFFIXES and stem.lower().endswith(".obj"):
-        stem = stem[:-4]
-    return stem
+    spec = _format(path)
+    if spec is None:
+        raise InvalidOptionsError(f"{source}: not a file meshseq converts (see 'meshseq batch --help'), "
+                                  f"nor a {MANIFEST_SUFFIX} manifest")
+    return [_single(path, spec, options)]
 
 
 def find_assets(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
@@ -329,6 +331,8 @@ def find_assets(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
     output path under ``outdir``, in output order.  A source that does not exist,
     matches nothing or is not convertible raises; a bad asset found in a folder does
     not (it carries its ``problem``)."""
+    import meshseq_converters
+
     options = options or ConvertOptions()
     skip = os.path.realpath(outdir)
     found: dict[str, _Found] = {}
@@ -339,14 +343,17 @@ def find_assets(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
                 raise InvalidOptionsError(f"{item.path} is listed twice with different options")
     if not found:
         raise InvalidOptionsError(f"no convertible asset in {', '.join(map(os.fspath, sources))}")
+    specs = {spec.name: spec for spec in meshseq_converters.formats()}
     root = os.path.commonpath([item.anchor for item in found.values()])
     planned: dict[str, list[tuple[_Found, str]]] = {}
     for item in found.values():
         relative = os.path.relpath(item.path, root).replace(os.sep, "/")
         if relative == ".":
             relative = os.path.basename(item.path)
+        folder, name = os.path.split(relative)
         suffix = "." + item.options.format
-        target = item.output or _output_stem(relative) + suffix
+        stem = name if os.path.isdir(item.path) else _stem(name, specs[item.kind])
+        target = item.output or "/".join(filter(None, (folder, stem + suffix)))
         planned.setdefault(target, []).append((item, relative + suffix))
     assets = []
     for target, items in planned.items():
@@ -395,7 +402,7 @@ def _npz_shape(path: str) -> tuple[int, int]:
 
 
 def _gltf_shape(path: str, fps: float) -> tuple[int, int]:
-    from converters import gltf  # noqa: PLC0415 (imported only when an estimate is needed)
+    from meshseq_converters import gltf
 
     with open(path, "rb") as f:
         document, _ = gltf.parse_container(f.read(), path)
@@ -417,7 +424,8 @@ def _archive_shape(path: str) -> tuple[int, int]:
     estimates them), vertices from the first frame."""
     with open(path, "rb") as raw, tarfile.open(fileobj=raw, mode="r|*") as tar:
         for member in tar:
-            if member.isfile() and _file_kind(os.path.basename(member.name)) == "obj-frame":
+            name = os.path.basename(member.name)
+            if member.isfile() and name.lower().endswith(".obj") and not name.startswith("."):
                 handle = tar.extractfile(member)
                 vertices = _obj_vertex_count(handle.read()) if handle else 0
                 return math.ceil(os.fstat(raw.fileno()).st_size / max(raw.tell(), 1)), vertices
@@ -425,25 +433,28 @@ def _archive_shape(path: str) -> tuple[int, int]:
 
 
 def _shape(kind: str, path: str, files: Sequence[str], fps: float) -> tuple[int, int]:
-    """(frames, vertices) an asset probably holds, from headers and sizes, read cheaply."""
+    """(frames, vertices) an asset probably holds, from headers and sizes, read cheaply
+    (ValueError for a format without a reader here)."""
     if kind == "npz":
         return _npz_shape(path)
     if kind == "gltf":
         return _gltf_shape(path, fps)
-    if kind == "point-cache":
+    if kind in ("pc2", "mdd"):
         base = files[1]
-        base_kind = _file_kind(os.path.basename(base))
-        vertices = max(_shape(base_kind, base, (base,), fps)[1], 1)
+        vertices = max(_shape(_format(base).name, base, (base,), fps)[1], 1)
         return max(os.path.getsize(path) // (12 * vertices), 1), vertices
-    if os.path.isdir(path) or kind == "obj-frame" or path.lower().endswith(".obj"):
+    if kind == "obj":
         with open(files[0], "rb") as f:
             return len(files), _obj_vertex_count(f.read())
-    return _archive_shape(path)
+    if kind == "obj-archive":
+        return _archive_shape(path)
+    raise ValueError(f"no header reader for {kind}")
 
 
 def estimate_memory(asset: Asset) -> int:
     """Bytes one conversion of ``asset`` is expected to need at its peak (the worker
-    process included); from the input's size when its header cannot be read."""
+    process included); from the input's size as if it were OBJ text when its header
+    cannot be read."""
     try:
         frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or 30.0)
     except (OSError, MeshseqError, ValueError, KeyError, IndexError, TypeError, EOFError, tarfile.TarError,
@@ -536,16 +547,17 @@ def convert_asset(asset: Asset, outdir: str) -> dict[str, Any]:
 
 
 def _encode(asset: Asset, outdir: str) -> dict[str, Any]:
-    import converters
+    import meshseq_converters
+    from meshseq_converters import gltf_extension
 
     import meshseq_format as msq
-    from meshseq_format import gltf_extension
     from meshseq_format.metrics import bpvf, kg_error, max_error
 
     options = asset.options
-    inputs = {k: v for k, v in (("animation", options.animation), ("node", options.node),
-                                ("space", options.space)) if v is not None}
-    seq = converters.load(asset.path, fps=options.fps, base=asset.base, **inputs)
+    takes = meshseq_converters.detect(asset.path).load_options
+    given = {"animation": options.animation, "node": options.node, "space": options.space, "base": asset.base}
+    seq = meshseq_converters.load(asset.path, fps=options.fps,
+                                  **{k: v for k, v in given.items() if k in takes and v is not None})
     if options.format == "msq.glb":
         data = gltf_extension.encode(seq, options.encode, fallback=options.gltf_fallback)
         stream = gltf_extension.stream(data, asset.output)
@@ -867,6 +879,62 @@ def table(records: Sequence[dict]) -> str:
     lines += [f"{r['output']}: {r['error']['kind']}: {r['error']['message']}"
               for r in records if r["status"] != "ok"]
     return "\n".join(lines)
+
+
+def summary_line(totals: dict[str, Any]) -> str:
+    """The totals of :func:`summary` in one line."""
+    seconds = f"; {totals['seconds']:.1f} s" if totals.get("seconds") is not None else ""
+    return (f"{totals['assets']} assets: {totals['converted']} converted, {totals['unchanged']} unchanged, "
+            f"{totals['failed']} failed; {_mib(totals['input_bytes'])} MiB in, {_mib(totals['output_bytes'])} "
+            f"MiB out{seconds}")
+
+
+class ProgressLines:
+    """:class:`Progress` as one line per finished asset on ``stream`` (for logs)."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream, self.done, self.todo = stream, 0, 0
+
+    def planned(self, total: int, unchanged: int) -> None:
+        self.todo = total - unchanged
+        print(f"meshseq batch: {total} assets, {unchanged} unchanged, {self.todo} to convert",
+              file=self.stream, flush=True)
+
+    def finished(self, record: dict) -> None:
+        self.done += 1
+        print(f"meshseq batch: [{self.done}/{self.todo}] {describe(record)}", file=self.stream, flush=True)
+
+    def close(self) -> None:
+        pass
+
+
+class ProgressBar:
+    """:class:`Progress` as one tqdm bar on stderr: assets done of all, bytes read and
+    written, and the input rate; failures are printed above it."""
+
+    def __init__(self) -> None:
+        self.bar: Any = None
+        self.started = time.perf_counter()
+        self.read = self.written = 0
+
+    def planned(self, total: int, unchanged: int) -> None:
+        from tqdm import tqdm
+        self.bar = tqdm(total=total, initial=unchanged, desc="batch", unit="asset", file=sys.stderr,
+                        dynamic_ncols=True)
+
+    def finished(self, record: dict) -> None:
+        self.read += record.get("input_bytes") or 0
+        self.written += record.get("bytes") or 0
+        if record["status"] != "ok":
+            self.bar.write(f"meshseq batch: {describe(record)}", file=sys.stderr)
+        rate = self.read / max(time.perf_counter() - self.started, 1e-9)
+        self.bar.set_postfix_str(f"in {_mib(self.read)} MiB, out {_mib(self.written)} MiB, "
+                                 f"{_mib(int(rate))} MiB/s", refresh=False)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
 
 
 def describe(record: dict) -> str:

@@ -1,5 +1,5 @@
-"""The ``meshseq`` command line: encode, decode, convert, info, eval, demo, preview, view
-and conformance.
+"""The ``meshseq`` command line: encode, decode, convert, batch, info, eval, demo, preview,
+view and conformance.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -9,6 +9,7 @@ usage errors); anything else is a bug and surfaces with its traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import errno
 import glob
@@ -516,6 +517,48 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _byte_amount(text: str) -> int:
+    units = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+    number, unit = text.rstrip("bBiI").upper()[:-1], text.rstrip("bBiI").upper()[-1:]
+    if unit.isdigit() or unit == ".":
+        number, unit = number + unit, ""
+    try:
+        value = float(number) * units[unit]
+    except (KeyError, ValueError):
+        value = 0
+    if not (math.isfinite(value) and value >= 1):
+        raise argparse.ArgumentTypeError(f"must be an amount of memory such as 8G, 512M or 1000000, got {text!r}")
+    return int(value)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from . import batch
+
+    if args.base is not None:
+        raise InvalidOptionsError("--base does not apply to a batch: each point cache takes the mesh beside it "
+                                  "with the same stem, or \"base\" in a manifest")
+    cluster = args.scheduler is not None or args.dask_local is not None
+    if cluster and (args.jobs is not None or args.memory is not None):
+        raise InvalidOptionsError("--jobs and --memory size the local process pool; Dask workers are sized "
+                                  "when they start")
+    options = batch.ConvertOptions(encode=_options(args), format=args.format, gltf_fallback=args.gltf_fallback,
+                                   fps=args.fps, animation=args.animation, node=args.node, space=args.space)
+    start = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(batch.dask_client(args.scheduler, args.dask_local)) if cluster else None
+        progress = stack.enter_context(contextlib.closing(
+            batch.ProgressBar() if sys.stderr.isatty() else batch.ProgressLines(sys.stderr)))
+        records = batch.batch(args.sources, args.output, options, client, jobs=args.jobs, memory=args.memory,
+                              progress=progress)
+    totals = batch.summary(records, time.perf_counter() - start)
+    if args.json:
+        print(json.dumps({"summary": totals, "records": records}, indent=2))
+    else:
+        print(batch.table(records))
+        print(batch.summary_line(totals))
+    return 1 if totals["failed"] else 0
+
+
 def _cmd_conformance(args: argparse.Namespace) -> int:
     from meshseq_conformance.runner import run
 
@@ -625,6 +668,38 @@ def build_parser() -> argparse.ArgumentParser:
                    help="playback rate (default: the sequence's frame rate)")
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
     p.set_defaults(run=_cmd_view)
+
+    p = sub.add_parser("batch", parents=[encode_opts, input_opts],
+                       help="convert a library of assets into an output folder, resumably, in parallel",
+                       description="Convert every asset SOURCES name into OUTDIR, mirroring their folders: glTF "
+                                   "files, .npz, OBJ sequences (a folder of .obj frames or a tar archive), point "
+                                   "caches with the mesh of the same stem beside them.  OUTDIR/meshseq-batch.jsonl "
+                                   "records each asset; a rerun converts only what changed, failed or is missing.  "
+                                   "Runs in a process pool sized to the cores and memory, or on Dask.  Exit "
+                                   "status 1 if any asset failed.  Input options apply to the assets whose "
+                                   "format takes them.")
+    p.add_argument("sources", nargs="+", metavar="SOURCE",
+                   help="a file, a folder (searched recursively), a glob pattern, or a .jsonl manifest: one "
+                        "JSON object per line, {\"input\": PATH, \"base\": MESH, \"output\": REL, OPTION: VALUE...}")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="the folder to write into (created)")
+    p.add_argument("--format", choices=("msq", "msq.glb"), default="msq",
+                   help="write .msq streams, or .msq.glb files carrying them under the glTF extension "
+                        "(default: %(default)s)")
+    p.add_argument("--gltf-fallback", action="store_true",
+                   help="with --format msq.glb: also keep the uncompressed morph targets")
+    p.add_argument("--jobs", type=_positive_int, metavar="N",
+                   help="processes converting at once (default: the usable cores; 1: in this process)")
+    p.add_argument("--memory", type=_byte_amount, metavar="BYTES",
+                   help="memory the assets converting at once may be expected to need, e.g. 8G (default: 80%% "
+                        "of what is available); a larger asset runs alone")
+    cluster = p.add_mutually_exclusive_group()
+    cluster.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                         help="run on this Dask scheduler's workers (the 'cluster' extra; paths must be the "
+                              "same on every worker)")
+    cluster.add_argument("--dask-local", type=_positive_int, metavar="N",
+                         help="run on a Dask LocalCluster of N one-thread worker processes")
+    p.add_argument("--json", action="store_true", help="print the summary and every record as JSON")
+    p.set_defaults(run=_cmd_batch)
 
     from meshseq_conformance.runner import add_arguments
 

@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import converters
+import meshseq_converters as converters
 import meshseq_format as msq
 from meshseq import batch as mb
-from meshseq_format.demo import demo_sequence
+from meshseq.cli import main
+from meshseq.demo import demo_sequence
 
 from .conftest import PROJECT_ROOT
 
@@ -66,8 +67,8 @@ def _make_library(root: Path, resolution: int = 8, frames: int = 12, copies: int
     return root
 
 
-EXPECTED = {"archives/run.msq": "obj-sequence", "caches/bend.msq": "point-cache", "clips/tentacle.msq": "npz",
-            "clips/wave.msq": "gltf", "frames/walk.msq": "obj-sequence"}
+EXPECTED = {"archives/run.msq": "obj-archive", "caches/bend.msq": "pc2", "clips/tentacle.msq": "npz",
+            "clips/wave.msq": "gltf", "frames/walk.msq": "obj"}
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +87,7 @@ def _check_output(record: dict, outdir: Path) -> None:
     data = (outdir / record["output"]).read_bytes()
     assert len(data) == record["bytes"]
     assert hashlib.sha256(data).hexdigest() == record["output_sha256"]
-    stream = msq.gltf_extension.stream(data) if record["output"].endswith(".msq.glb") else data
+    stream = converters.gltf_extension.stream(data) if record["output"].endswith(".msq.glb") else data
     decoded, original = msq.decode(stream), _reference(record)
     assert (record["frames"], record["vertices"]) == original.positions.shape[:2]
     step = msq.inspect(stream)["step"]
@@ -108,7 +109,7 @@ def _manifest(outdir: Path) -> list[dict]:
 def test_find_assets_kinds_and_mirrored_outputs(library):
     assets = mb.find_assets([library], library.parent / "out")
     assert {a.output: a.kind for a in assets} == EXPECTED
-    cache = next(a for a in assets if a.kind == "point-cache")
+    cache = next(a for a in assets if a.kind == "pc2")
     assert cache.base == str(library / "caches" / "bend.obj")
     assert cache.files == (str(library / "caches" / "bend.pc2"), cache.base)
     walk = next(a for a in assets if a.output == "frames/walk.msq")
@@ -159,7 +160,7 @@ def test_manifest_source_with_per_asset_options(library, tmp_path):
     assert set(assets) == {"clips/tentacle.msq", "shots/bend.msq", "frames/walk.msq.glb"}
     assert assets["clips/tentacle.msq"].options.encode == msq.EncodeOptions(bits=9, keyframe_interval=4)
     assert assets["shots/bend.msq"].options.encode.thresholds == (0.2, 0.6)
-    assert assets["frames/walk.msq.glb"].kind == "obj-sequence"
+    assert assets["frames/walk.msq.glb"].kind == "obj"
     listing.write_text(json.dumps({"input": "x.npz", "bitz": 9}) + "\n")
     with pytest.raises(msq.InvalidOptionsError, match=r"assets.jsonl:1: unknown option\(s\) bitz"):
         mb.find_assets([listing], tmp_path / "out")
@@ -256,6 +257,26 @@ def test_real_data_and_bad_files_in_a_pool(shared, tmp_path):
     assert mb.summary(records)["failed"] == 2
 
 
+def test_command_line_exit_status_table_and_json(tmp_path, capsys):
+    _bad_files(tmp_path / "lib")
+    converters.save(_sequence(4, 4), tmp_path / "lib" / "good.npz")
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "lib"), "-o", str(out), "--jobs", "1", "--bits", "9"]) == 1
+    printed = capsys.readouterr()
+    assert "3 assets: 1 converted, 0 unchanged, 2 failed" in printed.out
+    assert "truncated.msq: InputFormatError:" in printed.out
+    assert "meshseq batch: [3/3]" in printed.err  # one line per asset when stderr is not a terminal
+    assert main(["batch", str(tmp_path / "lib" / "good.npz"), "-o", str(out), "--jobs", "1", "--bits", "9",
+                 "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["summary"]["unchanged"] == 1 and report["records"][0]["options"]["bits"] == 9
+    for argv, message in ((["--base", "x.obj"], "--base does not apply"),
+                          (["--dask-local", "2", "--jobs", "2"], "--jobs and --memory size the local"),
+                          (["--memory", "lots"], "must be an amount of memory")):
+        assert main(["batch", str(tmp_path / "lib"), "-o", str(out), *argv]) == 2
+        assert message in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------- resuming
 
 def test_rerun_skips_and_redoes_only_what_changed(library, tmp_path):
@@ -301,10 +322,10 @@ def test_one_batch_at_a_time_per_output_folder(library, tmp_path):
             mb.batch([library / "clips" / "tentacle.npz"], tmp_path, jobs=1)
 
 
-def _batch_process(sources: list[Path], out: Path, jobs: int = 2) -> subprocess.Popen:
-    code = "import sys; from meshseq.batch import batch; batch(sys.argv[1:-1], sys.argv[-1], jobs=%d)" % jobs
-    return subprocess.Popen([sys.executable, "-c", code, *map(str, sources), str(out)], cwd=PROJECT_ROOT,
-                            start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+def _batch_process(sources: list[Path], out: Path) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "meshseq", "batch", *map(str, sources), "-o", str(out),
+                             "--jobs", "2"], cwd=PROJECT_ROOT, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 
 def _files(out: Path) -> dict[str, bytes]:
