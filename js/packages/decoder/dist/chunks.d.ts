@@ -1,0 +1,66 @@
+import type { Chunk } from "./container.js";
+export declare const MAX_VERTICES: number;
+export declare const MAX_FACES: number;
+export declare const MAX_FRAMES: number;
+/** HEAD (3.1): the sequence parameters. */
+export interface Header {
+    major: number;
+    minor: number;
+    vertexCount: number;
+    faceCount: number;
+    frameCount: number;
+    /** N_s, informative: the grid is `origin + q * step`. */
+    bits: number;
+    origin: [number, number, number];
+    step: number;
+    /** Frames per second for uniform times, `null` for explicit times. */
+    fps: number | null;
+    /** The time of each frame in seconds (`t / fps` for uniform times). */
+    times: Float64Array;
+    /** The encoder's key-frame interval (informative; 0: none).  A value above 2^53
+     * (the field is a varuint of up to 70 bits) is rounded to the nearest float64. */
+    keyframeInterval: number;
+    /** `first_frame` of each segment, from FIDX. */
+    segmentStarts: number[];
+}
+export declare function parseHead(bytes: Uint8Array, chunk: Chunk, major: number, minor: number): Header;
+/** The times `t / fps` of a uniform-time header, allocated only after section 12's
+ * limits have been checked (HEAD may announce 2^24 frames). */
+export declare function uniformTimes(header: Header): void;
+/** FIDX (3.4): the first frame of each segment. */
+export declare function parseFidx(bytes: Uint8Array, chunk: Chunk, frameCount: number): number[];
+/** PRED (3.3): the first-stage weights of each pattern key `k * 2^28 + mask`. */
+export interface WeightTable {
+    weightBits: number;
+    /** Weights by pattern key; a key is at most 8 * 2^28 + 2^28 - 1, past 2^31, so keys
+     * are built with multiplication, not `<<`. */
+    weights: Map<number, Int32Array>;
+}
+export declare function patternKey(k: number, mask: number): number;
+export declare function parsePred(bytes: Uint8Array, chunk: Chunk, vertexCount: number): WeightTable;
+/** META (3.5): the sequence name and its sub-meshes. */
+export interface Submesh {
+    name: string;
+    mesh_name: string;
+    primitive: number;
+    vertex_start: number;
+    vertex_count: number;
+    face_start: number;
+    face_count: number;
+}
+export interface Meta {
+    name: string;
+    submeshes: Submesh[];
+}
+export declare function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta;
+/** The fields of a SEGM payload before its range-coded data (3.6). */
+export interface SegmentHeader {
+    firstFrame: number;
+    frameCount: number;
+    /** The error-prediction mode of each inter frame (0, 1 or 2). */
+    modes: Uint8Array;
+    /** Where the range-coded string starts in the stream. */
+    codedStart: number;
+    codedEnd: number;
+}
+export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number): SegmentHeader;

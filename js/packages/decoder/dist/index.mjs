@@ -1,0 +1,1221 @@
+// src/errors.ts
+var MeshseqError = class extends Error {
+  constructor(kind, message) {
+    super(message);
+    this.kind = kind;
+    this.name = new.target.name;
+  }
+};
+var NotAStreamError = class extends MeshseqError {
+  constructor(message) {
+    super("not-a-stream", message);
+  }
+};
+var UnsupportedError = class extends MeshseqError {
+  constructor(message) {
+    super("unsupported", message);
+  }
+};
+var CorruptStreamError = class extends MeshseqError {
+  constructor(message) {
+    super("corrupt", message);
+  }
+};
+var LimitExceededError = class extends MeshseqError {
+  constructor(message) {
+    super("limit", message);
+  }
+};
+
+// src/exact.ts
+var TWO_32 = 4294967296;
+function floorDiv(a, b) {
+  let q = Math.floor(a / b);
+  const r = a - q * b;
+  if (r < 0) q -= 1;
+  else if (r >= b) q += 1;
+  return q;
+}
+function bitLength(x) {
+  if (x < TWO_32) return 32 - Math.clz32(x);
+  return 64 - Math.clz32(Math.floor(x / TWO_32));
+}
+function sign(x) {
+  return x > 0 ? 1 : x < 0 ? -1 : 0;
+}
+
+// src/bytes.ts
+var ByteReader = class {
+  constructor(bytes, start, end, what) {
+    this.bytes = bytes;
+    this.pos = start;
+    this.end = end;
+    this.what = what;
+    this.view = new DataView(bytes.buffer, bytes.byteOffset, bytes.byteLength);
+  }
+  get remaining() {
+    return this.end - this.pos;
+  }
+  need(n) {
+    if (this.end - this.pos < n) throw new CorruptStreamError(`${this.what}: truncated`);
+    const at = this.pos;
+    this.pos += n;
+    return at;
+  }
+  u8() {
+    return this.bytes[this.need(1)];
+  }
+  u16() {
+    return this.view.getUint16(this.need(2), true);
+  }
+  u32() {
+    return this.view.getUint32(this.need(4), true);
+  }
+  /** A u64 as a number: exact below 2^53; above, a float no smaller than 2^53
+   * (every u64 field is compared with the stream's length, far below 2^53). */
+  u64() {
+    const at = this.need(8);
+    return this.view.getUint32(at, true) + this.view.getUint32(at + 4, true) * TWO_32;
+  }
+  f64() {
+    return this.view.getFloat64(this.need(8), true);
+  }
+  take(n) {
+    const at = this.need(n);
+    return this.bytes.subarray(at, at + n);
+  }
+  /** LEB128, at most 10 bytes.  Exact below 2^53; a larger value (up to 2^70 - 1)
+   * comes out rounded to float64, still above 2^53, so range checks stay exact. */
+  varuint() {
+    let value = 0;
+    let scale = 1;
+    for (let i = 0; i < 10; i++) {
+      const b = this.u8();
+      value += (b & 127) * scale;
+      if ((b & 128) === 0) return value;
+      scale *= 128;
+    }
+    throw new CorruptStreamError(`${this.what}: varuint longer than 10 bytes`);
+  }
+  /** Zig-zag: `z` even gives `z >> 1`, odd gives `-((z + 1) >> 1)`. */
+  svarint() {
+    const z = this.varuint();
+    return z % 2 === 0 ? z / 2 : -(z + 1) / 2;
+  }
+};
+
+// src/chunks.ts
+var FLOAT32_MAX = 34028234663852886e22;
+var MAX_VERTICES = 2 ** 26;
+var MAX_FACES = 2 ** 27;
+var MAX_FRAMES = 2 ** 24;
+function reader(bytes, chunk) {
+  return new ByteReader(bytes, chunk.start, chunk.end, chunk.type);
+}
+function endsHere(r, type) {
+  if (r.remaining !== 0) throw new CorruptStreamError(`${type}: ${r.remaining} bytes after the last field`);
+}
+function inRange(value, lo, hi, what) {
+  if (!(value >= lo && value <= hi)) throw new CorruptStreamError(`${what} ${value} outside ${lo} .. ${hi}`);
+  return value;
+}
+function parseHead(bytes, chunk, major, minor) {
+  const r = reader(bytes, chunk);
+  const vertexCount = inRange(r.varuint(), 1, MAX_VERTICES, "HEAD n_vertices");
+  const faceCount = inRange(r.varuint(), 0, MAX_FACES, "HEAD n_faces");
+  const frameCount = inRange(r.varuint(), 1, MAX_FRAMES, "HEAD n_frames");
+  const bits = inRange(r.u8(), 6, 16, "HEAD bits");
+  const origin = [r.f64(), r.f64(), r.f64()];
+  if (!origin.every(Number.isFinite)) throw new CorruptStreamError("HEAD origin is not finite");
+  const step = r.f64();
+  const maxOrigin = Math.max(...origin.map(Math.abs));
+  if (!(Number.isFinite(step) && step > 0 && maxOrigin + 2 ** 30 * step <= FLOAT32_MAX)) {
+    throw new CorruptStreamError(`HEAD step ${step} is not finite and positive with the grid inside float32`);
+  }
+  const timeMode = r.u8();
+  let times = new Float64Array(0);
+  let fps = null;
+  if (timeMode === 0) {
+    fps = r.f64();
+    if (!(Number.isFinite(fps) && fps > 0)) throw new CorruptStreamError(`HEAD fps ${fps} is not finite and positive`);
+  } else if (timeMode === 1) {
+    if (r.remaining < 8 * frameCount) throw new CorruptStreamError("HEAD: truncated");
+    times = new Float64Array(frameCount);
+    for (let t = 0; t < frameCount; t++) {
+      times[t] = r.f64();
+      if (!Number.isFinite(times[t])) throw new CorruptStreamError("HEAD frame time is not finite");
+      if (t > 0 && !(times[t] > times[t - 1])) throw new CorruptStreamError("HEAD frame times are not strictly increasing");
+    }
+  } else {
+    throw new CorruptStreamError(`HEAD time_mode ${timeMode} (0 or 1)`);
+  }
+  const keyframeInterval = r.varuint();
+  endsHere(r, "HEAD");
+  return {
+    major,
+    minor,
+    vertexCount,
+    faceCount,
+    frameCount,
+    bits,
+    origin,
+    step,
+    fps,
+    times,
+    keyframeInterval,
+    segmentStarts: []
+  };
+}
+function uniformTimes(header) {
+  if (header.fps === null) return;
+  header.times = new Float64Array(header.frameCount);
+  for (let t = 0; t < header.frameCount; t++) header.times[t] = t / header.fps;
+}
+function parseFidx(bytes, chunk, frameCount) {
+  const r = reader(bytes, chunk);
+  const count = inRange(r.varuint(), 1, frameCount, "FIDX n_segments");
+  const starts = [];
+  for (let s = 0; s < count; s++) {
+    const first = r.varuint();
+    if (s === 0 ? first !== 0 : !(first > starts[s - 1] && first < frameCount)) {
+      throw new CorruptStreamError(`FIDX first_frame ${first} of segment ${s} out of order or range`);
+    }
+    starts.push(first);
+  }
+  endsHere(r, "FIDX");
+  return starts;
+}
+function patternKey(k, mask) {
+  return k * 2 ** 28 + mask;
+}
+function parsePred(bytes, chunk, vertexCount) {
+  const r = reader(bytes, chunk);
+  const weightBits = r.u8();
+  if (weightBits !== 12) throw new CorruptStreamError(`PRED weight_bits ${weightBits} (1.0 requires 12)`);
+  const count = inRange(r.varuint(), 0, vertexCount, "PRED n_patterns");
+  const weights = /* @__PURE__ */ new Map();
+  let previousKey = -1;
+  for (let i = 0; i < count; i++) {
+    const k = inRange(r.varuint(), 1, 8, "PRED k");
+    const mask = inRange(r.varuint(), 0, 2 ** (k * (k - 1) / 2) - 1, "PRED mask");
+    const key = patternKey(k, mask);
+    if (key <= previousKey) throw new CorruptStreamError("PRED keys are not strictly increasing");
+    previousKey = key;
+    const w = new Int32Array(k);
+    for (let n = 0; n < k; n++) w[n] = inRange(r.svarint(), -(2 ** 15 - 1), 2 ** 15 - 1, "PRED weight");
+    weights.set(key, w);
+  }
+  endsHere(r, "PRED");
+  return { weightBits, weights };
+}
+var SUBMESH_KEYS = /* @__PURE__ */ new Set(["name", "mesh_name", "primitive", "vertex_start", "vertex_count", "face_start", "face_count"]);
+function isPlainObject(x) {
+  return typeof x === "object" && x !== null && !Array.isArray(x);
+}
+function parseMeta(bytes, chunk, vertexCount, faceCount) {
+  let json;
+  try {
+    json = JSON.parse(new TextDecoder("utf-8", { fatal: true, ignoreBOM: true }).decode(bytes.subarray(chunk.start, chunk.end)));
+  } catch {
+    throw new CorruptStreamError("META is not UTF-8 JSON");
+  }
+  if (!isPlainObject(json)) throw new CorruptStreamError("META is not a JSON object");
+  const name = json.name ?? "";
+  if (typeof name !== "string") throw new CorruptStreamError("META name is not a string");
+  const list = json.submeshes ?? [];
+  if (!Array.isArray(list)) throw new CorruptStreamError("META submeshes is not a list");
+  const count = (x, what) => {
+    if (typeof x !== "number" || !Number.isInteger(x) || x < 0) throw new CorruptStreamError(`META ${what} is not a non-negative integer`);
+    return x;
+  };
+  const submeshes = list.map((s) => {
+    if (!isPlainObject(s)) throw new CorruptStreamError("META sub-mesh is not an object");
+    for (const key of Object.keys(s)) if (!SUBMESH_KEYS.has(key)) throw new CorruptStreamError(`META sub-mesh key ${JSON.stringify(key)}`);
+    const primitive = s.primitive ?? 0;
+    const meshName = s.mesh_name ?? "";
+    if (typeof s.name !== "string" || typeof meshName !== "string") throw new CorruptStreamError("META sub-mesh name is not a string");
+    if (typeof primitive !== "number" || !Number.isInteger(primitive)) throw new CorruptStreamError("META sub-mesh primitive is not an integer");
+    const sub = {
+      name: s.name,
+      mesh_name: meshName,
+      primitive,
+      vertex_start: count(s.vertex_start, "vertex_start"),
+      vertex_count: count(s.vertex_count, "vertex_count"),
+      face_start: count(s.face_start, "face_start"),
+      face_count: count(s.face_count, "face_count")
+    };
+    if (sub.vertex_start + sub.vertex_count > vertexCount || sub.face_start + sub.face_count > faceCount) {
+      throw new CorruptStreamError("META sub-mesh range outside the sequence");
+    }
+    return sub;
+  });
+  return { name, submeshes };
+}
+function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index) {
+  const r = reader(bytes, chunk);
+  const first = r.varuint();
+  if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
+  const count = r.varuint();
+  if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
+  const modes = r.take(frameCount - 1);
+  for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
+  return { firstFrame, frameCount, modes, codedStart: r.pos, codedEnd: chunk.end };
+}
+
+// src/rangecoder.ts
+function probabilities(size) {
+  return new Uint16Array(size).fill(2048);
+}
+var RangeDecoder = class {
+  /** `init()` on `bytes[start, end)`. */
+  constructor(bytes, start, end, what) {
+    this.range = 4294967295;
+    this.code = 0;
+    this.bytes = bytes;
+    this.pos = start;
+    this.end = end;
+    this.what = what;
+    for (let i = 0; i < 4; i++) this.code = (this.code << 8 | this.byte()) >>> 0;
+  }
+  byte() {
+    if (this.pos >= this.end) throw new CorruptStreamError(`${this.what}: range-coded data ends early`);
+    return this.bytes[this.pos++];
+  }
+  /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
+  bit(probs, i) {
+    const p = probs[i];
+    const bound = (this.range >>> 12) * p;
+    let bit;
+    if (this.code < bound) {
+      this.range = bound;
+      probs[i] = p + (4096 - p >>> 5);
+      bit = 0;
+    } else {
+      this.code -= bound;
+      this.range -= bound;
+      probs[i] = p - (p >>> 5);
+      bit = 1;
+    }
+    while (this.range < 16777216) {
+      this.range = this.range << 8 >>> 0;
+      this.code = (this.code << 8 | this.byte()) >>> 0;
+    }
+    return bit;
+  }
+  /** `decode_direct(n)`: `n` equiprobable bits, most significant first.  The value is
+   * built by doubling in float64, exact for the up to 45 bits the spec reads at once. */
+  direct(n) {
+    let v = 0;
+    for (let i = 0; i < n; i++) {
+      this.range >>>= 1;
+      let b = 0;
+      if (this.code >= this.range) {
+        this.code -= this.range;
+        b = 1;
+      }
+      v = v * 2 + b;
+      while (this.range < 16777216) {
+        this.range = this.range << 8 >>> 0;
+        this.code = (this.code << 8 | this.byte()) >>> 0;
+      }
+    }
+    return v;
+  }
+};
+
+// src/connectivity.ts
+var KEEP_FACE_ORDER = 1;
+var PERMUTATION_DELTA = 2;
+var FACE_ORDER_DELTA = 4;
+var KNOWN_FLAGS = KEEP_FACE_ORDER | PERMUTATION_DELTA | FACE_ORDER_DELTA;
+var EG_MAX_PREFIX = 40;
+function corrupt(message) {
+  throw new CorruptStreamError(`CONN: ${message}`);
+}
+var Symbols = class {
+  constructor(rc) {
+    this.component = probabilities(1);
+    this.op = probabilities(6);
+    this.valence = probabilities(48);
+    this.valenceTail = probabilities(32);
+    this.dummy = probabilities(32);
+    this.offset = probabilities(32);
+    this.depth = probabilities(32);
+    this.freeA = probabilities(32);
+    this.vdMag = probabilities(32);
+    this.vdSign = probabilities(1);
+    this.fdMag = probabilities(32);
+    this.fdSign = probabilities(1);
+    this.rot = probabilities(2);
+    this.valenceContext = 1;
+    this.rc = rc;
+  }
+  /** `EG(T)`: up to 40 prefix decisions, so at most 2^41 - 2. */
+  expGolomb(table2) {
+    let n = 0;
+    while (this.rc.bit(table2, Math.min(n, 31)) === 1) {
+      n += 1;
+      if (n > EG_MAX_PREFIX) corrupt("exp-Golomb prefix longer than 40");
+    }
+    return 2 ** n - 1 + this.rc.direct(n);
+  }
+  signed(mag, signTable) {
+    const m = this.expGolomb(mag);
+    return m > 0 && this.rc.bit(signTable, 0) === 1 ? -m : m;
+  }
+  nextValence() {
+    const base = 16 * this.valenceContext;
+    let node = 1;
+    for (let i = 0; i < 4; i++) node = 2 * node + this.rc.bit(this.valence, base + node);
+    let v = node - 16;
+    if (v === 15) v += this.expGolomb(this.valenceTail);
+    const valence = v + 2;
+    this.valenceContext = valence < 6 ? 0 : valence === 6 ? 1 : 2;
+    return valence;
+  }
+  /** `OP(ctx)`: 0 ADD, 1 DUMMY, 2 SPLIT, 3 MERGE. */
+  operation(ctx) {
+    if (this.rc.bit(this.op, 3 * ctx) === 0) return 0;
+    if (this.rc.bit(this.op, 3 * ctx + 1) === 0) return 1;
+    if (this.rc.bit(this.op, 3 * ctx + 2) === 0) return 2;
+    return 3;
+  }
+  rotation() {
+    return this.rc.bit(this.rot, 0) === 0 ? 0 : 1 + this.rc.bit(this.rot, 1);
+  }
+};
+var Traversal = class {
+  constructor(sym, vertexCount, faceCount) {
+    this.walked = 0;
+    // Slots, in growable parallel arrays.  `free` is float64: a valence read through
+    // the exp-Golomb tail reaches 2^41.
+    this.slotCount = 0;
+    this.vert = new Int32Array(64);
+    this.prv = new Int32Array(64);
+    this.nxt = new Int32Array(64);
+    this.free = new Float64Array(64);
+    this.alive = new Uint8Array(64);
+    /** Emitted triangles as vertex ids, three entries each. */
+    this.emitted = new Int32Array(192);
+    this.emittedCount = 0;
+    this.realCount = 0;
+    this.dummyCount = 0;
+    this.current = { head: 0, length: 0 };
+    this.stack = [];
+    this.sym = sym;
+    this.vertexCount = vertexCount;
+    this.faceCount = faceCount;
+    this.faceCap = 4 * faceCount;
+    this.budget = 8 * (vertexCount + faceCount) + 65536;
+    this.refs = new Int32Array(vertexCount);
+  }
+  newSlot(vert, free) {
+    if (this.slotCount === this.vert.length) {
+      const grow = (a) => {
+        const b = new a.constructor(a.length * 2);
+        b.set(a);
+        return b;
+      };
+      this.vert = grow(this.vert);
+      this.prv = grow(this.prv);
+      this.nxt = grow(this.nxt);
+      this.free = grow(this.free);
+      this.alive = grow(this.alive);
+    }
+    const s = this.slotCount++;
+    this.vert[s] = vert;
+    this.free[s] = free;
+    this.alive[s] = 1;
+    return s;
+  }
+  appendFace(a, b, c) {
+    if (this.emittedCount + 3 > this.emitted.length) {
+      const grown = new Int32Array(this.emitted.length * 2);
+      grown.set(this.emitted);
+      this.emitted = grown;
+    }
+    this.emitted[this.emittedCount++] = a;
+    this.emitted[this.emittedCount++] = b;
+    this.emitted[this.emittedCount++] = c;
+  }
+  get faceTotal() {
+    return this.emittedCount / 3;
+  }
+  use(s) {
+    this.free[s] -= 1;
+    if (this.free[s] < 0) corrupt("a vertex uses more edges than its valence");
+  }
+  emit(a, b, c) {
+    const va = this.vert[a], vb = this.vert[b], vc = this.vert[c];
+    if (va === vb || vb === vc || va === vc) corrupt("a face with a repeated vertex");
+    this.appendFace(va, vb, vc);
+  }
+  newReal(ref) {
+    if (this.realCount === this.vertexCount) corrupt("more vertices than HEAD's n_vertices");
+    const r = this.realCount++;
+    this.refs[r] = ref;
+    return r;
+  }
+  walk(start, offset, n) {
+    const back = n - offset;
+    this.walked += Math.min(offset, back);
+    if (this.walked > this.budget) throw new LimitExceededError("CONN: traversal exceeds its walk budget");
+    let s = start;
+    if (offset <= back) for (let i = 0; i < offset; i++) s = this.nxt[s];
+    else for (let i = 0; i < back; i++) s = this.prv[s];
+    return s;
+  }
+  closeList(candidates, list) {
+    const queue = candidates;
+    for (let qi = 0; qi < queue.length && list.length > 0; qi++) {
+      const v = queue[qi];
+      if (!this.alive[v] || this.free[v] !== 0) continue;
+      const p = this.prv[v], n = this.nxt[v];
+      this.emit(v, p, n);
+      this.alive[v] = 0;
+      if (list.length === 3) {
+        if (this.free[p] !== 0 || this.free[n] !== 0) corrupt("a closing triangle leaves free edges");
+        this.alive[p] = 0;
+        this.alive[n] = 0;
+        list.length = 0;
+        return;
+      }
+      this.nxt[p] = n;
+      this.prv[n] = p;
+      list.length -= 1;
+      if (list.head === v) list.head = n;
+      this.use(p);
+      this.use(n);
+      queue.push(p, n);
+    }
+  }
+  close(candidates) {
+    this.closeList(candidates, this.current);
+    while (this.current.length === 0 && this.stack.length > 0) this.current = this.stack.pop();
+  }
+  /** JOIN: the face from the focus to slot `s`; returns slot B (slot A is `s`). */
+  join(s, freeA) {
+    const f = this.current.head, p = this.prv[f];
+    if (!(freeA >= 0 && freeA <= this.free[s] - 2)) corrupt("free_a out of range");
+    this.emit(f, p, s);
+    const b = this.newSlot(this.vert[s], this.free[s] - 2 - freeA);
+    this.free[s] = freeA;
+    const nb = this.nxt[s];
+    this.nxt[s] = f;
+    this.prv[f] = s;
+    this.prv[b] = p;
+    this.nxt[b] = nb;
+    this.nxt[p] = b;
+    this.prv[nb] = b;
+    this.use(f);
+    this.use(p);
+    return b;
+  }
+  insert(x, valence) {
+    const f = this.current.head, p = this.prv[f];
+    this.appendFace(this.vert[f], this.vert[p], x);
+    const t = this.newSlot(x, valence - 2);
+    this.prv[t] = p;
+    this.nxt[t] = f;
+    this.nxt[p] = t;
+    this.prv[f] = t;
+    this.current.length += 1;
+    this.use(f);
+    this.use(p);
+    this.close([f, p, t]);
+  }
+  split(offset, freeA) {
+    const n = this.current.length;
+    if (!(offset >= 2 && offset <= n - 3)) corrupt("SPLIT offset out of range");
+    const f = this.current.head, p = this.prv[f];
+    const a = this.walk(f, offset, n);
+    const b = this.join(a, freeA);
+    const second = { head: b, length: n - offset };
+    this.closeList([b, p], second);
+    if (second.length > 0) this.stack.push(second);
+    this.current.length = offset + 1;
+    this.close([f, a]);
+  }
+  merge(depth, offset, freeA) {
+    if (!(depth >= 0 && depth < this.stack.length)) corrupt("MERGE depth out of range");
+    const [other] = this.stack.splice(this.stack.length - 1 - depth, 1);
+    if (!(offset >= 0 && offset < other.length)) corrupt("MERGE offset out of range");
+    const f = this.current.head, p = this.prv[f];
+    const a = this.walk(other.head, offset, other.length);
+    const b = this.join(a, freeA);
+    this.current.length += other.length + 1;
+    this.close([f, p, a, b]);
+  }
+  /** 5.4: every component, until the COMPONENT decision is 0. */
+  run() {
+    const sym = this.sym, rc = sym.rc;
+    while (rc.bit(sym.component, 0) === 1) {
+      if (this.faceTotal >= this.faceCap) corrupt("more faces than 4 x n_faces");
+      const d0 = sym.nextValence(), d1 = sym.nextValence(), d2 = sym.nextValence();
+      const a = this.newReal(-1), b = this.newReal(a), c = this.newReal(a);
+      const s0 = this.newSlot(a, d0 - 2), s1 = this.newSlot(b, d1 - 2), s2 = this.newSlot(c, d2 - 2);
+      this.nxt[s0] = s1;
+      this.nxt[s1] = s2;
+      this.nxt[s2] = s0;
+      this.prv[s0] = s2;
+      this.prv[s1] = s0;
+      this.prv[s2] = s1;
+      this.appendFace(a, b, c);
+      this.current = { head: s0, length: 3 };
+      this.close([s0, s1, s2]);
+      while (this.current.length > 0) {
+        const f = this.current.head, p = this.prv[f];
+        const op = sym.operation(this.free[f] === 1 ? 0 : 1);
+        if (op === 0) {
+          const x = this.newReal(this.vert[p] >= 0 ? this.vert[p] : this.vert[f]);
+          this.insert(x, sym.nextValence());
+        } else if (op === 1) {
+          this.dummyCount += 1;
+          if (this.dummyCount > this.faceCount) corrupt("more dummy vertices than faces");
+          this.insert(-this.dummyCount, sym.expGolomb(sym.dummy) + 3);
+        } else if (op === 2) {
+          const offset = sym.expGolomb(sym.offset) + 2;
+          this.split(offset, sym.expGolomb(sym.freeA));
+        } else {
+          const depth = sym.expGolomb(sym.depth);
+          const offset = sym.expGolomb(sym.offset);
+          this.merge(depth, offset, sym.expGolomb(sym.freeA));
+        }
+        if (this.faceTotal > this.faceCap) corrupt("more faces than 4 x n_faces");
+      }
+    }
+  }
+};
+function rotateSmallest(faces, i) {
+  const a = faces[3 * i], b = faces[3 * i + 1], c = faces[3 * i + 2];
+  const less = (x0, x1, x2, y0, y1, y2) => x0 < y0 || x0 === y0 && (x1 < y1 || x1 === y1 && x2 < y2);
+  let r0 = a, r1 = b, r2 = c;
+  if (less(b, c, a, r0, r1, r2)) {
+    r0 = b;
+    r1 = c;
+    r2 = a;
+  }
+  if (less(c, a, b, r0, r1, r2)) {
+    r0 = c;
+    r1 = a;
+    r2 = b;
+  }
+  faces[3 * i] = r0;
+  faces[3 * i + 1] = r1;
+  faces[3 * i + 2] = r2;
+}
+function canonical(faces) {
+  const count = faces.length / 3;
+  for (let i = 0; i < count; i++) rotateSmallest(faces, i);
+  const idx = new Uint32Array(count);
+  for (let i = 0; i < count; i++) idx[i] = i;
+  idx.sort((x, y) => faces[3 * x] - faces[3 * y] || faces[3 * x + 1] - faces[3 * y + 1] || faces[3 * x + 2] - faces[3 * y + 2]);
+  const sorted = new Uint32Array(faces.length);
+  for (let i = 0; i < count; i++) sorted.set(faces.subarray(3 * idx[i], 3 * idx[i] + 3), 3 * i);
+  return sorted;
+}
+function decodeConnectivity(bytes, start, end, vertexCount, faceCount) {
+  if (end - start < 1) corrupt("empty payload");
+  const flags = bytes[start];
+  if (flags & ~KNOWN_FLAGS) corrupt(`reserved flag bits set (0x${flags.toString(16)})`);
+  if (flags & FACE_ORDER_DELTA && !(flags & KEEP_FACE_ORDER)) corrupt("FACE_ORDER_DELTA without KEEP_FACE_ORDER");
+  const sym = new Symbols(new RangeDecoder(bytes, start + 1, end, "CONN"));
+  const rc = sym.rc;
+  const traversal = new Traversal(sym, vertexCount, faceCount);
+  traversal.run();
+  const emitted = traversal.emitted;
+  const valenceCoded = [];
+  for (let i = 0; i < traversal.emittedCount; i += 3) {
+    if (emitted[i] >= 0 && emitted[i + 1] >= 0 && emitted[i + 2] >= 0) valenceCoded.push(emitted[i], emitted[i + 1], emitted[i + 2]);
+  }
+  const tCount = valenceCoded.length / 3;
+  if (tCount > faceCount) corrupt("more valence-coded faces than n_faces");
+  const visited = traversal.realCount;
+  const wV = bitLength(vertexCount - 1);
+  const used = new Uint8Array(vertexCount);
+  const order = new Int32Array(vertexCount);
+  const refs = traversal.refs;
+  for (let r = 0; r < visited; r++) {
+    let v;
+    if (flags & PERMUTATION_DELTA) {
+      const base = refs[r] >= 0 ? order[refs[r]] : r > 0 ? order[r - 1] : 0;
+      v = base + sym.signed(sym.vdMag, sym.vdSign);
+    } else {
+      v = rc.direct(wV);
+    }
+    if (!(v >= 0 && v < vertexCount) || used[v]) corrupt("vertex index out of range or repeated");
+    order[r] = v;
+    used[v] = 1;
+  }
+  for (let v = 0, r = visited; v < vertexCount; v++) if (!used[v]) order[r++] = v;
+  const faces = new Uint32Array(3 * faceCount);
+  for (let i = 0; i < valenceCoded.length; i++) faces[i] = order[valenceCoded[i]];
+  for (let i = valenceCoded.length; i < faces.length; i++) {
+    const rank = rc.direct(wV);
+    if (rank >= vertexCount) corrupt("fallback face rank out of range");
+    faces[i] = order[rank];
+  }
+  const canon = canonical(faces);
+  if (!(flags & KEEP_FACE_ORDER)) return { faces: canon, order };
+  const wF = bitLength(Math.max(faceCount - 1, 0));
+  const taken = new Uint8Array(faceCount);
+  const out = new Uint32Array(3 * faceCount);
+  let prev = -1;
+  for (let i = 0; i < faceCount; i++) {
+    const pos = flags & FACE_ORDER_DELTA ? prev + 1 + sym.signed(sym.fdMag, sym.fdSign) : rc.direct(wF);
+    if (!(pos >= 0 && pos < faceCount)) corrupt("face position out of range");
+    const k = sym.rotation();
+    if (taken[pos]) corrupt("two faces at the same position");
+    taken[pos] = 1;
+    for (let e = 0; e < 3; e++) out[3 * i + e] = canon[3 * pos + (k + e) % 3];
+    prev = pos;
+  }
+  return { faces: out, order };
+}
+
+// src/crc32.ts
+var table;
+function crcTable() {
+  if (table) return table;
+  table = new Uint32Array(256);
+  for (let n = 0; n < 256; n++) {
+    let c = n;
+    for (let k = 0; k < 8; k++) c = c & 1 ? 3988292384 ^ c >>> 1 : c >>> 1;
+    table[n] = c >>> 0;
+  }
+  return table;
+}
+function crc32(bytes, start = 0, end = bytes.length) {
+  const t = crcTable();
+  let c = 4294967295;
+  for (let i = start; i < end; i++) c = t[(c ^ bytes[i]) & 255] ^ c >>> 8;
+  return (c ^ 4294967295) >>> 0;
+}
+
+// src/container.ts
+var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
+var MAX_CHUNKS = 2 ** 20;
+var TABLE_ENTRY_BYTES = 28;
+var REQUIRED = 1;
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "META", "SEGM"]);
+function parseContainer(bytes) {
+  if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
+  for (let i = 0; i < MAGIC.length; i++) {
+    if (i >= bytes.length) throw new CorruptStreamError("stream truncated inside the magic");
+    if (bytes[i] !== MAGIC[i]) throw new NotAStreamError("not a meshseq stream (bad magic)");
+  }
+  const r = new ByteReader(bytes, MAGIC.length, bytes.length, "container");
+  const major = r.u8();
+  const minor = r.u8();
+  if (major !== 1) throw new UnsupportedError(`unsupported major version ${major} (this decoder implements 1)`);
+  r.u16();
+  const count = r.u32();
+  if (count === 0) throw new CorruptStreamError("chunk_count is 0");
+  if (count > MAX_CHUNKS) throw new LimitExceededError(`chunk_count ${count} exceeds 2^20`);
+  if (r.remaining < count * TABLE_ENTRY_BYTES + 4) throw new CorruptStreamError("stream truncated inside the chunk table");
+  const entries = [];
+  for (let i = 0; i < count; i++) {
+    const type = String.fromCharCode(...r.take(4));
+    entries.push({ type, flags: r.u32(), offset: r.u64(), length: r.u64(), crc: r.u32() });
+  }
+  const tableEnd = r.pos;
+  if (r.u32() !== crc32(bytes, 0, tableEnd)) throw new CorruptStreamError("chunk table CRC mismatch");
+  let expected = r.pos;
+  for (const e of entries) {
+    if (e.offset !== expected) throw new CorruptStreamError(`${e.type} payload does not start where the previous one ends`);
+    if (e.length > bytes.length - expected) throw new CorruptStreamError(`${e.type} payload extends past the end of the stream`);
+    expected += e.length;
+  }
+  if (expected !== bytes.length) throw new CorruptStreamError("bytes after the last payload");
+  for (const e of entries) {
+    if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
+  }
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], META: [], SEGM: [] };
+  for (const e of entries) {
+    if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
+    else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
+  }
+  for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
+    if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
+  }
+  if (known.META.length > 1) throw new CorruptStreamError(`${known.META.length} META chunks (at most one allowed)`);
+  return {
+    major,
+    minor,
+    head: known.HEAD[0],
+    conn: known.CONN[0],
+    pred: known.PRED[0],
+    fidx: known.FIDX[0],
+    meta: known.META[0] ?? null,
+    segments: known.SEGM
+  };
+}
+
+// src/segment.ts
+var TABLE_SIZE = 2699;
+var ZERO = 0;
+var SIGN = 50;
+var PREFIX = 155;
+var MANTISSA = 2555;
+var MAX_BITS = 48;
+var MAX_RESIDUAL = 2 ** 47;
+var GRID_BOUND = 2 ** 30;
+var EXACT_CANDIDATES = 2 ** 21;
+function resolveWeights(topology, table2) {
+  const weights = new Int32Array(topology.neighbours.length);
+  for (let j = 0; j < topology.vertexCount; j++) {
+    const from = topology.neighbourStart[j];
+    if (topology.neighbourStart[j + 1] === from) continue;
+    const w = table2.weights.get(topology.keys[j]);
+    if (!w) throw new CorruptStreamError(`PRED has no entry for the pattern key of rank ${j}`);
+    weights.set(w, from);
+  }
+  return weights;
+}
+function checkGrid(q, j) {
+  if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
+}
+var SegmentDecoder = class {
+  constructor(bytes, header, topology, weightBits, weightsFor) {
+    /** Frames of the segment decoded so far (0 before the key frame). */
+    this.decoded = 0;
+    this.pIntra = probabilities(TABLE_SIZE);
+    this.pInter = probabilities(TABLE_SIZE);
+    const n = 3 * topology.vertexCount;
+    this.header = header;
+    this.topology = topology;
+    this.weightShift = 2 ** weightBits;
+    this.weightsFor = weightsFor;
+    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
+    this.q = new Float64Array(n);
+    this.r = new Float64Array(n);
+    this.rPrev = new Float64Array(n);
+    this.e = new Float64Array(n);
+    this.ePrev = new Float64Array(n);
+    this.m = new Float64Array(n);
+  }
+  /** Decodes the segment's next frame into `q`. */
+  next() {
+    if (this.decoded === 0) {
+      this.residuals(this.pIntra, this.rPrev);
+      this.intra();
+    } else {
+      this.residuals(this.pInter, this.rPrev);
+      this.inter(this.header.modes[this.decoded - 1]);
+      [this.e, this.ePrev] = [this.ePrev, this.e];
+      [this.r, this.rPrev] = [this.rPrev, this.r];
+    }
+    this.decoded += 1;
+  }
+  /** 8.3 `decode_component`. */
+  component(P, m, sv, pv, sp, lean, pc) {
+    const rc = this.rc;
+    if (rc.bit(P, ZERO + m) === 0) return 0;
+    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1);
+    const s = 1 - 2 * neg;
+    const agree = s * lean + 1;
+    const prefix = PREFIX + (m * 3 + agree) * 16;
+    let n = 1;
+    while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
+      n += 1;
+      if (n > MAX_BITS) throw new CorruptStreamError("residual longer than 48 bits");
+    }
+    let mag = 1;
+    if (n >= 2) {
+      const base = MANTISSA + (pc * 16 + Math.min(n - 2, 15)) * 3;
+      const b1 = rc.bit(P, base);
+      mag = 2 + b1;
+      if (n >= 3) {
+        mag = 2 * mag + rc.bit(P, base + 1 + b1);
+        mag = mag * 2 ** (n - 3) + rc.direct(n - 3);
+      }
+    }
+    if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
+    return s * mag;
+  }
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
+  residuals(P, prev) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      for (let axis = 0; axis < 3; axis++) {
+        let S = 0, T = 0, U = 0;
+        for (let i = from; i < to; i++) {
+          const u = 3 * neighbours[i] + axis;
+          const x = r[u];
+          S += x < 0 ? -x : x;
+          T += x;
+          U += prev[u];
+        }
+        const p = prev[3 * j + axis];
+        const absP = p < 0 ? -p : p;
+        let nb = 9, sv = 0;
+        const signT = sign(T);
+        if (k > 0) {
+          nb = Math.min(bitLength(floorDiv(4 * S, k)), 8);
+          sv = signT * Math.min(bitLength(floorDiv(2 * (T < 0 ? -T : T), k)), 3);
+        }
+        const pb = Math.min(bitLength(absP), 4);
+        const signP = sign(p);
+        r[3 * j + axis] = this.component(P, nb * 5 + pb, sv, signP * Math.min(absP, 2), sign(U), sign(signT + signP), Math.min(pb, 2));
+      }
+    }
+  }
+  /** Section 9. */
+  intra() {
+    const { neighbourStart, neighbours, candidateStart, vertexCount } = this.topology;
+    const q = this.q, r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const cFrom = candidateStart[j], cTo = candidateStart[j + 1], nP = cTo - cFrom;
+      const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
+      for (let axis = 0; axis < 3; axis++) {
+        let pred;
+        if (nP > 0) {
+          pred = nP <= EXACT_CANDIDATES ? this.parallelogram(cFrom, cTo, axis) : this.parallelogramBig(cFrom, cTo, axis);
+        } else if (k > 0) {
+          let sum = 0;
+          for (let i = from; i < from + k; i++) sum += q[3 * neighbours[i] + axis];
+          pred = floorDiv(sum + Math.floor(k / 2), k);
+        } else {
+          pred = j > 0 ? q[3 * (j - 1) + axis] : 0;
+        }
+        const value = pred + r[3 * j + axis];
+        checkGrid(value, j);
+        q[3 * j + axis] = value;
+      }
+    }
+  }
+  parallelogram(cFrom, cTo, axis) {
+    const q = this.q, c = this.topology.candidates;
+    let sum = 0;
+    for (let i = cFrom; i < cTo; i++) sum += q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis];
+    const nP = cTo - cFrom;
+    return floorDiv(sum + Math.floor(nP / 2), nP);
+  }
+  /** The same with BigInt, for more candidates than float64 sums hold exactly. */
+  parallelogramBig(cFrom, cTo, axis) {
+    const q = this.q, c = this.topology.candidates;
+    let sum = 0n;
+    for (let i = cFrom; i < cTo; i++) sum += BigInt(q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis]);
+    const nP = BigInt(cTo - cFrom);
+    const t = sum + nP / 2n;
+    let quotient = t / nP;
+    if (t % nP !== 0n && t < 0n) quotient -= 1n;
+    return Number(quotient);
+  }
+  /** Section 10. */
+  inter(mode) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const weights = this.weightsFor();
+    const q = this.q, r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const shift = this.weightShift, half = shift / 2;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      for (let axis = 0; axis < 3; axis++) {
+        let weighted = 0;
+        for (let i = from; i < to; i++) weighted += weights[i] * m[3 * neighbours[i] + axis];
+        const mhat = k > 0 ? Math.floor((weighted + half) / shift) : 0;
+        let ehat = 0;
+        if (mode === 1) {
+          ehat = ePrev[3 * j + axis];
+        } else if (mode === 2 && k > 0) {
+          let sum = 0;
+          for (let i = from; i < to; i++) sum += e[3 * neighbours[i] + axis];
+          ehat = floorDiv(sum + Math.floor(k / 2), k);
+        }
+        const idx = 3 * j + axis;
+        e[idx] = ehat + r[idx];
+        m[idx] = mhat + e[idx];
+        const value = q[idx] + m[idx];
+        checkGrid(value, j);
+        q[idx] = value;
+      }
+    }
+  }
+};
+
+// src/topology.ts
+var MAX_NEIGHBOURS = 8;
+function lowerNeighbours(faceRanks, vertexCount) {
+  const counts = new Int32Array(vertexCount + 1);
+  const sides = (visit) => {
+    for (let i = 0; i < faceRanks.length; i += 3) {
+      for (let e = 0; e < 3; e++) {
+        const x = faceRanks[i + e], y = faceRanks[i + (e + 1) % 3];
+        if (x !== y) visit(Math.min(x, y), Math.max(x, y));
+      }
+    }
+  };
+  sides((_lo, hi) => {
+    counts[hi + 1] += 1;
+  });
+  for (let j = 0; j < vertexCount; j++) counts[j + 1] += counts[j];
+  const fill = counts.slice(0, vertexCount);
+  const raw = new Int32Array(counts[vertexCount]);
+  sides((lo, hi) => {
+    raw[fill[hi]++] = lo;
+  });
+  const start = new Int32Array(vertexCount + 1);
+  let n = 0;
+  for (let j = 0; j < vertexCount; j++) {
+    const seg = raw.subarray(counts[j], counts[j + 1]);
+    if (seg.length > 1) seg.sort();
+    start[j] = n;
+    for (let i = 0; i < seg.length; i++) if (i === 0 || seg[i] !== seg[i - 1]) raw[n++] = seg[i];
+  }
+  start[vertexCount] = n;
+  return { start, list: raw.slice(0, n) };
+}
+function contains(list, from, to, x) {
+  let lo = from, hi = to;
+  while (lo < hi) {
+    const mid = lo + hi >>> 1;
+    if (list[mid] < x) lo = mid + 1;
+    else hi = mid;
+  }
+  return lo < to && list[lo] === x;
+}
+function parallelograms(faceRanks, vertexCount) {
+  const proper = [];
+  for (let f = 0; f < faceRanks.length / 3; f++) {
+    const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
+    if (x !== y && y !== z && x !== z) proper.push(f);
+  }
+  const edgeKeys = new Float64Array(3 * proper.length);
+  const edgeFace = new Int32Array(3 * proper.length);
+  const edgeThird = new Int32Array(3 * proper.length);
+  proper.forEach((f, i) => {
+    for (let e = 0; e < 3; e++) {
+      const x = faceRanks[3 * f + e], y = faceRanks[3 * f + (e + 1) % 3], z = faceRanks[3 * f + (e + 2) % 3];
+      edgeKeys[3 * i + e] = Math.min(x, y) * vertexCount + Math.max(x, y);
+      edgeFace[3 * i + e] = f;
+      edgeThird[3 * i + e] = z;
+    }
+  });
+  const byKey = new Uint32Array(edgeKeys.length);
+  for (let i = 0; i < byKey.length; i++) byKey[i] = i;
+  byKey.sort((i, j) => edgeKeys[i] - edgeKeys[j]);
+  const sortedKeys = Float64Array.from(byKey, (i) => edgeKeys[i]);
+  const firstWithKey = (key) => {
+    let lo = 0, hi = sortedKeys.length;
+    while (lo < hi) {
+      const mid = lo + hi >>> 1;
+      if (sortedKeys[mid] < key) lo = mid + 1;
+      else hi = mid;
+    }
+    return lo;
+  };
+  const perVertex = Array.from({ length: vertexCount }, () => []);
+  for (const f of proper) {
+    const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
+    const v = Math.max(x, y, z);
+    const a = Math.min(x, y, z);
+    const b = x + y + z - v - a;
+    const key = a * vertexCount + b;
+    for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
+      const g = byKey[i];
+      if (edgeFace[g] !== f && edgeThird[g] < v) perVertex[v].push(a, b, edgeThird[g]);
+    }
+  }
+  const start = new Int32Array(vertexCount + 1);
+  const list = [];
+  for (let v = 0; v < vertexCount; v++) {
+    start[v] = list.length / 3;
+    const c = perVertex[v];
+    const triples = Array.from({ length: c.length / 3 }, (_, i) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]]);
+    triples.sort((p, q) => p[0] - q[0] || p[1] - q[1] || p[2] - q[2]);
+    triples.forEach((t, i) => {
+      const u = triples[i - 1];
+      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) list.push(t[0], t[1], t[2]);
+    });
+  }
+  start[vertexCount] = list.length / 3;
+  return { start, list: Int32Array.from(list) };
+}
+function deriveTopology(faces, order) {
+  const vertexCount = order.length;
+  const rank = new Int32Array(vertexCount);
+  for (let r = 0; r < vertexCount; r++) rank[order[r]] = r;
+  const faceRanks = Int32Array.from(faces, (v) => rank[v]);
+  const lower = lowerNeighbours(faceRanks, vertexCount);
+  const neighbourStart = new Int32Array(vertexCount + 1);
+  const neighbours = [];
+  const keys = new Float64Array(vertexCount);
+  for (let j = 0; j < vertexCount; j++) {
+    neighbourStart[j] = neighbours.length;
+    const from = Math.max(lower.start[j], lower.start[j + 1] - MAX_NEIGHBOURS), to = lower.start[j + 1];
+    const k = to - from;
+    let mask = 0, bit = 1;
+    for (let m = from; m < to; m++) {
+      for (let n = m + 1; n < to; n++) {
+        const um = lower.list[m], un = lower.list[n];
+        if (contains(lower.list, lower.start[un], lower.start[un + 1], um)) mask += bit;
+        bit *= 2;
+      }
+      neighbours.push(lower.list[m]);
+    }
+    keys[j] = patternKey(k, mask);
+  }
+  neighbourStart[vertexCount] = neighbours.length;
+  const p = parallelograms(faceRanks, vertexCount);
+  return {
+    vertexCount,
+    neighbourStart,
+    neighbours: Int32Array.from(neighbours),
+    keys,
+    candidateStart: p.start,
+    candidates: p.list
+  };
+}
+
+// src/decoder.ts
+var EXPANSION = 4096;
+function checkLimits(header, streamLength, conn, segments) {
+  const { vertexCount: V, faceCount: F, frameCount: T, segmentStarts } = header;
+  if (F > EXPANSION * (conn.end - conn.start + 64)) throw new LimitExceededError(`${F} faces: more than 4096 x (CONN length + 64)`);
+  if (V * T > EXPANSION * streamLength) throw new LimitExceededError(`${V} x ${T} vertex-frames: more than 4096 x the stream length`);
+  segments.forEach((chunk, s) => {
+    const frames = (segmentStarts[s + 1] ?? T) - segmentStarts[s];
+    if (V * frames > EXPANSION * (chunk.end - chunk.start + 64)) {
+      throw new LimitExceededError(`segment ${s}: ${V} x ${frames} vertex-frames, more than 4096 x (SEGM length + 64)`);
+    }
+  });
+}
+var StreamDecoder = class {
+  constructor(bytes) {
+    this.weights = null;
+    this.segment = null;
+    this.segmentIndex = -1;
+    const container = parseContainer(bytes);
+    const header = parseHead(bytes, container.head, container.major, container.minor);
+    header.segmentStarts = parseFidx(bytes, container.fidx, header.frameCount);
+    if (container.segments.length !== header.segmentStarts.length) {
+      throw new CorruptStreamError(`${container.segments.length} SEGM chunks, FIDX lists ${header.segmentStarts.length} segments`);
+    }
+    checkLimits(header, bytes.length, container.conn, container.segments);
+    uniformTimes(header);
+    const conn = decodeConnectivity(bytes, container.conn.start, container.conn.end, header.vertexCount, header.faceCount);
+    this.bytes = bytes;
+    this.header = header;
+    this.faces = conn.faces;
+    this.order = conn.order;
+    this.topology = deriveTopology(conn.faces, conn.order);
+    this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
+    this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
+    this.segmentChunks = container.segments;
+  }
+  get vertexCount() {
+    return this.header.vertexCount;
+  }
+  get faceCount() {
+    return this.header.faceCount;
+  }
+  get frameCount() {
+    return this.header.frameCount;
+  }
+  get times() {
+    return this.header.times;
+  }
+  get fps() {
+    return this.header.fps;
+  }
+  /** The segment holding frame `t`: the one with the largest first frame `<= t`. */
+  segmentOf(t) {
+    const starts = this.header.segmentStarts;
+    let lo = 0, hi = starts.length - 1;
+    while (lo < hi) {
+      const mid = lo + hi + 1 >>> 1;
+      if (starts[mid] <= t) lo = mid;
+      else hi = mid - 1;
+    }
+    return lo;
+  }
+  /** Positions of frame `t` (float32, `3 * index + axis`), into `out` if given. */
+  frame(t, out) {
+    const q = this.seek(t);
+    const target = out ?? new Float32Array(3 * this.vertexCount);
+    const { origin, step } = this.header;
+    const order = this.order;
+    for (let j = 0; j < order.length; j++) {
+      const o = 3 * order[j];
+      target[o] = origin[0] + q[3 * j] * step;
+      target[o + 1] = origin[1] + q[3 * j + 1] * step;
+      target[o + 2] = origin[2] + q[3 * j + 2] * step;
+    }
+    return target;
+  }
+  /** Integer grid coordinates `q` of frame `t` (`3 * index + axis`), into `out` if given. */
+  grid(t, out) {
+    const q = this.seek(t);
+    const target = out ?? new Int32Array(3 * this.vertexCount);
+    const order = this.order;
+    for (let j = 0; j < order.length; j++) {
+      const o = 3 * order[j];
+      target[o] = q[3 * j];
+      target[o + 1] = q[3 * j + 1];
+      target[o + 2] = q[3 * j + 2];
+    }
+    return target;
+  }
+  /** Frames `start ..` in order, each with fresh positions. */
+  *frames(start = 0) {
+    for (let t = start; t < this.frameCount; t++) yield { index: t, time: this.header.times[t], positions: this.frame(t) };
+  }
+  /** Grid coordinates by rank of frame `t`, decoding forward from the current frame
+   * when `t` is ahead of it in the same segment, else from `t`'s segment start. */
+  seek(t) {
+    if (!Number.isInteger(t) || t < 0 || t >= this.frameCount) throw new RangeError(`frame ${t} outside 0 .. ${this.frameCount - 1}`);
+    const s = this.segmentOf(t);
+    const first = this.header.segmentStarts[s];
+    if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
+      this.segment = null;
+      const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s);
+      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights());
+      this.segmentIndex = s;
+    }
+    const segment = this.segment;
+    try {
+      while (first + segment.decoded - 1 < t) segment.next();
+    } catch (error) {
+      this.segment = null;
+      throw error;
+    }
+    return segment.q;
+  }
+  resolvedWeights() {
+    this.weights ?? (this.weights = resolveWeights(this.topology, this.weightTable));
+    return this.weights;
+  }
+};
+function openStream(bytes) {
+  return new StreamDecoder(bytes);
+}
+function decode(bytes, options = {}) {
+  const stream = new StreamDecoder(bytes);
+  const { vertexCount: V, frameCount: T } = stream;
+  const positions = new Float32Array(T * V * 3);
+  const grid = options.grid ? new Int32Array(T * V * 3) : void 0;
+  for (let t = 0; t < T; t++) {
+    stream.frame(t, positions.subarray(3 * V * t, 3 * V * (t + 1)));
+    if (grid) stream.grid(t, grid.subarray(3 * V * t, 3 * V * (t + 1)));
+  }
+  const { header, faces, meta } = stream;
+  return { header, positions, faces, times: header.times, fps: header.fps, meta, ...grid ? { grid } : {} };
+}
+export {
+  ByteReader,
+  CorruptStreamError,
+  LimitExceededError,
+  MeshseqError,
+  NotAStreamError,
+  RangeDecoder,
+  StreamDecoder,
+  UnsupportedError,
+  crc32,
+  decode,
+  openStream,
+  parseContainer,
+  probabilities
+};

@@ -1,0 +1,18 @@
+/** A table of adaptive probabilities, every entry starting at 2048. */
+export declare function probabilities(size: number): Uint16Array;
+export declare class RangeDecoder {
+    private readonly bytes;
+    private pos;
+    private readonly end;
+    private readonly what;
+    private range;
+    private code;
+    /** `init()` on `bytes[start, end)`. */
+    constructor(bytes: Uint8Array, start: number, end: number, what: string);
+    private byte;
+    /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
+    bit(probs: Uint16Array, i: number): number;
+    /** `decode_direct(n)`: `n` equiprobable bits, most significant first.  The value is
+     * built by doubling in float64, exact for the up to 45 bits the spec reads at once. */
+    direct(n: number): number;
+}

@@ -1,0 +1,37 @@
+import type { SegmentHeader, WeightTable } from "./chunks.js";
+import type { Topology } from "./topology.js";
+/** Per-rank weights W(j), aligned with the topology's neighbour lists. */
+export declare function resolveWeights(topology: Topology, table: WeightTable): Int32Array;
+/** Decodes the frames of one segment in order; holds O(V) state. */
+export declare class SegmentDecoder {
+    readonly header: SegmentHeader;
+    /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+    readonly q: Float64Array;
+    /** Frames of the segment decoded so far (0 before the key frame). */
+    decoded: number;
+    private readonly topology;
+    private readonly weightsFor;
+    private readonly weightShift;
+    private readonly rc;
+    private readonly pIntra;
+    private readonly pInter;
+    private r;
+    private rPrev;
+    private e;
+    private ePrev;
+    private readonly m;
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array);
+    /** Decodes the segment's next frame into `q`. */
+    next(): void;
+    /** 8.3 `decode_component`. */
+    private component;
+    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
+    private residuals;
+    /** Section 9. */
+    private intra;
+    private parallelogram;
+    /** The same with BigInt, for more candidates than float64 sums hold exactly. */
+    private parallelogramBig;
+    /** Section 10. */
+    private inter;
+}

@@ -1,0 +1,27 @@
+// Exact integer helpers on float64 numbers.  Every integer the decoder handles is
+// below 2^53 in magnitude (README: "Exact arithmetic"), where float64 addition,
+// subtraction and multiplication of integers are exact; these supply the operations
+// that 32-bit bitwise operators would get wrong.
+
+export const TWO_32 = 4294967296;
+
+/** Floor division `a // b` for integers `a`, `b > 0` below 2^53: the float quotient,
+ * floored, then corrected by the exact remainder. */
+export function floorDiv(a: number, b: number): number {
+  let q = Math.floor(a / b);
+  const r = a - q * b;
+  if (r < 0) q -= 1;
+  else if (r >= b) q += 1;
+  return q;
+}
+
+/** `bitlength(x)` of spec sections 5.1 and 8: the number of binary digits of `x >= 0`. */
+export function bitLength(x: number): number {
+  if (x < TWO_32) return 32 - Math.clz32(x);
+  return 64 - Math.clz32(Math.floor(x / TWO_32));
+}
+
+/** `sign(x)`: 1, 0 or -1. */
+export function sign(x: number): number {
+  return x > 0 ? 1 : x < 0 ? -1 : 0;
+}
