@@ -1,7 +1,7 @@
 """Differential fuzzing of an external decoder against the built-in one:
-``python -m conformance.differential --count 10000 --seed 1``.
+``python -m meshseq_conformance.differential --count 10000 --seed 1``.
 
-Each input is a mutated positive conformance stream (``conformance.fuzz.mutated``: input
+Each input is a mutated positive conformance stream (``meshseq_conformance.fuzz.mutated``: input
 ``i`` depends only on ``(seed, i)``).  It is decoded by ``meshseq_format`` and by a batch
 decoder, one long-running process (by default the JavaScript decoder,
 ``node js/packages/decoder/tools/decode-batch.mjs``) that reads each stream as a u32
@@ -122,7 +122,7 @@ def run(count: int, seed: int = 1, start: int = 0, command: str = JS_BATCH, hang
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m conformance.differential", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.differential", description=__doc__.split("\n\n")[0])
     parser.add_argument("--count", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--start", type=int, default=0)

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from conformance import differential, runner
+from meshseq_conformance import differential, runner
 
 from .conftest import PROJECT_ROOT, node_package
 

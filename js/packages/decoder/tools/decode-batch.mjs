@@ -1,6 +1,6 @@
 #!/usr/bin/env node
 // Decodes many streams in one process, for differential fuzzing against another
-// decoder (conformance/differential_js.py).  Input on stdin: each stream as a u32
+// decoder (conformance/differential.py).  Input on stdin: each stream as a u32
 // little-endian length and its bytes.  Output on stdout, one JSON line per stream:
 // {"outcome": "decoded", "grid_sha256", "positions_sha256", "faces_sha256"} (the
 // canonical blocks of conformance/README.md), {"outcome": KIND, "message"} for a
