@@ -1,10 +1,11 @@
 """Encoder and decoder of whole streams: the chunks of spec 1.0 and their order.
 
 Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
-first-stage weight table; FIDX first frame of each segment; META name and sub-meshes
-(JSON); SEGM one per segment: a key frame and the inter frames up to the next key
-frame, range coded with models reset at the segment start, so decoding can begin at
-any segment.
+first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
+frame uses a temporal prediction tool) how far back a frame's base may lie; META name
+and sub-meshes (JSON); SEGM one per segment: a key frame and the inter frames up to the
+next key frame, range coded with models reset at the segment start, so decoding can
+begin at any segment.
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from .options import EncodeOptions
 from .quantize import COORD_LIMIT, Grid
 from .rangecoder import BitDecoder, BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals, encode_residuals, residuals_cost
+from .temporal import (BASE_NAMES, EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame,
+                       read_frame_modes, read_tool, write_frame_modes, write_tool)
 from .topology import MAX_NEIGHBOURS, Topology, build_topology
 
 Progress = Callable[[int, int], None]
@@ -236,20 +239,78 @@ def _segment_starts(n_frames: int, interval: int) -> list[int]:
     return list(range(0, n_frames, interval)) if interval > 0 else [0]
 
 
-def _choose_mode(options: EncodeOptions, candidates: list[np.ndarray], errors: np.ndarray, previous: np.ndarray,
-                 first_inter: bool, model: ResidualModel, topo: Topology, prev_r: np.ndarray) -> int:
+def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarray, first_inter: bool) -> list[int]:
+    """The error-prediction modes the encoder may pick for one frame and base."""
     if options.error_prediction in FIXED_MODES:
-        return FIXED_MODES[options.error_prediction]
+        return [FIXED_MODES[options.error_prediction]]
     if first_inter:
-        return MODE_NONE
+        return [MODE_NONE]
     if options.error_prediction == "thresholds":
-        return threshold_mode(errors, previous, *options.thresholds)
-    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for r in candidates]
-    return int(np.argmin(costs))
+        return [threshold_mode(errors, previous, *options.thresholds)]
+    return [0, 1, 2]
+
+
+#: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
+REFERENCE_SHORTLIST = 3
+#: (base, mode) candidates of a frame priced exactly, after a cheap first ranking.
+PRICED_CANDIDATES = 3
+
+
+def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions) -> list[FrameMode]:
+    """Bases worth pricing for frame t: the previous frame, the extrapolation and the
+    earlier frames of the segment (up to ``options.references`` back) closest to frame t."""
+    i = t - start
+    bases = [FrameMode(MODE_NONE)]
+    if options.extrapolation and i >= 2:
+        bases.append(FrameMode(MODE_NONE, EXTRAPOLATION, 2))
+    depth = min(options.references, i)
+    if depth >= 2:
+        distances = np.arange(2, depth + 1)
+        l1 = [int(np.abs(q_rank[t] - q_rank[t - d]).sum()) for d in distances]
+        for k in np.argsort(l1, kind="stable")[:REFERENCE_SHORTLIST]:
+            bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
+    return bases
+
+
+def _rough_bits(residuals: np.ndarray) -> int:
+    """A cheap ranking of residual candidates: the coder's decision count (zero flags and
+    twice each magnitude's bit length)."""
+    return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
+
+
+def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
+                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(error vectors, residuals) of a frame coded with ``mode``."""
+    motion = frame - base_frame(mode, history)
+    errors = motion - first_stage(motion, topo, w_flat)
+    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
+
+
+def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
+                       topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
+                       prev_r: np.ndarray) -> FrameMode:
+    """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
+    the few that a cheap first ranking keeps."""
+    candidates = []
+    for base in _candidate_bases(q_rank, start, t, options):
+        motion = q_rank[t] - base_frame(base, history)
+        errors = motion - first_stage(motion, topo, w_flat)
+        by_mode = mode_residuals(errors, prev_errors, topo)
+        for mode in _error_modes(options, errors, prev_errors, t == start + 1):
+            candidates.append((FrameMode(mode, base.base, base.distance), by_mode[mode]))
+    if len(candidates) == 1:
+        return candidates[0][0]
+    if len(candidates) > PRICED_CANDIDATES:
+        candidates.sort(key=lambda c: _rough_bits(c[1]))
+        candidates = candidates[:PRICED_CANDIDATES]
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
+    return candidates[int(np.argmin(costs))][0]
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[int]]:
+                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+    """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
+    picks.  Returns the range-coded bytes and the modes."""
     enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
     model = ResidualModel()
     zeros = np.zeros_like(q_rank[0])
@@ -259,21 +320,23 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
     modes = []
     prev_errors, prev_r = zeros, zeros
     for t in range(start + 1, stop):
-        motion = q_rank[t] - q_rank[t - 1]
-        errors = motion - first_stage(motion, topo, w_flat)
-        candidates = mode_residuals(errors, prev_errors, topo)
-        mode = _choose_mode(options, candidates, errors, prev_errors, t == start + 1, model, topo, prev_r)
-        residuals = candidates[mode]
+        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
+        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         prev_errors, prev_r = errors, residuals
         progress()
+    return enc.finish(), modes
+
+
+def _segm_payload(start: int, stop: int, modes: list[FrameMode], coded: bytes, with_tools: bool) -> bytes:
     w = ByteWriter()
     w.varuint(start)
     w.varuint(stop - start)
-    w.raw(bytes(modes))
-    w.raw(enc.finish())
-    return w.getvalue(), modes
+    write_frame_modes(w, modes, with_tools)
+    w.raw(coded)
+    return w.getvalue()
 
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
@@ -306,22 +369,28 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         if progress is not None:
             progress(done[0], seq.n_frames)
 
+    segments = []
+    for i, start in enumerate(starts):
+        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+    # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
+    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, _write_head(header)),
               (b"CONN", container.FLAG_REQUIRED, conn_payload),
               (b"PRED", container.FLAG_REQUIRED, _write_pred(table)),
               (b"FIDX", container.FLAG_REQUIRED, _write_fidx(starts))]
+    if depth:
+        chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
     if seq.name or submeshes:
         chunks.append((b"META", 0, _write_meta(seq, submeshes)))
-    for i, start in enumerate(starts):
-        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        payload, _modes = _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)
-        chunks.append((b"SEGM", container.FLAG_REQUIRED, payload))
-    return container.pack(chunks)
+    for start, stop, coded, modes in segments:
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, _segm_payload(start, stop, modes, coded, depth > 0)))
+    return container.pack(chunks, (1, 1) if depth else (1, 0))
 
 
 # ---------------------------------------------------------------- decoder
 
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
 
 
 class _Source:
@@ -380,8 +449,9 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        if len(by_type.get(b"META", [])) > 1:
-            raise CorruptStreamError("stream holds more than one META chunk")
+        for ctype in (b"TOOL", b"META"):
+            if len(by_type.get(ctype, [])) > 1:
+                raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
         self.header = _read_head(self._source.payload(by_type[b"HEAD"][0]))
         h = self.header
@@ -395,6 +465,8 @@ class StreamDecoder:
                 f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
         self.weights = _read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
         self.segment_starts = _read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
+        #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
+        self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -436,11 +508,11 @@ class StreamDecoder:
         stop = self.segment_starts[index + 1] if index + 1 < len(self.segment_starts) else self.header.n_frames
         return self.segment_starts[index], stop
 
-    def segment_modes(self, index: int) -> list[int]:
-        """Error-prediction mode of each inter frame of segment ``index``."""
+    def segment_modes(self, index: int) -> list[FrameMode]:
+        """How each inter frame of segment ``index`` is predicted."""
         return self._open_segment(index)[1]
 
-    def _open_segment(self, index: int) -> tuple[ByteReader, list[int]]:
+    def _open_segment(self, index: int) -> tuple[ByteReader, list[FrameMode]]:
         """The reader positioned at a segment's range-coded data, and its frame modes."""
         start, stop = self._segment_bounds(index)
         payload = self._source.payload(self._segments[index])
@@ -449,10 +521,7 @@ class StreamDecoder:
             raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
         if r.varuint(self.header.n_frames, "segment length") != stop - start:
             raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-        modes = list(bytes(r.take(stop - start - 1)))
-        if any(m > 2 for m in modes):
-            raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")
-        return r, modes
+        return r, read_frame_modes(r, stop - start - 1, self.references, f"SEGM chunk {index}")
 
     def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
@@ -482,11 +551,14 @@ class StreamDecoder:
             residuals = decode_residuals(dec, model, INTRA, topo.nbr_indptr, topo.nbr_indices, zeros)
             q_rank = intra_reconstruct(residuals, topo)
             errors, prev_r = zeros, zeros
+            history = [q_rank]  # the last R decoded frames of the segment, newest first
             for t in range(seg_start, seg_stop):
                 if t > seg_start:
                     mode = modes[t - seg_start - 1]
                     residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
-                    q_rank, errors = inter_reconstruct(residuals, mode, q_rank, errors, topo, self._w_flat)
+                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history),
+                                                       errors, topo, self._w_flat)
+                    history = [q_rank, *history[:(self.references or 1) - 1]]
                     prev_r = residuals
                 if t >= start:
                     if t >= stop:
@@ -539,9 +611,11 @@ def inspect(data: bytes) -> dict:
     decoder.verify_checksums()
     h = decoder.header
     modes = {name: 0 for name in MODE_NAMES}
+    bases = {name: 0 for name in BASE_NAMES}
     for i in range(len(decoder.segment_starts)):
         for mode in decoder.segment_modes(i):
-            modes[MODE_NAMES[mode]] += 1
+            modes[MODE_NAMES[mode.error_mode]] += 1
+            bases[BASE_NAMES[mode.base]] += 1
     return {
         "version": f"{decoder.version[0]}.{decoder.version[1]}",
         "frames": h.n_frames, "vertices": h.n_vertices, "faces": h.n_faces,
@@ -552,7 +626,7 @@ def inspect(data: bytes) -> dict:
         "submeshes": [sub.__dict__ for sub in decoder.submeshes],
         "chunks": [{"type": e[0].decode("ascii", "replace"), "offset": e[2], "length": e[3],
                     "required": bool(e[1] & container.FLAG_REQUIRED)} for e in decoder._source.entries],
-        "modes": modes,
+        "modes": modes, "bases": bases, "references": decoder.references,
     }
 
 

@@ -297,12 +297,13 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
     return -1
 
 
-def inter_reconstruct(residuals: np.ndarray, mode: int, q_prev: np.ndarray, e_prev: np.ndarray,
+def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
                       topo: Topology, w_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(q, e) of an inter frame from its residuals and the previous frame's q and e."""
-    q = np.empty_like(q_prev)
-    e = np.empty_like(q_prev)
-    bad = _reconstruct(residuals, mode, q_prev, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
+    """(q, e) of an inter frame from its residuals, its base (the previous frame's q, or
+    a spec 1.1 base) and the previous frame's e."""
+    q = np.empty_like(base)
+    e = np.empty_like(base)
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
                        COORD_LIMIT)
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")

@@ -24,6 +24,11 @@ class EncodeOptions:
     weights: first-stage weights: "lagrange" (the paper's alpha/beta/gamma model),
         "fitted" (least squares per neighbourhood pattern), "uniform" (plain mean), or
         "auto": whichever of the three codes a sample of the frames in the fewest bits.
+    references: how many frames back (1 .. 255) an inter frame may take its base from
+        (spec 1.1 reference frames; 1: only the previous frame).
+    extrapolation: let an inter frame take as base the linear extrapolation of the two
+        frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
+        stream is a 1.0 stream.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -34,6 +39,8 @@ class EncodeOptions:
     error_prediction: str = "cost"
     thresholds: tuple[float, float] = (0.3, 0.7)
     weights: str = "auto"
+    references: int = 64
+    extrapolation: bool = True
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
@@ -47,6 +54,10 @@ class EncodeOptions:
                 f"error_prediction must be one of {', '.join(ERROR_MODES)}, got {self.error_prediction!r}")
         if self.weights not in WEIGHT_MODES:
             raise InvalidOptionsError(f"weights must be one of {', '.join(WEIGHT_MODES)}, got {self.weights!r}")
+        if not isinstance(self.references, int) or not 1 <= self.references <= 255:
+            raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
+        if not isinstance(self.extrapolation, bool):
+            raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

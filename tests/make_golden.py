@@ -1,4 +1,4 @@
-"""Regenerate the encoder golden stream: ``python -m tests.make_golden`` (on purpose only).
+"""Regenerate the encoder golden streams: ``python -m tests.make_golden`` (on purpose only).
 
 The golden stream pins the encoder's output; change it only together with a spec
 version bump, and keep the earlier version's file so old streams keep decoding.
@@ -6,8 +6,10 @@ version bump, and keep the earlier version's file so old streams keep decoding.
 
 import meshseq_format as ms
 
-from .test_codec import GOLDEN, GOLDEN_OPTIONS, golden_input
+from .test_codec import GOLDEN, GOLDEN_1_1, GOLDEN_1_1_OPTIONS, GOLDEN_OPTIONS, golden_input, golden_input_1_1
 
 if __name__ == "__main__":
-    GOLDEN.write_bytes(ms.encode(golden_input(), GOLDEN_OPTIONS))
-    print(f"wrote {GOLDEN} ({GOLDEN.stat().st_size} bytes)")
+    for path, seq, options in ((GOLDEN, golden_input(), GOLDEN_OPTIONS),
+                               (GOLDEN_1_1, golden_input_1_1(), GOLDEN_1_1_OPTIONS)):
+        path.write_bytes(ms.encode(seq, options))
+        print(f"wrote {path} ({path.stat().st_size} bytes)")

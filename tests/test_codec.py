@@ -189,11 +189,13 @@ def test_sub_meshes_and_name_travel():
 # ---------------------------------------------------------------- golden stream
 
 GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
-GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3)
+#: The 1.0 golden: the encoder with the 1.1 tools off writes 1.0 streams.
+GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False)
+GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
+GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none")
 
 
-def golden_input() -> ms.MeshSequence:
-    """Fixed input from integer arithmetic (exact in float32), identical on every machine."""
+def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:
     n = 6
     idx = np.arange(n * n)
     x, y = idx % n, idx // n
@@ -202,11 +204,30 @@ def golden_input() -> ms.MeshSequence:
         for i in range(n - 1):
             a = j * n + i
             faces += [[a, a + 1, a + n + 1], [a, a + n + 1, a + n]]
+    return x, y, faces
+
+
+def golden_input() -> ms.MeshSequence:
+    """Fixed input from integer arithmetic (exact in float32), identical on every machine."""
+    x, y, faces = _grid6x6()
     frames = []
     for t in range(5):
         z = ((x * 7 + y * 3 + t * t * 5) % 11) - 5
         frames.append(np.stack([x * 10 + t, y * 10 - t, z], axis=1))
     return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden")
+
+
+def golden_input_1_1() -> ms.MeshSequence:
+    """The 1.1 golden's input: the same grid, a 4-frame motion (each vertex at its own
+    constant velocity, so extrapolation pays) played again and again, 10 frames (so
+    reference frames pay)."""
+    x, y, faces = _grid6x6()
+    frames = []
+    for t in range(10):
+        p = t % 4
+        z = ((x * 7 + y * 3) % 11) - 5 + p * ((x + 2 * y) % 3)
+        frames.append(np.stack([x * 10 + p * (x % 3), y * 10 - 2 * p * (y % 2), z], axis=1))
+    return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden 1.1")
 
 
 def test_golden_stream_decodes_to_the_independently_quantised_grid():
@@ -224,6 +245,23 @@ def test_encoder_still_writes_the_golden_stream_byte_for_byte():
     assert ms.encode(golden_input(), GOLDEN_OPTIONS) == GOLDEN.read_bytes(), (
         "the encoder's output changed: if on purpose, bump the spec version and regenerate "
         "with `python -m tests.make_golden`")
+    assert ms.encode(golden_input_1_1(), GOLDEN_1_1_OPTIONS) == GOLDEN_1_1.read_bytes(), (
+        "the 1.1 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+
+
+def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
+    """The 1.1 golden uses reference frames and extrapolation and still decodes to the
+    grid of the spec's quantisation formula, computed here without the codec."""
+    seq = golden_input_1_1()
+    p = seq.positions.astype(np.float64)
+    origin = p[0].min(axis=0)
+    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
+    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    decoder = StreamDecoder(GOLDEN_1_1.read_bytes())
+    assert decoder.version == (1, 1) and decoder.references is not None
+    bases = {m.base for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
+    assert bases == {0, 1, 2}
+    assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), expected)
 
 
 # ---------------------------------------------------------------- hostile input

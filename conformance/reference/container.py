@@ -8,7 +8,7 @@ import zlib
 from .errors import ReferenceDecodeError, corrupt
 
 MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
-KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "META", "SEGM")
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM")
 
 
 class Reader:
@@ -266,14 +266,43 @@ def read_meta(payload: bytes, n_vertices: int, n_faces: int) -> dict:
     return {"name": name, "submeshes": out}
 
 
-def read_segm(payload: bytes, first: int, count: int) -> tuple:
-    """Section 3.6: SEGM; returns ``(modes, coded)``."""
+def read_tool(payload: bytes) -> int:
+    """Section 14.1: TOOL; returns R."""
+    rd = Reader(payload, "TOOL")
+    R = rd.varuint()
+    if not 2 <= R <= 255:
+        raise corrupt("TOOL references outside 2 .. 255")
+    if not rd.at_end():
+        raise corrupt("bytes after the TOOL fields")
+    return R
+
+
+def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
+    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None): SEGM; returns
+    ``(modes, coded)``, each mode an ``(error_mode, base_kind, distance)`` triple."""
     rd = Reader(payload, "SEGM")
     if rd.varuint() != first:
         raise corrupt("SEGM first_frame differs from FIDX")
     if rd.varuint() != count:
         raise corrupt("SEGM frame_count differs from FIDX")
-    modes = list(rd.take(count - 1))
-    if any(m > 2 for m in modes):
-        raise corrupt("error-prediction mode out of range")
+    if R is None:
+        modes = [(m, 0, 1) for m in rd.take(count - 1)]
+        if any(m[0] > 2 for m in modes):
+            raise corrupt("error-prediction mode out of range")
+        return modes, rd.data[rd.pos:]
+    modes = []
+    for i in range(1, count):
+        byte = rd.u8()
+        error_mode = byte & 3
+        kind = (byte >> 2) & 3
+        if byte >> 4 != 0 or error_mode == 3 or kind == 3:
+            raise corrupt("frame mode byte out of range")
+        distance = 1
+        if kind == 1:
+            distance = rd.u8()
+            if distance < 2 or distance > min(R, i):
+                raise corrupt("reference distance out of range")
+        if kind == 2 and i < 2:
+            raise corrupt("extrapolation in the segment's first inter frame")
+        modes.append((error_mode, kind, distance))
     return modes, rd.data[rd.pos:]

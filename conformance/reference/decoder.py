@@ -3,7 +3,8 @@
 import numpy as np
 
 from .connectivity import decode_connectivity
-from .container import check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm
+from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm,
+                        read_tool)
 from .errors import ReferenceDecodeError, corrupt
 from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
 from .rangecoder import RangeDecoder
@@ -40,6 +41,15 @@ def check_segment_limits(V: int, n_frames: int, firsts: list, segms: list) -> No
             raise ReferenceDecodeError("segment vertices x frames exceeds 4096 x (SEGM length + 64)", "limit")
 
 
+def base(kind: int, distance: int, Q: list) -> list:
+    """Section 14.3: the base of an inter frame; ``Q[d - 1]`` is the frame d back."""
+    if kind == 0:
+        return Q[0]
+    if kind == 1:
+        return Q[distance - 1]
+    return [tuple(2 * Q[0][j][a] - Q[1][j][a] for a in range(3)) for j in range(len(Q[0]))]
+
+
 def decode(data: bytes) -> dict:
     """Section 11, ``decode(stream)``.
 
@@ -62,13 +72,14 @@ def decode(data: bytes) -> dict:
     topo = Topology(faces, order)
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
+    R = read_tool(chunks["TOOL"]) if "TOOL" in chunks else None
     origin, step = head["origin"], head["step"]
     grid_frames, float_frames = [], []
     zero = [(0, 0, 0)] * V
     for s, payload in enumerate(segms):
         first = firsts[s]
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
-        modes, coded = read_segm(payload, first, count)
+        modes, coded = read_segm(payload, first, count, R)
         rc = RangeDecoder(coded)
         tables = new_tables()
         r = residuals(rc, tables, INTRA, zero, topo)
@@ -76,11 +87,14 @@ def decode(data: bytes) -> dict:
         for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
             out.append(frame)
         e_prev, r_prev = zero, zero
+        Q = [q]
         for i in range(1, count):
             r = residuals(rc, tables, INTER, r_prev, topo)
-            q, e = inter(r, modes[i - 1], q, e_prev, topo, P, weights)
+            error_mode, kind, distance = modes[i - 1]
+            q, e = inter(r, error_mode, base(kind, distance, Q), e_prev, topo, P, weights)
             for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
                 out.append(frame)
+            Q = [q] + Q[:(R or 1) - 1]
             e_prev, r_prev = e, r
     return {"faces": faces, "grid_frames": grid_frames, "float_frames": float_frames, "order": order,
             "header": head, "meta": meta, "segment_starts": firsts}

@@ -161,8 +161,9 @@ def intra(r: list, topo: Topology) -> list:
     return q
 
 
-def inter(r: list, mode: int, q_prev: list, e_prev: list, topo: Topology, P: int, weights: dict) -> tuple:
-    """Section 10: reconstruct an inter frame; returns ``(q, e)``."""
+def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, weights: dict) -> tuple:
+    """Section 10: reconstruct an inter frame from its base ``b`` (the previous frame,
+    or section 14.3's base); returns ``(q, e)``."""
     V = len(r)
     m = []
     e = []
@@ -190,7 +191,7 @@ def inter(r: list, mode: int, q_prev: list, e_prev: list, topo: Topology, P: int
             ma = mhat + ea
             ej.append(ea)
             mj.append(ma)
-            qj.append(check_q(q_prev[j][axis] + ma))
+            qj.append(check_q(b[j][axis] + ma))
         m.append(tuple(mj))
         e.append(tuple(ej))
         q.append(tuple(qj))

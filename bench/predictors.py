@@ -1,0 +1,160 @@
+"""Candidate inter-frame predictors priced by meshseq's own residual coder.
+
+For each sequence (12 bits, one segment) every frame is coded greedily: each candidate
+predictor of the frame is priced by ``residuals_cost`` with the adaptive model in its
+current state, the cheapest is coded (the model adapts), and the totals are printed as
+bpvf of the inter frames (frame 0 and the stream's other chunks left out: they do not
+depend on the predictor).  Candidates:
+
+- ``1.0``: the paper's first stage against frame t-1, error-vector mode none /
+  temporal / spatial (today's encoder);
+- ``ref``: as 1.0 but against the best of the frames t-1 .. t-R (R = 32) of the segment;
+- ``extrap``: against the linear extrapolation 2 q(t-1) - q(t-2) (second order);
+- ``ref+extrap``: both of them on offer, per frame;
+- ``rotation``: an upper bound for a rotation-aware first stage: each vertex predicted
+  from its earlier neighbours' current positions plus its previous offset from them
+  turned by their best-fit rotation (float Kabsch on >= 3 decoded neighbours, else the
+  1.0 prediction); float, so only a measure of what an integer version could reach.
+
+    python3 -m bench.predictors                 # samba, the moving glTF samples, a cycle clip
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import meshseq_format as msq
+from meshseq_format.codec import _choose_weights
+from meshseq_format.connectivity import encode_connectivity
+from meshseq_format.inter import first_stage, mode_residuals
+from meshseq_format.quantize import Grid
+from meshseq_format.rangecoder import BitEncoder
+from meshseq_format.residuals import INTER, ResidualModel, encode_residuals, residuals_cost
+from meshseq_format.topology import build_topology
+
+from .rd import GLTF, PROJECT_ROOT, SAMBA, load
+
+REFERENCES = 32
+SHORTLIST = 3
+
+
+def rank_grid(seq, bits: int):
+    grid = Grid.for_frame(seq.positions[0], bits)
+    _payload, conn = encode_connectivity(seq.faces, seq.n_vertices, False)
+    topo = build_topology(conn.faces, conn.order)
+    q = np.stack([grid.quantize(f[conn.order]) for f in seq.positions])
+    return q, topo
+
+
+def rotation_prediction(q_prev: np.ndarray, q_cur: np.ndarray, topo, base_pred: np.ndarray) -> np.ndarray:
+    """Float upper bound: q_cur[j] predicted by turning j's previous offset from its
+    earlier neighbours' centroid by their best-fit rotation (>= 3 neighbours)."""
+    out = base_pred.astype(np.float64).copy()
+    indptr, indices = topo.nbr_indptr, topo.nbr_indices
+    for j in range(len(q_cur)):
+        nb = indices[indptr[j]:indptr[j + 1]]
+        if len(nb) < 3:
+            continue
+        a = q_prev[nb].astype(np.float64)
+        b = q_cur[nb].astype(np.float64)
+        ca, cb = a.mean(0), b.mean(0)
+        h = (a - ca).T @ (b - cb)
+        u, _s, vt = np.linalg.svd(h)
+        d = np.sign(np.linalg.det(vt.T @ u.T)) or 1.0
+        rot = vt.T @ np.diag([1, 1, d]) @ u.T
+        out[j] = cb + rot @ (q_prev[j] - ca)
+    return np.floor(out + 0.5).astype(np.int64)
+
+
+def price(q: np.ndarray, topo, w_flat: np.ndarray, tools: set[str]) -> tuple[float, dict]:
+    """Greedy coding of frames 1.. with the candidates of ``tools``; (bits, choice counts)."""
+    model = ResidualModel()
+    enc = BitEncoder(capacity_decisions=8 * 3 * q.shape[1])
+    zeros = np.zeros_like(q[0])
+    prev_e, prev_r = zeros, zeros
+    total = 0.0
+    counts: dict[str, int] = {}
+    for t in range(1, len(q)):
+        bases = [("d1", q[t - 1])]
+        if "ref" in tools:
+            dists = [(np.abs(q[t] - q[t - d]).sum(), d) for d in range(2, min(t, REFERENCES) + 1)]
+            bases += [(f"d{d}", q[t - d]) for _s, d in sorted(dists)[:SHORTLIST]]
+        if "extrap" in tools and t >= 2:
+            bases.append(("ext", 2 * q[t - 1] - q[t - 2]))
+        options = []
+        for name, base in bases:
+            motion = q[t] - base
+            errors = motion - first_stage(motion, topo, w_flat)
+            for mode, r in enumerate(mode_residuals(errors, prev_e, topo)):
+                options.append((f"{name if name in ('d1', 'ext') else 'ref'}/{mode}", errors, r))
+            if "gain" in tools and name == "d1":
+                for g in (1, 2, 3):
+                    options.append((f"gain{g}", errors, errors - ((g * prev_e + 2) >> 2)))
+        if "rotation" in tools:
+            motion = q[t] - q[t - 1]
+            base_pred = q[t - 1] + first_stage(motion, topo, w_flat)
+            errors = q[t] - rotation_prediction(q[t - 1], q[t], topo, base_pred)
+            for mode, r in enumerate(mode_residuals(errors, prev_e, topo)):
+                options.append((f"rot/{mode}", errors, r))
+        costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _n, _e, r in options]
+        best = int(np.argmin(costs))
+        name, errors, r = options[best]
+        counts[name] = counts.get(name, 0) + 1
+        total += costs[best]
+        encode_residuals(enc, model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        prev_e, prev_r = errors, r
+    return total, counts
+
+
+def sequences(frames: int | None) -> list[tuple[str, object]]:
+    out = []
+    for path in [SAMBA, *sorted((PROJECT_ROOT / GLTF).glob("*/*.gl*"))]:
+        seq = load(Path(path), 30.0, frames)
+        if seq is not None:
+            out.append((seq.name or Path(path).stem, seq))
+    samba = next((s for n, s in out if "samba" in n.lower()), None)
+    if samba is not None:
+        clip = samba.positions[:30]
+        out.append(("samba-30x4", msq.MeshSequence(np.concatenate([clip] * 4), samba.faces, fps=samba.fps)))
+        rng = np.random.default_rng(1)
+        step = float(np.ptp(clip[0], axis=0).max()) / 4095
+        noisy = np.concatenate([clip] + [clip + rng.normal(0, step, clip.shape).astype(np.float32)
+                                         for _ in range(3)])
+        out.append(("samba-30x4-noisy", msq.MeshSequence(noisy, samba.faces, fps=samba.fps)))
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--bits", type=int, default=12)
+    parser.add_argument("--frames", type=int, default=None, help="only the first N frames of each sequence")
+    parser.add_argument("--only", nargs="*", default=None, help="sequence names to keep")
+    parser.add_argument("--rotation", action="store_true", help="also price the (slow, float) rotation bound")
+    args = parser.parse_args(argv)
+    variants = {"1.0": set(), "ref": {"ref"}, "extrap": {"extrap"}, "ref+extrap": {"ref", "extrap"},
+                "gain": {"gain"}}
+    if args.rotation:
+        variants["rotation"] = {"rotation"}
+    for name, seq in sequences(args.frames):
+        if args.only and name not in args.only:
+            continue
+        q, topo = rank_grid(seq, args.bits)
+        w_flat = _choose_weights(q, topo, "auto").per_neighbour(topo)
+        vf = q.shape[1] * (len(q) - 1)
+        base = None
+        for variant, tools in variants.items():
+            t0 = time.perf_counter()
+            bits, counts = price(q, topo, w_flat, tools)
+            base = bits if base is None else base
+            print(f"{name:24s} {variant:11s} {bits / vf:7.3f} bpvf(inter)  {100 * (bits / base - 1):+6.1f} %  "
+                  f"{time.perf_counter() - t0:5.1f} s  {dict(sorted(counts.items()))}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
