@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import meshseq_format as ms
-from conformance import reference
+from meshseq_conformance import reference
 from meshseq_format.codec import StreamDecoder
 from meshseq_format.errors import InvalidOptionsError
 from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
