@@ -53,14 +53,24 @@ export interface Meta {
     submeshes: Submesh[];
 }
 export declare function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta;
-/** The fields of a SEGM payload before its range-coded data (3.6). */
+/** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
+export declare function parseTool(bytes: Uint8Array, chunk: Chunk): number;
+/** Base kinds of section 14.3. */
+export declare const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2;
+/** The fields of a SEGM payload before its range-coded data (3.6, and 14.2 with TOOL). */
 export interface SegmentHeader {
     firstFrame: number;
     frameCount: number;
     /** The error-prediction mode of each inter frame (0, 1 or 2). */
     modes: Uint8Array;
+    /** The base kind of each inter frame (14.2; all BASE_PREVIOUS without TOOL). */
+    bases: Uint8Array;
+    /** How many frames back each inter frame's base lies (1 for BASE_PREVIOUS and
+     * BASE_EXTRAPOLATION, whose base 2 Q_1 - Q_2 starts from the previous frame). */
+    distances: Uint8Array;
     /** Where the range-coded string starts in the stream. */
     codedStart: number;
     codedEnd: number;
 }
-export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number): SegmentHeader;
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
+export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number, references: number | null): SegmentHeader;

@@ -13,6 +13,8 @@ export interface Container {
     conn: Chunk;
     pred: Chunk;
     fidx: Chunk;
+    /** TOOL (section 14.1, version 1.1), if present. */
+    tool: Chunk | null;
     meta: Chunk | null;
     /** The SEGM chunks in table order, which is frame order. */
     segments: Chunk[];

@@ -13,6 +13,8 @@ export declare class StreamDecoder {
     private readonly segmentChunks;
     private readonly topology;
     private readonly weightTable;
+    /** TOOL's R (section 14.1), or null for a stream without TOOL. */
+    readonly references: number | null;
     private weights;
     private segment;
     private segmentIndex;

@@ -251,15 +251,41 @@ function parseMeta(bytes, chunk, vertexCount, faceCount) {
   });
   return { name, submeshes };
 }
-function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index) {
+function parseTool(bytes, chunk) {
+  const r = reader(bytes, chunk);
+  const references = inRange(r.varuint(), 2, 255, "TOOL references");
+  endsHere(r, "TOOL");
+  return references;
+}
+var BASE_REFERENCE = 1;
+var BASE_EXTRAPOLATION = 2;
+function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references) {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
   const count = r.varuint();
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
-  const modes = r.take(frameCount - 1);
-  for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-  return { firstFrame, frameCount, modes, codedStart: r.pos, codedEnd: chunk.end };
+  const bases = new Uint8Array(frameCount - 1);
+  const distances = new Uint8Array(frameCount - 1).fill(1);
+  if (references === null) {
+    const modes2 = r.take(frameCount - 1);
+    for (const mode of modes2) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
+    return { firstFrame, frameCount, modes: modes2, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  }
+  const modes = new Uint8Array(frameCount - 1);
+  for (let i = 1; i < frameCount; i++) {
+    const byte = r.u8();
+    const mode = byte & 3, base = byte >> 2 & 3;
+    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    modes[i - 1] = mode;
+    bases[i - 1] = base;
+    if (base === BASE_REFERENCE) {
+      distances[i - 1] = inRange(r.u8(), 2, Math.min(references, i), `SEGM ${index} frame ${i} reference distance`);
+    } else if (base === BASE_EXTRAPOLATION && i < 2) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
+    }
+  }
+  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
 }
 
 // src/rangecoder.ts
@@ -697,7 +723,7 @@ var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
 var MAX_CHUNKS = 2 ** 20;
 var TABLE_ENTRY_BYTES = 28;
 var REQUIRED = 1;
-var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "META", "SEGM"]);
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
 function parseContainer(bytes) {
   if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
   for (let i = 0; i < MAGIC.length; i++) {
@@ -730,7 +756,7 @@ function parseContainer(bytes) {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], META: [], SEGM: [] };
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -738,7 +764,9 @@ function parseContainer(bytes) {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  if (known.META.length > 1) throw new CorruptStreamError(`${known.META.length} META chunks (at most one allowed)`);
+  for (const type of ["TOOL", "META"]) {
+    if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
+  }
   return {
     major,
     minor,
@@ -746,6 +774,7 @@ function parseContainer(bytes) {
     conn: known.CONN[0],
     pred: known.PRED[0],
     fidx: known.FIDX[0],
+    tool: known.TOOL[0] ?? null,
     meta: known.META[0] ?? null,
     segments: known.SEGM
   };
@@ -776,7 +805,7 @@ function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weightsFor) {
+  constructor(bytes, header, topology, weightBits, weightsFor, references) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
     this.pIntra = probabilities(TABLE_SIZE);
@@ -787,12 +816,17 @@ var SegmentDecoder = class {
     this.weightShift = 2 ** weightBits;
     this.weightsFor = weightsFor;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
-    this.q = new Float64Array(n);
+    this.history = [new Float64Array(n)];
+    this.references = references;
     this.r = new Float64Array(n);
     this.rPrev = new Float64Array(n);
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
+  }
+  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+  get q() {
+    return this.history[0];
   }
   /** Decodes the segment's next frame into `q`. */
   next() {
@@ -801,7 +835,7 @@ var SegmentDecoder = class {
       this.intra();
     } else {
       this.residuals(this.pInter, this.rPrev);
-      this.inter(this.header.modes[this.decoded - 1]);
+      this.inter(this.decoded - 1);
       [this.e, this.ePrev] = [this.ePrev, this.e];
       [this.r, this.rPrev] = [this.rPrev, this.r];
     }
@@ -904,30 +938,36 @@ var SegmentDecoder = class {
     if (t % nP !== 0n && t < 0n) quotient -= 1n;
     return Number(quotient);
   }
-  /** Section 10. */
-  inter(mode) {
+  /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
+   * the inter frame with index `i` in the header's mode lists. */
+  inter(i) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weightsFor();
-    const q = this.q, r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const mode = this.header.modes[i], kind = this.header.bases[i];
+    const history = this.history;
+    const b = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
+    history.unshift(q);
+    const r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       for (let axis = 0; axis < 3; axis++) {
         let weighted = 0;
-        for (let i = from; i < to; i++) weighted += weights[i] * m[3 * neighbours[i] + axis];
+        for (let i2 = from; i2 < to; i2++) weighted += weights[i2] * m[3 * neighbours[i2] + axis];
         const mhat = k > 0 ? Math.floor((weighted + half) / shift) : 0;
         let ehat = 0;
         if (mode === 1) {
           ehat = ePrev[3 * j + axis];
         } else if (mode === 2 && k > 0) {
           let sum = 0;
-          for (let i = from; i < to; i++) sum += e[3 * neighbours[i] + axis];
+          for (let i2 = from; i2 < to; i2++) sum += e[3 * neighbours[i2] + axis];
           ehat = floorDiv(sum + Math.floor(k / 2), k);
         }
         const idx = 3 * j + axis;
         e[idx] = ehat + r[idx];
         m[idx] = mhat + e[idx];
-        const value = q[idx] + m[idx];
+        const value = (older ? 2 * b[idx] - older[idx] : b[idx]) + m[idx];
         checkGrid(value, j);
         q[idx] = value;
       }
@@ -1103,6 +1143,7 @@ var StreamDecoder = class {
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
+    this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
   }
   get vertexCount() {
@@ -1171,8 +1212,15 @@ var StreamDecoder = class {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s);
-      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights());
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      this.segment = new SegmentDecoder(
+        this.bytes,
+        header,
+        this.topology,
+        this.weightTable.weightBits,
+        () => this.resolvedWeights(),
+        this.references ?? 1
+      );
       this.segmentIndex = s;
     }
     const segment = this.segment;

@@ -1,12 +1,14 @@
-import type { SegmentHeader, WeightTable } from "./chunks.js";
+import { type SegmentHeader, type WeightTable } from "./chunks.js";
 import type { Topology } from "./topology.js";
 /** Per-rank weights W(j), aligned with the topology's neighbour lists. */
 export declare function resolveWeights(topology: Topology, table: WeightTable): Int32Array;
-/** Decodes the frames of one segment in order; holds O(V) state. */
+/** Decodes the frames of one segment in order; holds O(V) state, times R frames of
+ * grid coordinates for a stream with TOOL (section 14.4). */
 export declare class SegmentDecoder {
     readonly header: SegmentHeader;
-    /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
-    readonly q: Float64Array;
+    /** The last min(R, decoded) frames of the segment, newest first, `3 * rank + axis`. */
+    private history;
+    private readonly references;
     /** Frames of the segment decoded so far (0 before the key frame). */
     decoded: number;
     private readonly topology;
@@ -20,7 +22,9 @@ export declare class SegmentDecoder {
     private e;
     private ePrev;
     private readonly m;
-    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array);
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array, references: number);
+    /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+    get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */
     next(): void;
     /** 8.3 `decode_component`. */
@@ -32,6 +36,7 @@ export declare class SegmentDecoder {
     private parallelogram;
     /** The same with BigInt, for more candidates than float64 sums hold exactly. */
     private parallelogramBig;
-    /** Section 10. */
+    /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
+     * the inter frame with index `i` in the header's mode lists. */
     private inter;
 }

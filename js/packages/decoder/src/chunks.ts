@@ -199,24 +199,60 @@ export function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, 
   return { name, submeshes };
 }
 
-/** The fields of a SEGM payload before its range-coded data (3.6). */
+/** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
+export function parseTool(bytes: Uint8Array, chunk: Chunk): number {
+  const r = reader(bytes, chunk);
+  const references = inRange(r.varuint(), 2, 255, "TOOL references");
+  endsHere(r, "TOOL");
+  return references;
+}
+
+/** Base kinds of section 14.3. */
+export const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2;
+
+/** The fields of a SEGM payload before its range-coded data (3.6, and 14.2 with TOOL). */
 export interface SegmentHeader {
   firstFrame: number;
   frameCount: number;
   /** The error-prediction mode of each inter frame (0, 1 or 2). */
   modes: Uint8Array;
+  /** The base kind of each inter frame (14.2; all BASE_PREVIOUS without TOOL). */
+  bases: Uint8Array;
+  /** How many frames back each inter frame's base lies (1 for BASE_PREVIOUS and
+   * BASE_EXTRAPOLATION, whose base 2 Q_1 - Q_2 starts from the previous frame). */
+  distances: Uint8Array;
   /** Where the range-coded string starts in the stream. */
   codedStart: number;
   codedEnd: number;
 }
 
-export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number): SegmentHeader {
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
+export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number,
+  references: number | null): SegmentHeader {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
   const count = r.varuint();
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
-  const modes = r.take(frameCount - 1);
-  for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-  return { firstFrame, frameCount, modes, codedStart: r.pos, codedEnd: chunk.end };
+  const bases = new Uint8Array(frameCount - 1);
+  const distances = new Uint8Array(frameCount - 1).fill(1);
+  if (references === null) {
+    const modes = r.take(frameCount - 1);
+    for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
+    return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  }
+  const modes = new Uint8Array(frameCount - 1);
+  for (let i = 1; i < frameCount; i++) {
+    const byte = r.u8();
+    const mode = byte & 3, base = (byte >> 2) & 3;
+    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    modes[i - 1] = mode;
+    bases[i - 1] = base;
+    if (base === BASE_REFERENCE) {
+      distances[i - 1] = inRange(r.u8(), 2, Math.min(references, i), `SEGM ${index} frame ${i} reference distance`);
+    } else if (base === BASE_EXTRAPOLATION && i < 2) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
+    }
+  }
+  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
 }

@@ -1,6 +1,6 @@
 // The decoding process of spec section 11, whole-stream and frame by frame.
 
-import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, uniformTimes, type WeightTable } from "./chunks.js";
+import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
 import { decodeConnectivity } from "./connectivity.js";
 import { type Chunk, parseContainer } from "./container.js";
 import { CorruptStreamError, LimitExceededError } from "./errors.js";
@@ -37,6 +37,8 @@ export class StreamDecoder {
   private readonly segmentChunks: Chunk[];
   private readonly topology: Topology;
   private readonly weightTable: WeightTable;
+  /** TOOL's R (section 14.1), or null for a stream without TOOL. */
+  readonly references: number | null;
   private weights: Int32Array | null = null;
   private segment: SegmentDecoder | null = null;
   private segmentIndex = -1;
@@ -58,6 +60,7 @@ export class StreamDecoder {
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
+    this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
   }
 
@@ -123,8 +126,9 @@ export class StreamDecoder {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s);
-      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights());
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights(),
+        this.references ?? 1);
       this.segmentIndex = s;
     }
     const segment = this.segment;

@@ -1,7 +1,7 @@
 // One segment's geometry (spec sections 8, 9, 10 and the loop of section 11): the
 // residual coder, the intra-frame predictor and the two-stage inter-frame predictor.
 
-import type { SegmentHeader, WeightTable } from "./chunks.js";
+import { BASE_EXTRAPOLATION, type SegmentHeader, type WeightTable } from "./chunks.js";
 import { CorruptStreamError } from "./errors.js";
 import { bitLength, floorDiv, sign } from "./exact.js";
 import { probabilities, RangeDecoder } from "./rangecoder.js";
@@ -35,11 +35,13 @@ function checkGrid(q: number, j: number): void {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 
-/** Decodes the frames of one segment in order; holds O(V) state. */
+/** Decodes the frames of one segment in order; holds O(V) state, times R frames of
+ * grid coordinates for a stream with TOOL (section 14.4). */
 export class SegmentDecoder {
   readonly header: SegmentHeader;
-  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
-  readonly q: Float64Array;
+  /** The last min(R, decoded) frames of the segment, newest first, `3 * rank + axis`. */
+  private history: Float64Array[];
+  private readonly references: number;
   /** Frames of the segment decoded so far (0 before the key frame). */
   decoded = 0;
   private readonly topology: Topology;
@@ -54,19 +56,26 @@ export class SegmentDecoder {
   private ePrev: Float64Array;
   private readonly m: Float64Array;
 
-  constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array) {
+  constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array,
+    references: number) {
     const n = 3 * topology.vertexCount;
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
     this.weightsFor = weightsFor;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
-    this.q = new Float64Array(n);
+    this.history = [new Float64Array(n)];
+    this.references = references;
     this.r = new Float64Array(n);
     this.rPrev = new Float64Array(n);
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
+  }
+
+  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+  get q(): Float64Array {
+    return this.history[0];
   }
 
   /** Decodes the segment's next frame into `q`. */
@@ -77,7 +86,7 @@ export class SegmentDecoder {
       this.intra();
     } else {
       this.residuals(this.pInter, this.rPrev);
-      this.inter(this.header.modes[this.decoded - 1]);
+      this.inter(this.decoded - 1);
       [this.e, this.ePrev] = [this.ePrev, this.e];
       [this.r, this.rPrev] = [this.rPrev, this.r];
     }
@@ -186,11 +195,19 @@ export class SegmentDecoder {
     return Number(quotient);
   }
 
-  /** Section 10. */
-  private inter(mode: number): void {
+  /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
+   * the inter frame with index `i` in the header's mode lists. */
+  private inter(i: number): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weightsFor();
-    const q = this.q, r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const mode = this.header.modes[i], kind = this.header.bases[i];
+    const history = this.history;
+    const b = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    // The new frame reuses the buffer of the frame that drops out of the last R (every
+    // index is read from the base before it is written, so that buffer may be the base).
+    const q = history.length === this.references ? history.pop()! : new Float64Array(3 * vertexCount);
+    history.unshift(q);
+    const r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
@@ -209,7 +226,7 @@ export class SegmentDecoder {
         const idx = 3 * j + axis;
         e[idx] = ehat + r[idx];
         m[idx] = mhat + e[idx];
-        const value = q[idx] + m[idx];
+        const value = (older ? 2 * b[idx] - older[idx] : b[idx]) + m[idx];
         checkGrid(value, j);
         q[idx] = value;
       }
