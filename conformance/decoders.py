@@ -2,12 +2,13 @@
 
 Each is a callable ``decode(stream_path) -> Outcome``: the canonical blocks of a decoded
 stream, or the kind of error it refused the stream with ("not-a-stream",
-"unsupported", "corrupt", "limit"; None when only a refusal is known, as for an
-external decoder's non-zero exit).
+"unsupported", "corrupt", "limit", spec section 12; None when only a refusal is known,
+as for an external decoder's non-zero exit whose last stderr line names no kind).
 """
 
 from __future__ import annotations
 
+import re
 import shlex
 import subprocess
 import tempfile
@@ -25,6 +26,9 @@ from .reference import ReferenceDecodeError, decode as reference_decode
 KINDS = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
          ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
 EXTERNAL_TIMEOUT = 120.0
+#: How an external decoder names the kind of a refusal: its last stderr line holds
+#: ``error: KIND`` followed by a colon or the end of the line.
+EXTERNAL_KIND = re.compile(r"\berror: (not-a-stream|unsupported|corrupt|limit)(?::|$)")
 
 
 @dataclass(frozen=True)
@@ -65,7 +69,8 @@ def reference_bytes(data: bytes) -> Outcome:
 
 def external(template: str):
     """A command template with ``{in}`` and ``{out}``: exit 0 and the canonical layout in
-    ``{out}``, or a non-zero exit for a refused stream."""
+    ``{out}``, or a non-zero exit for a refused stream, naming its kind on the last line
+    of stderr (``EXTERNAL_KIND``)."""
     if "{in}" not in template or "{out}" not in template:
         raise ValueError("the decoder command must contain {in} and {out}")
 
@@ -82,7 +87,9 @@ def external(template: str):
             stderr = proc.stderr.decode("utf-8", "replace").strip().splitlines()
             last = stderr[-1] if stderr else ""
             if proc.returncode != 0:
-                return Outcome(message=f"exit status {proc.returncode}: {last}".strip())
+                named = EXTERNAL_KIND.search(last)
+                return Outcome(error_kind=named.group(1) if named else None,
+                               message=f"exit status {proc.returncode}: {last}".strip())
             try:
                 return Outcome(Decoded.from_bytes(out.read_bytes()))
             except (OSError, LayoutError) as exc:

@@ -22,6 +22,7 @@ import struct
 import sys
 import zlib
 from collections import Counter
+from fractions import Fraction
 from pathlib import Path
 from unittest import mock
 
@@ -35,7 +36,10 @@ from meshseq_format.rangecoder import BitEncoder, new_probs
 from . import reference
 from .canonical import sha256
 from .decoders import builtin_bytes, reference_bytes
-from .reference import connectivity as ref_conn, container as ref_container, geometry as ref_geom
+from .handmade import LONE, ConnWriter, Head, WalkingTraversal, lone_component, pred_payload, stream, varuints
+from .reference import connectivity as ref_conn, container as ref_container, decoder as ref_decoder, \
+    geometry as ref_geom
+from .reference.rangecoder import RangeDecoder
 
 ROOT = Path(__file__).resolve().parent
 CASES = ROOT / "cases"
@@ -175,13 +179,6 @@ def head_with_counts(data: bytes, vertices=None, faces=None, frames=None) -> byt
     return replace_chunk(data, b"HEAD", w.getvalue() + bytes(r.rest()))
 
 
-def varuints(*values: int) -> bytes:
-    w = ByteWriter()
-    for value in values:
-        w.varuint(value)
-    return w.getvalue()
-
-
 def fallback_conn(faces: list[tuple[int, int, int]], n_vertices: int) -> bytes:
     """A CONN payload (spec 5.1) with no traversal component and ``faces`` as fallback
     ranks: ``flags = 0``, COMPONENT decision 0, no permutation (R = 0), then 3 x direct(wV)."""
@@ -220,6 +217,194 @@ def with_table(data: bytes, *, major: int | None = None, count: int | None = Non
     end = container.table_size(old_count) - 4
     struct.pack_into("<I", out, end, zlib.crc32(bytes(out[:end])))
     return bytes(out)
+
+
+def overlong(value: int, n_bytes: int) -> bytes:
+    """``value`` as a varuint of exactly ``n_bytes`` bytes (zero groups appended)."""
+    groups = [(value >> (7 * i)) & 0x7F for i in range(n_bytes)]
+    assert value >> (7 * n_bytes) == 0
+    return bytes(g | 0x80 for g in groups[:-1]) + bytes(groups[-1:])
+
+
+def with_head_field(data: bytes, index: int, raw: bytes) -> bytes:
+    """The stream with HEAD's ``index``-th leading varuint (0 vertices, 1 faces, 2 frames)
+    replaced by the bytes ``raw``."""
+    r = ByteReader(payload_of(data, b"HEAD"), "HEAD")
+    fields = []
+    for _ in range(3):
+        start = r.position
+        r.varuint()
+        fields.append(bytes(payload_of(data, b"HEAD")[start:r.position]))
+    fields[index] = raw
+    return replace_chunk(data, b"HEAD", b"".join(fields) + bytes(r.rest()))
+
+
+def head_tail(data: bytes) -> tuple[bytes, ByteReader]:
+    """HEAD's bytes up to ``bits`` (exclusive) and a reader positioned at ``bits``."""
+    payload = payload_of(data, b"HEAD")
+    r = ByteReader(payload, "HEAD")
+    for _ in range(3):
+        r.varuint()
+    return payload[:r.position], r
+
+
+def with_flags(data: bytes, header_flags: int | None = None, chunk_flags=None) -> bytes:
+    """The stream with its header's reserved flags, or each chunk's flags
+    (``chunk_flags(type, flags) -> flags``), changed; CRCs recomputed."""
+    version, chunks = container.unpack(data)
+    rebuilt = container.pack([(c.type, chunk_flags(c.type, c.flags) if chunk_flags else c.flags, bytes(c.payload))
+                              for c in chunks], version)
+    if header_flags is None:
+        return rebuilt
+    out = bytearray(rebuilt)
+    struct.pack_into("<H", out, 10, header_flags)
+    end = container.table_size(len(chunks)) - 4
+    struct.pack_into("<I", out, end, zlib.crc32(bytes(out[:end])))
+    return bytes(out)
+
+
+def with_payload_of_nth(data: bytes, ctype: bytes, n: int, payload: bytes) -> bytes:
+    """The stream with the ``n``-th ``ctype`` chunk's payload replaced, CRCs recomputed."""
+    version, chunks = container.unpack(data)
+    indices = [i for i, c in enumerate(chunks) if c.type == ctype]
+    triples = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
+    i = indices[n]
+    triples[i] = (ctype, triples[i][1], payload)
+    return container.pack(triples, version)
+
+
+def shortest_prefix(data: bytes, ctype: bytes, n: int, keep: int) -> int:
+    """The fewest bytes the ``n``-th ``ctype`` payload can be cut to (its first ``keep``
+    bytes always kept) with the reference decoder still decoding the stream."""
+    payload = [bytes(c.payload) for c in container.unpack(data)[1] if c.type == ctype][n]
+    lo, hi = keep, len(payload)            # hi decodes; find the least such length
+    while lo < hi:
+        mid = (lo + hi) // 2
+        try:
+            reference.decode(with_payload_of_nth(data, ctype, n, payload[:mid]))
+            hi = mid
+        except reference.ReferenceDecodeError:
+            lo = mid + 1
+    return hi
+
+
+class LazyRangeDecoder(RangeDecoder):
+    """The range decoder of section 7 normalising before each decision, LZMA's way,
+    and never after the last one: it needs fewer bytes at the end."""
+
+    def normalise(self) -> None:
+        pass
+
+    def bit(self, probs, i: int) -> int:
+        RangeDecoder.normalise(self)
+        return super().bit(probs, i)
+
+    def direct(self, n: int) -> int:
+        v = 0
+        for _ in range(n):
+            RangeDecoder.normalise(self)
+            v = 2 * v + super().direct(1)
+        return v
+
+
+def lazy_decode(data: bytes) -> dict:
+    """The reference decoder with ``LazyRangeDecoder``."""
+    with mock.patch.object(ref_conn, "RangeDecoder", LazyRangeDecoder), \
+            mock.patch.object(ref_decoder, "RangeDecoder", LazyRangeDecoder):
+        return reference.decode(data)
+
+
+def final_normalise_cut(candidates, ctype: bytes, keep: int) -> tuple[bytes, bytes]:
+    """For the first stream of ``candidates`` where that is possible: the stream with its
+    ``ctype`` payload cut to the bytes the decoder reads (no spare bytes), and cut one
+    byte more, where only the normalisation after the last decision runs out (the lazy
+    decoder still decodes it, to the same result).  The normalisation after the last
+    decision reads a byte for about one stream in eight."""
+    for data in candidates:
+        payload = payload_of(data, ctype)
+        length = shortest_prefix(data, ctype, 0, keep)
+        exact = with_payload_of_nth(data, ctype, 0, payload[:length])
+        short = with_payload_of_nth(data, ctype, 0, payload[:length - 1])
+        try:
+            lazy = lazy_decode(short)
+        except reference.ReferenceDecodeError:
+            continue
+        full = reference.decode(exact)
+        assert lazy["grid_frames"] == full["grid_frames"] and lazy["faces"] == full["faces"]
+        return exact, short
+    raise AssertionError("no candidate's last decision is followed by a normalisation that reads")
+
+
+def degenerate_fallback_streams():
+    """Two vertices and 1, 2, ... degenerate fallback faces (0, 0, 0), which add no
+    edges: CONN ends in the 3 direct bits of the last face."""
+    for count in range(1, 64):
+        yield stream(Head(2, count, 1), fallback_conn([(0, 0, 0)] * count, 2),
+                     [lone_vertices_segm([(3, 1, 4), (1, 5, 9)])])
+
+
+def lone_vertices_segm(key_frame: list[tuple[int, int, int]]) -> bytes:
+    """A one-frame SEGM for vertices without neighbours at grid coordinates ``key_frame``
+    (rank order): rank 0 predicted by 0, rank j by rank j - 1 (section 9)."""
+    from meshseq_format.residuals import INTRA, ResidualModel, encode_residuals
+
+    q = np.array(key_frame, dtype=np.int64)
+    res = q - np.concatenate([np.zeros((1, 3), dtype=np.int64), q[:-1]])
+    enc = BitEncoder()
+    encode_residuals(enc, ResidualModel(), INTRA, res, np.zeros(len(q) + 1, dtype=np.int64),
+                     np.zeros(0, dtype=np.int64), np.zeros_like(q))
+    return varuints(0, 1) + enc.finish()
+
+
+def lone_vertex_segm(magnitude: int, prefix_ones: int | None = None) -> bytes:
+    """The SEGM of a one-frame, one-vertex segment whose key-frame x component is coded
+    by ``lone_component`` (a magnitude, or only ``prefix_ones`` prefix decisions); y and
+    z follow as zero when x is a well-formed residual."""
+    enc, probs = BitEncoder(), new_probs(2699)
+    lone_component(enc, probs, magnitude, prefix_ones)
+    if prefix_ones is None and magnitude <= 1 << 47:
+        for _axis in (1, 2):
+            enc.bit(probs, LONE["m"], 0)
+    return varuints(0, 1) + enc.finish()
+
+
+def point_stream(q_frames: list[tuple[int, int, int]], origin=(0.0, 0.0, 0.0), step: float = 1.0) -> bytes:
+    """One vertex, no faces: frame t at grid coordinates ``q_frames[t]`` (mode none)."""
+    residuals = [q_frames[0]] + [tuple(b - a for a, b in zip(q0, q1)) for q0, q1 in zip(q_frames, q_frames[1:])]
+    return stream(Head(1, 0, len(q_frames), origin=origin, step=step), fallback_conn([], 1),
+                  [single_vertex_segm(residuals)])
+
+
+def triangle_stream(frames: list[list[tuple[int, int, int]]], weights: dict[int, list[int]]) -> bytes:
+    """One triangle, its vertices (by rank) at ``frames[t][rank]``; PRED weights by
+    neighbour count (``weights[K]``); inter frames in mode none.  The residuals are
+    worked out here by sections 9 and 10."""
+    from meshseq_format.residuals import INTER, INTRA, ResidualModel, encode_residuals
+
+    tri = encode(sequence(np.array([(0, 0, 0), (8, 0, 0), (0, 8, 0)]), np.array([[0, 1, 2]]), frames=2))
+    c = ms.StreamDecoder(tri).connectivity
+    topo = ref_geom.Topology([tuple(f) for f in c.faces.tolist()], c.order.tolist())
+    table = {topo.key[j]: weights[len(topo.N[j])] for j in range(3) if topo.N[j]}
+    q = [np.array(frame, dtype=np.int64) for frame in frames]
+    res = [np.zeros((3, 3), dtype=np.int64) for _ in frames]
+    for j in range(3):          # section 9: a lone triangle has no parallelogram candidates
+        N = topo.N[j]
+        res[0][j] = q[0][j] - ((q[0][N].sum(axis=0) + len(N) // 2) // len(N) if N else 0)
+    for t in range(1, len(frames)):       # section 10 in mode none: r = e = m - mhat
+        m = q[t] - q[t - 1]
+        for j in range(3):
+            N = topo.N[j]
+            mhat = (sum(w * m[u] for w, u in zip(table.get(topo.key[j], []), N)) + (1 << 11)) >> 12 if N else 0
+            res[t][j] = m[j] - mhat
+    enc, model = BitEncoder(), ResidualModel()
+    indptr = np.array([0] + [len(n) for n in topo.N], dtype=np.int64).cumsum()
+    indices = np.array([u for n in topo.N for u in n], dtype=np.int64)
+    prev = np.zeros((3, 3), dtype=np.int64)
+    for t, r in enumerate(res):
+        encode_residuals(enc, model, INTRA if t == 0 else INTER, r, indptr, indices, prev)
+        prev = r if t > 0 else prev
+    segm = varuints(0, len(frames)) + bytes(len(frames) - 1) + enc.finish()
+    return stream(Head(3, 1, len(frames)), payload_of(tri, b"CONN"), [segm], pred=pred_payload(table))
 
 
 # ---------------------------------------------------------------- the cases
@@ -305,7 +490,86 @@ def positive_cases() -> dict[str, dict]:
     head = payload_of(base, b"HEAD")
     add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
         "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
+    rule_cases(cases, add)
     return cases
+
+
+def rule_cases(cases: dict[str, dict], add) -> None:
+    """Positive cases of the rules spec 1.0.1 states: what a decoder must accept."""
+    base, one = cases["submeshes-meta"]["stream"], cases["one-frame"]["stream"]
+    plain = chunks_of(cases["keyframes"]["stream"])
+    add("varuint-overlong", with_head_field(one, 0, overlong(25, 10)), "container", ["1", "3.1"],
+        "HEAD's n_vertices (25) written as a 10-byte overlong varuint: the same value.")
+    add("reserved-flags-set", with_flags(base, 0xFFFF, lambda t, f: f | 0xFFFFFFFE), "container", ["2"],
+        "Header flags 0xFFFF and every reserved chunk_flags bit set: all ignored.")
+    add("required-bit-of-known-chunks",
+        with_flags(base, chunk_flags=lambda t, f: f ^ container.FLAG_REQUIRED if t in (b"META", b"HEAD", b"SEGM") else f),
+        "container", ["2", "3"], "META with the REQUIRED bit, HEAD and SEGM without it: not checked for known types.")
+    add("unknown-chunk-non-ascii", container.pack(plain[:2] + [(b"\xffXT\x00", 0, b"\x80\x81")] + plain[2:]),
+        "container", ["2"], "An optional chunk whose type bytes are not ASCII (FF 58 54 00): unknown, skipped.")
+    add("segm-interleaved", container.pack([plain[4], plain[0], (b"XTRA", 0, b"between"), plain[5], plain[1],
+                                            plain[6], plain[2], plain[3]]),
+        "container", ["3", "3.6", "11"], "SEGM 0 first, then HEAD, an optional chunk, SEGM 1, CONN, SEGM 2, PRED, FIDX.")
+    conn = payload_of(one, b"CONN")
+    add("conn-trailing-bytes", replace_chunk(one, b"CONN", conn + bytes(7) + b"\xff"), "container", ["5.1"],
+        "Eight bytes appended to CONN's range-coded data: left over, ignored.")
+    segm = payload_of(one, b"SEGM")
+    add("segm-trailing-bytes", replace_chunk(one, b"SEGM", segm + b"\xff" * 9), "container", ["3.6", "7"],
+        "Nine bytes appended to a SEGM's range-coded data: left over, allowed.")
+    exact, _short = final_normalise_cut((point_stream([(0, 0, 1 << k)]) for k in range(3, 29)), b"SEGM", 2)
+    add("segm-no-spare-bytes", exact, "container", ["7"],
+        "A one-vertex SEGM cut to exactly the bytes the decoder reads, the final normalisation's included.")
+    exact, _short = final_normalise_cut(degenerate_fallback_streams(), b"CONN", 1)
+    add("conn-no-spare-bytes", exact, "container", ["5.1", "5.6", "7"],
+        "A CONN of degenerate fallback faces cut to exactly the bytes the decoder reads.")
+    single = encode(sequence(*grid_mesh(5, 5), frames=3), keyframe_interval=1)
+    add("pred-missing-key-key-frames-only", replace_chunk(single, b"PRED", b"\x0c\x00"), "extended",
+        ["3.3", "10"], "An empty PRED in a stream whose three segments are single key frames: never used.")
+    meta = json.loads(payload_of(base, b"META"))
+    subs = meta["submeshes"]
+    forms = dict(subs[0], vertex_start="@1", face_start="@2")
+    text = json.dumps(dict(meta, submeshes=[forms] + subs[1:])).replace('"@1"', "0.0").replace('"@2"', "-0e3")
+    add("meta-integer-forms", replace_chunk(base, b"META", text.encode()), "extended", ["3.5"],
+        "META numbers 0.0 and -0e3 as sub-mesh starts: integers by value.")
+    dup = '{"name": 5, "submeshes": "none", "name": "twice", ' + json.dumps(meta)[1:]
+    add("meta-duplicate-keys", replace_chunk(base, b"META", dup.encode()), "extended", ["3.5"],
+        "META with 'name' and 'submeshes' twice, the first ones of the wrong type: the last occurrence counts.")
+    text = json.dumps(dict(meta, name="\ud800 lone"))[:-1] + ', "extra": {"deep": ' + "[" * 30 + "1" + "]" * 30
+    text += '}, "big": 1' + "0" * 5000 + ', "huge": 1e400}'
+    add("meta-ignored-keys", replace_chunk(base, b"META", text.encode()), "extended", ["3.5"],
+        "META with a lone-surrogate escape in its name and ignored keys: nesting 32 deep, a 5001-digit integer, 1e400.")
+    nested = json.dumps(meta)[:-1] + ', "x": ' + "[" * 63 + "]" * 63 + "}"
+    add("meta-depth-64", replace_chunk(base, b"META", nested.encode()), "extended", ["3.5", "12"],
+        "META nesting 64 deep (an ignored key holding 63 nested arrays): the limit, accepted.")
+    head, r = head_tail(one)
+    bits, origin, rest = r.u8(), struct.unpack("<3d", r.take(24)), bytes(r.rest())
+    bound = float(np.finfo(np.float32).max)
+    add("head-step-bound-rounds", replace_chunk(one, b"HEAD", head + bytes([bits]) + struct.pack(
+        "<4d", bound, 0.0, 0.0, 2.0 ** 40) + rest[8:]), "extended", ["3.1", "4"],
+        "origin x = FLT_MAX, step 2^40: max|origin| + 2^30 step exceeds FLT_MAX exactly, not after binary64 rounding.")
+    tie = point_stream([(1, 3, 5)], origin=(1.0, 1.0, 1.0), step=2.0 ** -24)
+    assert [np.float32(1 + q * 2.0 ** -24) for q in (1, 3, 5)] == [1.0, 1 + 2 ** -22, 1 + 2 ** -22]
+    add("position-ties-to-even", tie, "extended", ["4"],
+        "origin 1, step 2^-24, q = 1, 3, 5: each origin + q step halfway between two float32 values; ties to even.")
+    step = float.fromhex("0x1.fffffffaaaaaap-25")
+    fused = float(Fraction(1) + 3 * Fraction(step))
+    assert np.float32(fused) != np.float32(1.0 + 3 * step), "a fused multiply-add must round differently"
+    add("position-no-fma", point_stream([(3, 3, 3)], origin=(1.0, 1.0, 1.0), step=step), "extended", ["4"],
+        "origin 1, q = 3 and a step where fused and unfused origin + q step round to different float32 values.")
+    add("intra-negative-floor", triangle_stream([[(-3, 5, 0), (-1, -7, 0), (4, -9, 2)]], {1: [4096], 2: [2048, 2048]}),
+        "extended", ["1", "9"], "A key frame with negative coordinates: (-4 + 1) // 2 is -2 (floor), not -1.")
+    lim = 1 << 30
+    add("residual-36-bits", triangle_stream([[(-lim, 0, 0), (lim, 0, 0), (lim, 0, 0)],
+                                             [(lim, 0, 0), (-lim, 0, 0), (-lim, 0, 0)]],
+                                            {1: [32767], 2: [32767, -32767]}),
+        "extended", ["8.3", "10"], "Motion of 2^31 with weights of 32767: mhat near 2^35, residuals of 35 and 36 bits.")
+    k8_v, k8_f = grid_mesh(4, 4)
+    k8_f = np.concatenate([k8_f, [(16, 16, g) for g in (0, 1, 2, 4, 5, 6, 8, 9, 10)]])
+    add("pattern-key-k8", encode(sequence(np.concatenate([k8_v, [(12, 12, 8)]]), k8_f, frames=3)), "extended",
+        ["3.3", "6", "10"], "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
+    cap = 4096 * (len(fallback_conn([], 1)) + 64)
+    add("faces-at-expansion-limit", stream(Head(1, cap, 1), fallback_conn([], 1), [single_vertex_segm([(0, 0, 0)])]),
+        "extended", ["5.6", "12"], f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
 
 
 def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
@@ -395,7 +659,113 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
         ["5.6", "5.8"], "A fallback face with rank 3 of 3 vertices.")
     add("conn-reserved-flag", replace_chunk(tri, b"CONN", b"\x08" + payload_of(tri, b"CONN")[1:]), "corrupt",
         ["5.1", "5.8"], "CONN flags with reserved bit 3 set.")
+    rule_negative_cases(positive, add)
     return cases
+
+
+def rule_negative_cases(positive: dict[str, dict], add) -> None:
+    """Negative cases of the rules spec 1.0.1 states, one broken rule each."""
+    base, one, multi = (positive[n]["stream"] for n in ("submeshes-meta", "one-frame", "keyframes"))
+    plain = chunks_of(multi)
+    # section 1: varuints
+    add("varuint-2^64-wraps", with_head_field(one, 0, varuints((1 << 64) + 25)), "corrupt", ["1", "3.1"],
+        "n_vertices 2^64 + 25, a 10-byte varuint: out of range (a 64-bit sum would wrap it to the true 25).")
+    add("varuint-11-bytes", with_head_field(one, 0, b"\x99" + b"\x80" * 9 + b"\x00"), "corrupt", ["1"],
+        "n_vertices written with 11 bytes: a tenth byte with bit 7 set.")
+    # section 2: chunk types
+    add("unknown-required-chunk-non-ascii", container.pack(plain[:1] + [(b"\xe9TE\x00", 1, b"")] + plain[1:]),
+        "unsupported", ["2"], "A REQUIRED chunk whose type bytes are not ASCII: unknown.")
+    add("lowercase-type-required", container.pack(plain[:1] + [(b"head", 1, payload_of(multi, b"HEAD"))] + plain[1:]),
+        "unsupported", ["2"], "A second HEAD spelt 'head', REQUIRED: types compare byte for byte, so it is unknown.")
+    # section 3: segments
+    add("segm-swapped", container.pack(plain[:4] + [plain[5], plain[4], plain[6]]), "corrupt", ["3", "3.6"],
+        "The first two SEGM chunks swapped: SEGM 0 in table order starts at frame 2, FIDX says 0.")
+    # sections 3.1, 3.3, 3.4: payload ends and HEAD ranges
+    head, r = head_tail(one)
+    bits, fields = r.u8(), bytes(r.rest())
+    for value in (5, 17):
+        add(f"head-bits-{value}", replace_chunk(one, b"HEAD", head + bytes([value]) + fields), "corrupt", ["3.1"],
+            f"HEAD bits {value}, outside 6 .. 16 (the value is informative, the range is checked).")
+    time_mode = 32
+    add("head-time-mode-2", replace_chunk(one, b"HEAD", head + bytes([bits]) + fields[:time_mode] + b"\x02"
+                                          + fields[time_mode + 1:]), "corrupt", ["3.1"], "HEAD time_mode 2.")
+    bound = float(np.finfo(np.float32).max)
+    add("head-step-bound-exceeded", replace_chunk(one, b"HEAD", head + bytes([bits]) + struct.pack(
+        "<4d", bound, 0.0, 0.0, 2.0 ** 46) + fields[32:]), "corrupt", ["3.1"],
+        "origin x = FLT_MAX, step 2^46: FLT_MAX + 2^76 is above FLT_MAX also after binary64 rounding.")
+    times = positive["explicit-times"]["stream"]
+    thead, tr = head_tail(times)
+    tfields = bytes(tr.rest())
+    add("head-times-minus-zero", replace_chunk(times, b"HEAD", thead + tfields[:34] + struct.pack("<2d", -0.0, 0.0)
+                                               + tfields[50:]), "corrupt", ["3.1"],
+        "Explicit times starting -0.0, 0.0: equal, not strictly increasing.")
+    add("head-trailing-byte", replace_chunk(one, b"HEAD", payload_of(one, b"HEAD") + b"\x00"), "corrupt", ["3.1"],
+        "One byte after HEAD's last field.")
+    add("pred-trailing-byte", replace_chunk(one, b"PRED", payload_of(one, b"PRED") + b"\x00"), "corrupt", ["3.3"],
+        "One byte after PRED's last entry.")
+    add("fidx-trailing-byte", replace_chunk(one, b"FIDX", payload_of(one, b"FIDX") + b"\x00"), "corrupt", ["3.4"],
+        "One byte after FIDX's last entry.")
+    add("pred-missing-key", replace_chunk(multi, b"PRED", b"\x0c\x00"), "corrupt", ["3.3", "10"],
+        "An empty PRED in a stream with inter frames: vertices with neighbours have no weights.")
+    # section 3.5: META
+    meta = json.loads(payload_of(base, b"META"))
+    text = json.dumps(meta)
+    for name, payload, kind, what in (
+            ("meta-bom", b"\xef\xbb\xbf" + text.encode(), "corrupt", "a UTF-8 byte order mark before the JSON"),
+            ("meta-invalid-utf8", text.replace('"three parts"', '"three \udcff"').encode("utf-8", "surrogateescape"),
+             "corrupt", "a lone byte FF inside the name: not UTF-8"),
+            ("meta-nan", (text[:-1] + ', "x": NaN}').encode(), "corrupt", "NaN in an ignored key: not JSON (1.1)"),
+            ("meta-depth-65", (text[:-1] + ', "x": ' + "[" * 64 + "]" * 64 + "}").encode(), "limit",
+             "an ignored key nesting 64 arrays, 65 levels in all (1.1)"),
+            ("meta-not-object", json.dumps([meta]).encode(), "corrupt", "a JSON array holding the object"),
+            ("meta-name-not-string", json.dumps(dict(meta, name=5)).encode(), "corrupt", "the name 5, not a string"),
+            ("meta-submeshes-not-list", json.dumps(dict(meta, submeshes={})).encode(), "corrupt",
+             "submeshes {}, not a list"),
+            ("meta-integer-true", json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], primitive=True)])).encode(),
+             "corrupt", "a sub-mesh primitive true, not an integer"),
+            ("meta-integer-fraction",
+             json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], vertex_start=0.5)])).encode(), "corrupt",
+             "a sub-mesh vertex_start 0.5, not an integer")):
+        add(name, replace_chunk(base, b"META", payload), kind, ["3.5"], f"META with {what}.")
+    # sections 4, 8.3: coordinates and residuals
+    add("coordinate-beyond-limit-key", point_stream([(-(1 << 30) - 1, 0, 0)]), "corrupt", ["4", "9"],
+        "One vertex at x = -2^30 - 1 in the key frame.")
+    point = stream(Head(1, 0, 1), fallback_conn([], 1), [])
+    for name, segm, what in (("residual-length-49", lone_vertex_segm(0, prefix_ones=48), "48 one-decisions of "
+                              "the bit-length prefix: n would reach 49"),
+                             ("residual-magnitude-2^47+1", lone_vertex_segm((1 << 47) + 1), "a 48-bit residual of "
+                              "magnitude 2^47 + 1"),
+                             ("residual-magnitude-2^47", lone_vertex_segm(1 << 47), "a residual of magnitude 2^47: "
+                              "well-formed, but the coordinate it gives is beyond 2^30")):
+        add(name, container.pack(chunks_of(point) + [(b"SEGM", 1, segm)]), "corrupt",
+            ["8.3"] if name != "residual-magnitude-2^47" else ["4", "8.3"], f"A lone vertex's key frame with {what}.")
+    # sections 5 and 7: connectivity symbols and the final normalisation
+    writer = ConnWriter()
+    writer.bit("COMPONENT", 0, 1, 1)
+    writer.bit("VALENCE", 16 + 1, 1, 48)
+    for node in (3, 7, 15):
+        writer.bit("VALENCE", 16 + node, 1, 48)
+    writer.eg("VALENCE_TAIL", 0, prefix=41)
+    add("conn-eg-prefix-41", stream(Head(3, 1, 1), writer.payload(), [single_vertex_segm([(0, 0, 0)])]), "corrupt",
+        ["5.2"], "A start-triangle valence escaping to its exp-Golomb tail with a 41-decision prefix.")
+    for over, kind, what in ((1, "limit", "one step beyond the budget"),
+                             (0, "corrupt", "exactly the budget, then a MERGE depth beyond the stack")):
+        V, F = 403, 301
+        conn = WalkingTraversal(V, F, 400, over).conn()
+        add(f"conn-walk-budget-{'exceeded' if over else 'exact'}", stream(Head(V, F, 1), conn, [varuints(0, 1)
+                                                                                               + bytes(4)]),
+            kind, ["5.3", "5.8", "12"], f"SPLITs and MERGEs on a 400-vertex fan walking {what} (8 (V + F) + 65536).")
+    _exact, short = final_normalise_cut((point_stream([(0, 0, 1 << k)]) for k in range(3, 29)), b"SEGM", 2)
+    add("segm-final-normalise", short, "corrupt", ["7"],
+        "segm-no-spare-bytes one byte shorter: only the normalise() after the last decision runs out "
+        "(a decoder that normalises before each decision accepts it).")
+    _exact, short = final_normalise_cut(degenerate_fallback_streams(), b"CONN", 1)
+    add("conn-final-normalise", short, "corrupt", ["5.1", "7"],
+        "conn-no-spare-bytes one byte shorter: only the normalise() after CONN's last decision runs out.")
+    cap = 4096 * (len(fallback_conn([], 1)) + 64)
+    add("faces-beyond-expansion-limit", stream(Head(1, cap + 1, 1), fallback_conn([], 1), [single_vertex_segm(
+        [(0, 0, 0)])]), "limit", ["12"], f"One vertex, {cap + 1} degenerate fallback faces in a 5-byte CONN: "
+        "valid by section 5, refused by the face limit.")
 
 
 # ---------------------------------------------------------------- checking what a case claims
@@ -439,6 +809,27 @@ CLAIMS = {
     "chunk-order": lambda e: e["segments"] == 3,
     "coordinate-limit": lambda e: e["longest_residual_bits"] == 31 and e["vertices"] == 1,
     "keyframe-interval-informative": lambda e: e["keyframe_interval"] == (1 << 70) - 1,
+    "varuint-overlong": lambda e: e["vertices"] == 25,
+    "reserved-flags-set": lambda e: "META" in e["chunks"] and e["components"] == 3,
+    "required-bit-of-known-chunks": lambda e: "META" in e["chunks"],
+    "unknown-chunk-non-ascii": lambda e: "\ufffdXT\x00" in e["chunks"] and e["segments"] == 3,
+    "segm-interleaved": lambda e: e["segments"] == 3 and "XTRA" in e["chunks"],
+    "conn-trailing-bytes": lambda e: e["frames"] == 1,
+    "segm-trailing-bytes": lambda e: e["frames"] == 1,
+    "segm-no-spare-bytes": lambda e: e["frames"] == 1,
+    "conn-no-spare-bytes": lambda e: e["frames"] == 1,
+    "pred-missing-key-key-frames-only": lambda e: e["pred_patterns"] == 0 and e["segments"] == e["frames"] == 3,
+    "meta-integer-forms": lambda e: "META" in e["chunks"],
+    "meta-duplicate-keys": lambda e: "META" in e["chunks"],
+    "meta-ignored-keys": lambda e: "META" in e["chunks"],
+    "meta-depth-64": lambda e: "META" in e["chunks"],
+    "head-step-bound-rounds": lambda e: e["step"] == 2.0 ** 40,
+    "position-ties-to-even": lambda e: e["step"] == 2.0 ** -24,
+    "position-no-fma": lambda e: e["step"] == float.fromhex("0x1.fffffffaaaaaap-25"),
+    "intra-negative-floor": lambda e: e["vertices"] == 3 and e["frames"] == 1,
+    "residual-36-bits": lambda e: e["longest_residual_bits"] == 36,
+    "pattern-key-k8": lambda e: e["most_neighbours"] == 8 and e["frames"] > e["segments"],
+    "faces-at-expansion-limit": lambda e: e["fallback_faces"] == e["faces"] == 4096 * 69,
 }
 
 
@@ -487,6 +878,7 @@ def probe(data: bytes) -> dict:
         "pred_patterns": len(ref_container.read_pred(payload_of(data, b"PRED"), info["vertices"])[1]),
         "step": info["step"],
         "keyframe_interval": result["header"]["keyframe_interval"],
+        "most_neighbours": max(len(n) for n in ref_geom.Topology(result["faces"], result["order"]).N),
         "frames": result["header"]["n_frames"], "vertices": result["header"]["n_vertices"],
         "faces": result["header"]["n_faces"],
     }

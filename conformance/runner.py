@@ -3,8 +3,8 @@
 Decodes every case of ``manifest.json`` with one decoder (the built-in one by default,
 the reference decoder with ``--reference``, or an external command with ``--decoder``)
 and compares with ``case.json``: the canonical hashes for a positive case, the refusal
-(and, for the two Python decoders, its error kind) for a negative one.  Prints a
-pass/fail table (or JSON) and exits 1 if any case fails.
+and its error kind (spec section 12) for a negative one.  Prints a pass/fail table (or
+JSON) and exits 1 if any case fails.
 """
 
 from __future__ import annotations
@@ -16,6 +16,9 @@ from pathlib import Path
 
 from . import decoders
 from .canonical import sha256
+
+#: The error kinds of spec section 12.
+KINDS = ("not-a-stream", "unsupported", "corrupt", "limit")
 
 ROOT = Path(__file__).resolve().parent
 MANIFEST = ROOT / "manifest.json"
@@ -39,8 +42,11 @@ def load_cases(names: list[str] | None = None) -> list[dict]:
     return cases
 
 
-def check_case(case: dict, decode, kinds_known: bool) -> dict:
-    """Run one case; returns the row of the result table (``passed``, ``detail``, ``seconds``)."""
+def check_case(case: dict, decode, check_kinds: bool = True) -> dict:
+    """Run one case; returns the row of the result table (``passed``, ``detail``, ``seconds``).
+
+    A negative case passes when the stream is refused with the case's error kind (with
+    ``check_kinds`` false, when it is refused)."""
     row = {"case": case["name"], "level": case["level"], "expect": case.get("error", "decode")}
     data = case["path"].read_bytes()
     if sha256(data) != case["stream_sha256"]:
@@ -51,10 +57,11 @@ def check_case(case: dict, decode, kinds_known: bool) -> dict:
     if case["expect"] == "error":
         if outcome.decoded is not None:
             return dict(row, passed=False, detail="decoded a stream that must be refused")
-        if kinds_known and outcome.error_kind != case["error"]:
-            return dict(row, passed=False, detail=f"refused as {outcome.error_kind}: {outcome.message}")
-        if not kinds_known and outcome.error_kind is not None:
+        if outcome.error_kind not in (None, *KINDS):
             return dict(row, passed=False, detail=f"{outcome.error_kind}: {outcome.message}")
+        if check_kinds and outcome.error_kind != case["error"]:
+            return dict(row, passed=False, detail=f"refused as {outcome.error_kind or 'an unnamed kind'}: "
+                                                  f"{outcome.message}")
         return dict(row, passed=True, detail=f"refused: {outcome.message}")
     if outcome.decoded is None:
         return dict(row, passed=False, detail=f"refused ({outcome.error_kind}): {outcome.message}")
@@ -70,9 +77,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--decoder", metavar="COMMAND",
                        help='external decoder, e.g. "mydec {in} {out}": exit 0 writing the canonical layout '
-                            "(conformance/README.md) to {out}, non-zero for a refused stream")
+                            "(conformance/README.md) to {out}, non-zero for a refused stream with "
+                            "'error: KIND' on its last stderr line")
     which.add_argument("--reference", action="store_true", help="check the spec-literal reference decoder")
     parser.add_argument("--case", nargs="+", metavar="NAME", help="run only these cases")
+    parser.add_argument("--ignore-kinds", action="store_true",
+                        help="pass a negative case on any refusal, whatever error kind the decoder names")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
 
 
@@ -85,12 +95,12 @@ def run(args: argparse.Namespace) -> int:
     except KeyError as exc:
         raise ValueError(exc.args[0]) from None
     if args.decoder:
-        decode, label, kinds_known = decoders.external(args.decoder), args.decoder, False
+        decode, label = decoders.external(args.decoder), args.decoder
     elif args.reference:
-        decode, label, kinds_known = decoders.reference, "reference decoder", True
+        decode, label = decoders.reference, "reference decoder"
     else:
-        decode, label, kinds_known = decoders.builtin, "meshseq_format", True
-    rows = [check_case(case, decode, kinds_known) for case in cases]
+        decode, label = decoders.builtin, "meshseq_format"
+    rows = [check_case(case, decode, not args.ignore_kinds) for case in cases]
     failed = sum(not row["passed"] for row in rows)
     if args.json:
         print(json.dumps({"decoder": label, "cases": len(rows), "failed": failed, "results": rows}, indent=2))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
@@ -42,6 +43,12 @@ MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
 FLOAT32_MAX = float(np.finfo(np.float32).max)
 FIXED_MODES = {"none": 0, "temporal": 1, "spatial": 2}
+#: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
+MAX_META_DEPTH = 64
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
+_JSON_OPEN, _JSON_CLOSE = np.array([ord("["), ord("{")]), np.array([ord("]"), ord("}")])
+_SUBMESH_REQUIRED = frozenset({"name", "vertex_start", "vertex_count", "face_start", "face_count"})
+_SUBMESH_FIELDS = _SUBMESH_REQUIRED | {"mesh_name", "primitive"}
 
 
 @dataclass(frozen=True)
@@ -166,18 +173,60 @@ def _write_meta(seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
     return json.dumps(meta, separators=(",", ":"), sort_keys=True).encode("utf-8")
 
 
+def _meta_depth(text: str) -> int:
+    """Deepest nesting of arrays and objects in a JSON text (string contents skipped)."""
+    structure = _JSON_STRING.sub('""', text)
+    steps = np.zeros(len(structure) + 1, dtype=np.int64)
+    codes = np.frombuffer(structure.encode("utf-32-le"), dtype=np.uint32)
+    steps[1:] = np.isin(codes, _JSON_OPEN).astype(np.int64) - np.isin(codes, _JSON_CLOSE)
+    return int(np.cumsum(steps).max())
+
+
+def _meta_number(value) -> int:
+    """A META integer (spec 3.5): a JSON number whose binary64 value is an integer."""
+    if type(value) is int:
+        return value
+    if type(value) is float and value.is_integer():
+        return int(value)
+    raise CorruptStreamError(f"META chunk: {value!r} is not an integer")
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not JSON")
+
+
 def _read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str, tuple[SubMesh, ...]]:
+    """META (spec 3.5): strict UTF-8 JSON, at most MAX_META_DEPTH deep, typed fields."""
     try:
-        meta = json.loads(bytes(payload).decode("utf-8"))
-        subs = tuple(SubMesh(**entry) for entry in meta.get("submeshes", []))
-        name = str(meta.get("name", ""))
-    except (ValueError, TypeError, AttributeError) as exc:
-        raise CorruptStreamError(f"META chunk is not valid: {exc}") from None
-    for sub in subs:
-        if (min(sub.vertex_start, sub.vertex_count, sub.face_start, sub.face_count) < 0
-                or sub.vertex_start + sub.vertex_count > n_vertices or sub.face_start + sub.face_count > n_faces):
+        text = bytes(payload).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise CorruptStreamError(f"META chunk is not UTF-8: {exc}") from None
+    if _meta_depth(text) > MAX_META_DEPTH:
+        raise LimitExceededError(f"META chunk nests deeper than {MAX_META_DEPTH} levels")
+    try:
+        meta = json.loads(text, parse_constant=_refuse_constant,
+                          parse_int=lambda token: int(token) if len(token) <= 4000 else float(token))
+    except ValueError as exc:
+        raise CorruptStreamError(f"META chunk is not JSON: {exc}") from None
+    if not isinstance(meta, dict):
+        raise CorruptStreamError("META chunk is not a JSON object")
+    name, entries = meta.get("name", ""), meta.get("submeshes", [])
+    if not isinstance(name, str) or not isinstance(entries, list):
+        raise CorruptStreamError("META chunk: name must be a string and submeshes a list")
+    subs = []
+    for entry in entries:
+        if not isinstance(entry, dict) or set(entry) - _SUBMESH_FIELDS or _SUBMESH_REQUIRED - set(entry):
+            raise CorruptStreamError("META chunk: a sub-mesh lacks a field or has an unknown one")
+        texts = (entry["name"], entry.get("mesh_name", ""))
+        if not all(isinstance(t, str) for t in texts):
+            raise CorruptStreamError("META chunk: sub-mesh names must be strings")
+        numbers = {k: _meta_number(entry[k]) for k in ("vertex_start", "vertex_count", "face_start", "face_count")}
+        sub = SubMesh(texts[0], mesh_name=texts[1], primitive=_meta_number(entry.get("primitive", 0)), **numbers)
+        if (min(numbers.values()) < 0 or sub.vertex_start + sub.vertex_count > n_vertices
+                or sub.face_start + sub.face_count > n_faces):
             raise CorruptStreamError(f"META chunk: sub-mesh {sub.name!r} lies outside the sequence")
-    return name, subs
+        subs.append(sub)
+    return name, tuple(subs)
 
 
 # ---------------------------------------------------------------- encoder

@@ -1,8 +1,10 @@
 """Adaptive binary range coder (spec section "Entropy coder").
 
-The coder of LZMA, with the one change that the encoder's always-zero first byte is
-not written.  Every coded decision is a bit with an adaptive 12-bit probability of
-being 0; raw ("direct") bits have probability one half.
+Built like LZMA's range coder but not compatible with it: 12-bit probabilities (LZMA:
+11) starting at 2048, the encoder's always-zero first byte not written (so the decoder's
+init reads 4 bytes, not 5), and normalisation after each decision, not before.  Every
+coded decision is a bit with an adaptive 12-bit probability of being 0; raw
+("direct") bits have probability one half.
 
 Decoder, normatively (all values unsigned 32-bit, ``byte()`` reads the next byte):
 

@@ -79,8 +79,8 @@ def test_runner_fails_a_wrong_external_decoder(tmp_path, capsys):
         from conformance.reference import ReferenceDecodeError, decode
         try:
             d = from_reference(decode(open(sys.argv[1], "rb").read()))
-        except ReferenceDecodeError:
-            sys.exit(1)
+        except ReferenceDecodeError as exc:
+            sys.exit(f"wrong: error: {exc.kind}: {exc}")
         grid = bytearray(d.grid)
         grid[0] ^= 1
         open(sys.argv[2], "wb").write(d.to_bytes()[:12] + bytes(grid) + d.positions + d.faces)
@@ -97,6 +97,21 @@ def test_runner_fails_a_decoder_that_accepts_everything(tmp_path, capsys):
     assert runner.main(["--decoder", lax, "--case", "one-frame", "crc-head"]) == 1
     out = capsys.readouterr().out
     assert "0 of 2 cases passed" in out and "decoded a stream that must be refused" in out
+
+
+def test_runner_checks_the_error_kind_an_external_decoder_names(tmp_path, capsys):
+    """Refusing every stream as corrupt fails the cases of the other kinds, and naming no
+    kind fails every negative case, unless --ignore-kinds."""
+    corrupt = _script(tmp_path, "import sys\nsys.exit('mydec: error: corrupt: no')\n")
+    cases = ["empty", "major-2", "crc-head", "chunk-count-limit"]
+    assert runner.main(["--decoder", corrupt, "--json", "--case", *cases]) == 1
+    rows = {r["case"]: r for r in json.loads(capsys.readouterr().out)["results"]}
+    assert {name for name, row in rows.items() if row["passed"]} == {"crc-head"}
+    assert rows["major-2"]["detail"] == "refused as corrupt: exit status 1: mydec: error: corrupt: no"
+    silent = _script(tmp_path, "import sys\nsys.exit(1)\n")
+    assert runner.main(["--decoder", silent, "--case", *cases]) == 1
+    assert "0 of 4 cases passed" in capsys.readouterr().out
+    assert runner.main(["--decoder", silent, "--ignore-kinds", "--case", *cases]) == 0
 
 
 def test_meshseq_conformance_subcommand(capsys):

@@ -232,13 +232,63 @@ def read_fidx(payload: bytes, n_frames: int) -> list:
     return firsts
 
 
+META_MAX_DEPTH = 64
+
+
+def json_depth(text: str) -> int:
+    """Section 3.5: how deep arrays and objects nest in a JSON text (1 for ``{}``)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for ch in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                in_string = False
+        elif ch == '"':
+            in_string = True
+        elif ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def not_json(name: str):
+    """Section 3.5: ``NaN``, ``Infinity`` and ``-Infinity`` are not JSON."""
+    raise ValueError(f"{name} is not JSON")
+
+
+def json_number(token: str):
+    """A JSON integer token; beyond Python's digit limit, its binary64 value."""
+    return int(token) if len(token) <= 4000 else float(token)
+
+
+def meta_integer(x):
+    """Section 3.5: a JSON number whose binary64 value is an integer (not a boolean)."""
+    if type(x) is int:
+        return x
+    if type(x) is float and math.isfinite(x) and x == math.floor(x):
+        return int(x)
+    return None
+
+
 def read_meta(payload: bytes, n_vertices: int, n_faces: int) -> dict:
     """Section 3.5: META, a UTF-8 JSON object; returns ``{"name", "submeshes"}`` with
     the defaults filled in."""
     try:
-        meta = json.loads(payload.decode("utf-8"))
-    except (UnicodeDecodeError, ValueError):
-        raise corrupt("META is not UTF-8 JSON") from None
+        text = payload.decode("utf-8")
+    except UnicodeDecodeError:
+        raise corrupt("META is not UTF-8") from None
+    if json_depth(text) > META_MAX_DEPTH:
+        raise ReferenceDecodeError("META nests deeper than 64 levels", "limit")
+    try:
+        meta = json.loads(text, parse_constant=not_json, parse_int=json_number)
+    except ValueError:
+        raise corrupt("META is not JSON") from None
     if not isinstance(meta, dict):
         raise corrupt("META is not a JSON object")
     name = meta.get("name", "")
@@ -256,9 +306,12 @@ def read_meta(payload: bytes, n_vertices: int, n_faces: int) -> dict:
         entry = dict(defaults)
         entry.update(sub)
         ints = ("primitive", "vertex_start", "vertex_count", "face_start", "face_count")
-        if (not isinstance(entry["name"], str) or not isinstance(entry["mesh_name"], str)
-                or any(type(entry[k]) is not int for k in ints)):
-            raise corrupt("META sub-mesh field of the wrong type")
+        if not isinstance(entry["name"], str) or not isinstance(entry["mesh_name"], str):
+            raise corrupt("META sub-mesh name of the wrong type")
+        for k in ints:
+            entry[k] = meta_integer(entry[k])
+            if entry[k] is None:
+                raise corrupt("META sub-mesh number is not an integer")
         if (min(entry[k] for k in ints[1:]) < 0 or entry["vertex_start"] + entry["vertex_count"] > n_vertices
                 or entry["face_start"] + entry["face_count"] > n_faces):
             raise corrupt("META sub-mesh range outside the sequence")
