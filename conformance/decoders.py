@@ -26,9 +26,9 @@ from .reference import ReferenceDecodeError, decode as reference_decode
 KINDS = {ms.NotAStreamError: "not-a-stream", ms.UnsupportedVersionError: "unsupported",
          ms.CorruptStreamError: "corrupt", ms.LimitExceededError: "limit"}
 EXTERNAL_TIMEOUT = 120.0
-#: How an external decoder names the kind of a refusal: its last stderr line holds
-#: ``error: KIND`` followed by a colon or the end of the line.
-EXTERNAL_KIND = re.compile(r"\berror: (not-a-stream|unsupported|corrupt|limit)(?::|$)")
+#: How an external decoder names the kind of a refusal: one of the ": "-separated fields
+#: of its last stderr line is the kind ("mydec: corrupt: SEGM 0 truncated").
+EXTERNAL_KIND = re.compile(r"(?:^|: )(not-a-stream|unsupported|corrupt|limit)(?::|$)")
 
 
 @dataclass(frozen=True)

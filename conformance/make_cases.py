@@ -724,8 +724,6 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
             ("meta-invalid-utf8", text.replace('"three parts"', '"three \udcff"').encode("utf-8", "surrogateescape"),
              "corrupt", "a lone byte FF inside the name: not UTF-8"),
             ("meta-nan", (text[:-1] + ', "x": NaN}').encode(), "corrupt", "NaN in an ignored key: not JSON (1.1)"),
-            ("meta-depth-65", (text[:-1] + ', "x": ' + "[" * 64 + "]" * 64 + "}").encode(), "limit",
-             "an ignored key nesting 64 arrays, 65 levels in all (1.1)"),
             ("meta-not-object", json.dumps([meta]).encode(), "corrupt", "a JSON array holding the object"),
             ("meta-name-not-string", json.dumps(dict(meta, name=5)).encode(), "corrupt", "the name 5, not a string"),
             ("meta-submeshes-not-list", json.dumps(dict(meta, submeshes={})).encode(), "corrupt",

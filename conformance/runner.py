@@ -77,8 +77,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--decoder", metavar="COMMAND",
                        help='external decoder, e.g. "mydec {in} {out}": exit 0 writing the canonical layout '
-                            "(conformance/README.md) to {out}, non-zero for a refused stream with "
-                            "'error: KIND' on its last stderr line")
+                            "(conformance/README.md) to {out}, non-zero for a refused stream with its "
+                            "kind as a field of its last stderr line ('mydec: corrupt: ...')")
     which.add_argument("--reference", action="store_true", help="check the spec-literal reference decoder")
     parser.add_argument("--case", nargs="+", metavar="NAME", help="run only these cases")
     parser.add_argument("--ignore-kinds", action="store_true",

@@ -45,7 +45,7 @@ def test_committed_build_matches_sources(node):
 def test_every_conformance_case_passes_through_the_cli(node):
     cases = runner.load_cases()
     decode = runner.decoders.external(f"node {DECODER / 'cli.mjs'} {{in}} {{out}}")
-    failed = [row for row in (runner.check_case(case, decode, kinds_known=False) for case in cases) if not row["passed"]]
+    failed = [row for row in (runner.check_case(case, decode) for case in cases) if not row["passed"]]
     assert not failed, failed
     assert len(cases) == len(list((PROJECT_ROOT / "conformance" / "cases").iterdir()))
 
