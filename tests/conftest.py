@@ -47,3 +47,17 @@ def node_package(name: str) -> Path:
             pytest.fail(message + " (CI=true: .ci/run installs it)")
         pytest.skip(message)
     return folder
+
+
+def python_module(name: str, what: str):
+    """Import the optional module ``name`` (``what`` says how to get it); skip the
+    calling test module when it is missing, except under CI, which installs it."""
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError:
+        message = f"{what} is not installed"
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail(message + " (CI=true: .ci/run installs it)", pytrace=False)
+        pytest.skip(message, allow_module_level=True)
