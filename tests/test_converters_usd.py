@@ -238,6 +238,8 @@ def test_time_range_comes_from_samples_when_the_stage_has_none(tmp_path):
     ("bad-prim", InvalidOptionsError, "absolute prim path"),
     ("missing-prim", InputFormatError, "no prim at /Nope"),
     ("topology", InputFormatError, "sum to 4"),
+    ("changing-topology", InputFormatError, "topology changes"),
+    ("changing-points", InputFormatError, "4 points at time code 1"),
     ("alembic", UnavailableError, "Alembic"),
     ("missing", InputFormatError, "no such file"),
 ])
@@ -256,6 +258,16 @@ def test_bad_files_raise_one_library_error(tmp_path, case, error, words):
     elif case == "topology":
         stage = _stage(path)
         _mesh(stage, "/Tri", TRIANGLE, counts=(4,), indices=(0, 1, 2))
+        stage.Save()
+    elif case in ("changing-topology", "changing-points"):
+        stage = _stage(path, 0, 1)
+        mesh = _mesh(stage, "/Tri", None)
+        mesh.GetPointsAttr().Set(TRIANGLE, 0)
+        if case == "changing-topology":
+            mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2], 0)
+            mesh.GetFaceVertexIndicesAttr().Set([0, 2, 1], 1)
+        else:
+            mesh.GetPointsAttr().Set(TRIANGLE + [(1.0, 1.0, 0.0)], 1)
         stage.Save()
     elif case == "alembic":
         path = tmp_path / "cache.abc"
@@ -350,3 +362,14 @@ def test_gltf_sample_through_usd_and_back_is_exact(tmp_path, shared):
     assert back.n_frames == seq.n_frames and back.fps == seq.fps
     assert [(s.vertex_start, s.vertex_count) for s in back.submeshes] == \
         [(s.vertex_start, s.vertex_count) for s in seq.submeshes]
+
+
+def test_obj_sequence_through_usd_and_back_is_exact(tmp_path, shared):
+    import converters
+
+    seq = converters.load(shared("seq/samba/samba.obj.tar.xz"))
+    usd.save(seq, tmp_path / "samba.usdc")
+    back = usd.load(tmp_path / "samba.usdc")
+    np.testing.assert_array_equal(back.positions, seq.positions)
+    np.testing.assert_array_equal(back.faces, seq.faces)
+    assert (back.fps, back.times) == (seq.fps, None)
