@@ -21,9 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-import converters
+import meshseq_converters
 import meshseq_format as ms
-from converters import usd
+from meshseq_converters import usd
 
 from .rd import PROJECT_ROOT, SAMBA
 
@@ -40,7 +40,7 @@ def _validator_errors(path: Path) -> int:
 def measure(source: Path, bits: int, folder: Path) -> dict:
     """One input's row."""
     start = time.perf_counter()
-    seq = converters.load(source)
+    seq = meshseq_converters.load(source)
     read_input = time.perf_counter() - start
     row = {"name": seq.name, "frames": seq.n_frames, "vertices": seq.n_vertices}
     for suffix in (".usdc", ".usda"):

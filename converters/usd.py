@@ -39,19 +39,21 @@ import math
 import os
 import tempfile
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
+from typing import BinaryIO
 from pathlib import Path
 
 import numpy as np
 
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, UnavailableError
-from meshseq_format.model import MAX_FRAMES, MeshSequence, SubMesh
+from meshseq_format.model import MAX_FRAMES, MeshSequence, Progress, SubMesh
+
+from .registry import FormatSpec, register
 
 SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 ALEMBIC_SUFFIX = ".abc"
 _VISIBLE_PURPOSES = ("default", "proxy")
-
-Progress = Callable[[int, int], None]
+_SIGNATURES = (b"#usda", b"PXR-USDC")  # the text and the binary (crate) layer
 
 
 def _require_pxr() -> None:
@@ -401,3 +403,10 @@ def _unique(name: str, used: set[str]) -> str:
         candidate, k = f"{name}_{k}", k + 1
     used.add(candidate)
     return candidate
+
+
+def _sniff(file: BinaryIO) -> bool:
+    return file.read(8).startswith(_SIGNATURES)
+
+
+FORMAT = register(FormatSpec("usd", SUFFIXES, load=load, save=save, sniff=_sniff, load_options=("prim",)))

@@ -125,7 +125,7 @@ def _stream_format(path: str):
 
 def _source_options(args: argparse.Namespace) -> dict:
     """The input options given (``meshseq_converters.load`` keywords)."""
-    return {key: value for key in ("base", "animation", "node", "space")
+    return {key: value for key in ("base", "animation", "node", "space", "prim")
             if (value := getattr(args, key, None)) is not None}
 
 
@@ -210,6 +210,8 @@ def _input_parent() -> argparse.ArgumentParser:
     group.add_argument("--space", choices=("world", "local"),
                        help="glTF: world positions as a renderer shows them, or the mesh's local space "
                             "(default: world)")
+    group.add_argument("--prim", metavar="PATH",
+                       help="USD: read only the meshes under this prim (default: the default prim)")
     return parent
 
 

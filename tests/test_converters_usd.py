@@ -22,7 +22,7 @@ from tests.conftest import python_module
 python_module("pxr", "usd-core (pip install 'meshseq[usd]')")
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, UsdValidation, Vt  # noqa: E402
 
-from converters import usd  # noqa: E402
+from meshseq_converters import usd  # noqa: E402
 
 TRIANGLE = [(0.0, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)]
 
@@ -352,7 +352,7 @@ def test_usd_to_msq_to_usd_is_lossless_on_the_grid(tmp_path):
 
 
 def test_gltf_sample_through_usd_and_back_is_exact(tmp_path, shared):
-    from converters import gltf
+    from meshseq_converters import gltf
 
     seq = gltf.load(shared("gltf/CesiumMan/CesiumMan.glb"))
     usd.save(seq, tmp_path / "man.usdc")
@@ -365,11 +365,40 @@ def test_gltf_sample_through_usd_and_back_is_exact(tmp_path, shared):
 
 
 def test_obj_sequence_through_usd_and_back_is_exact(tmp_path, shared):
-    import converters
+    import meshseq_converters
 
-    seq = converters.load(shared("seq/samba/samba.obj.tar.xz"))
+    seq = meshseq_converters.load(shared("seq/samba/samba.obj.tar.xz"))
     usd.save(seq, tmp_path / "samba.usdc")
     back = usd.load(tmp_path / "samba.usdc")
     np.testing.assert_array_equal(back.positions, seq.positions)
     np.testing.assert_array_equal(back.faces, seq.faces)
     assert (back.fps, back.times) == (seq.fps, None)
+
+
+def test_command_line_reads_and_writes_usd(tmp_path, capsys):
+    import meshseq
+    from meshseq.cli import main
+
+    path = tmp_path / "scene.usda"
+    stage = _stage(path, 0, 2)
+    root = UsdGeom.Xform.Define(stage, "/Root")
+    stage.SetDefaultPrim(root.GetPrim())
+    for name, z in (("A", 0.0), ("B", 1.0)):
+        mesh = _mesh(stage, f"/Root/{name}", None)
+        for code in (0, 2):
+            mesh.GetPointsAttr().Set([(code, 0.0, z), (1.0, 0.0, z), (0.0, 1.0, z)], code)
+    stage.Save()
+
+    assert main(["encode", str(path), "-o", str(tmp_path / "b.msq"), "--prim", "/Root/B"]) == 0
+    assert main(["decode", str(tmp_path / "b.msq"), "-o", str(tmp_path / "b.usdc")]) == 0
+    assert main(["convert", str(path), str(tmp_path / "all.usdc")]) == 0
+    capsys.readouterr()
+    only_b = meshseq.load(tmp_path / "b.usdc")
+    np.testing.assert_allclose(only_b.positions[:, :, 2], 1.0)
+    np.testing.assert_allclose(only_b.positions[:, 0, 0], [0, 1, 2], atol=2 / 4095)
+    everything = meshseq.load(tmp_path / "all.usdc")
+    np.testing.assert_array_equal(everything.positions, usd.load(path).positions)
+    assert [s.name for s in everything.submeshes] == ["A", "B"]
+
+    assert main(["convert", str(tmp_path / "b.msq"), str(tmp_path / "x.usda"), "--prim", "/Root"]) == 2
+    assert "prim do not apply to msq input" in capsys.readouterr().err
