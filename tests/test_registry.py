@@ -94,8 +94,8 @@ def test_unknown_types_and_options_are_refused(tmp_path, seq):
         meshseq_converters.load(tmp_path / "a.npz", node="n")
     with pytest.raises(InvalidOptionsError, match=r"option\(s\) fallback do not apply to msq output"):
         meshseq_converters.save(seq, tmp_path / "a.msq", fallback=True)
-    with pytest.raises(InvalidOptionsError, match="no format 'usd' to write"):
-        meshseq_converters.save(seq, tmp_path / "a.usd", format="usd")
+    with pytest.raises(InvalidOptionsError, match="no format 'ply' to write"):
+        meshseq_converters.save(seq, tmp_path / "a.ply", format="ply")
     (tmp_path / "bad.msq").write_bytes(b"not a stream")
     with pytest.raises(NotAStreamError, match="bad.msq: "):
         meshseq_converters.load(tmp_path / "bad.msq")
