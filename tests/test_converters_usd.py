@@ -402,3 +402,38 @@ def test_command_line_reads_and_writes_usd(tmp_path, capsys):
 
     assert main(["convert", str(tmp_path / "b.msq"), str(tmp_path / "x.usda"), "--prim", "/Root"]) == 2
     assert "prim do not apply to msq input" in capsys.readouterr().err
+
+
+def test_usdskel_blend_shapes_are_applied_before_skinning(tmp_path):
+    path = tmp_path / "shapes.usda"
+    stage = _stage(path, 0, 2)
+    root = UsdSkel.Root.Define(stage, "/Face")
+    stage.SetDefaultPrim(root.GetPrim())
+    skeleton = UsdSkel.Skeleton.Define(stage, "/Face/Skel")
+    skeleton.CreateJointsAttr(["j"])
+    lifted = Gf.Matrix4d(1).SetTranslate(Gf.Vec3d(0, 0, 3))
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1)]))
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([lifted]))   # the joint rests 3 up: skins +3 in z
+    anim = UsdSkel.Animation.Define(stage, "/Face/Skel/Anim")
+    anim.CreateBlendShapesAttr(["smile"])
+    anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray([0.0]), 0)
+    anim.GetBlendShapeWeightsAttr().Set(Vt.FloatArray([1.0]), 2)
+    UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+    mesh = _mesh(stage, "/Face/Mouth", TRIANGLE)
+    shape = UsdSkel.BlendShape.Define(stage, "/Face/Mouth/smile")
+    shape.CreateOffsetsAttr(Vt.Vec3fArray([(0, 2, 0)]))
+    shape.CreatePointIndicesAttr(Vt.IntArray([1]))                  # only vertex 1 moves
+    binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
+    binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
+    binding.CreateBlendShapesAttr(["smile"])
+    binding.CreateBlendShapeTargetsRel().SetTargets([shape.GetPath()])
+    binding.CreateJointIndicesPrimvar(True, 1).Set([0])
+    binding.CreateJointWeightsPrimvar(True, 1).Set([1.0])
+    stage.Save()
+
+    seq = usd.load(path)
+    base = np.array(TRIANGLE) + [0, 0, 3]
+    for t, weight in enumerate((0.0, 0.5, 1.0)):              # weights interpolate linearly in time
+        expected = base.copy()
+        expected[1] += [0, 2 * weight, 0]
+        np.testing.assert_allclose(seq.positions[t], expected, atol=1e-6)
