@@ -263,43 +263,49 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index) {
 }
 
 // src/rangecoder.ts
+var SIGN_BIT = 2147483648 | 0;
 function probabilities(size) {
   return new Uint16Array(size).fill(2048);
 }
 var RangeDecoder = class {
   /** `init()` on `bytes[start, end)`. */
   constructor(bytes, start, end, what) {
-    this.range = 4294967295;
+    this.range = -1;
+    // 0xFFFFFFFF
     this.code = 0;
     this.bytes = bytes;
     this.pos = start;
     this.end = end;
     this.what = what;
-    for (let i = 0; i < 4; i++) this.code = (this.code << 8 | this.byte()) >>> 0;
+    for (let i = 0; i < 4; i++) this.code = this.code << 8 | this.byte();
   }
   byte() {
     if (this.pos >= this.end) throw new CorruptStreamError(`${this.what}: range-coded data ends early`);
     return this.bytes[this.pos++];
   }
+  /** `normalise()`: while range < 2^24 (unsigned), shift in a byte. */
+  normalise() {
+    while (this.range >>> 0 < 16777216) {
+      this.range <<= 8;
+      this.code = this.code << 8 | this.byte();
+    }
+  }
   /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
   bit(probs, i) {
     const p = probs[i];
-    const bound = (this.range >>> 12) * p;
+    const bound = Math.imul(this.range >>> 12, p);
     let bit;
-    if (this.code < bound) {
+    if ((this.code ^ SIGN_BIT) < (bound ^ SIGN_BIT)) {
       this.range = bound;
       probs[i] = p + (4096 - p >>> 5);
       bit = 0;
     } else {
-      this.code -= bound;
-      this.range -= bound;
+      this.code = this.code - bound | 0;
+      this.range = this.range - bound | 0;
       probs[i] = p - (p >>> 5);
       bit = 1;
     }
-    while (this.range < 16777216) {
-      this.range = this.range << 8 >>> 0;
-      this.code = (this.code << 8 | this.byte()) >>> 0;
-    }
+    if (this.range >>> 0 < 16777216) this.normalise();
     return bit;
   }
   /** `decode_direct(n)`: `n` equiprobable bits, most significant first.  The value is
@@ -309,15 +315,12 @@ var RangeDecoder = class {
     for (let i = 0; i < n; i++) {
       this.range >>>= 1;
       let b = 0;
-      if (this.code >= this.range) {
-        this.code -= this.range;
+      if ((this.code ^ SIGN_BIT) >= (this.range ^ SIGN_BIT)) {
+        this.code = this.code - this.range | 0;
         b = 1;
       }
       v = v * 2 + b;
-      while (this.range < 16777216) {
-        this.range = this.range << 8 >>> 0;
-        this.code = (this.code << 8 | this.byte()) >>> 0;
-      }
+      if (this.range < 16777216) this.normalise();
     }
     return v;
   }
@@ -772,6 +775,9 @@ function resolveWeights(topology, table2) {
   }
   return weights;
 }
+function cappedBitLength(x, cap, half) {
+  return x >= half ? cap : 32 - Math.clz32(x);
+}
 function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
@@ -807,13 +813,50 @@ var SegmentDecoder = class {
     }
     this.decoded += 1;
   }
-  /** 8.3 `decode_component`. */
-  component(P, m, sv, pv, sp, lean, pc) {
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+   * of the three axes are taken in one pass over N(j).  Floor divisions of the
+   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
+  residuals(P, prev) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x);
+        S1 += Math.abs(y);
+        S2 += Math.abs(z);
+        T0 += x;
+        T1 += y;
+        T2 += z;
+        U0 += prev[u];
+        U1 += prev[u + 1];
+        U2 += prev[u + 2];
+      }
+      const o = 3 * j;
+      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
+      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
+      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+    }
+  }
+  /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
+   * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+  contextual(P, k, S, T, U, p) {
     const rc = this.rc;
+    const absP = Math.abs(p);
+    const pb = cappedBitLength(absP, 4, 8);
+    const m = (k > 0 ? cappedBitLength(Math.floor(4 * S / k), 8, 128) : 9) * 5 + pb;
     if (rc.bit(P, ZERO + m) === 0) return 0;
-    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1);
+    const signT = sign(T), signP = sign(p);
+    const sv = k > 0 ? signT * cappedBitLength(Math.floor(2 * Math.abs(T) / k), 3, 4) : 0;
+    const pv = signP * Math.min(absP, 2);
+    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1);
     const s = 1 - 2 * neg;
-    const agree = s * lean + 1;
+    const agree = s * sign(signT + signP) + 1;
     const prefix = PREFIX + (m * 3 + agree) * 16;
     let n = 1;
     while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
@@ -822,7 +865,7 @@ var SegmentDecoder = class {
     }
     let mag = 1;
     if (n >= 2) {
-      const base = MANTISSA + (pc * 16 + Math.min(n - 2, 15)) * 3;
+      const base = MANTISSA + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
       const b1 = rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
@@ -832,35 +875,6 @@ var SegmentDecoder = class {
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
-  }
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
-  residuals(P, prev) {
-    const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const r = this.r;
-    for (let j = 0; j < vertexCount; j++) {
-      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let S = 0, T = 0, U = 0;
-        for (let i = from; i < to; i++) {
-          const u = 3 * neighbours[i] + axis;
-          const x = r[u];
-          S += x < 0 ? -x : x;
-          T += x;
-          U += prev[u];
-        }
-        const p = prev[3 * j + axis];
-        const absP = p < 0 ? -p : p;
-        let nb = 9, sv = 0;
-        const signT = sign(T);
-        if (k > 0) {
-          nb = Math.min(bitLength(floorDiv(4 * S, k)), 8);
-          sv = signT * Math.min(bitLength(floorDiv(2 * (T < 0 ? -T : T), k)), 3);
-        }
-        const pb = Math.min(bitLength(absP), 4);
-        const signP = sign(p);
-        r[3 * j + axis] = this.component(P, nb * 5 + pb, sv, signP * Math.min(absP, 2), sign(U), sign(signT + signP), Math.min(pb, 2));
-      }
-    }
   }
   /** Section 9. */
   intra() {
@@ -904,34 +918,51 @@ var SegmentDecoder = class {
     if (t % nP !== 0n && t < 0n) quotient -= 1n;
     return Number(quotient);
   }
-  /** Section 10. */
+  /** Section 10, the three axes of a rank in one pass over N(j). */
   inter(mode) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weightsFor();
-    const q = this.q, r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let weighted = 0;
-        for (let i = from; i < to; i++) weighted += weights[i] * m[3 * neighbours[i] + axis];
-        const mhat = k > 0 ? Math.floor((weighted + half) / shift) : 0;
-        let ehat = 0;
-        if (mode === 1) {
-          ehat = ePrev[3 * j + axis];
-        } else if (mode === 2 && k > 0) {
-          let sum = 0;
-          for (let i = from; i < to; i++) sum += e[3 * neighbours[i] + axis];
-          ehat = floorDiv(sum + Math.floor(k / 2), k);
-        }
-        const idx = 3 * j + axis;
-        e[idx] = ehat + r[idx];
-        m[idx] = mhat + e[idx];
-        const value = q[idx] + m[idx];
-        checkGrid(value, j);
-        q[idx] = value;
+      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i], w = weights[i];
+        w0 += w * m[u];
+        w1 += w * m[u + 1];
+        w2 += w * m[u + 2];
+        e0 += e[u];
+        e1 += e[u + 1];
+        e2 += e[u + 2];
       }
+      const o = 3 * j;
+      const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
+      let h0 = 0, h1 = 0, h2 = 0;
+      if (mode === 1) {
+        h0 = ePrev[o];
+        h1 = ePrev[o + 1];
+        h2 = ePrev[o + 2];
+      } else if (mode === 2 && k > 0) {
+        const round = Math.floor(k / 2);
+        h0 = floorDiv(e0 + round, k);
+        h1 = floorDiv(e1 + round, k);
+        h2 = floorDiv(e2 + round, k);
+      }
+      this.reconstruct(o, h0, mhat0, j);
+      this.reconstruct(o + 1, h1, mhat1, j);
+      this.reconstruct(o + 2, h2, mhat2, j);
     }
+  }
+  /** `e = ehat + r; m = mhat + e; q_t = q_{t-1} + m` for one component. */
+  reconstruct(idx, ehat, mhat, j) {
+    const e = ehat + this.r[idx];
+    this.e[idx] = e;
+    const motion = mhat + e;
+    this.m[idx] = motion;
+    const value = this.q[idx] + motion;
+    checkGrid(value, j);
+    this.q[idx] = value;
   }
 };
 
@@ -1006,32 +1037,55 @@ function parallelograms(faceRanks, vertexCount) {
     }
     return lo;
   };
-  const perVertex = Array.from({ length: vertexCount }, () => []);
-  for (const f of proper) {
-    const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
-    const v = Math.max(x, y, z);
-    const a = Math.min(x, y, z);
-    const b = x + y + z - v - a;
-    const key = a * vertexCount + b;
-    for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
-      const g = byKey[i];
-      if (edgeFace[g] !== f && edgeThird[g] < v) perVertex[v].push(a, b, edgeThird[g]);
+  const visitCandidates = (visit) => {
+    for (const f of proper) {
+      const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
+      const v = Math.max(x, y, z), a = Math.min(x, y, z), b = x + y + z - v - a;
+      const key = a * vertexCount + b;
+      for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
+        const g = byKey[i];
+        if (edgeFace[g] !== f && edgeThird[g] < v) visit(v, a, b, edgeThird[g]);
+      }
     }
-  }
+  };
   const start = new Int32Array(vertexCount + 1);
-  const list = [];
+  visitCandidates((v) => {
+    start[v + 1] += 1;
+  });
+  for (let v = 0; v < vertexCount; v++) start[v + 1] += start[v];
+  const fill = start.slice(0, vertexCount);
+  const raw = new Int32Array(3 * start[vertexCount]);
+  visitCandidates((v, a, b, c) => {
+    const at = 3 * fill[v]++;
+    raw[at] = a;
+    raw[at + 1] = b;
+    raw[at + 2] = c;
+  });
+  const less = (i, j) => raw[i] < raw[j] || raw[i] === raw[j] && (raw[i + 1] < raw[j + 1] || raw[i + 1] === raw[j + 1] && raw[i + 2] < raw[j + 2]);
+  let kept = 0;
   for (let v = 0; v < vertexCount; v++) {
-    start[v] = list.length / 3;
-    const c = perVertex[v];
-    const triples = Array.from({ length: c.length / 3 }, (_, i) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]]);
-    triples.sort((p, q) => p[0] - q[0] || p[1] - q[1] || p[2] - q[2]);
+    const from = start[v], to = start[v + 1];
+    start[v] = kept;
+    if (to - from <= 1) {
+      for (let i = 3 * from; i < 3 * to; i++) raw[3 * kept + i - 3 * from] = raw[i];
+      kept += to - from;
+      continue;
+    }
+    let order = Array.from({ length: to - from }, (_, i) => 3 * (from + i));
+    order = order.sort((i, j) => less(i, j) ? -1 : less(j, i) ? 1 : 0);
+    const triples = order.map((i) => [raw[i], raw[i + 1], raw[i + 2]]);
     triples.forEach((t, i) => {
       const u = triples[i - 1];
-      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) list.push(t[0], t[1], t[2]);
+      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) {
+        raw[3 * kept] = t[0];
+        raw[3 * kept + 1] = t[1];
+        raw[3 * kept + 2] = t[2];
+        kept += 1;
+      }
     });
   }
-  start[vertexCount] = list.length / 3;
-  return { start, list: Int32Array.from(list) };
+  start[vertexCount] = kept;
+  return { start, list: raw.slice(0, 3 * kept) };
 }
 function deriveTopology(faces, order) {
   const vertexCount = order.length;

@@ -10,6 +10,8 @@ export declare class RangeDecoder {
     /** `init()` on `bytes[start, end)`. */
     constructor(bytes: Uint8Array, start: number, end: number, what: string);
     private byte;
+    /** `normalise()`: while range < 2^24 (unsigned), shift in a byte. */
+    private normalise;
     /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
     bit(probs: Uint16Array, i: number): number;
     /** `decode_direct(n)`: `n` equiprobable bits, most significant first.  The value is

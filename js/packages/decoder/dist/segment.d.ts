@@ -23,15 +23,22 @@ export declare class SegmentDecoder {
     constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array);
     /** Decodes the segment's next frame into `q`. */
     next(): void;
-    /** 8.3 `decode_component`. */
-    private component;
-    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
+    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+     * of the three axes are taken in one pass over N(j).  Floor divisions of the
+     * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+     * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+     * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
     private residuals;
+    /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
+     * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+    private contextual;
     /** Section 9. */
     private intra;
     private parallelogram;
     /** The same with BigInt, for more candidates than float64 sums hold exactly. */
     private parallelogramBig;
-    /** Section 10. */
+    /** Section 10, the three axes of a rank in one pass over N(j). */
     private inter;
+    /** `e = ehat + r; m = mhat + e; q_t = q_{t-1} + m` for one component. */
+    private reconstruct;
 }

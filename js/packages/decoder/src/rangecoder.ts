@@ -1,9 +1,14 @@
-// The adaptive binary range decoder of spec section 7 (LZMA's).  `range` and `code`
-// are unsigned 32-bit values held in numbers; the only shifts are `>>> 12` and
-// `>>> 1` of `range` (unsigned, so 0xFFFFFFFF stays positive) and the normalising
-// `<< 8` of values below 2^24, taken mod 2^32 by `>>> 0`.
+// The adaptive binary range decoder of spec section 7.  `range` and `code` are
+// unsigned 32-bit values held as their int32 bit patterns, so that V8 keeps them in
+// registers as small integers: `>>> 12` and `>>> 1` read them as unsigned (`range`
+// may be 0xFFFFFFFF, where a signed `>> 12` would be negative), `Math.imul` gives
+// `bound = (range >>> 12) * p` (below 2^32) as a bit pattern, `<< 8` and `- bound`
+// wrap mod 2^32 as the spec's `mod 2^32` says, and unsigned comparisons flip the sign
+// bit of both sides (`x ^ 0x80000000`), which maps unsigned order onto signed order.
 
 import { CorruptStreamError } from "./errors.js";
+
+const SIGN_BIT = 0x80000000 | 0;
 
 /** A table of adaptive probabilities, every entry starting at 2048. */
 export function probabilities(size: number): Uint16Array {
@@ -15,7 +20,7 @@ export class RangeDecoder {
   private pos: number;
   private readonly end: number;
   private readonly what: string;
-  private range = 0xffffffff;
+  private range = -1; // 0xFFFFFFFF
   private code = 0;
 
   /** `init()` on `bytes[start, end)`. */
@@ -24,7 +29,7 @@ export class RangeDecoder {
     this.pos = start;
     this.end = end;
     this.what = what;
-    for (let i = 0; i < 4; i++) this.code = ((this.code << 8) | this.byte()) >>> 0;
+    for (let i = 0; i < 4; i++) this.code = (this.code << 8) | this.byte();
   }
 
   private byte(): number {
@@ -32,25 +37,30 @@ export class RangeDecoder {
     return this.bytes[this.pos++];
   }
 
+  /** `normalise()`: while range < 2^24 (unsigned), shift in a byte. */
+  private normalise(): void {
+    while (this.range >>> 0 < 0x1000000) {
+      this.range <<= 8;
+      this.code = (this.code << 8) | this.byte();
+    }
+  }
+
   /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
   bit(probs: Uint16Array, i: number): number {
     const p = probs[i];
-    const bound = (this.range >>> 12) * p;
+    const bound = Math.imul(this.range >>> 12, p);
     let bit: number;
-    if (this.code < bound) {
+    if ((this.code ^ SIGN_BIT) < (bound ^ SIGN_BIT)) {
       this.range = bound;
       probs[i] = p + ((4096 - p) >>> 5);
       bit = 0;
     } else {
-      this.code -= bound;
-      this.range -= bound;
+      this.code = (this.code - bound) | 0;
+      this.range = (this.range - bound) | 0;
       probs[i] = p - (p >>> 5);
       bit = 1;
     }
-    while (this.range < 0x1000000) {
-      this.range = (this.range << 8) >>> 0;
-      this.code = ((this.code << 8) | this.byte()) >>> 0;
-    }
+    if (this.range >>> 0 < 0x1000000) this.normalise();
     return bit;
   }
 
@@ -59,17 +69,14 @@ export class RangeDecoder {
   direct(n: number): number {
     let v = 0;
     for (let i = 0; i < n; i++) {
-      this.range >>>= 1;
+      this.range >>>= 1; // below 2^31 now: the same value signed and unsigned
       let b = 0;
-      if (this.code >= this.range) {
-        this.code -= this.range;
+      if ((this.code ^ SIGN_BIT) >= (this.range ^ SIGN_BIT)) {
+        this.code = (this.code - this.range) | 0;
         b = 1;
       }
       v = v * 2 + b;
-      while (this.range < 0x1000000) {
-        this.range = (this.range << 8) >>> 0;
-        this.code = ((this.code << 8) | this.byte()) >>> 0;
-      }
+      if (this.range < 0x1000000) this.normalise();
     }
     return v;
   }

@@ -3,7 +3,7 @@
 
 import type { SegmentHeader, WeightTable } from "./chunks.js";
 import { CorruptStreamError } from "./errors.js";
-import { bitLength, floorDiv, sign } from "./exact.js";
+import { floorDiv, sign } from "./exact.js";
 import { probabilities, RangeDecoder } from "./rangecoder.js";
 import type { Topology } from "./topology.js";
 
@@ -29,6 +29,12 @@ export function resolveWeights(topology: Topology, table: WeightTable): Int32Arr
     weights.set(w, from);
   }
   return weights;
+}
+
+/** `min(bitlength(x), cap)` for `x >= 0`, given `half = 2^(cap - 1)`: `bitlength(x) >= cap`
+ * exactly when `x >= 2^(cap - 1)`, and below that `x` fits `Math.clz32`. */
+function cappedBitLength(x: number, cap: number, half: number): number {
+  return x >= half ? cap : 32 - Math.clz32(x);
 }
 
 function checkGrid(q: number, j: number): void {
@@ -84,13 +90,45 @@ export class SegmentDecoder {
     this.decoded += 1;
   }
 
-  /** 8.3 `decode_component`. */
-  private component(P: Uint16Array, m: number, sv: number, pv: number, sp: number, lean: number, pc: number): number {
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+   * of the three axes are taken in one pass over N(j).  Floor divisions of the
+   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
+  private residuals(P: Uint16Array, prev: Float64Array): void {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x); S1 += Math.abs(y); S2 += Math.abs(z);
+        T0 += x; T1 += y; T2 += z;
+        U0 += prev[u]; U1 += prev[u + 1]; U2 += prev[u + 2];
+      }
+      const o = 3 * j;
+      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
+      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
+      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+    }
+  }
+
+  /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
+   * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+  private contextual(P: Uint16Array, k: number, S: number, T: number, U: number, p: number): number {
     const rc = this.rc;
+    const absP = Math.abs(p);
+    const pb = cappedBitLength(absP, 4, 8);
+    const m = (k > 0 ? cappedBitLength(Math.floor((4 * S) / k), 8, 128) : 9) * 5 + pb;
     if (rc.bit(P, ZERO + m) === 0) return 0;
-    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1);
+    const signT = sign(T), signP = sign(p);
+    const sv = k > 0 ? signT * cappedBitLength(Math.floor((2 * Math.abs(T)) / k), 3, 4) : 0;
+    const pv = signP * Math.min(absP, 2);
+    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1);
     const s = 1 - 2 * neg;
-    const agree = s * lean + 1;
+    const agree = s * sign(signT + signP) + 1;
     const prefix = PREFIX + (m * 3 + agree) * 16;
     let n = 1;
     while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
@@ -99,7 +137,7 @@ export class SegmentDecoder {
     }
     let mag = 1;
     if (n >= 2) {
-      const base = MANTISSA + (pc * 16 + Math.min(n - 2, 15)) * 3;
+      const base = MANTISSA + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
       const b1 = rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
@@ -109,36 +147,6 @@ export class SegmentDecoder {
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
-  }
-
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
-  private residuals(P: Uint16Array, prev: Float64Array): void {
-    const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const r = this.r;
-    for (let j = 0; j < vertexCount; j++) {
-      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let S = 0, T = 0, U = 0;
-        for (let i = from; i < to; i++) {
-          const u = 3 * neighbours[i] + axis;
-          const x = r[u];
-          S += x < 0 ? -x : x;
-          T += x;
-          U += prev[u];
-        }
-        const p = prev[3 * j + axis];
-        const absP = p < 0 ? -p : p;
-        let nb = 9, sv = 0;
-        const signT = sign(T);
-        if (k > 0) {
-          nb = Math.min(bitLength(floorDiv(4 * S, k)), 8);
-          sv = signT * Math.min(bitLength(floorDiv(2 * (T < 0 ? -T : T), k)), 3);
-        }
-        const pb = Math.min(bitLength(absP), 4);
-        const signP = sign(p);
-        r[3 * j + axis] = this.component(P, nb * 5 + pb, sv, signP * Math.min(absP, 2), sign(U), sign(signT + signP), Math.min(pb, 2));
-      }
-    }
   }
 
   /** Section 9. */
@@ -186,33 +194,44 @@ export class SegmentDecoder {
     return Number(quotient);
   }
 
-  /** Section 10. */
+  /** Section 10, the three axes of a rank in one pass over N(j). */
   private inter(mode: number): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weightsFor();
-    const q = this.q, r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let weighted = 0;
-        for (let i = from; i < to; i++) weighted += weights[i] * m[3 * neighbours[i] + axis];
-        const mhat = k > 0 ? Math.floor((weighted + half) / shift) : 0;
-        let ehat = 0;
-        if (mode === 1) {
-          ehat = ePrev[3 * j + axis];
-        } else if (mode === 2 && k > 0) {
-          let sum = 0;
-          for (let i = from; i < to; i++) sum += e[3 * neighbours[i] + axis];
-          ehat = floorDiv(sum + Math.floor(k / 2), k);
-        }
-        const idx = 3 * j + axis;
-        e[idx] = ehat + r[idx];
-        m[idx] = mhat + e[idx];
-        const value = q[idx] + m[idx];
-        checkGrid(value, j);
-        q[idx] = value;
+      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i], w = weights[i];
+        w0 += w * m[u]; w1 += w * m[u + 1]; w2 += w * m[u + 2];
+        e0 += e[u]; e1 += e[u + 1]; e2 += e[u + 2];
       }
+      const o = 3 * j;
+      // mhat = (sum + 2^(P-1)) >> P: division by a power of two is exact, then floor.
+      const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
+      let h0 = 0, h1 = 0, h2 = 0;
+      if (mode === 1) {
+        h0 = ePrev[o]; h1 = ePrev[o + 1]; h2 = ePrev[o + 2];
+      } else if (mode === 2 && k > 0) {
+        const round = Math.floor(k / 2);
+        h0 = floorDiv(e0 + round, k); h1 = floorDiv(e1 + round, k); h2 = floorDiv(e2 + round, k);
+      }
+      this.reconstruct(o, h0, mhat0, j);
+      this.reconstruct(o + 1, h1, mhat1, j);
+      this.reconstruct(o + 2, h2, mhat2, j);
     }
+  }
+
+  /** `e = ehat + r; m = mhat + e; q_t = q_{t-1} + m` for one component. */
+  private reconstruct(idx: number, ehat: number, mhat: number, j: number): void {
+    const e = ehat + this.r[idx];
+    this.e[idx] = e;
+    const motion = mhat + e;
+    this.m[idx] = motion;
+    const value = this.q[idx] + motion;
+    checkGrid(value, j);
+    this.q[idx] = value;
   }
 }

@@ -89,32 +89,52 @@ function parallelograms(faceRanks: Int32Array, vertexCount: number): { start: In
     }
     return lo;
   };
-  const perVertex: number[][] = Array.from({ length: vertexCount }, () => []);
-  for (const f of proper) {
-    const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
-    const v = Math.max(x, y, z);
-    const a = Math.min(x, y, z);
-    const b = x + y + z - v - a;
-    const key = a * vertexCount + b;
-    for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
-      const g = byKey[i];
-      if (edgeFace[g] !== f && edgeThird[g] < v) perVertex[v].push(a, b, edgeThird[g]);
+  // Two passes over the candidate pairs (count, then fill), grouped by v.
+  const visitCandidates = (visit: (v: number, a: number, b: number, c: number) => void) => {
+    for (const f of proper) {
+      const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
+      const v = Math.max(x, y, z), a = Math.min(x, y, z), b = x + y + z - v - a;
+      const key = a * vertexCount + b;
+      for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
+        const g = byKey[i];
+        if (edgeFace[g] !== f && edgeThird[g] < v) visit(v, a, b, edgeThird[g]);
+      }
     }
-  }
+  };
   const start = new Int32Array(vertexCount + 1);
-  const list: number[] = [];
+  visitCandidates((v) => { start[v + 1] += 1; });
+  for (let v = 0; v < vertexCount; v++) start[v + 1] += start[v];
+  const fill = start.slice(0, vertexCount);
+  const raw = new Int32Array(3 * start[vertexCount]);
+  visitCandidates((v, a, b, c) => {
+    const at = 3 * fill[v]++;
+    raw[at] = a; raw[at + 1] = b; raw[at + 2] = c;
+  });
+  // P(j) is a set: sort each vertex's triples and drop repeats, compacting in place.
+  const less = (i: number, j: number) =>
+    raw[i] < raw[j] || (raw[i] === raw[j] && (raw[i + 1] < raw[j + 1] || (raw[i + 1] === raw[j + 1] && raw[i + 2] < raw[j + 2])));
+  let kept = 0;
   for (let v = 0; v < vertexCount; v++) {
-    start[v] = list.length / 3;
-    const c = perVertex[v];
-    const triples = Array.from({ length: c.length / 3 }, (_, i) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]]);
-    triples.sort((p, q) => p[0] - q[0] || p[1] - q[1] || p[2] - q[2]);
+    const from = start[v], to = start[v + 1];
+    start[v] = kept;
+    if (to - from <= 1) {
+      for (let i = 3 * from; i < 3 * to; i++) raw[3 * kept + i - 3 * from] = raw[i];
+      kept += to - from;
+      continue;
+    }
+    let order = Array.from({ length: to - from }, (_, i) => 3 * (from + i));
+    order = order.sort((i, j) => (less(i, j) ? -1 : less(j, i) ? 1 : 0));
+    const triples = order.map((i) => [raw[i], raw[i + 1], raw[i + 2]]);
     triples.forEach((t, i) => {
       const u = triples[i - 1];
-      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) list.push(t[0], t[1], t[2]);
+      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) {
+        raw[3 * kept] = t[0]; raw[3 * kept + 1] = t[1]; raw[3 * kept + 2] = t[2];
+        kept += 1;
+      }
     });
   }
-  start[vertexCount] = list.length / 3;
-  return { start, list: Int32Array.from(list) };
+  start[vertexCount] = kept;
+  return { start, list: raw.slice(0, 3 * kept) };
 }
 
 /** Section 6 from the faces (vertex indices) and `order` (rank -> index). */
