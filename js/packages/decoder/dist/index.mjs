@@ -212,7 +212,28 @@ var SUBMESH_KEYS = /* @__PURE__ */ new Set(["name", "mesh_name", "primitive", "v
 function isPlainObject(x) {
   return typeof x === "object" && x !== null && !Array.isArray(x);
 }
+var MAX_META_DEPTH = 64;
+function jsonDepth(bytes, start, end) {
+  let depth = 0, deepest = 0, inString = false;
+  for (let i = start; i < end; i++) {
+    const c = bytes[i];
+    if (inString) {
+      if (c === 92) i += 1;
+      else if (c === 34) inString = false;
+    } else if (c === 34) {
+      inString = true;
+    } else if (c === 91 || c === 123) {
+      deepest = Math.max(deepest, ++depth);
+    } else if (c === 93 || c === 125) {
+      depth -= 1;
+    }
+  }
+  return deepest;
+}
 function parseMeta(bytes, chunk, vertexCount, faceCount) {
+  if (jsonDepth(bytes, chunk.start, chunk.end) > MAX_META_DEPTH) {
+    throw new LimitExceededError(`META nests arrays and objects deeper than ${MAX_META_DEPTH}`);
+  }
   let json;
   try {
     json = JSON.parse(new TextDecoder("utf-8", { fatal: true, ignoreBOM: true }).decode(bytes.subarray(chunk.start, chunk.end)));
@@ -251,15 +272,41 @@ function parseMeta(bytes, chunk, vertexCount, faceCount) {
   });
   return { name, submeshes };
 }
-function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index) {
+function parseTool(bytes, chunk) {
+  const r = reader(bytes, chunk);
+  const references = inRange(r.varuint(), 2, 255, "TOOL references");
+  endsHere(r, "TOOL");
+  return references;
+}
+var BASE_REFERENCE = 1;
+var BASE_EXTRAPOLATION = 2;
+function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references) {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
   const count = r.varuint();
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
-  const modes = r.take(frameCount - 1);
-  for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-  return { firstFrame, frameCount, modes, codedStart: r.pos, codedEnd: chunk.end };
+  const bases = new Uint8Array(frameCount - 1);
+  const distances = new Uint8Array(frameCount - 1).fill(1);
+  if (references === null) {
+    const modes2 = r.take(frameCount - 1);
+    for (const mode of modes2) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
+    return { firstFrame, frameCount, modes: modes2, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  }
+  const modes = new Uint8Array(frameCount - 1);
+  for (let i = 1; i < frameCount; i++) {
+    const byte = r.u8();
+    const mode = byte & 3, base = byte >> 2 & 3;
+    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    modes[i - 1] = mode;
+    bases[i - 1] = base;
+    if (base === BASE_REFERENCE) {
+      distances[i - 1] = inRange(r.u8(), 2, Math.min(references, i), `SEGM ${index} frame ${i} reference distance`);
+    } else if (base === BASE_EXTRAPOLATION && i < 2) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
+    }
+  }
+  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
 }
 
 // src/rangecoder.ts
@@ -700,7 +747,7 @@ var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
 var MAX_CHUNKS = 2 ** 20;
 var TABLE_ENTRY_BYTES = 28;
 var REQUIRED = 1;
-var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "META", "SEGM"]);
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
 function parseContainer(bytes) {
   if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
   for (let i = 0; i < MAGIC.length; i++) {
@@ -733,7 +780,7 @@ function parseContainer(bytes) {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], META: [], SEGM: [] };
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -741,7 +788,9 @@ function parseContainer(bytes) {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  if (known.META.length > 1) throw new CorruptStreamError(`${known.META.length} META chunks (at most one allowed)`);
+  for (const type of ["TOOL", "META"]) {
+    if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
+  }
   return {
     major,
     minor,
@@ -749,6 +798,7 @@ function parseContainer(bytes) {
     conn: known.CONN[0],
     pred: known.PRED[0],
     fidx: known.FIDX[0],
+    tool: known.TOOL[0] ?? null,
     meta: known.META[0] ?? null,
     segments: known.SEGM
   };
@@ -782,7 +832,7 @@ function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weightsFor) {
+  constructor(bytes, header, topology, weightBits, weightsFor, references) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
     this.pIntra = probabilities(TABLE_SIZE);
@@ -793,12 +843,17 @@ var SegmentDecoder = class {
     this.weightShift = 2 ** weightBits;
     this.weightsFor = weightsFor;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
-    this.q = new Float64Array(n);
+    this.history = [new Float64Array(n)];
+    this.references = references;
     this.r = new Float64Array(n);
     this.rPrev = new Float64Array(n);
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
+  }
+  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+  get q() {
+    return this.history[0];
   }
   /** Decodes the segment's next frame into `q`. */
   next() {
@@ -807,7 +862,7 @@ var SegmentDecoder = class {
       this.intra();
     } else {
       this.residuals(this.pInter, this.rPrev);
-      this.inter(this.header.modes[this.decoded - 1]);
+      this.inter(this.decoded - 1);
       [this.e, this.ePrev] = [this.ePrev, this.e];
       [this.r, this.rPrev] = [this.rPrev, this.r];
     }
@@ -918,17 +973,24 @@ var SegmentDecoder = class {
     if (t % nP !== 0n && t < 0n) quotient -= 1n;
     return Number(quotient);
   }
-  /** Section 10, the three axes of a rank in one pass over N(j). */
-  inter(mode) {
+  /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
+   * the inter frame with index `i` in the header's mode lists; the three axes of a
+   * rank in one pass over N(j). */
+  inter(i) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weightsFor();
+    const mode = this.header.modes[i], kind = this.header.bases[i];
+    const history = this.history;
+    const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
+    history.unshift(q);
     const e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
-      for (let i = from; i < to; i++) {
-        const u = 3 * neighbours[i], w = weights[i];
+      for (let n = from; n < to; n++) {
+        const u = 3 * neighbours[n], w = weights[n];
         w0 += w * m[u];
         w1 += w * m[u + 1];
         w2 += w * m[u + 2];
@@ -949,20 +1011,21 @@ var SegmentDecoder = class {
         h1 = floorDiv(e1 + round, k);
         h2 = floorDiv(e2 + round, k);
       }
-      this.reconstruct(o, h0, mhat0, j);
-      this.reconstruct(o + 1, h1, mhat1, j);
-      this.reconstruct(o + 2, h2, mhat2, j);
+      this.reconstruct(q, base, older, o, h0, mhat0, j);
+      this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
+      this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
     }
   }
-  /** `e = ehat + r; m = mhat + e; q_t = q_{t-1} + m` for one component. */
-  reconstruct(idx, ehat, mhat, j) {
+  /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
+   * the reference frame or the extrapolation `2 base - older` (section 14.3). */
+  reconstruct(q, base, older, idx, ehat, mhat, j) {
     const e = ehat + this.r[idx];
     this.e[idx] = e;
     const motion = mhat + e;
     this.m[idx] = motion;
-    const value = this.q[idx] + motion;
+    const value = (older ? 2 * base[idx] - older[idx] : base[idx]) + motion;
     checkGrid(value, j);
-    this.q[idx] = value;
+    q[idx] = value;
   }
 };
 
@@ -1157,6 +1220,7 @@ var StreamDecoder = class {
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
+    this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
   }
   get vertexCount() {
@@ -1225,8 +1289,15 @@ var StreamDecoder = class {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s);
-      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights());
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      this.segment = new SegmentDecoder(
+        this.bytes,
+        header,
+        this.topology,
+        this.weightTable.weightBits,
+        () => this.resolvedWeights(),
+        this.references ?? 1
+      );
       this.segmentIndex = s;
     }
     const segment = this.segment;

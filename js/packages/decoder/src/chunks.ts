@@ -2,7 +2,7 @@
 
 import { ByteReader } from "./bytes.js";
 import type { Chunk } from "./container.js";
-import { CorruptStreamError } from "./errors.js";
+import { CorruptStreamError, LimitExceededError } from "./errors.js";
 
 const FLOAT32_MAX = 3.4028234663852886e38;
 export const MAX_VERTICES = 2 ** 26;
@@ -162,7 +162,33 @@ function isPlainObject(x: unknown): x is Record<string, unknown> {
   return typeof x === "object" && x !== null && !Array.isArray(x);
 }
 
+/** Arrays and objects may nest at most this deep in META (the top-level object is depth 1). */
+export const MAX_META_DEPTH = 64;
+
+/** The deepest nesting of `[` and `{` outside strings in JSON text `bytes[start, end)`.
+ * Works on the UTF-8 bytes: multi-byte sequences never contain ASCII bytes. */
+function jsonDepth(bytes: Uint8Array, start: number, end: number): number {
+  let depth = 0, deepest = 0, inString = false;
+  for (let i = start; i < end; i++) {
+    const c = bytes[i];
+    if (inString) {
+      if (c === 0x5c) i += 1; // backslash: the next byte is escaped
+      else if (c === 0x22) inString = false;
+    } else if (c === 0x22) {
+      inString = true;
+    } else if (c === 0x5b || c === 0x7b) {
+      deepest = Math.max(deepest, ++depth);
+    } else if (c === 0x5d || c === 0x7d) {
+      depth -= 1;
+    }
+  }
+  return deepest;
+}
+
 export function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta {
+  if (jsonDepth(bytes, chunk.start, chunk.end) > MAX_META_DEPTH) {
+    throw new LimitExceededError(`META nests arrays and objects deeper than ${MAX_META_DEPTH}`);
+  }
   let json: unknown;
   try {
     // ignoreBOM keeps a leading U+FEFF in the text, where JSON.parse refuses it.
@@ -199,24 +225,60 @@ export function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, 
   return { name, submeshes };
 }
 
-/** The fields of a SEGM payload before its range-coded data (3.6). */
+/** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
+export function parseTool(bytes: Uint8Array, chunk: Chunk): number {
+  const r = reader(bytes, chunk);
+  const references = inRange(r.varuint(), 2, 255, "TOOL references");
+  endsHere(r, "TOOL");
+  return references;
+}
+
+/** Base kinds of section 14.3. */
+export const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2;
+
+/** The fields of a SEGM payload before its range-coded data (3.6, and 14.2 with TOOL). */
 export interface SegmentHeader {
   firstFrame: number;
   frameCount: number;
   /** The error-prediction mode of each inter frame (0, 1 or 2). */
   modes: Uint8Array;
+  /** The base kind of each inter frame (14.2; all BASE_PREVIOUS without TOOL). */
+  bases: Uint8Array;
+  /** How many frames back each inter frame's base lies (1 for BASE_PREVIOUS and
+   * BASE_EXTRAPOLATION, whose base 2 Q_1 - Q_2 starts from the previous frame). */
+  distances: Uint8Array;
   /** Where the range-coded string starts in the stream. */
   codedStart: number;
   codedEnd: number;
 }
 
-export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number): SegmentHeader {
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
+export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number,
+  references: number | null): SegmentHeader {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
   const count = r.varuint();
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
-  const modes = r.take(frameCount - 1);
-  for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-  return { firstFrame, frameCount, modes, codedStart: r.pos, codedEnd: chunk.end };
+  const bases = new Uint8Array(frameCount - 1);
+  const distances = new Uint8Array(frameCount - 1).fill(1);
+  if (references === null) {
+    const modes = r.take(frameCount - 1);
+    for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
+    return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  }
+  const modes = new Uint8Array(frameCount - 1);
+  for (let i = 1; i < frameCount; i++) {
+    const byte = r.u8();
+    const mode = byte & 3, base = (byte >> 2) & 3;
+    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    modes[i - 1] = mode;
+    bases[i - 1] = base;
+    if (base === BASE_REFERENCE) {
+      distances[i - 1] = inRange(r.u8(), 2, Math.min(references, i), `SEGM ${index} frame ${i} reference distance`);
+    } else if (base === BASE_EXTRAPOLATION && i < 2) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
+    }
+  }
+  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
 }
