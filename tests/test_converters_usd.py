@@ -351,28 +351,19 @@ def test_usd_to_msq_to_usd_is_lossless_on_the_grid(tmp_path):
     np.testing.assert_array_equal(again.faces, decoded.faces)
 
 
-def test_gltf_sample_through_usd_and_back_is_exact(tmp_path, shared):
-    from meshseq_converters import gltf
-
-    seq = gltf.load(shared("gltf/CesiumMan/CesiumMan.glb"))
-    usd.save(seq, tmp_path / "man.usdc")
-    back = usd.load(tmp_path / "man.usdc")
-    np.testing.assert_array_equal(back.positions, seq.positions)
-    np.testing.assert_array_equal(back.faces, seq.faces)
-    assert back.n_frames == seq.n_frames and back.fps == seq.fps
-    assert [(s.vertex_start, s.vertex_count) for s in back.submeshes] == \
-        [(s.vertex_start, s.vertex_count) for s in seq.submeshes]
-
-
-def test_obj_sequence_through_usd_and_back_is_exact(tmp_path, shared):
+@pytest.mark.parametrize("sample", ["gltf/CesiumMan/CesiumMan.glb", "seq/samba/samba.obj.tar.xz"])
+def test_real_sequences_through_usd_and_back_are_exact(tmp_path, shared, sample):
     import meshseq_converters
 
-    seq = meshseq_converters.load(shared("seq/samba/samba.obj.tar.xz"))
-    usd.save(seq, tmp_path / "samba.usdc")
-    back = usd.load(tmp_path / "samba.usdc")
+    seq = meshseq_converters.load(shared(sample))
+    usd.save(seq, tmp_path / "back.usdc")
+    back = usd.load(tmp_path / "back.usdc")
     np.testing.assert_array_equal(back.positions, seq.positions)
     np.testing.assert_array_equal(back.faces, seq.faces)
-    assert (back.fps, back.times) == (seq.fps, None)
+    assert back.fps == seq.fps and (back.times is None) == (seq.times is None)
+    np.testing.assert_allclose(back.frame_times(), seq.frame_times(), rtol=0, atol=1e-12)
+    assert [(s.vertex_start, s.vertex_count) for s in back.submeshes] == \
+        [(s.vertex_start, s.vertex_count) for s in seq.submeshes or [SubMesh("", 0, seq.n_vertices, 0, 0)]]
 
 
 def test_command_line_reads_and_writes_usd(tmp_path, capsys):
