@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 
 from . import decoders
+from .arguments import add_arguments
 from .canonical import sha256
 
 ROOT = Path(__file__).resolve().parent
@@ -63,17 +64,6 @@ def check_case(case: dict, decode, kinds_known: bool) -> dict:
     if wrong:
         return dict(row, passed=False, detail=f"{', '.join(wrong)} differ")
     return dict(row, passed=True, detail="grid, positions and faces match")
-
-
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The runner's options (shared by ``python -m meshseq_conformance`` and ``meshseq conformance``)."""
-    which = parser.add_mutually_exclusive_group()
-    which.add_argument("--decoder", metavar="COMMAND",
-                       help='external decoder, e.g. "mydec {in} {out}": exit 0 writing the canonical layout '
-                            "(conformance/README.md) to {out}, non-zero for a refused stream")
-    which.add_argument("--reference", action="store_true", help="check the spec-literal reference decoder")
-    parser.add_argument("--case", nargs="+", metavar="NAME", help="run only these cases")
-    parser.add_argument("--json", action="store_true", help="print the results as JSON")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -36,7 +36,6 @@ from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
-import pygltflib
 
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
@@ -241,6 +240,8 @@ def sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolatio
 class _Document:
     def __init__(self, source: str):
         self.source = source
+        import pygltflib   # here, not at the top: it costs 0.1-0.3 s, which commands that read no glTF skip
+
         parsed, self.binary = _read_container(source)
         self.raw = parsed  # pygltflib's Node has no ``weights``; read those from the JSON
         try:

@@ -18,15 +18,18 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from meshseq_format import kernels
 from meshseq_format.bytesio import write_atomically
-from meshseq_format.errors import InvalidOptionsError, MeshseqError, NotAStreamError
-from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
-from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.errors import InvalidOptionsError, MeshseqError
 from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+
+if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
+    from meshseq_format.model import MeshSequence, Progress
 
 PROG = "meshseq"
 DEFAULTS = EncodeOptions()
@@ -52,12 +55,45 @@ def _version() -> str:
 
 # ---------------------------------------------------------------- progress and timing
 
+#: A stage that lasts longer than this says so on stderr.
+STAGE_NOTICE_S = 1.0
+
+
+def _say(message: str) -> None:
+    print(f"{PROG}: {message}", file=sys.stderr, flush=True)
+
+
+def _say_compiling() -> None:
+    """Once per run: numba is compiling (a kernel cache miss)."""
+    if not _say_compiling.done:
+        _say_compiling.done = True
+        _say(f"compiling the codec kernels (first run after an install: about a minute; cached in "
+             f"{kernels.cache_dir()}) ...")
+
+
+_say_compiling.done = False
+
+
+@contextmanager
+def _stage(desc: str) -> Iterator[None]:
+    """Says "DESC ..." on stderr if the stage lasts more than ``STAGE_NOTICE_S``."""
+    timer = threading.Timer(STAGE_NOTICE_S, _say, (f"{desc} ...",))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
 @contextmanager
 def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
-    """A ``(done, total)`` callback drawing a tqdm bar on stderr, or None when stderr
-    is not a terminal.  The bar appears only if the run lasts more than a second."""
+    """A ``(done, total)`` callback drawing a tqdm bar on stderr, shown if the stage lasts
+    more than a second; when stderr is not a terminal (a pipe, a log), None and the one
+    line of ``_stage`` instead."""
     if not sys.stderr.isatty():
-        yield None
+        with _stage(desc):
+            yield None
         return
     from tqdm import tqdm
 
@@ -65,7 +101,7 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
     def update(done: int, total: int) -> None:
         if not bar:
-            bar.append(tqdm(total=total, desc=desc, unit=unit, delay=1.0, leave=False,
+            bar.append(tqdm(total=total, desc=desc, unit=unit, delay=STAGE_NOTICE_S, leave=False,
                             file=sys.stderr, dynamic_ncols=True))
         if total != bar[0].total:
             bar[0].total = total
@@ -80,21 +116,15 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
 def _warm_up(options: EncodeOptions) -> None:
     """Compile (or load from cache) the codec kernels on a tiny sequence so that timings
-    measure coding only; says so on stderr if that takes a noticeable time."""
+    measure coding only."""
     import meshseq_format as msq
+
     from .demo import demo_sequence
 
-    notice = threading.Timer(3.0, lambda: print(
-        f"{PROG}: compiling the codec kernels (first run only, cached afterwards) ...",
-        file=sys.stderr, flush=True))
-    notice.daemon = True
-    notice.start()
-    try:
+    with _stage("loading the codec kernels"):
         tiny = demo_sequence(frames=4, resolution=6)
         warm = dataclasses.replace(options, keyframe_interval=min(options.keyframe_interval, 2))
         msq.decode(msq.encode(tiny, warm))
-    finally:
-        notice.cancel()
 
 
 # ---------------------------------------------------------------- input and output
@@ -224,14 +254,16 @@ def _options(args: argparse.Namespace) -> EncodeOptions:
 def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
     """Encode and decode in memory; sizes, distortion and timings."""
     import meshseq_format as msq
+    from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
 
     _warm_up(options)
     with _progress("encoding", "frame") as progress:
         start = time.perf_counter()
         data = msq.encode(seq, options, progress)
         encode_s = time.perf_counter() - start
-    start = time.perf_counter()
-    decoded = msq.decode(data)
+    with _stage("decoding"):
+        start = time.perf_counter()
+        decoded = msq.decode(data)
     decode_s = time.perf_counter() - start
     step = msq.inspect(data)["step"]
     T, V, F = seq.n_frames, seq.n_vertices, seq.n_faces
@@ -300,6 +332,7 @@ def _print_table(r: dict) -> None:
 
 def _cmd_encode(args: argparse.Namespace) -> int:
     import meshseq_converters
+    from meshseq_format.metrics import bpvf
 
     options = _options(args)
     _check_output(args.input, args.output)
@@ -332,7 +365,8 @@ def _cmd_decode(args: argparse.Namespace) -> int:
         write_atomically(args.output, pack(document, binary))
         print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
         return 0
-    seq = spec.load(args.input)
+    with _stage("decoding"):
+        seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
         meshseq_converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
@@ -626,7 +660,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
     p.set_defaults(run=_cmd_view)
 
-    from meshseq_conformance.runner import add_arguments
+    from meshseq_conformance.arguments import add_arguments
 
     p = sub.add_parser("conformance", help="run the conformance suite against a decoder",
                        description="Decode every conformance case (conformance/manifest.json) with the built-in "
@@ -644,6 +678,7 @@ def _error(message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``meshseq`` command with ``argv`` (default: ``sys.argv[1:]``); the exit status."""
     parser = build_parser()
+    kernels.on_compile(_say_compiling)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors

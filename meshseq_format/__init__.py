@@ -4,17 +4,23 @@ The public API is small: ``encode``/``decode`` between a ``MeshSequence`` and by
 ``iter_frames`` for streaming (and seeking) decode, ``read``/``write`` for files,
 ``inspect`` for a stream's header and chunk sizes.  Every deliberate failure is a
 ``MeshseqError``.
+
+The errors are imported with the package; everything else on first use (PEP 562), so
+that importing the package, or one light module of it, costs no numpy.
 """
 
-from .codec import StreamDecoder, decode, encode, inspect, iter_frames, read, write
 from .errors import (CorruptStreamError, EncodingError, InputFormatError, InvalidOptionsError, InvalidSequenceError,
                      LimitExceededError, MeshseqError, NotAStreamError, StreamError, UnavailableError,
                      UnsupportedVersionError)
-from .model import MeshSequence, SubMesh
-from .options import EncodeOptions
 
 __version__ = "0.1.0"
 SPEC_VERSION = "1.0"
+
+_LAZY = {
+    "MeshSequence": "model", "SubMesh": "model", "EncodeOptions": "options",
+    "encode": "codec", "decode": "codec", "iter_frames": "codec", "read": "codec", "write": "codec",
+    "inspect": "codec", "StreamDecoder": "codec",
+}
 
 __all__ = [
     "MeshSequence", "SubMesh", "EncodeOptions", "encode", "decode", "iter_frames", "read", "write", "inspect",
@@ -22,3 +28,17 @@ __all__ = [
     "StreamError", "NotAStreamError", "UnsupportedVersionError", "CorruptStreamError", "LimitExceededError",
     "EncodingError", "UnavailableError",
 ]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

@@ -28,12 +28,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from .arrays import isin, unique
 from .errors import CorruptStreamError, InvalidSequenceError, LimitExceededError
+from .kernels import njit
 from .rangecoder import (D_ERROR, BitDecoder, BitEncoder, bit_length, decode_bit, decode_direct,
                          encode_bit, encode_direct, new_probs)
 
@@ -205,8 +203,7 @@ def _extra_fans(canonical: np.ndarray, keep: np.ndarray, n_vertices: int) -> np.
     face_t, j_t = twin // 3, twin % 3
     a = np.concatenate([corner[face_h, j_h], corner[face_h, (j_h + 1) % 3]])
     b = np.concatenate([corner[face_t, (j_t + 1) % 3], corner[face_t, j_t]])
-    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(3 * k, 3 * k))
-    _, label = connected_components(graph, directed=False)
+    label = _component_labels(a, b, 3 * k)
     size = np.bincount(label)
     vertex = f.ravel()
     rank = np.lexsort((label, -size[label], vertex))
@@ -216,6 +213,15 @@ def _extra_fans(canonical: np.ndarray, keep: np.ndarray, n_vertices: int) -> np.
     best[vertex[rank[first]]] = label[rank[first]]
     extra = label != best[vertex]
     return ids[np.unique(np.flatnonzero(extra) // 3)]
+
+
+def _component_labels(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    """The connected component of each of ``n`` nodes joined by the edges ``a[i] - b[i]``."""
+    from scipy.sparse import coo_matrix          # imported here: only the encoder needs scipy
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(a), dtype=np.int8), (a, b)), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
 
 
 def _close_boundaries(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, int]:
@@ -228,8 +234,7 @@ def _close_boundaries(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, i
     bt, bh = tail[boundary], head[boundary]
     if not len(bt):
         return faces, 0
-    graph = coo_matrix((np.ones(len(bt), dtype=np.int8), (bt, bh)), shape=(n_vertices, n_vertices))
-    _, label = connected_components(graph, directed=False)
+    label = _component_labels(bt, bh, n_vertices)
     loops, _, dense, _ = unique(label[bt])
     dummy = n_vertices + dense
     return np.concatenate([faces, np.stack([bh, bt, dummy], axis=1)]), len(loops)
@@ -1114,9 +1119,7 @@ def _traverse(canonical: np.ndarray, n_vertices: int,
     fast = np.flatnonzero(_fast_path(canonical, n_vertices))
     closed, n_dummies = _close_boundaries(canonical[fast], n_vertices)
     n = n_vertices + n_dummies
-    _, label = connected_components(coo_matrix(
-        (np.ones(2 * len(closed), dtype=np.int8),
-         (closed[:, [0, 1]].ravel(), closed[:, [1, 2]].ravel())), shape=(n, n)), directed=False)
+    label = _component_labels(closed[:, [0, 1]].ravel(), closed[:, [1, 2]].ravel(), n)
     face_label = label[closed[:, 0]]
     comp_faces = np.bincount(face_label, minlength=n)
     real_label = face_label[:len(fast)]

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numba import njit
 
 from .arrays import unique
 from .errors import CorruptStreamError
+from .kernels import njit
 from .quantize import COORD_LIMIT
 from .topology import MAX_NEIGHBOURS, Topology
 

@@ -15,9 +15,9 @@ residuals at once; the decoder reconstructs rank by rank.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .errors import CorruptStreamError
+from .kernels import njit
 from .quantize import COORD_LIMIT
 from .topology import Topology
 

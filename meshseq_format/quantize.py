@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .errors import EncodingError
+from .kernels import njit
 
 COORD_LIMIT = 1 << 30
 

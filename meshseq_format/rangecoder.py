@@ -29,9 +29,9 @@ editing it, delete ``meshseq_format/__pycache__``.)
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .errors import CorruptStreamError
+from .kernels import njit
 
 PROB_BITS = 12
 PROB_ONE = 1 << PROB_BITS

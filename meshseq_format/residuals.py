@@ -24,9 +24,9 @@ Each frame is coded by one numba kernel (encode, decode, cost) so no Python runs
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .errors import CorruptStreamError, EncodingError
+from .kernels import njit
 from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, bit_cost, bit_length,
                          decode_bit, decode_direct, encode_bit, encode_direct)
 

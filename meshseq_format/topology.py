@@ -20,9 +20,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from .arrays import unique, unique_rows
+from .kernels import njit
 
 MAX_NEIGHBOURS = 8
 

@@ -1,0 +1,123 @@
+"""Numba kernels: compiled on first use, cached in a per-user directory.
+
+Every kernel of the format is declared with this module's ``njit`` (same arguments as
+``numba.njit``).  Until the first kernel is called, numba is not imported at all, so
+``import meshseq_format`` (and ``meshseq --help`` or ``meshseq info``) does not pay
+for it.  The first call imports numba and turns every kernel declared so far into a
+numba dispatcher, also where modules hold them as globals (kernels call kernels).
+
+The compiled code is cached (``cache=True``) under ``cache_dir()``: ``$NUMBA_CACHE_DIR``
+if set, else ``meshseq/numba`` in the per-user cache directory (``$XDG_CACHE_HOME``,
+``~/.cache``, ``~/Library/Caches`` or ``%LOCALAPPDATA%``), never beside the installed
+sources: a ``__pycache__`` left in ``site-packages/meshseq_format`` by numba is not in
+pip's record of the package, outlives ``pip uninstall`` and turns the folder into a
+namespace package that shadows a later editable install.  numba keeps each source
+folder's entries apart, so installs in several environments do not mix.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+__all__ = ["njit", "cache_dir", "on_compile"]
+
+_KERNELS: list[_Kernel] = []
+_compile_listeners: list[Callable[[], None]] = []
+_numba_njit: Callable | None = None
+
+
+def cache_dir() -> Path:
+    """Where the compiled kernels are cached."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    if os.environ.get("XDG_CACHE_HOME"):
+        base = Path(os.environ["XDG_CACHE_HOME"])
+    elif sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
+        base = Path(os.environ["LOCALAPPDATA"])
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Caches"
+    else:
+        base = Path.home() / ".cache"
+    return base / "meshseq" / "numba"
+
+
+def on_compile(callback: Callable[[], None]) -> None:
+    """Call ``callback()`` when numba starts compiling a kernel (a cache miss: the first
+    run after an install or a change), so that a command can say why it is slow."""
+    if callback not in _compile_listeners:
+        _compile_listeners.append(callback)
+
+
+class _Kernel:
+    """A kernel not compiled yet: forwards calls and attributes to its dispatcher."""
+
+    def __init__(self, func: Callable, options: dict) -> None:
+        self.py_func = func
+        self.options = options
+        self.dispatcher = None
+        self.__name__, self.__qualname__ = func.__name__, func.__qualname__
+        self.__module__, self.__doc__ = func.__module__, func.__doc__
+
+    def __call__(self, *args, **kwargs):
+        return _materialise(self)(*args, **kwargs)
+
+    def __getattr__(self, name: str):
+        return getattr(_materialise(self), name)
+
+
+def njit(*args, **options):
+    """``numba.njit``, deferred until a kernel is first called."""
+    if args and callable(args[0]):
+        return njit(**options)(args[0])
+
+    def decorate(func: Callable):
+        if _numba_njit is not None:
+            return _numba_njit(**options)(func)
+        kernel = _Kernel(func, options)
+        _KERNELS.append(kernel)
+        return kernel
+
+    return decorate
+
+
+def _materialise(kernel: _Kernel):
+    if kernel.dispatcher is None:
+        _import_numba()
+        for pending in _KERNELS:
+            pending.dispatcher = _numba_njit(**pending.options)(pending.py_func)
+        # numba resolves the kernels a kernel calls from its module's globals
+        for module_name, module in list(sys.modules.items()):
+            if module_name.partition(".")[0] != __package__:
+                continue
+            names = vars(module)
+            for name, value in list(names.items()):
+                if isinstance(value, _Kernel) and value.dispatcher is not None:
+                    names[name] = value.dispatcher
+    return kernel.dispatcher
+
+
+def _import_numba() -> None:
+    global _numba_njit
+    if _numba_njit is not None:
+        return
+    already = "numba" in sys.modules
+    os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir()))
+    import numba
+    from numba.core import config, event
+
+    if already:            # numba read its settings when it was imported; read them again
+        config.reload_config()
+
+    class _Listener(event.Listener):
+        def on_start(self, _event) -> None:
+            for callback in _compile_listeners:
+                callback()
+
+        def on_end(self, _event) -> None:
+            pass
+
+    event.register("numba:compile", _Listener())
+    _numba_njit = numba.njit
