@@ -22,7 +22,8 @@ import numpy as np
 import meshseq_converters
 from meshseq_format.connectivity import encode_connectivity
 from meshseq_format.errors import MeshseqError
-from meshseq_format.inter import MotionStatistics, first_stage
+from meshseq_format.inter import first_stage
+from meshseq_format.weight_search import MotionStatistics
 from meshseq_format.model import MeshSequence
 from meshseq_format.quantize import Grid
 from meshseq_format.residuals import INTER, ResidualModel, residuals_cost

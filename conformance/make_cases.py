@@ -28,7 +28,7 @@ from unittest import mock
 import numpy as np
 
 import meshseq_format as ms
-from meshseq_format import codec, container
+from meshseq_format import container, encoder
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
 
@@ -109,7 +109,7 @@ def scripted_modes_stream(seq: ms.MeshSequence, modes: tuple[int, ...]) -> bytes
     """Encode ``seq`` with the encoder's per-frame mode choice replaced by ``modes``
     (the spec leaves the choice to the encoder, section 10)."""
     script = iter(modes)
-    with mock.patch.object(codec, "_choose_mode", lambda *args: next(script)):
+    with mock.patch.object(encoder, "_choose_mode", lambda *args: next(script)):
         return encode(seq)
 
 

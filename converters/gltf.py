@@ -30,7 +30,6 @@ import os
 import struct
 import urllib.parse
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO

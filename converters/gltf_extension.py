@@ -29,7 +29,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from meshseq_format import codec
+from meshseq_format import decoder, encoder
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, StreamError
 from meshseq_format.model import MeshSequence, Progress, SubMesh
@@ -52,8 +52,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
         extension show the same frames (the extension is then used, not required).
     interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``gltf``).
     """
-    stream = codec.encode(seq, options, progress)
-    decoded = codec.decode(stream)
+    stream = encoder.encode(seq, options, progress)
+    decoded = decoder.decode(stream)
     exported = gltf.build(decoded, gltf.ExportOptions(interpolation=interpolation))
     # build() makes a primitive of each sub-mesh that has vertices, in order
     drawn = [k for k, sub in enumerate(decoded.submeshes or (None,)) if sub is None or sub.vertex_count]
@@ -209,7 +209,7 @@ def _the_stream(data: bytes, source: str) -> tuple[dict, bytes, int, str]:
 def _decode_stream(document: dict, binary: bytes, view: int, source: str) -> MeshSequence:
     data = _stream_bytes(document, binary, view, source)
     try:
-        return codec.decode(data)
+        return decoder.decode(data)
     except StreamError as exc:
         raise type(exc)(f"{source}: bufferViews[{view}]: {exc}") from exc
 

@@ -9,7 +9,7 @@ import os
 from collections.abc import Iterator
 from typing import BinaryIO
 
-from meshseq_format import codec, container
+from meshseq_format import container, decoder, encoder
 from meshseq_format.errors import StreamError
 from meshseq_format.model import MeshSequence, Progress
 from meshseq_format.options import EncodeOptions
@@ -32,14 +32,14 @@ def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progres
     """Decode a ``.msq`` file; ``fps``, when given, replaces the stream's frame rate."""
     source = os.fspath(path)
     with errors_named(source):
-        seq = codec.read(source)
+        seq = decoder.read(source)
     return dataclasses.replace(seq, fps=fps) if fps is not None else seq
 
 
 def save(seq: MeshSequence, path: str | os.PathLike, *, options: EncodeOptions | None = None,
          progress: Progress | None = None) -> None:
     """Encode ``seq`` with ``options`` into a ``.msq`` file (written atomically)."""
-    codec.write(path, seq, options, progress)
+    encoder.write(path, seq, options, progress)
 
 
 def _sniff(file: BinaryIO) -> bool:

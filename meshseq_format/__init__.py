@@ -18,8 +18,8 @@ SPEC_VERSION = "1.0"
 
 _LAZY = {
     "MeshSequence": "model", "SubMesh": "model", "EncodeOptions": "options",
-    "encode": "codec", "decode": "codec", "iter_frames": "codec", "read": "codec", "write": "codec",
-    "inspect": "codec", "StreamDecoder": "codec",
+    "encode": "encoder", "write": "encoder",
+    "decode": "decoder", "iter_frames": "decoder", "read": "decoder", "inspect": "decoder", "StreamDecoder": "decoder",
 }
 
 __all__ = [

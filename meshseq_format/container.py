@@ -20,6 +20,7 @@ from __future__ import annotations
 import struct
 import zlib
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from .errors import CorruptStreamError, LimitExceededError, NotAStreamError, UnsupportedVersionError
 
@@ -43,6 +44,20 @@ class Chunk:
         return bool(self.flags & FLAG_REQUIRED)
 
 
+class TableEntry(NamedTuple):
+    """One entry of the chunk table: where a chunk's payload lies and its CRC-32."""
+
+    type: bytes
+    flags: int
+    offset: int
+    length: int
+    crc: int
+
+    @property
+    def required(self) -> bool:
+        return bool(self.flags & FLAG_REQUIRED)
+
+
 def pack(chunks: list[tuple[bytes, int, bytes]], version: tuple[int, int] = VERSION) -> bytes:
     """A stream from (type, flags, payload) triples."""
     table_size = HEADER_SIZE + ENTRY_SIZE * len(chunks) + 4
@@ -57,11 +72,11 @@ def pack(chunks: list[tuple[bytes, int, bytes]], version: tuple[int, int] = VERS
     return bytes(header) + b"".join(payload for _, _, payload in chunks)
 
 
-def read_table(head: bytes, file_size: int) -> tuple[tuple[int, int], list[tuple[bytes, int, int, int, int]]]:
+def read_table(head: bytes, file_size: int) -> tuple[tuple[int, int], list[TableEntry]]:
     """Parse and check magic, version and chunk table from the file's first bytes.
 
     ``head`` must hold at least the whole table (see ``table_size``).  Returns the
-    version and (type, flags, offset, length, crc) entries, checked against ``file_size``.
+    version and the table's entries, checked against ``file_size``.
     """
     if len(head) < HEADER_SIZE:
         if MAGIC.startswith(bytes(head[:8])) and len(head) > 0:
@@ -94,7 +109,7 @@ def read_table(head: bytes, file_size: int) -> tuple[tuple[int, int], list[tuple
         if offset + length > file_size:
             raise CorruptStreamError(
                 f"stream truncated: chunk {i} ({ctype!r}) ends at byte {offset + length} of {file_size}")
-        entries.append((bytes(ctype), flags, offset, length, crc))
+        entries.append(TableEntry(bytes(ctype), flags, offset, length, crc))
         expected = offset + length
     if expected != file_size:
         raise CorruptStreamError(f"{file_size - expected} bytes after the last chunk")
@@ -105,7 +120,7 @@ def table_size(count: int) -> int:
     return HEADER_SIZE + ENTRY_SIZE * count + 4
 
 
-def checked_payload(entry: tuple[bytes, int, int, int, int], data: bytes | memoryview) -> memoryview:
+def checked_payload(entry: TableEntry, data: bytes | memoryview) -> memoryview:
     """The payload bytes of a table entry, whose CRC-32 must match."""
     ctype, _flags, _offset, length, crc = entry
     payload = memoryview(data)

@@ -16,6 +16,8 @@ from .errors import InvalidSequenceError
 MAX_VERTICES = 1 << 26
 MAX_FACES = 1 << 27
 MAX_FRAMES = 1 << 24
+#: Frames per second of a sequence (and a stream, a file) that says nothing about time.
+DEFAULT_FPS = 30.0
 
 Progress = Callable[[int, int], None]
 """The progress protocol: ``progress(done, total)`` after each unit of work (frames)."""
@@ -47,7 +49,7 @@ class MeshSequence:
 
     positions: np.ndarray
     faces: np.ndarray
-    fps: float = 30.0
+    fps: float = DEFAULT_FPS
     times: np.ndarray | None = None
     name: str = ""
     submeshes: tuple[SubMesh, ...] = field(default_factory=tuple)

@@ -12,7 +12,8 @@ import trimesh
 
 import meshseq_format as ms
 from meshseq_format import container
-from meshseq_format.codec import StreamDecoder
+from meshseq_format.bytesio import ByteReader, ByteWriter
+from meshseq_format.decoder import StreamDecoder
 
 from .conftest import PROJECT_ROOT, shared_path
 
@@ -286,19 +287,19 @@ def test_hostile_counts_are_refused_before_allocation():
     plain = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
     head = bytearray(plain[0][2])
     for field, value in ((0, 1 << 31), (2, 1 << 31)):  # vertices, frames
-        r = ms.codec.ByteReader(bytes(head), "test")
+        r = ByteReader(bytes(head), "test")
         counts = [r.varuint(), r.varuint(), r.varuint()]
         counts[field] = value
-        w = ms.codec.ByteWriter()
+        w = ByteWriter()
         for c in counts:
             w.varuint(c)
         patched = w.getvalue() + bytes(r.rest())
         with pytest.raises((ms.CorruptStreamError, ms.LimitExceededError)):
             ms.decode(recrc([(plain[0][0], plain[0][1], patched)] + plain[1:]))
     # a legal-looking vertex count far beyond what the data could hold
-    r = ms.codec.ByteReader(bytes(head), "test")
+    r = ByteReader(bytes(head), "test")
     counts = [r.varuint(), r.varuint(), r.varuint()]
-    w = ms.codec.ByteWriter()
+    w = ByteWriter()
     for c in (1 << 25, counts[1], 1 << 20):
         w.varuint(c)
     with pytest.raises(ms.LimitExceededError):

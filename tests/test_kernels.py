@@ -19,7 +19,7 @@ import json, sys
 import meshseq.cli
 meshseq.cli.build_parser()
 parser = {name: name in sys.modules for name in ("numba", "scipy", "pygltflib", "numpy")}
-import meshseq_format.codec, meshseq_converters
+import meshseq_format.decoder, meshseq_format.encoder, meshseq_converters
 library = {name: name in sys.modules for name in ("numba", "scipy", "pygltflib")}
 print(json.dumps({"parser": parser, "library": library}))
 """

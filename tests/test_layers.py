@@ -85,8 +85,8 @@ def test_no_import_by_folder_name(path):
 
 def test_the_checker_sees_imports_inside_functions(tmp_path):
     source = tmp_path / "m.py"
-    source.write_text("def f():\n    from meshseq_converters import gltf\n    from . import codec\n"
+    source.write_text("def f():\n    from meshseq_converters import gltf\n    from . import decoder\n"
                       "    import meshseq.cli\n")
-    assert imported_modules(source, "meshseq_format") == {"meshseq_converters", "meshseq_format.codec",
+    assert imported_modules(source, "meshseq_format") == {"meshseq_converters", "meshseq_format.decoder",
                                                           "meshseq.cli"}
     assert layer("meshseq_conformance.reference.geometry") == "meshseq_conformance.reference"

@@ -5,10 +5,11 @@ import pytest
 import trimesh
 from scipy.optimize import minimize
 
-from meshseq_format.inter import (MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WEIGHT_ONE, MotionStatistics, first_stage,
-                                  inter_reconstruct, lagrange_weights, mode_residuals)
+from meshseq_format.inter import (MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WEIGHT_ONE, first_stage, inter_reconstruct,
+                                  mode_residuals)
 from meshseq_format.intra import intra_reconstruct, intra_residuals
 from meshseq_format.topology import MAX_NEIGHBOURS, build_topology
+from meshseq_format.weight_search import MotionStatistics, lagrange_weights
 
 
 def square():

@@ -1,0 +1,149 @@
+"""The encoder of whole streams (informative): a ``MeshSequence`` in, a stream out.
+
+Everything here is the encoder's choice within what the spec allows: the grid (from
+frame 0's box), the weight table (``weight_search``), the segment layout (key-frame
+interval) and each inter frame's error-prediction mode (by coded cost, the paper's
+correlation thresholds, or fixed).  The stages it codes with are the ones the decoder
+inverts.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+
+import numpy as np
+
+from . import container, syntax
+from .bytesio import write_atomically
+from .connectivity import canonical_faces, encode_connectivity
+from .inter import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals
+from .intra import intra_residuals
+from .model import MeshSequence, Progress, SubMesh
+from .options import EncodeOptions
+from .quantize import Grid
+from .rangecoder import BitEncoder
+from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
+from .topology import Topology, build_topology
+from .weight_search import choose_weights
+
+FIXED_MODES = {name: number for number, name in enumerate(MODE_NAMES)}
+
+
+def _canonical_face_ranges(seq: MeshSequence) -> tuple[SubMesh, ...] | None:
+    """Sub-meshes re-pointed at the canonical face order, or None if a range would break."""
+    if not seq.submeshes:
+        return ()
+    position = canonical_faces(seq.faces)[1]
+    result = []
+    for sub in seq.submeshes:
+        pos = np.sort(position[sub.face_start:sub.face_start + sub.face_count])
+        if len(pos) and pos[-1] - pos[0] + 1 != len(pos):
+            return None
+        start = int(pos[0]) if len(pos) else 0
+        result.append(SubMesh(sub.name, sub.vertex_start, sub.vertex_count, start, sub.face_count,
+                              sub.mesh_name, sub.primitive))
+    return tuple(result)
+
+
+def _segment_starts(n_frames: int, interval: int) -> list[int]:
+    return list(range(0, n_frames, interval)) if interval > 0 else [0]
+
+
+def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t2: float) -> int:
+    """The paper's rule: correlation of this and last frame's error vectors picks the mode."""
+    a = errors.astype(np.float64).ravel()
+    b = previous_errors.astype(np.float64).ravel()
+    denom = np.sqrt((a * a).sum() * (b * b).sum())
+    corr = float((a * b).sum() / denom) if denom > 0 else 0.0
+    if corr > t2:
+        return MODE_TEMPORAL
+    if corr < t1:
+        return MODE_SPATIAL
+    return MODE_NONE
+
+
+def _choose_mode(options: EncodeOptions, candidates: list[np.ndarray], errors: np.ndarray, previous: np.ndarray,
+                 first_inter: bool, model: ResidualModel, topo: Topology, prev_r: np.ndarray) -> int:
+    if options.error_prediction in FIXED_MODES:
+        return FIXED_MODES[options.error_prediction]
+    if first_inter:
+        return MODE_NONE
+    if options.error_prediction == "thresholds":
+        return threshold_mode(errors, previous, *options.thresholds)
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for r in candidates]
+    return int(np.argmin(costs))
+
+
+def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+                    options: EncodeOptions, tick: Callable[[], None]) -> tuple[bytes, list[int]]:
+    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
+    model = ResidualModel()
+    zeros = np.zeros_like(q_rank[0])
+    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
+                     topo.nbr_indices, zeros)
+    tick()
+    modes = []
+    prev_errors, prev_r = zeros, zeros
+    for t in range(start + 1, stop):
+        motion = q_rank[t] - q_rank[t - 1]
+        errors = motion - first_stage(motion, topo, w_flat)
+        candidates = mode_residuals(errors, prev_errors, topo)
+        mode = _choose_mode(options, candidates, errors, prev_errors, t == start + 1, model, topo, prev_r)
+        residuals = candidates[mode]
+        encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        modes.append(mode)
+        prev_errors, prev_r = errors, residuals
+        tick()
+    return syntax.write_segment(start, stop, modes, enc.finish()), modes
+
+
+def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
+    """Compress a mesh sequence into a meshseq 1.0 stream."""
+    options = options or EncodeOptions()
+    if not isinstance(seq, MeshSequence):
+        raise TypeError("encode() takes a MeshSequence")
+    grid = Grid.for_frame(seq.positions[0], options.bits)
+    conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
+    submeshes = seq.submeshes
+    if not options.keep_face_order and seq.submeshes:
+        remapped = _canonical_face_ranges(seq)
+        if remapped is None:
+            conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
+        else:
+            submeshes = remapped
+    topo = build_topology(connectivity.faces, connectivity.order)
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
+    for t, frame in enumerate(seq.positions):
+        q_rank[t] = grid.quantize(frame[connectivity.order], t)
+    table = choose_weights(q_rank, topo, options.weights)
+    w_flat = table.per_neighbour(topo)
+    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], seq.n_frames)
+
+    chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
+              (b"CONN", container.FLAG_REQUIRED, conn_payload),
+              (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
+              (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
+    if seq.name or submeshes:
+        chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
+    for i, start in enumerate(starts):
+        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+        payload, _modes = _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, payload))
+    return container.pack(chunks)
+
+
+def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
+          progress: Progress | None = None) -> int:
+    """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
+    data = encode(seq, options, progress)
+    write_atomically(path, data)
+    return len(data)

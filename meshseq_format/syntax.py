@@ -1,0 +1,188 @@
+"""The stream's chunk syntax (spec "Container", "HEAD", "PRED", "FIDX", "META", "SEGM"):
+the payload of each chunk, written by the encoder and read (and checked) by the
+decoder.  Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN
+connectivity; PRED first-stage weight table; FIDX first frame of each segment; META
+name and sub-meshes (JSON); SEGM one per segment: a key frame and the inter frames up
+to the next key frame, range coded with models reset at the segment start, so decoding
+can begin at any segment.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+
+from .bytesio import ByteReader, ByteWriter
+from .errors import CorruptStreamError
+from .inter import MASK_BITS, MODE_NAMES, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
+from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
+from .quantize import COORD_LIMIT, Grid
+from .topology import MAX_NEIGHBOURS
+
+#: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
+MAX_EXPANSION = 4096
+#: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
+MAX_INFORMATIVE = (1 << 70) - 1
+TIME_FPS, TIME_EXPLICIT = 0, 1
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"META", b"SEGM"}
+
+
+@dataclass(frozen=True)
+class Header:
+    n_vertices: int
+    n_faces: int
+    n_frames: int
+    grid: Grid
+    fps: float
+    times: np.ndarray | None
+    keyframe_interval: int
+
+
+def write_head(h: Header) -> bytes:
+    w = ByteWriter()
+    w.varuint(h.n_vertices)
+    w.varuint(h.n_faces)
+    w.varuint(h.n_frames)
+    w.u8(h.grid.bits)
+    for value in h.grid.origin:
+        w.f64(value)
+    w.f64(h.grid.step)
+    if h.times is None:
+        w.u8(TIME_FPS)
+        w.f64(h.fps)
+    else:
+        w.u8(TIME_EXPLICIT)
+        for t in h.times:
+            w.f64(float(t))
+    w.varuint(h.keyframe_interval)
+    return w.getvalue()
+
+
+def read_head(payload: memoryview) -> Header:
+    r = ByteReader(payload, "HEAD chunk")
+    n_vertices = r.varuint(MAX_VERTICES, "vertex count")
+    n_faces = r.varuint(MAX_FACES, "face count")
+    n_frames = r.varuint(MAX_FRAMES, "frame count")
+    if n_vertices == 0 or n_frames == 0:
+        raise CorruptStreamError("HEAD chunk: a stream needs at least one vertex and one frame")
+    bits = r.u8()
+    if not 6 <= bits <= 16:
+        raise CorruptStreamError(f"HEAD chunk: quantisation bits {bits} outside 6..16")
+    origin = (r.f64(), r.f64(), r.f64())
+    step = r.f64()
+    if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
+        raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
+    if max(abs(v) for v in origin) + COORD_LIMIT * step > FLOAT32_MAX:
+        raise CorruptStreamError("HEAD chunk: the grid reaches beyond the float32 range")
+    time_mode = r.u8()
+    fps, times = DEFAULT_FPS, None
+    if time_mode == TIME_FPS:
+        fps = r.f64()
+        if not (np.isfinite(fps) and fps > 0):
+            raise CorruptStreamError("HEAD chunk: fps must be positive")
+    elif time_mode == TIME_EXPLICIT:
+        times = np.frombuffer(r.take(8 * n_frames), dtype="<f8").astype(np.float64)
+        if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
+            raise CorruptStreamError("HEAD chunk: frame times must be finite and increasing")
+        fps = float((n_frames - 1) / (times[-1] - times[0])) if n_frames > 1 else DEFAULT_FPS
+    else:
+        raise CorruptStreamError(f"HEAD chunk: unknown time mode {time_mode}")
+    keyframe_interval = r.varuint(MAX_INFORMATIVE, "key-frame interval")  # informative: any varuint
+    r.expect_end()
+    return Header(n_vertices, n_faces, n_frames, Grid(origin, step, bits), fps, times, keyframe_interval)
+
+
+def write_pred(table: WeightTable) -> bytes:
+    w = ByteWriter()
+    w.u8(WEIGHT_BITS)
+    w.varuint(len(table.keys))
+    for key, weights in zip(table.keys, table.weights):
+        w.varuint(int(key >> MASK_BITS))
+        w.varuint(int(key & ((1 << MASK_BITS) - 1)))
+        for value in weights:
+            w.svarint(int(value))
+    return w.getvalue()
+
+
+def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
+    r = ByteReader(payload, "PRED chunk")
+    if r.u8() != WEIGHT_BITS:
+        raise CorruptStreamError(f"PRED chunk: weight precision must be {WEIGHT_BITS} bits")
+    count = r.varuint(min(n_vertices, r.remaining), "pattern count")
+    keys, weights = [], []
+    for _ in range(count):
+        k = r.varuint(MAX_NEIGHBOURS, "neighbour count")
+        if k == 0:
+            raise CorruptStreamError("PRED chunk: pattern with no neighbours")
+        mask = r.varuint((1 << (k * (k - 1) // 2)) - 1, "pattern mask")
+        keys.append((k << MASK_BITS) | mask)
+        weights.append(np.array([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)], dtype=np.int64))
+    r.expect_end()
+    keys_arr = np.array(keys, dtype=np.int64)
+    if np.any(np.diff(keys_arr) <= 0):
+        raise CorruptStreamError("PRED chunk: pattern keys must be strictly increasing")
+    return WeightTable(keys_arr, tuple(weights))
+
+
+def write_fidx(starts: list[int]) -> bytes:
+    w = ByteWriter()
+    w.varuint(len(starts))
+    for s in starts:
+        w.varuint(s)
+    return w.getvalue()
+
+
+def read_fidx(payload: memoryview, n_frames: int) -> list[int]:
+    r = ByteReader(payload, "FIDX chunk")
+    count = r.varuint(n_frames, "segment count")
+    starts = [r.varuint(n_frames - 1, "segment start") for _ in range(count)]
+    r.expect_end()
+    if not starts or starts[0] != 0 or any(b <= a for a, b in zip(starts, starts[1:])):
+        raise CorruptStreamError("FIDX chunk: segment starts must begin at 0 and increase")
+    return starts
+
+
+def write_meta(seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
+    meta = {"name": seq.name, "submeshes": [sub.__dict__ for sub in submeshes]}
+    return json.dumps(meta, separators=(",", ":"), sort_keys=True).encode("utf-8")
+
+
+def read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str, tuple[SubMesh, ...]]:
+    try:
+        meta = json.loads(bytes(payload).decode("utf-8"))
+        subs = tuple(SubMesh(**entry) for entry in meta.get("submeshes", []))
+        name = str(meta.get("name", ""))
+    except (ValueError, TypeError, AttributeError) as exc:
+        raise CorruptStreamError(f"META chunk is not valid: {exc}") from None
+    for sub in subs:
+        if (min(sub.vertex_start, sub.vertex_count, sub.face_start, sub.face_count) < 0
+                or sub.vertex_start + sub.vertex_count > n_vertices or sub.face_start + sub.face_count > n_faces):
+            raise CorruptStreamError(f"META chunk: sub-mesh {sub.name!r} lies outside the sequence")
+    return name, subs
+
+
+def write_segment(start: int, stop: int, modes: list[int], coded: bytes) -> bytes:
+    """A SEGM payload: first frame, frame count, each inter frame's mode, the range-coded data."""
+    w = ByteWriter()
+    w.varuint(start)
+    w.varuint(stop - start)
+    w.raw(bytes(modes))
+    w.raw(coded)
+    return w.getvalue()
+
+
+def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int) -> tuple[ByteReader, list[int]]:
+    """The reader positioned at a SEGM payload's range-coded data, and its frame modes,
+    after checking its frame range against FIDX (``start``..``stop``)."""
+    r = ByteReader(payload, f"SEGM chunk {index}")
+    if r.varuint(n_frames, "segment start") != start:
+        raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
+    if r.varuint(n_frames, "segment length") != stop - start:
+        raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
+    modes = list(bytes(r.take(stop - start - 1)))
+    if any(m >= len(MODE_NAMES) for m in modes):
+        raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")
+    return r, modes
