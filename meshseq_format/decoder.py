@@ -27,6 +27,7 @@ from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals
+from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
 from .topology import Topology, build_topology
 
 
@@ -85,8 +86,9 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        if len(by_type.get(b"META", [])) > 1:
-            raise CorruptStreamError("stream holds more than one META chunk")
+        for ctype in (b"TOOL", b"META"):
+            if len(by_type.get(ctype, [])) > 1:
+                raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
         self.header = syntax.read_head(self._source.payload(by_type[b"HEAD"][0]))
         h = self.header
@@ -100,6 +102,8 @@ class StreamDecoder:
                 f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
         self.weights = syntax.read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
+        #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
+        self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -153,15 +157,15 @@ class StreamDecoder:
         stop = self.segment_starts[index + 1] if index + 1 < len(self.segment_starts) else self.header.n_frames
         return self.segment_starts[index], stop
 
-    def segment_modes(self, index: int) -> list[int]:
-        """Error-prediction mode of each inter frame of segment ``index``."""
+    def segment_modes(self, index: int) -> list[FrameMode]:
+        """How each inter frame of segment ``index`` is predicted."""
         return self._open_segment(index)[1]
 
-    def _open_segment(self, index: int) -> tuple[ByteReader, list[int]]:
+    def _open_segment(self, index: int) -> tuple[ByteReader, list[FrameMode]]:
         """The reader positioned at a segment's range-coded data, and its frame modes."""
         start, stop = self._segment_bounds(index)
         return syntax.read_segment(self._source.payload(self._segments[index]), index, start, stop,
-                                   self.header.n_frames)
+                                   self.header.n_frames, self.references)
 
     def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
@@ -191,11 +195,14 @@ class StreamDecoder:
             residuals = decode_residuals(dec, model, INTRA, topo.nbr_indptr, topo.nbr_indices, zeros)
             q_rank = intra_reconstruct(residuals, topo)
             errors, prev_r = zeros, zeros
+            history = [q_rank]  # the last R decoded frames of the segment, newest first
             for t in range(seg_start, seg_stop):
                 if t > seg_start:
                     mode = modes[t - seg_start - 1]
                     residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
-                    q_rank, errors = inter_reconstruct(residuals, mode, q_rank, errors, topo, self._w_flat)
+                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history),
+                                                       errors, topo, self._w_flat)
+                    history = [q_rank, *history[:(self.references or 1) - 1]]
                     prev_r = residuals
                 if t >= start:
                     if t >= stop:
@@ -245,9 +252,11 @@ def inspect(data: bytes) -> dict:
     decoder.verify_checksums()
     h = decoder.header
     modes = {name: 0 for name in MODE_NAMES}
+    bases = {name: 0 for name in BASE_NAMES}
     for i in range(len(decoder.segment_starts)):
         for mode in decoder.segment_modes(i):
-            modes[MODE_NAMES[mode]] += 1
+            modes[MODE_NAMES[mode.error_mode]] += 1
+            bases[BASE_NAMES[mode.base]] += 1
     return {
         "version": f"{decoder.version[0]}.{decoder.version[1]}",
         "frames": h.n_frames, "vertices": h.n_vertices, "faces": h.n_faces,
@@ -258,7 +267,7 @@ def inspect(data: bytes) -> dict:
         "submeshes": [sub.__dict__ for sub in decoder.submeshes],
         "chunks": [{"type": e.type.decode("ascii", "replace"), "offset": e.offset, "length": e.length,
                     "required": e.required} for e in decoder.chunks],
-        "modes": modes,
+        "modes": modes, "bases": bases, "references": decoder.references,
     }
 
 

@@ -24,6 +24,7 @@ from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
+from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
 from .topology import Topology, build_topology
 from .weight_search import choose_weights
 
@@ -63,20 +64,78 @@ def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t
     return MODE_NONE
 
 
-def _choose_mode(options: EncodeOptions, candidates: list[np.ndarray], errors: np.ndarray, previous: np.ndarray,
-                 first_inter: bool, model: ResidualModel, topo: Topology, prev_r: np.ndarray) -> int:
+def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarray, first_inter: bool) -> list[int]:
+    """The error-prediction modes the encoder may pick for one frame and base."""
     if options.error_prediction in FIXED_MODES:
-        return FIXED_MODES[options.error_prediction]
+        return [FIXED_MODES[options.error_prediction]]
     if first_inter:
-        return MODE_NONE
+        return [MODE_NONE]
     if options.error_prediction == "thresholds":
-        return threshold_mode(errors, previous, *options.thresholds)
-    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for r in candidates]
-    return int(np.argmin(costs))
+        return [threshold_mode(errors, previous, *options.thresholds)]
+    return [MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL]
+
+
+#: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
+REFERENCE_SHORTLIST = 3
+#: (base, mode) candidates of a frame priced exactly, after a cheap first ranking.
+PRICED_CANDIDATES = 3
+
+
+def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions) -> list[FrameMode]:
+    """Bases worth pricing for frame t: the previous frame, the extrapolation and the
+    earlier frames of the segment (up to ``options.references`` back) closest to frame t."""
+    i = t - start
+    bases = [FrameMode(MODE_NONE)]
+    if options.extrapolation and i >= 2:
+        bases.append(FrameMode(MODE_NONE, EXTRAPOLATION, 2))
+    depth = min(options.references, i)
+    if depth >= 2:
+        distances = np.arange(2, depth + 1)
+        l1 = [int(np.abs(q_rank[t] - q_rank[t - d]).sum()) for d in distances]
+        for k in np.argsort(l1, kind="stable")[:REFERENCE_SHORTLIST]:
+            bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
+    return bases
+
+
+def _rough_bits(residuals: np.ndarray) -> int:
+    """A cheap ranking of residual candidates: the coder's decision count (zero flags and
+    twice each magnitude's bit length)."""
+    return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
+
+
+def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
+                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(error vectors, residuals) of a frame coded with ``mode``."""
+    motion = frame - base_frame(mode, history)
+    errors = motion - first_stage(motion, topo, w_flat)
+    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
+
+
+def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
+                       topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
+                       prev_r: np.ndarray) -> FrameMode:
+    """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
+    the few that a cheap first ranking keeps."""
+    candidates = []
+    for base in _candidate_bases(q_rank, start, t, options):
+        motion = q_rank[t] - base_frame(base, history)
+        errors = motion - first_stage(motion, topo, w_flat)
+        by_mode = mode_residuals(errors, prev_errors, topo)
+        for mode in _error_modes(options, errors, prev_errors, t == start + 1):
+            candidates.append((FrameMode(mode, base.base, base.distance), by_mode[mode]))
+    if len(candidates) == 1:
+        return candidates[0][0]
+    if len(candidates) > PRICED_CANDIDATES:
+        candidates.sort(key=lambda c: _rough_bits(c[1]))
+        candidates = candidates[:PRICED_CANDIDATES]
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
+    return candidates[int(np.argmin(costs))][0]
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, tick: Callable[[], None]) -> tuple[bytes, list[int]]:
+                    options: EncodeOptions, tick: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+    """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
+    picks.  Returns the range-coded bytes and the modes."""
     enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
     model = ResidualModel()
     zeros = np.zeros_like(q_rank[0])
@@ -86,16 +145,14 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
     modes = []
     prev_errors, prev_r = zeros, zeros
     for t in range(start + 1, stop):
-        motion = q_rank[t] - q_rank[t - 1]
-        errors = motion - first_stage(motion, topo, w_flat)
-        candidates = mode_residuals(errors, prev_errors, topo)
-        mode = _choose_mode(options, candidates, errors, prev_errors, t == start + 1, model, topo, prev_r)
-        residuals = candidates[mode]
+        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
+        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         prev_errors, prev_r = errors, residuals
         tick()
-    return syntax.write_segment(start, stop, modes, enc.finish()), modes
+    return enc.finish(), modes
 
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
@@ -128,17 +185,23 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         if progress is not None:
             progress(done[0], seq.n_frames)
 
+    segments = []
+    for i, start in enumerate(starts):
+        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+    # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
+    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
               (b"CONN", container.FLAG_REQUIRED, conn_payload),
               (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
               (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
+    if depth:
+        chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
-    for i, start in enumerate(starts):
-        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        payload, _modes = _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)
-        chunks.append((b"SEGM", container.FLAG_REQUIRED, payload))
-    return container.pack(chunks)
+    for start, stop, coded, modes in segments:
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
+    return container.pack(chunks, (1, 1) if depth else (1, 0))
 
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,

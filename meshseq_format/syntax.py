@@ -1,10 +1,12 @@
-"""The stream's chunk syntax (spec "Container", "HEAD", "PRED", "FIDX", "META", "SEGM"):
-the payload of each chunk, written by the encoder and read (and checked) by the
-decoder.  Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN
-connectivity; PRED first-stage weight table; FIDX first frame of each segment; META
-name and sub-meshes (JSON); SEGM one per segment: a key frame and the inter frames up
-to the next key frame, range coded with models reset at the segment start, so decoding
-can begin at any segment.
+"""The stream's chunk syntax: the payload of each chunk, written by the encoder and
+read (and checked) by the decoder.
+
+Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
+first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
+frame uses a temporal prediction tool) how far back a frame's base may lie
+(``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
+the inter frames up to the next key frame, range coded with models reset at the
+segment start, so decoding can begin at any segment.
 """
 
 from __future__ import annotations
@@ -16,9 +18,10 @@ import numpy as np
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError
-from .inter import MASK_BITS, MODE_NAMES, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
+from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
 from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
 from .quantize import COORD_LIMIT, Grid
+from .temporal import FrameMode, read_frame_modes, write_frame_modes
 from .topology import MAX_NEIGHBOURS
 
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
@@ -27,7 +30,7 @@ MAX_EXPANSION = 4096
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
 FLOAT32_MAX = float(np.finfo(np.float32).max)
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
 
 
 @dataclass(frozen=True)
@@ -164,25 +167,25 @@ def read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str, 
     return name, subs
 
 
-def write_segment(start: int, stop: int, modes: list[int], coded: bytes) -> bytes:
-    """A SEGM payload: first frame, frame count, each inter frame's mode, the range-coded data."""
+def write_segment(start: int, stop: int, modes: list[FrameMode], coded: bytes, with_tools: bool) -> bytes:
+    """A SEGM payload: first frame, frame count, each inter frame's mode (the 1.1 syntax
+    when the stream has a TOOL chunk), the range-coded data."""
     w = ByteWriter()
     w.varuint(start)
     w.varuint(stop - start)
-    w.raw(bytes(modes))
+    write_frame_modes(w, modes, with_tools)
     w.raw(coded)
     return w.getvalue()
 
 
-def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int) -> tuple[ByteReader, list[int]]:
+def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int,
+                 references: int | None) -> tuple[ByteReader, list[FrameMode]]:
     """The reader positioned at a SEGM payload's range-coded data, and its frame modes,
-    after checking its frame range against FIDX (``start``..``stop``)."""
+    after checking its frame range against FIDX (``start``..``stop``); ``references`` is
+    the TOOL chunk's R, or None without one."""
     r = ByteReader(payload, f"SEGM chunk {index}")
     if r.varuint(n_frames, "segment start") != start:
         raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
     if r.varuint(n_frames, "segment length") != stop - start:
         raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-    modes = list(bytes(r.take(stop - start - 1)))
-    if any(m >= len(MODE_NAMES) for m in modes):
-        raise CorruptStreamError(f"SEGM chunk {index}: unknown error-prediction mode")
-    return r, modes
+    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}")
