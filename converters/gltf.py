@@ -30,13 +30,11 @@ import os
 import struct
 import urllib.parse
 import warnings
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
-import pygltflib
 
 from meshseq_format.bytesio import read_file, write_atomically
 from meshseq_format.errors import (InputFormatError, InvalidOptionsError, InvalidSequenceError, LimitExceededError,
@@ -276,6 +274,8 @@ class _Document:
         self.resource_root = os.path.realpath(resource_root) if resource_root is not None else self.folder
         self._input_bytes = 0      # of external buffers and data URIs, read so far
         self._reserved = 0         # bytes of per-frame arrays evaluation has built so far
+        import pygltflib   # here, not at the top: it costs 0.1-0.3 s, which commands that read no glTF skip
+
         parsed, self.binary = _read_container(source, limits)
         self.raw = parsed  # pygltflib's Node has no ``weights``; read those from the JSON
         try:

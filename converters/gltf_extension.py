@@ -29,7 +29,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from meshseq_format import codec
+from meshseq_format import decoder, encoder
 from meshseq_format.bytesio import read_file, write_atomically
 from meshseq_format.errors import InputFormatError, LimitExceededError, StreamError
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
@@ -53,8 +53,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback:
         extension show the same frames (the extension is then used, not required).
     interpolation: of the ``weights`` animation, "STEP" or "LINEAR" (``gltf``).
     """
-    stream = codec.encode(seq, options, progress)
-    decoded = codec.decode(stream)
+    stream = encoder.encode(seq, options, progress)
+    decoded = decoder.decode(stream)
     exported = gltf.build(decoded, gltf.ExportOptions(interpolation=interpolation))
     # build() makes a primitive of each sub-mesh that has vertices, in order
     drawn = [k for k, sub in enumerate(decoded.submeshes or (None,)) if sub is None or sub.vertex_count]
@@ -211,7 +211,7 @@ def _decode_stream(document: dict, binary: bytes, view: int, source: str,
                    limits: Limits | None = None) -> MeshSequence:
     data = _stream_bytes(document, binary, view, source)
     try:
-        return codec.decode(data, limits)
+        return decoder.decode(data, limits)
     except StreamError as exc:
         raise type(exc)(f"{source}: bufferViews[{view}]: {exc}") from exc
 

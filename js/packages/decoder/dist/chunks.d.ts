@@ -52,6 +52,8 @@ export interface Meta {
     name: string;
     submeshes: Submesh[];
 }
+/** Arrays and objects may nest at most this deep in META (the top-level object is depth 1). */
+export declare const MAX_META_DEPTH = 64;
 export declare function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta;
 /** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
 export declare function parseTool(bytes: Uint8Array, chunk: Chunk): number;

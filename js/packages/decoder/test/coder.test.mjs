@@ -6,6 +6,7 @@ import {
   ByteReader, CorruptStreamError, crc32, LimitExceededError, MeshseqError, NotAStreamError,
   parseContainer, probabilities, RangeDecoder, UnsupportedError,
 } from "../dist/index.mjs";
+import { container } from "./streams.mjs";
 
 const bytes = (...xs) => Uint8Array.from(xs);
 const ascii = (s) => Uint8Array.from(s, (c) => c.charCodeAt(0));
@@ -147,31 +148,6 @@ test("range decoder: direct(45) round-trips values past 2^32 exactly", () => {
 });
 
 // ------------------------------------------------------------------ container
-
-// Independent bit-at-a-time CRC-32 (no table), for building test streams.
-function crcBitwise(data) {
-  let c = 0xffffffff;
-  for (const b of data) {
-    c ^= b;
-    for (let k = 0; k < 8; k++) c = c & 1 ? (c >>> 1) ^ 0xedb88320 : c >>> 1;
-  }
-  return (c ^ 0xffffffff) >>> 0;
-}
-
-const MAGIC = [0x89, 0x4d, 0x53, 0x51, 0x0d, 0x0a, 0x1a, 0x0a];
-const le = (n, width) => Array.from({ length: width }, (_, i) => Math.floor(n / 256 ** i) % 256);
-
-/** A container with the given chunks [{type, flags, payload}] laid out as section 2 says. */
-function container(chunks, { major = 1, minor = 0, count = chunks.length, tweak = (t) => t } = {}) {
-  let offset = 8 + 8 + 28 * chunks.length + 4;
-  const table = [...MAGIC, major, minor, 0, 0, ...le(count, 4)];
-  for (const { type, flags = 1, payload } of chunks) {
-    table.push(...ascii(type), ...le(flags, 4), ...le(offset, 8), ...le(payload.length, 8), ...le(crcBitwise(payload), 4));
-    offset += payload.length;
-  }
-  const head = tweak(table);
-  return Uint8Array.from([...head, ...le(crcBitwise(head), 4), ...chunks.flatMap((c) => [...c.payload])]);
-}
 
 const REQUIRED_SET = ["HEAD", "CONN", "PRED", "FIDX"].map((type, i) => ({ type, payload: bytes(i + 1, i + 2) }));
 

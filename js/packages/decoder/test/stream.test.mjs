@@ -5,7 +5,8 @@ import fs from "node:fs";
 import path from "node:path";
 import { test } from "node:test";
 import { fileURLToPath } from "node:url";
-import { decode, MeshseqError, openStream } from "../dist/index.mjs";
+import { CorruptStreamError, decode, LimitExceededError, MeshseqError, openStream } from "../dist/index.mjs";
+import { chunksOf, container } from "./streams.mjs";
 
 const cases = path.resolve(path.dirname(fileURLToPath(import.meta.url)), "../../../../conformance/cases");
 const positive = fs.readdirSync(cases).sort().filter((name) => {
@@ -53,4 +54,14 @@ test("errors carry their kind and are MeshseqErrors; frame numbers are checked",
   assert.throws(() => stream.frame(stream.frameCount), RangeError);
   assert.throws(() => stream.frame(-1), RangeError);
   assert.throws(() => stream.frame(0.5), RangeError);
+});
+
+test("META nesting: 64 levels decode, 65 are a limit; brackets inside strings do not count", () => {
+  const golden = positive.find((c) => c.name.startsWith("golden-grid6x6")).bytes;
+  const withMeta = (text) => container(chunksOf(golden).map((c) => (c.type === "META" ? { ...c, payload: new TextEncoder().encode(text) } : c)));
+  const nested = (depth) => `{"name": "deep", "x": ${"[".repeat(depth - 1)}${"]".repeat(depth - 1)}}`;
+  assert.equal(decode(withMeta(nested(64))).meta.name, "deep");
+  assert.throws(() => decode(withMeta(nested(65))), LimitExceededError);
+  assert.equal(decode(withMeta(`{"name": "${"[{".repeat(40)}\\"${"[".repeat(40)}"}`)).meta.name.length, 121);
+  assert.throws(() => decode(withMeta(`{"name": NaN}`)), CorruptStreamError);
 });
