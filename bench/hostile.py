@@ -310,6 +310,26 @@ def _msq_vertices(asset: Path, out: Path) -> list[str]:
     return ["decode", str(asset / "a.msq"), "-o", str(out / "a.npz")]
 
 
+def _out_symlink(target: str) -> Callable[[Path, Path], list[str]]:
+    def build(asset: Path, out: Path) -> list[str]:
+        (asset / "a.obj").write_bytes(OBJ_FRAME)
+        os.symlink(target, out / "a.npz")
+        return ["convert", str(asset / "a.obj"), str(out / "a.npz")]
+    return build
+
+
+def _out_fifo(asset: Path, out: Path) -> list[str]:
+    (asset / "a.obj").write_bytes(OBJ_FRAME)
+    os.mkfifo(out / "a.npz")
+    return ["convert", str(asset / "a.obj"), str(out / "a.npz")]
+
+
+def _out_unwritable(asset: Path, out: Path) -> list[str]:
+    """An output folder that takes no new file (/proc), for an input that takes a while."""
+    _gltf_chain(1000)(asset, out)
+    return ["convert", str(asset / "a.gltf"), "/proc/meshseq-out.npz"]
+
+
 CASES = [
     Case("gltf-parent", "glTF", "buffer uri ../secret.bin", _gltf_uri("../secret.bin"), r"resolves outside"),
     Case("gltf-absolute", "glTF", "buffer uri /etc/passwd", _gltf_uri("/etc/passwd"), r"not a relative reference"),
@@ -341,6 +361,13 @@ CASES = [
     Case("obj-control", "OBJ", "terminal escapes in a bad line", _obj_control_bytes,
          r"cannot read three coordinates"),
     Case("pc2-device", "point cache", "a.pc2 -> /dev/zero", _pc2_device, r"not a regular file"),
+    Case("out-tty", "output", "-o a symlink to /proc/self/fd/1", _out_symlink("/proc/self/fd/1"),
+         r"is a symbolic link, not a regular file; refusing to replace it"),
+    Case("out-device", "output", "-o a symlink to /dev/null", _out_symlink("/dev/null"),
+         r"is a symbolic link, not a regular file"),
+    Case("out-fifo", "output", "-o a FIFO", _out_fifo, r"is a device, FIFO or socket, not a regular file"),
+    Case("out-unwritable", "output", "-o into a folder that takes no file", _out_unwritable,
+         r"^meshseq: error: /proc/meshseq-out.npz: cannot write here"),
     Case("msq-vertices", ".msq", "HEAD vertex count patched to 7 million", _msq_vertices,
          r"more than this .*-byte stream may ask .*iter_frames"),
 ]
@@ -361,7 +388,8 @@ class Result:
     def problems(self) -> list[str]:
         """What is wrong with the outcome (empty: the case passed)."""
         found = []
-        lines = self.stderr.splitlines()
+        # besides the error, only the command's stage notices ("meshseq: reading ...")
+        lines = [line for line in self.stderr.splitlines() if not re.fullmatch(r"meshseq: [\w ]+ \.\.\.", line)]
         if self.case.expect is None:
             if self.status != 0:
                 found.append(f"exit status {self.status}: {self.stderr.strip()[-300:]}")
@@ -436,16 +464,87 @@ def _child(argv: list[str]) -> int:
             log.write("\n".join(p for p in opened if p != log_path))
 
 
+def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
+    """Decode a stream to an OBJ directory and ``kill -9`` the command at a random moment,
+    ``runs`` times; after each, the directory must be absent or complete (every frame,
+    reading back to the stream's decoded sequence).  Then one uninterrupted run must
+    clean the stale staging the kills left and write the directory.  The outcome of each
+    run, as text lines."""
+    import random
+
+    import meshseq_format as ms
+    from meshseq.demo import demo_sequence
+
+    rng = random.Random(seed)
+    stream = workdir / "a.msq"
+    stream.write_bytes(ms.encode(demo_sequence(frames=60, resolution=48)))
+    expected = ms.decode(stream.read_bytes())
+    command = [sys.executable, "-m", "meshseq", "decode", str(stream), "-o"]
+    writing = _staged_run(command + [str(workdir / "timing")], workdir, None)
+    lines = [f"an uninterrupted decode writes its frames for {writing:.2f} s after its staging appears"]
+    for run in range(runs):
+        target = workdir / f"frames-{run}"
+        delay = rng.uniform(-0.1, 1.1) * writing        # from before the staging appears to after the rename
+        _staged_run(command + [str(target)], workdir, delay)
+        lines.append(f"kill -9 {delay:+.2f} s after the staging appeared: {_directory_state(target, expected)}")
+    target = workdir / "frames-0"
+    staging_before = [p.name for p in workdir.iterdir() if ".meshseq-staging-" in p.name]
+    if target.exists():
+        import shutil
+        shutil.rmtree(target)
+    subprocess.run(command + [str(target)], check=True, capture_output=True)
+    staging_after = [p.name for p in workdir.iterdir() if ".meshseq-staging-" in p.name]
+    lines.append(f"rerun: {_directory_state(target, expected)}; stale staging {len(staging_before)} before, "
+                 f"{len(staging_after)} after")
+    return lines
+
+
+def _staged_run(command: list[str], workdir: Path, kill_after: float | None) -> float:
+    """Run ``command``; once a staging directory appears in ``workdir``, wait
+    ``kill_after`` seconds and ``kill -9`` it (None: let it finish).  The seconds from
+    the staging's appearance to the end."""
+    before = {p.name for p in workdir.iterdir()}
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while proc.poll() is None and not any(".meshseq-staging-" in p.name and p.name not in before
+                                          for p in workdir.iterdir()):
+        time.sleep(0.005)
+    appeared = time.perf_counter()
+    if kill_after is not None:
+        time.sleep(max(kill_after, 0.0))
+        proc.kill()
+    proc.wait()
+    return time.perf_counter() - appeared
+
+
+def _directory_state(target: Path, expected) -> str:
+    if not target.exists():
+        return "absent"
+    import meshseq_converters
+
+    seq = meshseq_converters.load(target)
+    same = seq.n_frames == expected.n_frames and np.array_equal(seq.positions, expected.positions)
+    return "complete" if same else f"PARTIAL ({seq.n_frames} of {expected.n_frames} frames)"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.hostile", description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", action="append", help="run only this case (repeatable)")
     parser.add_argument("--workdir", default=None, help="where to build the cases (default: a temporary folder)")
+    parser.add_argument("--kill", type=int, default=0, metavar="N",
+                        help="instead: kill -9 an OBJ directory decode at N random moments (see kill_experiment)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args, rest = parser.parse_known_args(argv)
     if args.child:
         return _child(rest)
     import tempfile
 
+    if args.kill:
+        with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
+            lines = kill_experiment(Path(tmp), args.kill)
+        print("\n".join(lines))
+        bad = [line for line in lines[1:] if "PARTIAL" in line]
+        print(f"{args.kill - len(bad)} of {args.kill} kills left the directory absent or complete")
+        return 1 if bad else 0
     chosen = [c for c in CASES if not args.case or c.name in args.case]
     failed = 0
     with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
@@ -454,7 +553,8 @@ def main(argv: list[str] | None = None) -> int:
             result = run_case(case, Path(tmp) / case.name)
             problems = result.problems()
             failed += bool(problems)
-            line = result.stderr.strip().splitlines()[-1] if result.stderr.strip() else result.stdout.strip()
+            shown = result.stdout if result.status == 0 else result.stderr
+            line = shown.strip().splitlines()[-1] if shown.strip() else ""
             print(f"{case.name:<20} {case.reader:<12} {result.status:>4} {result.peak_rss_mb:>9.0f} "
                   f"{result.seconds:>8.2f}  {'FAIL ' + '; '.join(problems) if problems else line[:110]}")
     print(f"{len(chosen) - failed} of {len(chosen)} cases as expected (address space {ADDRESS_SPACE >> 20} MiB, "

@@ -14,6 +14,14 @@ child's peak RSS.  Exit status 1 on any exception not derived from ``MeshseqErro
 hang, a crash, an input over ``--time-limit`` seconds or over ``--alloc-mb``.  With
 ``--differential`` each input also goes through the reference decoder, and a stream that
 one of them accepts and the other refuses (or decodes differently) is a finding too.
+The library runs under ``Limits`` whose budget is half of ``--alloc-mb``, so an
+allocation over the bound is a finding against its own memory accounting.
+
+``--seed-file F`` (repeatable) adds seeds: ``.msq`` streams, and ``.msq.glb`` files whose
+stream is mutated (or, for some inputs, their JSON and bytes as glTF).  ``--target
+readers`` fuzzes the converters' readers instead (``conformance.fuzz_readers``: glTF
+JSON and binary chunks, OBJ text, ``.npz`` headers, tar headers, PC2), seeded with
+files made by code plus any ``--seed-file`` of those kinds.
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
 import queue
 import random
 import subprocess
@@ -32,43 +41,81 @@ import tracemalloc
 from collections import Counter
 from pathlib import Path
 
+import meshseq_converters
 import meshseq_format as ms
+from meshseq_converters import gltf_extension
+from meshseq_converters.gltf import glb_bytes, parse_container
+from meshseq_format.limits import Limits
 
-from . import decoders
+from . import decoders, fuzz_readers
 from .mutate import mutate
 
 CASES = Path(__file__).resolve().parent / "cases"
 
 
-def seed_streams() -> list[bytes]:
-    """The positive conformance streams, in name order."""
+def seed_streams(files: list[str] = ()) -> list[bytes]:
+    """The positive conformance streams, in name order, then ``files`` (``.msq`` streams
+    or ``.msq.glb`` files carrying one)."""
     streams = []
     for case_file in sorted(CASES.glob("*/case.json")):
         case = json.loads(case_file.read_text(encoding="utf-8"))
         if case["expect"] == "decode":
             streams.append((case_file.parent / case["stream"]).read_bytes())
-    return streams
+    return streams + [Path(f).read_bytes() for f in files]
 
 
 def mutated(seeds: list[bytes], seed: int, index: int) -> bytes:
-    """Input ``index`` of the run with ``seed``."""
+    """Input ``index`` of the run with ``seed``: a mutated stream, or for a ``.msq.glb``
+    seed that file with its stream mutated (or its JSON and bytes, as glTF)."""
     rng = random.Random(f"{seed}:{index}")
-    return mutate(rng.choice(seeds), rng, seeds)
+    data = rng.choice(seeds)
+    streams = [s for s in seeds if s[:4] != _GLB_MAGIC]
+    if data[:4] != _GLB_MAGIC:
+        return mutate(data, rng, streams)
+    if rng.random() < 0.3:
+        return fuzz_readers.mutated_file([(".glb", data)], rng)[1]
+    return _with_stream(data, mutate(gltf_extension.stream(data), rng, streams))
 
 
-def decode_everything(data: bytes) -> None:
-    """What the fuzz target exercises: whole decode, inspect, and a streaming seek."""
-    ms.decode(data)
+_GLB_MAGIC = b"glTF"
+
+
+def _with_stream(glb: bytes, stream: bytes) -> bytes:
+    """``glb`` with its extension's stream replaced by ``stream`` (appended to the binary
+    chunk as a new bufferView)."""
+    document, binary = parse_container(glb, "seed")
+    offset = len(binary) + (-len(binary) % 4)
+    binary = binary + bytes(offset - len(binary)) + stream
+    document["bufferViews"].append({"buffer": 0, "byteOffset": offset, "byteLength": len(stream)})
+    document["buffers"][0]["byteLength"] = len(binary)
+    for mesh in document["meshes"]:
+        for primitive in mesh["primitives"]:
+            primitive["extensions"][gltf_extension.EXTENSION]["bufferView"] = len(document["bufferViews"]) - 1
+    return glb_bytes(document, binary)
+
+
+def decode_everything(data: bytes, limits: Limits | None = None) -> None:
+    """What the fuzz target exercises: whole decode, inspect, and a streaming seek; for a
+    ``.msq.glb``, its sequence and the plain glTF it restores."""
+    if data[:4] == _GLB_MAGIC:
+        gltf_extension.sequence(data, "input.msq.glb", limits)
+        gltf_extension.decode(data, "input.msq.glb", limits)
+        return
+    ms.decode(data, limits)
     ms.inspect(data)
-    decoder = ms.StreamDecoder(io.BytesIO(data))
+    decoder = ms.StreamDecoder(io.BytesIO(data), limits)
     for _ in decoder.iter_grid_frames(decoder.header.n_frames - 1):
         pass
 
 
-def classify(data: bytes) -> tuple[str, str]:
-    """``(outcome, detail)``: "decoded", an error kind, or "foreign" with the traceback's end."""
+def classify(data: bytes, limits: Limits | None = None, run=None) -> tuple[str, str]:
+    """``(outcome, detail)``: "decoded", an error kind, or "foreign" with the traceback's
+    end; ``run(data)`` (default ``decode_everything`` under ``limits``) is what runs."""
     try:
-        decode_everything(data)
+        if run is None:
+            decode_everything(data, limits)
+        else:
+            run(data)
     except ms.MeshseqError as exc:
         return decoders.KINDS.get(type(exc), type(exc).__name__), ""
     except Exception as exc:  # noqa: BLE001 - a foreign exception is what the fuzzer looks for
@@ -99,29 +146,55 @@ def _address_space() -> int:
         return int(f.read().split()[0]) * 4096
 
 
-def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool) -> None:
-    """Decode inputs start..start+count-1, one JSON line each on stdout."""
+def worker(args: argparse.Namespace) -> None:
+    """Decode inputs start..start+count-1, one JSON line each on stdout.  The library runs
+    under ``Limits`` whose budget is half of ``--alloc-mb``, so an allocation past the
+    bound is a finding against the library's own accounting."""
     import resource
+    import tempfile
 
-    seeds = seed_streams()
-    for data in seeds:          # compile / load the numba kernels before the limits apply
-        classify(data)
-    limit = _address_space() + memory_mb * (1 << 20)
+    limits = Limits(max_sequence_bytes=int(args.alloc_mb * (1 << 19)), decode_expansion=16,
+                    max_input_bytes=int(args.alloc_mb * (1 << 19)))
+    folder = tempfile.mkdtemp(prefix="meshseq-fuzz-")
+    if args.target == "readers":
+        seeds = fuzz_readers.seed_files(args.seeds)
+        meshseq_converters.save(fuzz_readers.seed_sequence(), os.path.join(folder, "base") + os.sep)
+        base = os.path.join(folder, "base", sorted(os.listdir(os.path.join(folder, "base")))[0])
+
+        def make(index: int):
+            return fuzz_readers.mutated_file(seeds, random.Random(f"{args.seed}:{index}"))
+
+        def run(item) -> None:
+            fuzz_readers.load_file(*item, folder, base, limits)
+        warm = [make(i) for i in range(20)]
+    else:
+        seeds = seed_streams(args.seeds)
+
+        def make(index: int):
+            return mutated(seeds, args.seed, index)
+
+        def run(item) -> None:
+            decode_everything(item, limits)
+        warm = seeds
+    for item in warm:          # compile / load the numba kernels before the limits apply
+        classify(item, run=run)
+    limit = _address_space() + args.memory_mb * (1 << 20)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
     tracemalloc.start()
-    for index in range(start, start + count):
+    for index in range(args.start, args.start + args.count):
         try:
-            data = mutated(seeds, seed, index)
+            item = make(index)
         except Exception as exc:  # noqa: BLE001 - a bug of the harness, reported as such
             print(json.dumps([index, "harness-error", repr(exc), 0.0, 0, 0]), flush=True)
             continue
+        data = item if isinstance(item, bytes) else item[1]
         tracemalloc.reset_peak()
-        base = tracemalloc.get_traced_memory()[0]
+        base_bytes = tracemalloc.get_traced_memory()[0]
         t0 = time.perf_counter()
-        outcome, detail = classify(data)
+        outcome, detail = classify(item, run=run)
         seconds = time.perf_counter() - t0
-        alloc = tracemalloc.get_traced_memory()[1] - base
-        if differential and outcome != "foreign":
+        alloc = tracemalloc.get_traced_memory()[1] - base_bytes
+        if args.differential and outcome != "foreign":
             disagreement, both = differ(data)
             if disagreement:
                 outcome, detail = f"differ-{disagreement}", both
@@ -133,7 +206,8 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
 # ---------------------------------------------------------------- the parent
 
 def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
-    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
+    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--target", args.target, "--seed", str(args.seed),
+           "--alloc-mb", str(args.alloc_mb), *(arg for f in args.seeds for arg in ("--seed-file", f)), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
@@ -207,10 +281,18 @@ def fuzz(args: argparse.Namespace) -> dict:
     if args.save and findings:
         save = Path(args.save)
         save.mkdir(parents=True, exist_ok=True)
-        seeds = seed_streams()
-        for f in findings:
-            (save / f"input-{args.seed}-{f['index']}.msq").write_bytes(mutated(seeds, args.seed, f["index"]))
-    return {"seed": args.seed, "start": args.start, "inputs": args.count, "seconds": round(elapsed, 1),
+        if args.target == "readers":
+            seeds = fuzz_readers.seed_files(args.seeds)
+            for f in findings:
+                suffix, data = fuzz_readers.mutated_file(seeds, random.Random(f"{args.seed}:{f['index']}"))
+                (save / f"input-{args.seed}-{f['index']}{suffix}").write_bytes(data)
+        else:
+            seeds = seed_streams(args.seeds)
+            for f in findings:
+                data = mutated(seeds, args.seed, f["index"])
+                suffix = ".msq.glb" if data[:4] == _GLB_MAGIC else ".msq"
+                (save / f"input-{args.seed}-{f['index']}{suffix}").write_bytes(data)
+    return {"target": args.target, "seed": args.seed, "start": args.start, "inputs": args.count, "seconds": round(elapsed, 1),
             "outcomes": dict(sorted(counts.items())),
             "slowest": {"seconds": slowest[0], "index": slowest[1], "bytes": slowest[2]},
             "largest_allocation": {"bytes": largest[0], "index": largest[1], "input_bytes": largest[2]},
@@ -236,19 +318,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--differential", action="store_true",
                         help="also decode each input with the reference decoder; a stream one accepts and the other "
                              "refuses, or different hashes, is a finding (different error kinds are counted only)")
+    parser.add_argument("--target", choices=("streams", "readers"), default="streams",
+                        help="streams: the .msq decoder (and .msq.glb seeds' extension); readers: the converters' "
+                             "readers (default: %(default)s)")
+    parser.add_argument("--seed-file", dest="seeds", action="append", default=[], metavar="F",
+                        help="a further seed file (repeatable): .msq/.msq.glb for streams; .gltf/.glb/.obj/.npz/"
+                             ".tar/.pc2 for readers")
     parser.add_argument("--save", metavar="DIR", help="write each finding's input to DIR")
     parser.add_argument("--progress", type=int, default=0, metavar="N", help="report on stderr every N inputs")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.seed, args.start, args.count, args.memory_mb, args.differential)
+        worker(args)
         return 0
     summary = fuzz(args)
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(f"{summary['inputs']} inputs (seed {args.seed}) in {summary['seconds']} s")
+        print(f"{summary['inputs']} inputs ({args.target}, seed {args.seed}) in {summary['seconds']} s")
         for outcome, n in summary["outcomes"].items():
             print(f"  {outcome:<13} {n}")
         s, a = summary["slowest"], summary["largest_allocation"]

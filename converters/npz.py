@@ -8,10 +8,9 @@ file that replaces the target only when complete.
 
 from __future__ import annotations
 
-import contextlib
+import io
 import math
 import os
-import uuid
 import zipfile
 import zlib
 from pathlib import Path
@@ -19,7 +18,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from meshseq_format.bytesio import open_regular_file
+from meshseq_format.bytesio import open_regular_file, write_atomically
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import MeshSequence, Progress
@@ -84,7 +83,10 @@ class _MemberReader:
                 raise InputFormatError(f"{what}: .npy format version {version} is not known")
             read_header = np.lib.format.read_array_header_1_0 if version == (1, 0) \
                 else np.lib.format.read_array_header_2_0
-            shape, fortran, dtype = read_header(member)
+            try:
+                shape, fortran, dtype = read_header(member)
+            except Exception as err:  # noqa: BLE001 - numpy parses the header as Python source (SyntaxError, TokenError ...)
+                raise InputFormatError(f"{what}: cannot read the .npy header ({type(err).__name__})") from None
             if dtype.hasobject:
                 raise InputFormatError(f"{what}: an array of Python objects (pickled) is not read")
             self._check_shape(key, shape, what)
@@ -118,16 +120,9 @@ def save(seq: MeshSequence, path: str | os.PathLike, *,
               "name": np.str_(seq.name)}
     if seq.times is not None:
         arrays["times"] = seq.times
-    directory, base = os.path.split(target)
-    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        with open(staging, "xb") as f:
-            np.savez(f, **arrays)
-        os.replace(staging, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(staging)
-        raise
+    buffer = io.BytesIO()
+    np.savez(buffer, **arrays)
+    write_atomically(target, buffer.getbuffer())
     if progress is not None:
         progress(seq.n_frames, seq.n_frames)
 

@@ -24,9 +24,9 @@ The target is a directory (``out/``: files ``frame_0000.obj`` ...), a pattern wh
 run of ``#`` is the zero-padded frame number (``out/name_####.obj``), or, for a
 one-frame sequence, a plain ``.obj`` file.  A path without a suffix counts as a
 directory.  Output never overwrites: nothing is written if a file of the pattern
-already exists (for a directory target: any ``.obj`` file in it, since the directory
-is read back whole).  Frames are written to a temporary directory and moved into
-place only when all of them are complete.
+already exists, and a directory target must be new or empty.  Frames are written to a
+staging directory beside the target and appear only when all of them are complete (see
+``save``: a new directory appears whole, by one rename).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ import posixpath
 import re
 import shutil
 import tarfile
-import tempfile
+import uuid
 import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -128,13 +128,31 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
 
 def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | None = None) -> None:
     """Write ``seq`` as one ``.obj`` file per frame (see the module docstring for
-    the accepted targets); ``progress(done, total)`` is called after each frame."""
-    directory, names = _output_names(os.fspath(path), seq.n_frames)
+    the accepted targets); ``progress(done, total)`` is called after each frame.
+
+    The frames are written into a staging directory beside the target; a directory
+    target (and a pattern whose directory does not exist yet) is that staging directory
+    renamed into place, so it appears complete or not at all, even under ``kill -9``.  A
+    pattern into an existing directory moves the frames in after all are written (and
+    takes them out again on a failure or a signal).  Staging left by a killed run is
+    recognisable (``.NAME.meshseq-staging-PID-HEX``) and removed by the next save there.
+    """
+    target = os.fspath(path)
+    directory, names = _output_names(target, seq.n_frames)
     faces_text = (("f %d %d %d\n" * seq.n_faces) % tuple((seq.faces + 1).ravel().tolist())).encode("ascii")
     vertex_format = "v %.9g %.9g %.9g\n" * seq.n_vertices
-    created = not os.path.isdir(directory)
-    os.makedirs(directory, exist_ok=True)
-    staging = tempfile.mkdtemp(prefix=".meshseq-", dir=directory)
+    whole = not os.path.isdir(directory) or (is_directory_target(target) and not os.listdir(directory))
+    if is_directory_target(target) and not whole:
+        raise InputFormatError(f"{target}: OBJ frames go into a new or empty directory, so that they appear "
+                               f"all at once; it holds {len(os.listdir(directory))} entries")
+    absolute = os.path.abspath(directory)
+    parent = os.path.dirname(absolute) if whole else absolute
+    os.makedirs(parent, exist_ok=True)
+    _remove_stale_staging(parent)
+    staging = os.path.join(parent, f".{os.path.basename(absolute)}{STAGING_MARK}{os.getpid()}-"
+                                   f"{uuid.uuid4().hex[:12]}")
+    os.mkdir(staging)
+    moved: list[str] = []
     try:
         for t, name in enumerate(names):
             with open(os.path.join(staging, name), "wb") as f:
@@ -142,15 +160,43 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | Non
                 f.write(faces_text)
             if progress is not None:
                 progress(t + 1, seq.n_frames)
+        if whole:
+            os.replace(staging, absolute)    # one rename: onto nothing, or onto an empty directory
+            return
         for name in names:
-            os.replace(os.path.join(staging, name), os.path.join(directory, name))
+            os.replace(os.path.join(staging, name), os.path.join(absolute, name))
+            moved.append(os.path.join(absolute, name))
+        os.rmdir(staging)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
-        if created:
+        for file in moved:
             with contextlib.suppress(OSError):
-                os.rmdir(directory)
+                os.unlink(file)
         raise
-    os.rmdir(staging)
+
+
+#: Marks a staging directory of ``save``: ``.NAME`` + this + ``PID-HEX``.
+STAGING_MARK = ".meshseq-staging-"
+_STAGING = re.compile(r"\..*" + re.escape(STAGING_MARK) + r"(\d+)-[0-9a-f]{12}")
+
+
+def _remove_stale_staging(parent: str) -> None:
+    """Remove the staging directories in ``parent`` whose process no longer runs (a
+    ``kill -9`` of an earlier save)."""
+    for entry in os.scandir(parent):
+        match = _STAGING.fullmatch(entry.name)
+        if match and entry.is_dir(follow_symlinks=False) and not _running(int(match.group(1))):
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def is_directory_target(path: str) -> bool:
@@ -375,7 +421,8 @@ def _vertices(text: bytes, line_numbers: np.ndarray, label: str) -> np.ndarray:
         xyz = values.reshape(n, 3)
     else:
         xyz = values[(np.cumsum(counts) - counts)[:, None] + np.arange(3)]
-    xyz = xyz.astype(np.float32)
+    with np.errstate(over="ignore"):   # beyond float32: refused just below
+        xyz = xyz.astype(np.float32)
     finite = np.isfinite(xyz).all(axis=1)
     if not finite.all():
         row = int(np.argmin(finite))
@@ -419,7 +466,8 @@ def _faces(frame: _Frame) -> np.ndarray:
     if bad.any():
         k = int(np.argmax(bad))
         row = int(np.searchsorted(np.cumsum(counts), k, side="right"))
-        raise _face_error(frame, row, f"vertex index {values[k]} does not name one of the {n_vertices} vertices")
+        token = text.split()[k].decode("ascii")   # as written: int64 parsing clamps huge numbers
+        raise _face_error(frame, row, f"vertex index {token} does not name one of the {n_vertices} vertices")
     if (counts == 3).all():
         return index.reshape(-1, 3)
     n_tri = counts - 2

@@ -39,7 +39,7 @@ from typing import BinaryIO
 import numpy as np
 
 from meshseq_format.bytesio import read_file, write_atomically
-from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
+from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError, quoted
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import MeshSequence, Progress
 
@@ -66,8 +66,8 @@ def load_pc2(path: str | os.PathLike, *, base: MeshSequence, base_label: str = "
         raise InputFormatError(f"{source}: truncated PC2 header ({len(data)} of {_PC2_HEADER.size} bytes)")
     signature, version, points, start, rate, samples = _PC2_HEADER.unpack_from(data)
     if signature != PC2_SIGNATURE:
-        raise InputFormatError(f"{source}: not a PC2 file (signature {signature!r}, "
-                               f"expected {PC2_SIGNATURE!r})")
+        raise InputFormatError(f"{source}: not a PC2 file (signature {quoted(signature.decode('latin-1'))}, "
+                               f"expected {quoted(PC2_SIGNATURE.decode('latin-1'))})")
     if version != PC2_VERSION:
         raise InputFormatError(f"{source}: PC2 version {version}, only version {PC2_VERSION} is known")
     if not (math.isfinite(start) and math.isfinite(rate) and rate > 0):

@@ -10,14 +10,18 @@ quick.
 
 from __future__ import annotations
 
-from meshseq_format import SPEC_VERSION, __version__
-
 __all__ = ["load", "save", "__version__", "SPEC_VERSION"]
 
 
 def __getattr__(name: str):
+    # everything imported on first use: the console script (meshseq.entry) must start
+    # before numpy and numba load, to report an interrupt meanwhile in one line
     if name in ("load", "save"):
         import meshseq_converters
 
         return getattr(meshseq_converters, name)
+    if name in ("__version__", "SPEC_VERSION"):
+        import meshseq_format
+
+        return getattr(meshseq_format, name)
     raise AttributeError(f"module 'meshseq' has no attribute {name!r}")

@@ -1,5 +1,5 @@
 """``python -m meshseq``: the ``meshseq`` command line."""
 
-from .cli import main
+from .entry import main
 
 raise SystemExit(main())

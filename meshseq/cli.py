@@ -1,9 +1,12 @@
 """The ``meshseq`` command line: encode, decode, convert, batch, info, eval, demo, preview,
 view and conformance.
 
-Every failure the library reports on purpose (``MeshseqError``) or an operating-system
-error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
-usage errors); anything else is a bug and surfaces with its traceback.
+Every failure the library reports on purpose (``MeshseqError``), an operating-system
+error, running out of memory or nesting too deep becomes one line ``meshseq: error: ...``
+on stderr (control characters escaped) with exit status 1 (2 for usage errors); Ctrl-C,
+SIGTERM and SIGHUP leave no partial output and exit with 128 + the signal number.  Any
+other exception is a bug: one line too, its traceback with ``MESHSEQ_TRACEBACK=1``.
+Warnings are one line each (``meshseq: warning: ...``).
 """
 
 from __future__ import annotations
@@ -24,8 +27,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .entry import interrupted, raise_on_signals
+
 from meshseq_format import kernels
-from meshseq_format.bytesio import write_atomically
+from meshseq_format.bytesio import check_replaceable, probe_writable, write_atomically
 from meshseq_format.errors import InvalidOptionsError, MeshseqError
 from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
 
@@ -46,7 +51,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _one_line(message: str) -> str:
-    return " ".join(str(message).split())
+    """``message`` on one line, control characters (from input files) escaped."""
+    text = " ".join(str(message).split())
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
 
 
 def _version() -> str:
@@ -170,12 +177,17 @@ def _load(path: str, fps: float | None, **options) -> MeshSequence:
 
 
 def _check_output(source: str | None, output: str) -> None:
-    """The output's directory must exist and the output must not be the input."""
+    """Before any work: the output's directory must exist and take a new file, the output
+    must not be the input, and what it would replace must be a regular file (or, for OBJ
+    frames, a directory)."""
     parent = os.path.dirname(os.path.abspath(output.rstrip("/" + os.sep) or output))
     if not os.path.isdir(parent):
         raise FileNotFoundError(errno.ENOENT, "output directory does not exist", parent)
     if source is not None and _same_file(source, output):
         raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+    if not os.path.isdir(output):
+        check_replaceable(output)
+    probe_writable(parent, output)
 
 
 # ---------------------------------------------------------------- options
@@ -752,8 +764,24 @@ def _error(message: str) -> None:
     print(f"{PROG}: error: {_one_line(message)}", file=sys.stderr)
 
 
+def _warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the ``meshseq`` command with ``argv`` (default: ``sys.argv[1:]``); the exit status."""
+    import warnings
+
+    raise_on_signals()
+    warnings.showwarning = _warning
+    warnings.simplefilter("ignore", RuntimeWarning)   # numpy's notes on values the readers then refuse
+    try:
+        return _run(argv)
+    except KeyboardInterrupt as exc:
+        return interrupted(exc)
+
+
+def _run(argv: list[str] | None) -> int:
     parser = build_parser()
     kernels.on_compile(_say_compiling)
     try:
@@ -777,6 +805,15 @@ def main(argv: list[str] | None = None) -> int:
         else:
             _error(str(exc) or type(exc).__name__)
         return 1
-    except KeyboardInterrupt:
-        _error("interrupted")
-        return 130
+    except MemoryError:
+        _error("out of memory: the input needs more than this machine gives (the limits of untrusted input are "
+               "in the README)")
+        return 1
+    except RecursionError:
+        _error("the input is nested too deeply to process")
+        return 1
+    except Exception as exc:  # noqa: BLE001 - a bug, still one line
+        if os.environ.get("MESHSEQ_TRACEBACK"):
+            raise
+        _error(f"internal error {type(exc).__name__}: {exc} (a bug; MESHSEQ_TRACEBACK=1 shows where)")
+        return 1

@@ -4,6 +4,7 @@ and atomic file writes."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import stat
@@ -126,15 +127,48 @@ class ByteReader:
 _STAGING_HEX = 12
 
 
+def check_replaceable(path: str | os.PathLike) -> None:
+    """Refuse (``FileExistsError`` naming ``path``) to replace anything at ``path`` that is
+    not a regular file: a device, a FIFO, a socket, a directory or a symbolic link (which
+    may point at one, e.g. ``/proc/self/fd/1``)."""
+    try:
+        mode = os.lstat(path).st_mode
+    except FileNotFoundError:
+        return
+    if not stat.S_ISREG(mode):
+        kind = ("a symbolic link" if stat.S_ISLNK(mode) else "a directory" if stat.S_ISDIR(mode)
+                else "a device, FIFO or socket")
+        raise FileExistsError(errno.EEXIST, f"exists and is {kind}, not a regular file; refusing to replace it",
+                              os.fspath(path))
+
+
+def probe_writable(directory: str | os.PathLike, target: str | os.PathLike) -> None:
+    """Check, by creating and removing an empty file, that ``directory`` takes new files;
+    the error (an ``OSError``) names ``target``, the path the caller asked for."""
+    probe = os.path.join(directory, f".{os.path.basename(os.path.abspath(target))}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
+    try:
+        os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
+    except OSError as err:
+        raise OSError(err.errno, f"cannot write here ({err.strerror})", os.fspath(target)) from None
+    os.unlink(probe)
+
+
 def write_atomically(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete and flushed to disk (a failure or a crash
-    leaves no partial file).  The
-    file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
+    replaces the target only when complete and flushed to disk (a failure, Ctrl-C or a
+    crash leaves no partial file; a ``kill -9`` at most a hidden ``.NAME.<hex>.tmp``,
+    see ``stale_staging_files``).  Only a regular file is replaced (``check_replaceable``);
+    errors name ``path``.  The file gets the usual permissions (umask), unlike a
+    ``mkstemp`` file's 0600."""
+    check_replaceable(path)
     directory, base = os.path.split(os.path.abspath(path))
     staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
     try:
-        with open(staging, "xb") as f:
+        try:
+            f = open(staging, "xb")
+        except OSError as err:
+            raise OSError(err.errno, f"cannot write here ({err.strerror})", os.fspath(path)) from None
+        with f:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())

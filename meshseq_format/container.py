@@ -22,7 +22,7 @@ import zlib
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .errors import CorruptStreamError, LimitExceededError, NotAStreamError, UnsupportedVersionError
+from .errors import CorruptStreamError, LimitExceededError, NotAStreamError, UnsupportedVersionError, quoted
 
 MAGIC = b"\x89MSQ\r\n\x1a\n"
 VERSION = (1, 0)
@@ -105,15 +105,20 @@ def read_table(head: bytes, file_size: int) -> tuple[tuple[int, int], list[Table
     for i in range(count):
         ctype, flags, offset, length, crc = struct.unpack_from("<4sIQQI", head, HEADER_SIZE + ENTRY_SIZE * i)
         if offset != expected:
-            raise CorruptStreamError(f"chunk {i} ({ctype!r}) does not follow the previous one")
+            raise CorruptStreamError(f"chunk {i} ({chunk_name(ctype)}) does not follow the previous one")
         if offset + length > file_size:
             raise CorruptStreamError(
-                f"stream truncated: chunk {i} ({ctype!r}) ends at byte {offset + length} of {file_size}")
+                f"stream truncated: chunk {i} ({chunk_name(ctype)}) ends at byte {offset + length} of {file_size}")
         entries.append(TableEntry(bytes(ctype), flags, offset, length, crc))
         expected = offset + length
     if expected != file_size:
         raise CorruptStreamError(f"{file_size - expected} bytes after the last chunk")
     return (major, minor), entries
+
+
+def chunk_name(ctype: bytes) -> str:
+    """A chunk type for messages: ``'SEGM'``, any other byte escaped (never a ``b'...'`` literal)."""
+    return quoted(bytes(ctype).decode("latin-1"))
 
 
 def table_size(count: int) -> int:
@@ -125,9 +130,9 @@ def checked_payload(entry: TableEntry, data: bytes | memoryview) -> memoryview:
     ctype, _flags, _offset, length, crc = entry
     payload = memoryview(data)
     if len(payload) != length:
-        raise CorruptStreamError(f"chunk {ctype!r} truncated")
+        raise CorruptStreamError(f"chunk {chunk_name(ctype)} truncated")
     if zlib.crc32(payload) != crc:
-        raise CorruptStreamError(f"chunk {ctype!r} checksum mismatch")
+        raise CorruptStreamError(f"chunk {chunk_name(ctype)} checksum mismatch")
     return payload
 
 

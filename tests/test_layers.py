@@ -1,6 +1,7 @@
 """The layer rule of CONTRIBUTING.md, read from the source (every import statement,
 also those inside functions): the format imports nothing of the project above it,
-the converters only the format, the conformance suite only the format (its reference
+the converters only the format, the conformance suite the format and the converters (whose
+readers its fuzzer targets; its reference
 decoder nothing at all), and the applications anything below them.  No module
 imports ``converters`` or ``conformance`` by their folder names, which would load a
 second copy beside the installed ``meshseq_converters`` / ``meshseq_conformance``."""
@@ -21,7 +22,7 @@ PROJECT_NAMES = set(PACKAGES.values())
 ALLOWED = {
     "meshseq_format": set(),
     "meshseq_converters": {"meshseq_format"},
-    "meshseq_conformance": {"meshseq_format", "meshseq_conformance.reference"},
+    "meshseq_conformance": {"meshseq_format", "meshseq_converters", "meshseq_conformance.reference"},
     "meshseq_conformance.reference": set(),
     "meshseq": {"meshseq_format", "meshseq_converters", "meshseq_conformance", "meshseq_conformance.reference"},
 }
