@@ -7,7 +7,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
+import subprocess
+import sys
 import tarfile
+import time
 
 import numpy as np
 import pytest
@@ -151,3 +155,92 @@ def test_a_node_chain_deeper_than_the_recursion_limit(tmp_path):
     (tmp_path / "a.gltf").write_text(json.dumps(doc))
     seq = converters.load(tmp_path / "a.gltf")
     np.testing.assert_allclose(seq.positions[0], hostile.TRIANGLE + [0, 0, depth])
+
+
+# ---------------------------------------------------------------- signals and outputs
+
+@pytest.fixture(scope="module")
+def obj_decode(tmp_path_factory):
+    """A stream whose OBJ directory decode writes for about a second, and its command."""
+    folder = tmp_path_factory.mktemp("signals")
+    stream = folder / "a.msq"
+    stream.write_bytes(ms.encode(demo_sequence(frames=30, resolution=48)))
+    return folder, [sys.executable, "-m", "meshseq", "decode", str(stream), "-o"]
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_a_signal_while_writing_frames_leaves_nothing(obj_decode, signum):
+    """The signal arrives once the staging directory exists: one line, exit 128 + signal,
+    no target directory and no staging left (as Ctrl-C always did)."""
+    folder, command = obj_decode
+    target = folder / f"frames-{signum}"
+    proc = subprocess.Popen(command + [str(target)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+    while not any(".meshseq-staging-" in p.name for p in folder.iterdir()):
+        assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+        time.sleep(0.005)
+    proc.send_signal(signum)
+    _out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signum
+    assert err.decode().splitlines()[-1] == (f"meshseq: error: {'interrupted' if signum == signal.SIGINT else 'terminated'}"
+                                             f" ({signal.Signals(signum).name}); no output written")
+    assert "Traceback" not in err.decode()
+    assert not target.exists() and not [p for p in folder.iterdir() if ".meshseq-staging-" in p.name]
+
+
+def test_stale_staging_of_a_kill_is_removed_by_the_next_run(obj_decode):
+    folder, command = obj_decode
+    target = folder / "frames-killed"
+    proc = subprocess.Popen(command + [str(target)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    while not any(".meshseq-staging-" in p.name for p in folder.iterdir()):
+        assert proc.poll() is None
+        time.sleep(0.005)
+    proc.kill()
+    proc.wait()
+    stale = [p for p in folder.iterdir() if ".meshseq-staging-" in p.name]
+    assert stale and not target.exists()
+    subprocess.run(command + [str(target)], check=True, capture_output=True, timeout=300)
+    assert not [p for p in folder.iterdir() if ".meshseq-staging-" in p.name]
+    assert converters.load(target).n_frames == 30
+
+
+@pytest.fixture(scope="module")
+def interpreter_start_up() -> float:
+    """Seconds the interpreter takes to start (site packages) before any meshseq code runs:
+    an interrupt in that window is Python's own (``Fatal Python error: init_import_site``)."""
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "pass"], check=True)
+    return time.perf_counter() - started
+
+
+@pytest.mark.parametrize("delay", [0.02, 0.1, 0.25])
+def test_ctrl_c_during_start_up_is_one_line(tmp_path, interpreter_start_up, delay):
+    """SIGINT while the command is still importing numpy and numba: never a traceback."""
+    (tmp_path / "a.obj").write_bytes(hostile.OBJ_FRAME)
+    proc = subprocess.Popen([sys.executable, "-m", "meshseq", "convert", str(tmp_path / "a.obj"),
+                             str(tmp_path / "b.npz")], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(1.5 * interpreter_start_up + delay)
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=120)
+    assert "Traceback" not in err.decode() and len(err.decode().splitlines()) <= 2, err
+
+
+def test_obj_directory_output_goes_into_a_new_or_empty_directory(tmp_path):
+    seq = demo_sequence(frames=3, resolution=6)
+    (tmp_path / "busy").mkdir()
+    (tmp_path / "busy" / "notes.txt").write_text("x")
+    with pytest.raises(ms.InputFormatError, match="new or empty directory"):
+        converters.save(seq, tmp_path / "busy")
+    (tmp_path / "empty").mkdir()
+    converters.save(seq, tmp_path / "empty")
+    np.testing.assert_array_equal(converters.load(tmp_path / "empty").positions, seq.positions)
+
+
+def test_the_readers_fuzzer_finds_only_library_errors():
+    """A short run of the converters' readers fuzz target, through its command line."""
+    out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--target", "readers", "--count", "300",
+                          "--seed", "4", "--time-limit", "20", "--json"], capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    summary = json.loads(out.stdout)
+    assert sum(summary["outcomes"].values()) == 300 and summary["findings"] == []
+    assert summary["outcomes"].get("decoded", 0) > 0 and summary["outcomes"].get("InputFormatError", 0) > 0
