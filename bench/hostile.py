@@ -236,6 +236,15 @@ def _tar_big_member(asset: Path, out: Path) -> list[str]:
     return ["convert", str(asset / "a.tar.xz"), str(out / "a.npz")]
 
 
+def _tar_sparse(asset: Path, out: Path) -> list[str]:
+    """A GNU sparse tar (a few KB) of a 10 GiB .obj that is one hole, made by GNU tar."""
+    with open(asset / "frame_0.obj", "wb") as f:
+        f.truncate(10 << 30)
+    subprocess.run(["tar", "--sparse", "-cf", str(asset / "a.tar"), "-C", str(asset), "frame_0.obj"], check=True)
+    os.unlink(asset / "frame_0.obj")
+    return ["convert", str(asset / "a.tar"), str(out / "a.npz")]
+
+
 def _tar_skipped_member(asset: Path, out: Path) -> list[str]:
     """A 10 GiB member that is not a frame: skipping it would inflate it all the same."""
     tar_header_only(asset / "a.tar.xz", "notes.txt", 10 << 30)
@@ -330,6 +339,18 @@ def _out_unwritable(asset: Path, out: Path) -> list[str]:
     return ["convert", str(asset / "a.gltf"), "/proc/meshseq-out.npz"]
 
 
+def _msq_glb(edit: Callable[[bytes], bytes]) -> Callable[[Path, Path], list[str]]:
+    """A .msq.glb of the demo sequence, changed by ``edit``, decoded to .npz."""
+    def build(asset: Path, out: Path) -> list[str]:
+        import meshseq_converters
+        from meshseq.demo import demo_sequence
+
+        meshseq_converters.save(demo_sequence(frames=20, resolution=16), asset / "good.msq.glb", format="msq.glb")
+        (asset / "a.msq.glb").write_bytes(edit((asset / "good.msq.glb").read_bytes()))
+        return ["decode", str(asset / "a.msq.glb"), "-o", str(out / "a.npz")]
+    return build
+
+
 CASES = [
     Case("gltf-parent", "glTF", "buffer uri ../secret.bin", _gltf_uri("../secret.bin"), r"resolves outside"),
     Case("gltf-absolute", "glTF", "buffer uri /etc/passwd", _gltf_uri("/etc/passwd"), r"not a relative reference"),
@@ -352,6 +373,7 @@ CASES = [
          r"the member holds 37 or more"),
     Case("tar-big-member", "OBJ tar", "10 GiB .obj member in a .tar.xz", _tar_big_member,
          r"more than 1,024 MiB of input"),
+    Case("tar-sparse", "OBJ tar", "GNU sparse tar of a 10 GiB hole", _tar_sparse, r"more than 1,024 MiB of input"),
     Case("tar-skipped-member", "OBJ tar", "10 GiB non-frame member", _tar_skipped_member,
          r"more than 1,024 MiB of input"),
     Case("tar-links", "OBJ tar", "hard link and symlink members", _tar_links, None, _check_links),
@@ -368,6 +390,10 @@ CASES = [
     Case("out-fifo", "output", "-o a FIFO", _out_fifo, r"is a device, FIFO or socket, not a regular file"),
     Case("out-unwritable", "output", "-o into a folder that takes no file", _out_unwritable,
          r"^meshseq: error: /proc/meshseq-out.npz: cannot write here"),
+    Case("msqglb-truncated", ".msq.glb", "cut in half", _msq_glb(lambda data: data[:len(data) // 2]),
+         r"truncated GLB: header says"),
+    Case("msqglb-json-length", ".msq.glb", "JSON chunk length 4 GiB - 1",
+         _msq_glb(lambda data: data[:12] + struct.pack("<I", 0xFFFFFFFF) + data[16:]), r"truncated GLB"),
     Case("msq-vertices", ".msq", "HEAD vertex count patched to 7 million", _msq_vertices,
          r"more than this .*-byte stream may ask .*iter_frames"),
 ]

@@ -150,15 +150,20 @@ def _same_file(a: str, b: str) -> bool:
 
 
 def _stream_format(path: str):
-    """The registry format of a stream input (``.msq``, or a ``.glb`` carrying one); any
-    other input is read as a ``.msq`` stream, which says what is wrong with it."""
+    """The registry format of a stream input (``.msq``, or a ``.glb`` carrying one, also
+    a glTF whose extension cannot be seen, to say what is wrong with it); any other input
+    is read as a ``.msq`` stream, which says what is wrong with it."""
     import meshseq_converters
 
     _check_exists(path)
     if os.path.isdir(path):
         raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
     spec = meshseq_converters.detect(path) if os.path.isfile(path) else None
-    return spec if spec is not None and spec.name in STREAM_FORMATS else meshseq_converters.msq.FORMAT
+    if spec is not None and spec.name in STREAM_FORMATS:
+        return spec
+    if spec is not None and spec.name == "gltf":   # a damaged .msq.glb: its reader says what is wrong
+        return next(f for f in meshseq_converters.formats() if f.name == "msq.glb")
+    return meshseq_converters.msq.FORMAT
 
 
 def _source_options(args: argparse.Namespace) -> dict:
