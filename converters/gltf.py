@@ -91,6 +91,13 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
         raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
 
 
+def read_document(path: str | os.PathLike) -> tuple[dict, list[bytes]]:
+    """The JSON document of a glTF file and the bytes of each of its buffers, read and
+    checked as ``load`` reads them."""
+    doc = _Document(os.fspath(path))
+    return doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))]
+
+
 # --------------------------------------------------------------------------- container
 
 
@@ -900,9 +907,7 @@ def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, 
     times = seq.frame_times()
     if times[0] < 0:
         raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
-    keys = times.astype(np.float32)
-    above = keys.astype(np.float64) > times
-    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    keys = float32_floor(times)
     n = seq.n_frames
     weights = np.zeros((n, n - 1), dtype=np.float32)
     for t in range(1, n):
@@ -915,6 +920,16 @@ def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, 
     if np.any(np.diff(keys) <= 0):
         raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
     return keys, weights
+
+
+def float32_floor(times: np.ndarray) -> np.ndarray:
+    """Each time as the largest float32 not above it (glTF key times are float32; a
+    player sampling at a frame's own time then shows that frame)."""
+    times = np.asarray(times, dtype=np.float64)
+    keys = times.astype(np.float32)
+    above = keys.astype(np.float64) > times
+    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    return keys
 
 
 class _Binary:
