@@ -10,31 +10,38 @@ the document at all: a decoder creates them.
 
 ``encode_asset`` writes such a file from a glTF asset, ``encode`` from a bare sequence;
 ``decode`` restores the plain glTF (everything created written out), ``sequence`` and
-``stream`` give the stream's frames and bytes.
+``stream`` give the stream's frames and bytes.  In the registry it is the format
+``msq.glb``: a ``.glb`` that lists the extension in ``extensionsUsed`` (whatever its
+name), or any file named ``.msq.glb``.
 """
 
 from __future__ import annotations
 
 import contextlib
 import copy
+import dataclasses
+import json
 import math
 import os
-from collections.abc import Callable, Iterator
+import struct
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
 from meshseq_format import codec
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, StreamError
-from meshseq_format.model import MeshSequence, SubMesh
+from meshseq_format.model import MeshSequence, Progress, SubMesh
 from meshseq_format.options import EncodeOptions
 
 from . import gltf
+from .registry import FormatSpec, register
 
 EXTENSION = "MSQ_mesh_sequence_compression"
 INTERPOLATIONS = ("LINEAR", "STEP")
-Progress = Callable[[int, int], None]
 
 _FLOAT, _UNSIGNED_SHORT, _UNSIGNED_INT = 5126, 5123, 5125
 _ARRAY_BUFFER, _ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -549,7 +556,11 @@ def uses_extension(data: bytes) -> bool:
         document, _ = gltf.parse_container(data, "glTF")
     except InputFormatError:
         return False
-    used = document.get("extensionsUsed")
+    return _lists_extension(document)
+
+
+def _lists_extension(document) -> bool:
+    used = document.get("extensionsUsed") if isinstance(document, dict) else None
     return isinstance(used, list) and EXTENSION in used
 
 
@@ -816,3 +827,33 @@ def vertex_normals(frames: np.ndarray, faces: np.ndarray) -> np.ndarray:
         unit = np.where(length > 0, sums / np.where(length > 0, length, 1), [0.0, 0.0, 1.0])
         out[t0:t0 + step, vertices] = unit
     return out
+
+
+# ---------------------------------------------------------------- registry
+
+def _load(path: str, *, fps: float | None = None, progress: Progress | None = None) -> MeshSequence:
+    seq = sequence(Path(path).read_bytes(), path)
+    return dataclasses.replace(seq, fps=fps) if fps is not None else seq
+
+
+def _save(seq: MeshSequence, path: str, *, options: EncodeOptions | None = None, fallback: bool = False,
+          interpolation: str = "LINEAR", progress: Progress | None = None) -> None:
+    write_atomically(path, encode(seq, options, fallback=fallback, interpolation=interpolation, progress=progress))
+
+
+def _sniff(file: BinaryIO) -> bool:
+    """A GLB whose JSON chunk lists the extension in ``extensionsUsed``."""
+    header = file.read(20)
+    if len(header) < 20 or header[:4] != b"glTF":  # GLB header, then the JSON chunk's header
+        return False
+    length, kind = struct.unpack_from("<II", header, 12)
+    if kind != 0x4E4F534A:
+        return False
+    try:
+        return _lists_extension(json.loads(file.read(length).decode("utf-8").rstrip(" \x00")))
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        return False
+
+
+register(FormatSpec("msq.glb", (".msq.glb",), load=_load, save=_save, sniff=_sniff,
+                    save_options=("options", "fallback", "interpolation")))
