@@ -903,33 +903,35 @@ def _references(n_frames: int, keyframe_interval: int) -> list[int]:
 
 
 def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Float32 key times (rounded down, plus a closing key if the last one was rounded)
-    and the (keys, T - 1) weights that select each frame."""
+    """Float32 key times (``key_times``) and the (keys, T - 1) weights that select each
+    frame."""
     times = seq.frame_times()
     if times[0] < 0:
         raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
-    keys = float32_floor(times)
+    keys = key_times(times)
     n = seq.n_frames
-    weights = np.zeros((n, n - 1), dtype=np.float32)
+    weights = np.zeros((len(keys), n - 1), dtype=np.float32)
     for t in range(1, n):
         weights[t, t - 1] = 1
         if references[t]:
             weights[t, references[t] - 1] = 1
-    if keys[-1] < times[-1]:
-        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
-        weights = np.concatenate([weights, weights[-1:]])
-    if np.any(np.diff(keys) <= 0):
-        raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
+    weights[n:] = weights[n - 1]
     return keys, weights
 
 
-def float32_floor(times: np.ndarray) -> np.ndarray:
-    """Each time as the largest float32 not above it (glTF key times are float32; a
-    player sampling at a frame's own time then shows that frame)."""
+def key_times(times: np.ndarray) -> np.ndarray:
+    """glTF (float32) key times for frames at ``times``: each rounded down, so that a
+    player sampling at a frame's own time shows that frame, and when the last one was
+    rounded, a closing key one float32 step above the last time (to repeat the last
+    frame), so that the animation's duration covers it."""
     times = np.asarray(times, dtype=np.float64)
     keys = times.astype(np.float32)
     above = keys.astype(np.float64) > times
     keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    if keys[-1] < times[-1]:
+        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
+    if np.any(np.diff(keys) <= 0):
+        raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
     return keys
 
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from meshseq_format import codec
 from meshseq_format.bytesio import write_atomically
-from meshseq_format.errors import InputFormatError, InvalidOptionsError, StreamError
+from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError, StreamError
 from meshseq_format.model import MeshSequence, Progress, SubMesh
 from meshseq_format.options import EncodeOptions
 
@@ -778,19 +778,22 @@ class _Restorer:
             if any(c["target"].get("path") == "weights" and c["target"].get("node") in nodes
                    for c in animation["channels"]):
                 raise self.fail(f"animations[{a}] already animates the weights of a node {EXTENSION} covers")
-            keys = gltf.float32_floor(start + times[first:first + count] - times[first])
-            if np.any(np.diff(keys) <= 0):
-                raise self.fail(f"{EXTENSION}.sequences[{s}].ranges[{r}]: two frame times fall on one float32")
-            if start + times[first] < 0:
+            if start < 0:
                 raise self.fail(f"{EXTENSION}.sequences[{s}].ranges[{r}]: the animation starts before 0 s")
-            ones = np.arange(count, dtype=np.int64) * total + first + np.arange(count)
-            time_accessor = {"componentType": _FLOAT, "count": count, "type": "SCALAR",
+            try:
+                keys = gltf.key_times(start + times[first:first + count] - times[first])
+            except InvalidSequenceError as err:
+                raise self.fail(f"{EXTENSION}.sequences[{s}].ranges[{r}]: {err}") from err
+            # key k selects frame first + k; a closing key repeats the last frame
+            frame = first + np.minimum(np.arange(len(keys)), count - 1)
+            ones = np.arange(len(keys), dtype=np.int64) * total + frame
+            if len(keys) * total >= 1 << 32:
+                raise self.fail(f"{EXTENSION}.sequences[{s}]: {len(keys)} x {total} weights exceed a glTF accessor")
+            time_accessor = {"componentType": _FLOAT, "count": len(keys), "type": "SCALAR",
                              "min": [float(keys[0])], "max": [float(keys[-1])]}
             indices, values = {"componentType": _UNSIGNED_INT}, {}
-            weight_accessor = {"componentType": _FLOAT, "count": count * total, "type": "SCALAR",
-                               "sparse": {"count": count, "indices": indices, "values": values}}
-            if count * total >= 1 << 32:
-                raise self.fail(f"{EXTENSION}.sequences[{s}]: {count} x {total} weights exceed a glTF accessor")
+            weight_accessor = {"componentType": _FLOAT, "count": len(keys) * total, "type": "SCALAR",
+                               "sparse": {"count": len(keys), "indices": indices, "values": values}}
             accessors = document.setdefault("accessors", [])
             accessors += [time_accessor, weight_accessor]
             for n in nodes:
@@ -799,7 +802,7 @@ class _Restorer:
                 animation["samplers"].append({"input": len(accessors) - 2, "output": len(accessors) - 1,
                                               "interpolation": interpolation})
             out += [_Block(keys.tobytes(), [time_accessor]), _Block(ones.astype("<u4").tobytes(), [indices]),
-                    _Block(np.ones(count, "<f4").tobytes(), [values])]
+                    _Block(np.ones(len(keys), "<f4").tobytes(), [values])]
             first += count
         return out
 

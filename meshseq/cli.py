@@ -299,24 +299,44 @@ def _print_table(r: dict) -> None:
 # ---------------------------------------------------------------- commands
 
 def _cmd_encode(args: argparse.Namespace) -> int:
+    import meshseq_format as msq
     import meshseq_converters
+    from meshseq_converters import gltf_extension
 
     options = _options(args)
     _check_output(args.input, args.output)
-    if args.gltf_fallback and not args.gltf_extension:
-        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
-    if args.gltf_extension and not args.output.lower().endswith(".glb"):
-        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
-    seq = _load(args.input, args.fps, **_source_options(args))
-    with _progress("encoding", "frame") as progress:
-        if args.gltf_extension:
-            meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
-                                    fallback=args.gltf_fallback, progress=progress)
-        else:
-            meshseq_converters.save(seq, args.output, format="msq", options=options, progress=progress)
+    output = args.output.lower()
+    if not output.endswith((".msq", ".glb")):
+        raise InvalidOptionsError(f"{args.output}: encode writes a .msq stream, or a .msq.glb / .glb carrying "
+                                  f"one under {gltf_extension.EXTENSION}")
+    in_gltf = output.endswith(".glb")
+    if args.gltf_fallback and not in_gltf:
+        raise InvalidOptionsError("--gltf-fallback applies to a .glb output only")
+    source = _source_options(args)
+    _check_exists(args.input)
+    if in_gltf and os.path.isfile(args.input) and meshseq_converters.detect(args.input).name == "gltf":
+        scene_options = [f"--{key}" for key in ("animation", "node", "space") if key in source]
+        if scene_options:
+            raise InvalidOptionsError(f"{' '.join(scene_options)}: a .glb output carries every animation of the "
+                                      f"whole scene, in each mesh node's own space")
+        with _progress("encoding", "frame") as progress:
+            data = gltf_extension.encode_asset(args.input, options, fps=args.fps, fallback=args.gltf_fallback,
+                                               progress=progress)
+        write_atomically(args.output, data)
+        info = msq.inspect(gltf_extension.stream(data, args.output))
+        frames, vertices, faces = info["frames"], info["vertices"], info["faces"]
+    else:
+        seq = _load(args.input, args.fps, **source)
+        with _progress("encoding", "frame") as progress:
+            if in_gltf:
+                meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
+                                        fallback=args.gltf_fallback, progress=progress)
+            else:
+                meshseq_converters.save(seq, args.output, format="msq", options=options, progress=progress)
+        frames, vertices, faces = seq.n_frames, seq.n_vertices, seq.n_faces
     size = os.path.getsize(args.output)
-    print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
-          f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
+    print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, vertices, frames):.3f} bpvf "
+          f"({frames:,} frames x {vertices:,} vertices, {faces:,} faces, {options.bits} bits)")
     return 0
 
 
@@ -330,7 +350,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
         document, binary = gltf_extension.decode(Path(args.input).read_bytes(), args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
         write_atomically(args.output, pack(document, binary))
-        print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
+        print(f"wrote {args.output}: the plain glTF of {args.input}")
         return 0
     seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
@@ -541,15 +561,15 @@ def build_parser() -> argparse.ArgumentParser:
                "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
-                       description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
+                       description=f"Compress a mesh sequence into a .msq file, or into a .msq.glb / .glb "
+                                   f"carrying the stream under the MSQ_mesh_sequence_compression extension "
+                                   f"(from a glTF input: the whole asset, every animation).  {inputs}.")
     p.add_argument("input", metavar="INPUT", help="the sequence to compress")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
-    p.add_argument("--gltf-extension", action="store_true",
-                   help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
-                        "extension, its frames exposed as morph targets")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.msq|OUT.msq.glb",
+                   help="the file to write (atomically); its suffix decides: .msq a raw stream, .glb the extension")
     p.add_argument("--gltf-fallback", action="store_true",
-                   help="with --gltf-extension: also keep the uncompressed morph targets, for loaders "
-                        "without the extension (then used, not required)")
+                   help="with a .glb output: also write the plain morph targets and weights animation, for "
+                        "loaders without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
     p = sub.add_parser("decode", help="expand a .msq file to an interchange format",

@@ -1,7 +1,8 @@
-"""The MSQ_mesh_sequence_compression glTF extension: the file's layout against the
-extension's README and JSON schema, restore equal to the plain export of the decoded
-stream, the Khronos validator on both files, the fallback read by our importer, sizes,
-the command line and malformed extension files."""
+"""The MSQ_mesh_sequence_compression glTF extension (revision 2): the whole source asset
+kept (materials, textures, UVs, node names, every animation), the Khronos validator on
+the extension file, its fallback and the restored plain glTF, positions of the restored
+file (our importer and three.js) within half a quantisation step of the source's
+sampling, the JSON schemas, no per-frame JSON, the command line and malformed files."""
 
 from __future__ import annotations
 
@@ -14,45 +15,231 @@ import numpy as np
 import pytest
 import referencing
 
-import meshseq_converters
 import meshseq_format as ms
+from meshseq.cli import main
 from meshseq_converters import gltf
 from meshseq_converters import gltf_extension as gx
-from meshseq.cli import main
 from meshseq_format.errors import CorruptStreamError, InputFormatError
 from meshseq_format.model import MeshSequence, SubMesh
 
-from .conftest import PROJECT_ROOT
+from .conftest import PROJECT_ROOT, shared_path
+from .gltf_assets import CESIUM_CLIPS, cesium_man_clips
 from .test_bad_files import pack_glb, split_glb
 from .test_cli import small_sequence
-from .test_converters_gltf_export import document_array, validate
+from .test_converters_gltf_export import three_positions, validate
 
 NAME = "MSQ_mesh_sequence_compression"
-SCHEMA = PROJECT_ROOT / "spec" / "extensions" / NAME / "schema" / f"mesh.primitive.{NAME}.schema.json"
+SCHEMAS = PROJECT_ROOT / "spec" / "extensions" / NAME / "schema"
+# The shared samples whose animations deform a mesh (the others move nodes only).
+DEFORMING = ["SimpleMorph/SimpleMorph.gltf", "AnimatedMorphCube/AnimatedMorphCube.glb",
+             "AnimatedMorphSphere/AnimatedMorphSphere.glb", "SimpleSkin/SimpleSkin.gltf",
+             "RiggedSimple/RiggedSimple.glb", "CesiumMan/CesiumMan.glb", "RecursiveSkeletons/RecursiveSkeletons.glb"]
+REPLACED = ("POSITION", "NORMAL", "TANGENT")
 
 
-def views_stripped(document: dict) -> dict:
-    """The document without its buffer layout (bufferViews, buffers, accessor offsets)."""
-    out = copy.deepcopy(document)
-    out.pop("bufferViews", None)
-    out.pop("buffers", None)
-    for accessor in out.get("accessors", []):
-        accessor.pop("bufferView", None)
-        accessor.pop("byteOffset", None)
-        for block in ("indices", "values"):
-            accessor.get("sparse", {}).get(block, {}).pop("bufferView", None)
+def accessor_values(document: dict, binary: bytes, index: int) -> np.ndarray:
+    """Accessor ``index`` read from a GLB's binary chunk by the glTF 2.0 rules
+    (byteOffset, byteStride; no sparse), as raw components (count, width)."""
+    acc = document["accessors"][index]
+    dtype = np.dtype({5120: "<i1", 5121: "<u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
+                     [acc["componentType"]])
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}[acc["type"]]
+    view = document["bufferViews"][acc["bufferView"]]
+    stride = view.get("byteStride", width * dtype.itemsize)
+    start = view.get("byteOffset", 0) + acc.get("byteOffset", 0)
+    rows = [np.frombuffer(binary, dtype, width, start + i * stride) for i in range(acc["count"])]
+    return np.array(rows)
+
+
+def image_bytes(document: dict, binary: bytes) -> list[bytes]:
+    out = []
+    for image in document.get("images") or []:
+        view = document["bufferViews"][image["bufferView"]]
+        out.append(binary[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]])
     return out
 
 
+def read_source(path: Path) -> tuple[dict, bytes]:
+    document, buffers = gltf.read_document(path)
+    return document, (buffers[0] if buffers else b"")
+
 
 @pytest.fixture(scope="module")
-def box():
-    return meshseq_converters.load(shared_box())
+def clips(tmp_path_factory) -> Path:
+    return cesium_man_clips(shared_path("gltf/CesiumMan/CesiumMan.glb"), tmp_path_factory.mktemp("clips") / "cm3.glb")
 
 
-def shared_box() -> Path:
-    from .conftest import shared_path
-    return shared_path("gltf/BoxAnimated/BoxAnimated.glb")
+@pytest.fixture(scope="module")
+def assets(clips, tmp_path_factory) -> dict[str, dict]:
+    """name -> source path, the .msq.glb, its fallback and restored files (bytes)."""
+    folder = tmp_path_factory.mktemp("assets")
+    out = {}
+    for name, path in [(n.split("/")[0], shared_path(f"gltf/{n}")) for n in DEFORMING] + [("CesiumClips", clips)]:
+        files = {"ext": gx.encode_asset(path), "fallback": gx.encode_asset(path, fallback=True)}
+        files["restored"] = gltf.glb_bytes(*gx.decode(files["ext"], name))
+        paths = {}
+        for kind, data in files.items():
+            paths[kind] = folder / f"{name}.{kind}.glb"
+            paths[kind].write_bytes(data)
+        out[name] = {"source": path, **files, "paths": paths}
+    return out
+
+
+ASSETS = [n.split("/")[0] for n in DEFORMING] + ["CesiumClips"]
+
+
+def test_the_validator_accepts_every_file(assets):
+    kinds = ("ext", "fallback", "restored")
+    reports = {Path(r["file"]).name: r for r in validate([a["paths"][k] for a in assets.values() for k in kinds])}
+    for name in assets:
+        for kind in kinds:
+            report = reports[f"{name}.{kind}.glb"]
+            assert (report["numErrors"], report["numWarnings"]) == (0, 0), (name, kind, report["messages"])
+            codes = {m["code"] for m in report["messages"]}
+            if kind == "restored":
+                assert codes == set(), (name, report["messages"])
+            else:  # the extension, and the stream's bufferView that no core object reads
+                assert codes == {"UNSUPPORTED_EXTENSION", "UNUSED_OBJECT"}, (name, report["messages"])
+                unused = [m["pointer"] for m in report["messages"] if m["code"] == "UNUSED_OBJECT"]
+                document, _ = split_glb(assets[name][kind])
+                assert unused == [f"/bufferViews/{document['extensions'][NAME]['sequences'][0]['bufferView']}"]
+
+
+@pytest.mark.parametrize("name", ASSETS)
+def test_everything_the_stream_does_not_replace_is_kept(assets, name):
+    source, source_bin = read_source(assets[name]["source"])
+    for kind in ("ext", "restored"):
+        document, binary = split_glb(assets[name][kind])
+        for key in ("materials", "textures", "samplers", "cameras", "asset", "scene"):
+            assert document.get(key) == source.get(key), (kind, key)
+        assert [{k: v for k, v in i.items() if k != "bufferView"} for i in document.get("images", [])] == \
+            [{k: v for k, v in i.items() if k != "bufferView"} for i in source.get("images", [])]
+        if "images" in source and "uri" not in source["images"][0]:
+            assert image_bytes(document, binary) == image_bytes(source, source_bin)
+        # every node that is not a joint only (those go with their skin) keeps its name and fields
+        joints = {j for skin in source.get("skins", []) for j in skin["joints"]}
+        kept = [n for i, n in enumerate(source["nodes"]) if i not in joints or {"mesh", "camera"} & n.keys()]
+        names = [n.get("name") for n in document["nodes"]]
+        assert all(n.get("name") in names for n in kept)
+        for node in kept:
+            ours = document["nodes"][names.index(node.get("name"))]
+            for key in ("translation", "rotation", "scale", "matrix", "camera", "extras"):
+                assert ours.get(key) == node.get(key)
+        # each primitive's other attributes, byte for byte, and its material
+        source_prims = {(source["nodes"][i].get("name"), p): prim for i, n in enumerate(source["nodes"]) if "mesh" in n
+                        for p, prim in enumerate(source["meshes"][n["mesh"]]["primitives"])}
+        for node in document["nodes"]:
+            for p, prim in enumerate(document["meshes"][node["mesh"]]["primitives"] if "mesh" in node else []):
+                theirs = source_prims[(node.get("name"), p)]
+                assert prim.get("material") == theirs.get("material")
+                for attribute, index in theirs["attributes"].items():
+                    if attribute in REPLACED or attribute.startswith(("JOINTS_", "WEIGHTS_")):
+                        continue
+                    assert np.array_equal(accessor_values(document, binary, prim["attributes"][attribute]),
+                                          accessor_values(source, source_bin, index)), (kind, attribute)
+
+
+@pytest.mark.parametrize("name", ASSETS)
+def test_every_animation_is_kept(assets, name):
+    source, _ = read_source(assets[name]["source"])
+    wanted = [a.get("name") for a in source["animations"]]
+    document, _ = split_glb(assets[name]["ext"])
+    ranges = document["extensions"][NAME]["sequences"][0]["ranges"]
+    animations = document.get("animations", [])
+    assert [animations[r["animation"]].get("name") if "animation" in r else r.get("name") for r in ranges] == wanted
+    restored, _ = split_glb(assets[name]["restored"])
+    assert sorted(map(str, (a.get("name") for a in restored["animations"]))) == sorted(map(str, wanted))
+
+
+def test_the_clips_asset_has_three_ranges(assets):
+    document, _ = split_glb(assets["CesiumClips"]["ext"])
+    ranges = document["extensions"][NAME]["sequences"][0]["ranges"]
+    assert [r["name"] for r in ranges] == list(CESIUM_CLIPS)
+    # 2 s of keys at 30 fps, and half and a quarter of that
+    assert [r["frames"] for r in ranges] == [59, 30, 15]
+    assert "skins" not in document and "animations" not in document  # only the joints moved
+
+
+@pytest.mark.parametrize("name", ASSETS)
+def test_positions_within_half_a_step_of_the_source(assets, name, tmp_path):
+    source_path, restored_path = assets[name]["source"], assets[name]["paths"]["restored"]
+    step = ms.inspect(gx.stream(assets[name]["ext"]))["step"]
+    source, _ = read_source(source_path)
+    restored, _ = split_glb(assets[name]["restored"])
+    restored_names = [a.get("name") for a in restored["animations"]]
+    for i, animation in enumerate(source["animations"]):
+        theirs = gltf.load(source_path, animation=i, space="local")
+        j = restored_names.index(animation.get("name"))
+        ours = gltf.load(restored_path, animation=j, space="local")
+        # the same primitive instances in the same (scene) order: deformed ones now
+        # morph targets, the others the source's own
+        assert ours.n_frames == theirs.n_frames
+        assert [s.vertex_count for s in ours.submeshes] == [s.vertex_count for s in theirs.submeshes]
+        a, b = ours.positions.astype(np.float64), theirs.positions.astype(np.float64)
+        slack = 4 * np.spacing(np.abs(b).max().astype(np.float32))
+        assert np.abs(a - b).max() <= step / 2 + slack, animation.get("name")
+
+
+@pytest.mark.parametrize("name", ["CesiumMan", "CesiumClips", "AnimatedMorphSphere", "RiggedSimple"])
+def test_three_js_plays_the_restored_asset_as_the_source(assets, name):
+    """three.js (skinning of the source vs morph targets of the restored file, world space)."""
+    source_path = assets[name]["source"]
+    step = ms.inspect(gx.stream(assets[name]["ext"]))["step"]
+    source, _ = read_source(source_path)
+    requests, expected = [], []
+    for i, animation in enumerate(source["animations"]):
+        seq = gltf.load(source_path, animation=i)
+        local = gltf.load(source_path, animation=i, space="local")
+        frames = np.unique(np.linspace(0, seq.n_frames - 1, 5).round().astype(int))
+        times = seq.frame_times()[frames].tolist()
+        requests.append({"file": str(assets[name]["paths"]["restored"]), "times": times,
+                         "animation": animation.get("name", i) if animation.get("name") else i})
+        scale = np.ptp(seq.positions[0], axis=0).max() / np.ptp(local.positions[0], axis=0).max()
+        expected.append((seq.positions[frames].astype(np.float64), scale))
+    for (played, _), (frames, scale) in zip(three_positions(requests), expected):
+        assert played.shape == frames.shape
+        assert np.abs(played - frames).max() <= (step / 2 * np.sqrt(3) + 1e-6) * scale * 1.01
+
+
+def test_no_per_frame_json():
+    """The document is the same size however many frames the stream holds."""
+    sizes = {len(json.dumps(split_glb(gx.encode(small_sequence(frames)))[0])) for frames in (6, 60, 600)}
+    assert max(sizes) - min(sizes) <= 8  # the digits of counts, min/max and the frame count
+
+
+def test_fallback_is_the_restored_file_plus_the_stream(assets):
+    for name in ("CesiumMan", "CesiumClips"):
+        fallback = assets[name]["fallback"]
+        document, _ = split_glb(fallback)
+        assert NAME in document["extensionsUsed"] and NAME not in document.get("extensionsRequired", [])
+        assert gltf.glb_bytes(*gx.decode(fallback, name)) == assets[name]["restored"]
+        # read as plain glTF (our importer ignores the extension it does not need)
+        plain = gltf.load(assets[name]["paths"]["fallback"], space="local")
+        restored = gltf.load(assets[name]["paths"]["restored"], space="local")
+        assert np.array_equal(plain.positions, restored.positions)
+
+
+@pytest.mark.parametrize("which", ["small", "points_and_empty"])
+def test_a_bare_sequence_restores_to_its_decoded_frames(which, tmp_path):
+    seq = small_sequence() if which == "small" else points_and_empty()
+    data = gx.encode(seq, interpolation="STEP")
+    decoded = ms.decode(ms.encode(seq))
+    assert np.array_equal(gx.sequence(data).positions, decoded.positions)
+    (tmp_path / "plain.glb").write_bytes(gltf.glb_bytes(*gx.decode(data)))
+    document, _ = split_glb((tmp_path / "plain.glb").read_bytes())
+    assert document["animations"][0]["name"] == (seq.name or "frames")
+    modes = [p.get("mode", 4) for m in document["meshes"] for p in m["primitives"]]
+    assert modes == ([4] if which == "small" else [0, 4])
+    if which == "small":
+        played = gltf.load(tmp_path / "plain.glb", fps=seq.fps)
+    else:
+        with pytest.warns(UserWarning, match="has mode 0, not triangles; skipped"):
+            played = gltf.load(tmp_path / "plain.glb", fps=seq.fps)
+    triangles = [s for s in decoded.submeshes if s.face_count] or [SubMesh("", 0, decoded.n_vertices, 0, 0)]
+    part = slice(triangles[0].vertex_start, triangles[0].vertex_start + triangles[0].vertex_count)
+    frames = decoded.positions[:, part]
+    # frame 0 plus a float32 delta: equal up to that sum's float32 rounding
+    assert np.all(np.abs(played.positions - frames) <= np.spacing(np.abs(frames) + np.abs(frames[:1])))
 
 
 def points_and_empty() -> MeshSequence:
@@ -64,147 +251,106 @@ def points_and_empty() -> MeshSequence:
     return MeshSequence(positions, [[3, 4, 5], [3, 5, 6]], submeshes=subs)
 
 
-@pytest.mark.parametrize("which, submeshes", [("small", [0]), ("box", [0, 1]), ("points_and_empty", [0, 2])])
-def test_restore_equals_the_plain_export_of_the_decoded_stream(request, which, submeshes):
-    if which == "box":
-        seq = request.getfixturevalue("box")
-    else:
-        seq = {"small": small_sequence, "points_and_empty": points_and_empty}[which]()
-    data = gx.encode(seq)
-    document, binary = gx.decode(data, "x.glb")
-    plain = gltf.build(ms.decode(ms.encode(seq)))
-    assert views_stripped(document) == views_stripped(plain.document)
-    for index in range(len(plain.document["accessors"])):
-        ours, theirs = document_array(document, binary, index), document_array(plain.document, plain.binary, index)
-        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs)
-    decoded = gx.sequence(data, "x.glb")
-    assert np.array_equal(decoded.positions, ms.decode(ms.encode(seq)).positions)
-    assert decoded.submeshes == ms.decode(ms.encode(seq)).submeshes
-    primitives = [p for mesh in split_glb(data)[0]["meshes"] for p in mesh["primitives"]]
-    assert [p["extensions"][NAME]["submesh"] for p in primitives] == submeshes
-
-
-def test_layout_follows_the_readme_and_schema(box):
-    data = gx.encode(box, ms.EncodeOptions(bits=10))
-    document, binary = split_glb(data)
-    assert document["extensionsUsed"] == document["extensionsRequired"] == [NAME]
-    primitives = [p for mesh in document["meshes"] for p in mesh["primitives"]]
-    assert len(primitives) == 2
-    base_schemas = {"glTFid.schema.json": {"type": "integer", "minimum": 0},   # stand-ins for the
-                    "glTFProperty.schema.json": {"type": "object"}}            # core glTF schemas
+def test_the_extension_objects_follow_the_schemas(assets):
+    base = {"glTFid.schema.json": {"type": "integer", "minimum": 0},  # stand-ins for the
+            "glTFProperty.schema.json": {"type": "object"}}          # core glTF schemas
+    schemas = {path.name: json.loads(path.read_text()) for path in SCHEMAS.glob("*.json")}
     registry = referencing.Registry().with_resources(
         (uri, referencing.Resource.from_contents(s, default_specification=referencing.jsonschema.DRAFT202012))
-        for uri, s in base_schemas.items())
-    validator = jsonschema.Draft202012Validator(json.loads(SCHEMA.read_text()), registry=registry)
-    stream_view = primitives[0]["extensions"][NAME]["bufferView"]
-    for k, primitive in enumerate(primitives):
-        ext = primitive["extensions"][NAME]
-        validator.validate(ext)
-        assert ext == {"bufferView": stream_view, "submesh": k}
-        assert len(primitive["targets"]) == box.n_frames - 1
-        for index in [primitive["attributes"]["POSITION"], primitive["indices"]] + \
-                [t["POSITION"] for t in primitive["targets"]]:
-            assert "bufferView" not in document["accessors"][index]
-    view = document["bufferViews"][stream_view]
-    stream = binary[view["byteOffset"]:view["byteOffset"] + view["byteLength"]]
-    assert stream == ms.encode(box, ms.EncodeOptions(bits=10))
+        for uri, s in {**base, **schemas}.items())
+    root = jsonschema.Draft202012Validator(schemas[f"glTF.{NAME}.schema.json"], registry=registry)
+    primitive = jsonschema.Draft202012Validator(schemas[f"mesh.primitive.{NAME}.schema.json"], registry=registry)
+    for name in ("CesiumClips", "SimpleMorph"):
+        document, _ = split_glb(assets[name]["ext"])
+        root.validate(document["extensions"][NAME])
+        for mesh in document["meshes"]:
+            for p in mesh["primitives"]:
+                primitive.validate(p["extensions"][NAME])
+                assert "targets" not in p and "bufferView" not in document["accessors"][p["attributes"]["POSITION"]]
+    for bad in ({"sequences": []}, {"sequences": [{"bufferView": 0}]},
+                {"sequences": [{"bufferView": 0, "ranges": [{"frames": 0}]}]},
+                {"sequences": [{"bufferView": 0, "ranges": [{"frames": 2}], "interpolation": "CUBICSPLINE"}]}):
+        with pytest.raises(jsonschema.ValidationError):
+            root.validate(bad)
     with pytest.raises(jsonschema.ValidationError):
-        validator.validate({"bufferView": 0})
-    # every morph target's min/max are those of the decoded frame minus frame 0
-    decoded = ms.decode(stream)
-    sub = decoded.submeshes[1]
-    part = slice(sub.vertex_start, sub.vertex_start + sub.vertex_count)
-    target = document["accessors"][primitives[1]["targets"][4]["POSITION"]]
-    delta = decoded.positions[5, part] - decoded.positions[0, part]
-    assert target["min"] == delta.min(axis=0).tolist() and target["max"] == delta.max(axis=0).tolist()
+        primitive.validate({"submesh": 0})
 
 
-def test_validator_and_sizes_on_cesium_man(tmp_path, shared):
-    asset = shared("gltf/CesiumMan/CesiumMan.glb")
-    seq = meshseq_converters.load(asset)
-    files = {"ext": gx.encode(seq), "fallback": gx.encode(seq, fallback=True)}
-    files["restored"] = gltf.glb_bytes(*gx.decode(files["ext"], "ext"))
-    plain = gltf.build(seq)
-    files["plain"] = gltf.glb_bytes(plain.document, plain.binary)
-    paths = []
-    for name, data in files.items():
-        paths.append(tmp_path / f"{name}.glb")
-        paths[-1].write_bytes(data)
-    reports = {Path(r["file"]).stem: r for r in validate(paths)}
-    for name in ("restored", "plain"):
-        assert (reports[name]["numErrors"], reports[name]["numWarnings"]) == (0, 0), reports[name]["messages"]
-    for name in ("ext", "fallback"):
-        report = reports[name]
-        assert (report["numErrors"], report["numWarnings"]) == (0, 0), report["messages"]
-        assert {m["code"] for m in report["messages"]} == {"UNSUPPORTED_EXTENSION", "UNUSED_OBJECT"}
-    # 59 frames x 3,273 vertices: the stream replaces 2.3 MB of morph targets
-    assert len(files["ext"]) * 10 < len(files["plain"])
-    assert len(files["fallback"]) > len(files["plain"])
+def test_vertex_normals_by_hand():
+    # two triangles folded along the x axis: areas 1/2 and 1, normals +z and -y;
+    # vertex 4 is on no triangle
+    frame = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 2], [5, 5, 5]], np.float32)
+    faces = np.array([[0, 1, 2], [0, 3, 1]])
+    normals = gx.vertex_normals(frame[None], faces)[0]
+    # cross((1,0,0),(0,1,0)) = (0,0,1); cross((0,0,2),(1,0,0)) = (0,2,0)
+    shared = np.array([0, 2, 1]) / np.sqrt(5)
+    np.testing.assert_allclose(normals, [shared, shared, [0, 0, 1], [0, 1, 0], [0, 0, 1]], rtol=0, atol=1e-7)
 
 
-def test_fallback_is_what_loaders_without_the_extension_see(tmp_path, box):
-    (tmp_path / "fallback.glb").write_bytes(gx.encode(box, fallback=True))
-    (tmp_path / "required.glb").write_bytes(gx.encode(box))
-    seen = gltf.load(tmp_path / "fallback.glb")   # the plain glTF reader: no extension support
-    frames = gx.sequence((tmp_path / "required.glb").read_bytes()).positions
-    # frame 0 plus a float32 delta: equal up to that sum's float32 rounding
-    assert np.all(np.abs(seen.positions - frames) <= np.spacing(np.abs(frames) + np.abs(frames[:1])))
-    with pytest.raises(InputFormatError, match=f"required.glb: requires unsupported extension.*{NAME}"):
-        gltf.load(tmp_path / "required.glb")
-    # the registry recognises the extension by content, whatever the name, and decodes the stream
-    for name in ("fallback.glb", "required.glb"):
-        assert meshseq_converters.detect(tmp_path / name).name == "msq.glb"
-        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions, frames)
-    assert gltf.glb_bytes(*gx.decode((tmp_path / "fallback.glb").read_bytes())) == \
-        gltf.glb_bytes(*gx.decode((tmp_path / "required.glb").read_bytes()))
-
-
-def test_cli_encode_decode_and_read(tmp_path, capsys):
-    asset = shared_box()
-    out = tmp_path / "box.msq.glb"
-    assert main(["encode", str(asset), "-o", str(out), "--gltf-extension", "--bits", "11"]) == 0
-    assert out.read_bytes() == gx.encode(meshseq_converters.load(asset), ms.EncodeOptions(bits=11))
+def test_cli_encode_decode_and_read(tmp_path, capsys, clips):
+    out = tmp_path / "cm.msq.glb"
+    assert main(["encode", str(clips), "-o", str(out), "--bits", "11"]) == 0
+    assert out.read_bytes() == gx.encode_asset(clips, ms.EncodeOptions(bits=11))
+    assert main(["encode", str(clips), "-o", str(tmp_path / "cm.glb"), "--bits", "11"]) == 0
+    assert (tmp_path / "cm.glb").read_bytes() == out.read_bytes()  # .glb too: the extension, not a raw stream
+    assert main(["encode", str(clips), "-o", str(tmp_path / "cm.msq"), "--bits", "11"]) == 0
+    assert (tmp_path / "cm.msq").read_bytes()[:8] == b"\x89MSQ\r\n\x1a\n"
     assert main(["decode", str(out), "-o", str(tmp_path / "plain.glb")]) == 0
     assert (tmp_path / "plain.glb").read_bytes() == gltf.glb_bytes(*gx.decode(out.read_bytes()))
     assert main(["decode", str(out), "-o", str(tmp_path / "frames.npz")]) == 0
-    assert main(["convert", str(out), str(tmp_path / "again.npz")]) == 0
-    for name in ("frames.npz", "again.npz"):
-        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions, gx.sequence(out.read_bytes()).positions)
     capsys.readouterr()
     assert main(["info", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    stream = gx.stream(out.read_bytes())
-    assert stream[:8] == b"\x89MSQ\r\n\x1a\n" and info["file_bytes"] == len(stream) < out.stat().st_size
-    assert info["bits"] == 11 and NAME in info["container"]
-    assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-extension"]) == 2
-    assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-fallback"]) == 2
+    assert info["bits"] == 11 and NAME in info["container"] and info["frames"] == 59 + 30 + 15
+    box = shared_path("gltf/BoxAnimated/BoxAnimated.glb")
+    assert main(["encode", str(box), "-o", str(tmp_path / "box.glb")]) == 1
+    assert main(["encode", str(clips), "-o", str(tmp_path / "x.glb"), "--animation", "Walk"]) == 2
+    assert main(["encode", str(clips), "-o", str(tmp_path / "x.msq"), "--gltf-fallback"]) == 2
+    assert main(["encode", str(clips), "-o", str(tmp_path / "x.npz")]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err == [f"meshseq: error: --gltf-extension writes a .glb file, not {tmp_path / 'x.msq'}",
-                   "meshseq: error: --gltf-fallback applies with --gltf-extension only"]
+    assert err == [f"meshseq: error: {box}: its animations deform no mesh (no skin, no animated morph weights): "
+                   f"nothing for {NAME} to carry; they move nodes only",
+                   "meshseq: error: --animation: a .glb output carries every animation of the whole scene, "
+                   "in each mesh node's own space",
+                   "meshseq: error: --gltf-fallback applies to a .glb output only",
+                   f"meshseq: error: {tmp_path / 'x.npz'}: encode writes a .msq stream, or a .msq.glb / .glb "
+                   f"carrying one under {NAME}"]
+    assert not (tmp_path / "box.glb").exists() and not (tmp_path / "x.glb").exists()
 
 
-def _corrupt_stream(document: dict, binary: bytes) -> None:
-    view = document["bufferViews"][document["meshes"][0]["primitives"][0]["extensions"][NAME]["bufferView"]]
-    middle = view["byteOffset"] + view["byteLength"] // 2
-    binary[middle] ^= 0xFF
+def _corrupt_stream(document: dict, binary: bytearray) -> None:
+    view = document["bufferViews"][document["extensions"][NAME]["sequences"][0]["bufferView"]]
+    binary[view["byteOffset"] + view["byteLength"] // 2] ^= 0xFF
+
+
+def _primitive_ext(document: dict) -> dict:
+    return document["meshes"][0]["primitives"][0]["extensions"][NAME]
+
+
+def _ranges(document: dict) -> list:
+    return document["extensions"][NAME]["sequences"][0]["ranges"]
 
 
 @pytest.mark.parametrize("edit, error, words", [
     (_corrupt_stream, CorruptStreamError, "bad.glb: bufferViews["),
-    (lambda d, b: d["meshes"][0]["primitives"][0]["targets"].pop(), InputFormatError,
-     "bad.glb: meshes[0].primitives[0] has 4 morph targets, the stream 6 frames"),
-    (lambda d, b: d["meshes"][0]["primitives"][0]["extensions"][NAME].update(submesh=3), InputFormatError,
+    (lambda d, b: _primitive_ext(d).update(submesh=3), InputFormatError,
      "bad.glb: meshes[0].primitives[0]: submesh 3, the stream has 1"),
-    (lambda d, b: d["meshes"][0]["primitives"][0]["extensions"][NAME].update(bufferView=99), InputFormatError,
-     "bad.glb: MSQ_mesh_sequence_compression names bufferViews[99], which does not exist"),
+    (lambda d, b: _primitive_ext(d).update(sequence=1), InputFormatError,
+     "bad.glb: meshes[0].primitives[0]: sequence 1, the file has 1"),
+    (lambda d, b: d["extensions"][NAME]["sequences"][0].update(bufferView=99), InputFormatError,
+     f"bad.glb: {NAME}.sequences[0] names bufferViews[99], which does not exist"),
     (lambda d, b: d["accessors"][0].update(count=7), InputFormatError,
      "bad.glb: accessors[0] (meshes[0].primitives[0]) must be 30 float VEC3"),
+    (lambda d, b: _ranges(d)[0].update(frames=5), InputFormatError,
+     f"bad.glb: {NAME}.sequences[0]: the ranges' frames must be integers >= 1 that add up to the stream's 6"),
+    (lambda d, b: _ranges(d).append({"frames": 1, "animation": 0}), InputFormatError,
+     f"bad.glb: {NAME}.sequences[0]: the ranges' frames"),
     (lambda d, b: d["meshes"][0]["primitives"][0].pop("extensions"), InputFormatError,
-     "bad.glb: no primitive uses MSQ_mesh_sequence_compression"),
+     f"bad.glb: no primitive uses {NAME}"),
+    (lambda d, b: d.pop("extensions"), InputFormatError, f"bad.glb: the glTF object has no {NAME} sequences"),
 ])
 def test_malformed_extension_files(tmp_path, capsys, edit, error, words):
-    good = gx.encode(small_sequence())
-    document, binary = split_glb(good)
+    document, binary = split_glb(gx.encode(small_sequence()))
     binary = bytearray(binary)
     edit(document, binary)
     bad = tmp_path / "bad.glb"
@@ -250,4 +396,4 @@ def test_any_json_value_of_the_wrong_kind_is_a_library_error():
                 except ms.MeshseqError as err:
                     assert str(err).startswith("f.glb: ")
             tried += 1
-    assert tried > 250
+    assert tried > 150

@@ -1,8 +1,8 @@
 // Independent playback with three.js: read a JSON request from stdin,
-//   [{"file": path, "times": [t0, t1, ...]}, ...],
+//   [{"file": path, "times": [t0, t1, ...], "animation": name or index (optional)}, ...],
 // load each file with GLTFLoader.parse (textures skipped: Node has no image decoder;
 // ProgressEvent shimmed),
-// play its first animation and, at each time, print every mesh's vertex positions in
+// play the named animation (default the first) and, at each time, print every mesh's vertex positions in
 // world space (Mesh.getVertexPosition applies morph targets and skinning, then
 // matrixWorld).  Output (stdout), meshes in scene traversal order:
 //   [{"file", "meshes": [{"name", "count", "positions": [[x0, y0, z0, x1, ...] per time]}]}]
@@ -25,13 +25,16 @@ function parse(file) {
 
 const requests = JSON.parse(fs.readFileSync(0, "utf8"));
 const results = [];
-for (const { file, times } of requests) {
+for (const { file, times, animation = 0 } of requests) {
   const gltf = await parse(file);
   const scene = gltf.scene;
   const meshes = [];
   scene.traverse((object) => { if (object.isMesh) meshes.push(object); });
   const mixer = new THREE.AnimationMixer(scene);
-  const action = gltf.animations.length ? mixer.clipAction(gltf.animations[0]) : null;
+  const clip = typeof animation === "string" ? gltf.animations.find((c) => c.name === animation)
+    : gltf.animations[animation];
+  if (gltf.animations.length && !clip) throw new Error(`${file}: no animation ${animation}`);
+  const action = clip ? mixer.clipAction(clip) : null;
   if (action) {
     action.setLoop(THREE.LoopOnce, 1);
     action.clampWhenFinished = true;
