@@ -76,27 +76,50 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
     progress: ``progress(done, total)`` is called as frames are evaluated.
     """
     source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    return _evaluate(_Document(source), fps, animation, node, space, progress)
+
+
+@dataclass(frozen=True)
+class Asset:
+    """A glTF file read once: its JSON ``document``, the bytes of each of its
+    ``buffers``, and its scene sampled over each animation (``animations[i]`` as
+    ``load(path, animation=i, ...)`` gives it)."""
+
+    document: dict
+    buffers: list[bytes]
+    animations: list[MeshSequence]
+
+
+def read_asset(path: str | os.PathLike, *, fps: float | None = 30.0, space: str = "world") -> Asset:
+    """Read a glTF 2.0 file with every animation sampled (see ``load``), parsing it once."""
+    source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    doc = _Document(source)
+    count = len(doc.raw.get("animations") or [])
+    animations = [_evaluate(doc, fps, i, None, space, None) for i in range(count)]
+    return Asset(doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))], animations)
+
+
+def _check_sampling(fps: float | None, space: str) -> float:
     if fps is None:
         fps = 30.0
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
     if space not in ("world", "local"):
         raise InvalidOptionsError(f"space must be 'world' or 'local', got {space!r}")
-    doc = _Document(source)
+    return float(fps)
+
+
+def _evaluate(doc: _Document, fps: float, animation, node: str | None, space: str,
+              progress: Progress | None) -> MeshSequence:
     try:
-        return doc.sequence(float(fps), animation, node, space, progress)
+        return doc.sequence(fps, animation, node, space, progress)
     except InvalidSequenceError as err:
-        raise InputFormatError(f"{source}: {err}") from err
+        raise InputFormatError(f"{doc.source}: {err}") from err
     except (TypeError, ValueError, KeyError, AttributeError, IndexError) as err:
         # a field of the wrong JSON type somewhere (e.g. a string where a list belongs)
-        raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
-
-
-def read_document(path: str | os.PathLike) -> tuple[dict, list[bytes]]:
-    """The JSON document of a glTF file and the bytes of each of its buffers, read and
-    checked as ``load`` reads them."""
-    doc = _Document(os.fspath(path))
-    return doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))]
+        raise InputFormatError(f"{doc.source}: malformed glTF ({type(err).__name__}: {err})") from err
 
 
 # --------------------------------------------------------------------------- container

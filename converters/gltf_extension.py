@@ -93,13 +93,13 @@ def encode_asset(path: str | os.PathLike, options: EncodeOptions | None = None, 
     """
     _check_interpolation(interpolation)
     source = os.fspath(path)
-    document, buffers = gltf.read_document(source)
+    asset = gltf.read_asset(source, fps=fps, space="local")
+    document, buffers, samples = asset.document, asset.buffers, asset.animations
     with _malformed(source):
         _check_repackable(document, source)
         animations = document.get("animations") or []
         if not animations:
             raise InputFormatError(f"{source}: no animations: nothing deforms, nothing for {EXTENSION} to carry")
-        samples = [gltf.load(source, fps=fps, animation=i, space="local") for i in range(len(animations))]
         instances = _scene_instances(document, samples[0].submeshes, source)
         covered = _deformed(document, instances, source)
         if not covered:

@@ -6,6 +6,7 @@ sampling, the JSON schemas, no per-frame JSON, the command line and malformed fi
 
 from __future__ import annotations
 
+import base64
 import copy
 import json
 from pathlib import Path
@@ -60,8 +61,11 @@ def image_bytes(document: dict, binary: bytes) -> list[bytes]:
 
 
 def read_source(path: Path) -> tuple[dict, bytes]:
-    document, buffers = gltf.read_document(path)
-    return document, (buffers[0] if buffers else b"")
+    """A sample's JSON and buffer 0: a .glb's binary chunk, or a .gltf's base64 data URI."""
+    if path.suffix == ".glb":
+        return split_glb(path.read_bytes())
+    document = json.loads(path.read_text())
+    return document, base64.b64decode(document["buffers"][0]["uri"].partition(",")[2])
 
 
 @pytest.fixture(scope="module")
