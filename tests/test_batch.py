@@ -4,6 +4,7 @@ the same batch through a Dask LocalCluster, one of whose workers is killed."""
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import fcntl
 import hashlib
@@ -275,6 +276,59 @@ def test_command_line_exit_status_table_and_json(tmp_path, capsys):
                           (["--memory", "lots"], "must be an amount of memory")):
         assert main(["batch", str(tmp_path / "lib"), "-o", str(out), *argv]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_admission_keeps_a_large_asset_alone_and_fills_with_what_fits():
+    def asset(name: str) -> mb.Asset:
+        return mb.Asset(name, "npz", (name,), name, mb.ConvertOptions())
+
+    big, smalls = asset("big"), [asset(f"small{k}") for k in range(4)]
+    estimates = {"big": 900, **{a.output: 200 for a in smalls}}
+    pending = [big, *smalls]
+    assert mb._admit(pending, [], estimates, 4, 1000, {}) == [big]  # nothing else fits beside it
+    assert mb._admit(smalls, [], estimates, 4, 1000, {}) == smalls  # 800 of 1000
+    assert mb._admit(smalls, [], estimates, 2, 1000, {}) == smalls[:2]  # no more than the workers
+    assert mb._admit(smalls[1:], [smalls[0]], estimates, 4, 500, {}) == smalls[1:2]
+    huge = {**estimates, "big": 5000}
+    assert mb._admit(pending, [], huge, 4, 1000, {}) == [big]  # larger than the budget: alone
+    assert mb._admit([big, *smalls[1:]], [smalls[0]], huge, 4, 1000, {}) == smalls[1:4]  # big waits
+    assert mb._admit(smalls, [], estimates, 4, 1000, {"small0": 1}) == [smalls[0]]  # a suspect runs alone
+    assert mb._admit(smalls[1:], [smalls[0]], estimates, 4, 1000, {"small0": 1}) == []
+
+
+class _KillPoolWorker:
+    """At the first finished asset, SIGKILL one of the pool's worker processes."""
+
+    killed: int | None = None
+
+    def planned(self, total: int, unchanged: int) -> None:
+        pass
+
+    def finished(self, record: dict) -> None:
+        import multiprocessing
+        if self.killed is None:
+            self.killed = multiprocessing.active_children()[0].pid
+            os.kill(self.killed, signal.SIGKILL)
+
+
+def test_pool_worker_killed_midway_loses_and_duplicates_nothing(tmp_path, monkeypatch):
+    pools = []
+
+    class CountedPool(cf.ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs) -> None:
+            pools.append(self)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(mb.cf, "ProcessPoolExecutor", CountedPool)
+    lib = _make_library(tmp_path / "lib", resolution=12, frames=24, copies=3)
+    killer = _KillPoolWorker()
+    records = mb.batch([lib], tmp_path / "out", jobs=2, progress=killer)
+    assert killer.killed is not None and len(pools) >= 2  # the broken pool was replaced
+    outputs = [r["output"] for r in records]
+    assert len(outputs) == len(set(outputs)) == len(EXPECTED) + 3
+    for record in records:
+        _check_output(record, tmp_path / "out")
+    assert sorted(r["output"] for r in _manifest(tmp_path / "out")) == sorted(outputs)
 
 
 # ---------------------------------------------------------------- resuming
