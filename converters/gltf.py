@@ -38,7 +38,7 @@ import numpy as np
 
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
-from meshseq_format.model import MeshSequence, Progress, SubMesh
+from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress, SubMesh
 
 from .registry import FormatSpec, register
 
@@ -62,11 +62,11 @@ _UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression"
                          "MSQ_mesh_sequence_compression")  # the last: gltf_extension decodes it
 
 
-def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
+def load(path: str | os.PathLike, *, fps: float | None = DEFAULT_FPS, animation: str | int | None = None,
          node: str | None = None, space: str = "world", progress: Progress | None = None) -> MeshSequence:
     """Read a glTF 2.0 file as a mesh sequence.
 
-    fps: sampling rate (None means 30).
+    fps: sampling rate (None means ``DEFAULT_FPS``, 30).
     animation: name or index of the animation to sample; default the first.
     node: name of the one node whose mesh to read; default every mesh of the scene.
     space: "world" (node and joint transforms applied) or "local" (the mesh's own
@@ -75,7 +75,7 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
     """
     source = os.fspath(path)
     if fps is None:
-        fps = 30.0
+        fps = DEFAULT_FPS
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
     if space not in ("world", "local"):

@@ -8,9 +8,7 @@ file that replaces the target only when complete.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import uuid
 import zipfile
 import zlib
 from pathlib import Path
@@ -18,6 +16,7 @@ from typing import BinaryIO
 
 import numpy as np
 
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
 from meshseq_format.model import MeshSequence, Progress
 
@@ -68,16 +67,7 @@ def save(seq: MeshSequence, path: str | os.PathLike, *,
               "name": np.str_(seq.name)}
     if seq.times is not None:
         arrays["times"] = seq.times
-    directory, base = os.path.split(target)
-    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
-    try:
-        with open(staging, "xb") as f:
-            np.savez(f, **arrays)
-        os.replace(staging, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(staging)
-        raise
+    write_atomically(target, lambda f: np.savez(f, **arrays))
     if progress is not None:
         progress(seq.n_frames, seq.n_frames)
 

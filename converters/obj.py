@@ -47,11 +47,10 @@ from pathlib import Path
 import numpy as np
 
 from meshseq_format.errors import InputFormatError, InvalidSequenceError
-from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress
 
 from .registry import FormatSpec, register
 
-DEFAULT_FPS = 30.0
 ARCHIVE_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
 DEFAULT_PATTERN = "frame_####.obj"
 

@@ -40,12 +40,11 @@ import numpy as np
 
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
-from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress
 
 from . import registry
 from .registry import FormatSpec, register
 
-DEFAULT_FPS = 30.0
 SUFFIXES = (".pc2", ".mdd")
 PC2_SIGNATURE = b"POINTCACHE2\0"
 PC2_VERSION = 1

@@ -56,6 +56,7 @@ from typing import Any, Protocol
 
 from meshseq_format.bytesio import stale_staging_files, write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, MeshseqError
+from meshseq_format.model import DEFAULT_FPS
 from meshseq_format.options import EncodeOptions
 
 MANIFEST = "meshseq-batch.jsonl"
@@ -456,7 +457,7 @@ def estimate_memory(asset: Asset) -> int:
     process included); from the input's size as if it were OBJ text when its header
     cannot be read."""
     try:
-        frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or 30.0)
+        frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or DEFAULT_FPS)
     except (OSError, MeshseqError, ValueError, KeyError, IndexError, TypeError, EOFError, tarfile.TarError,
             struct.error):
         size = sum(os.path.getsize(f) for f in asset.files if os.path.isfile(f))

@@ -11,11 +11,10 @@ from __future__ import annotations
 import numpy as np
 
 from meshseq_format.errors import InvalidOptionsError
-from meshseq_format.model import MeshSequence
+from meshseq_format.model import DEFAULT_FPS, MeshSequence
 
 LENGTH = 1.0
 BASE_RADIUS = 0.12
-FPS = 30.0
 
 
 def _rotations(omega: np.ndarray) -> np.ndarray:
@@ -49,7 +48,7 @@ def demo_sequence(frames: int = 60, resolution: int = 48) -> MeshSequence:
     n_around, n_rings, n_cap = int(resolution), 3 * int(resolution), max(1, int(resolution) // 4)
 
     s = np.linspace(0.0, LENGTH, n_rings)                      # arc length of each ring
-    t = np.arange(frames, dtype=np.float64)[:, None] / FPS     # (T, 1) seconds
+    t = np.arange(frames, dtype=np.float64)[:, None] / DEFAULT_FPS     # (T, 1) seconds
     ramp = 1.0 - np.exp(-3.0 * t)                              # ease in from rest
     u = s / LENGTH
     curl = 1.2 + 4.5 * u ** 1.5
@@ -109,4 +108,4 @@ def demo_sequence(frames: int = 60, resolution: int = 48) -> MeshSequence:
     fan = np.stack([last, (last - last[0] + 1) % n_around + last[0],
                     np.full(n_around, tip_index)], -1)
     faces = np.concatenate([quads, fan]).astype(np.int64)
-    return MeshSequence(positions.astype(np.float32), faces, fps=FPS, name="tentacle")
+    return MeshSequence(positions.astype(np.float32), faces, fps=DEFAULT_FPS, name="tentacle")

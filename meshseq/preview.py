@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from meshseq_format.errors import InvalidOptionsError, UnavailableError
+from meshseq_format.model import Progress
 
-Progress = Callable[[int, int], None]
 
 _SURFACE_RGB = np.array([0.62, 0.72, 0.86])
 _LIGHT = np.array([0.35, 0.45, 0.82])

@@ -8,6 +8,8 @@ import os
 import re
 import struct
 import uuid
+from collections.abc import Callable
+from typing import BinaryIO
 
 from .errors import CorruptStreamError
 
@@ -124,16 +126,20 @@ class ByteReader:
 _STAGING_HEX = 12
 
 
-def write_atomically(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete and flushed to disk (a failure or a crash
-    leaves no partial file).  The
-    file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
+def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO], None]) -> None:
+    """Write ``data`` (bytes, or a function that writes to the open binary file) to
+    ``path`` through a temporary file in the same directory that replaces the target
+    only when complete and flushed to disk (a failure or a crash leaves no partial
+    file).  The file gets the usual permissions (umask), unlike a ``mkstemp`` file's
+    0600.  The project's one routine for writing a file."""
     directory, base = os.path.split(os.path.abspath(path))
     staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
     try:
         with open(staging, "xb") as f:
-            f.write(data)
+            if callable(data):
+                data(f)
+            else:
+                f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(staging, path)
