@@ -40,12 +40,17 @@ from .mutate import mutate
 CASES = Path(__file__).resolve().parent / "cases"
 
 
+#: Seeds with more faces are left out: every mutation of the face-limit case (282,624
+#: degenerate faces) would take seconds, mostly in the reference decoder.
+SEED_MAX_FACES = 65536
+
+
 def seed_streams() -> list[bytes]:
-    """The positive conformance streams, in name order."""
+    """The positive conformance streams of at most ``SEED_MAX_FACES`` faces, in name order."""
     streams = []
     for case_file in sorted(CASES.glob("*/case.json")):
         case = json.loads(case_file.read_text(encoding="utf-8"))
-        if case["expect"] == "decode":
+        if case["expect"] == "decode" and case["elements"]["faces"] <= SEED_MAX_FACES:
             streams.append((case_file.parent / case["stream"]).read_bytes())
     return streams
 
