@@ -275,6 +275,15 @@ def head_tail(data: bytes) -> tuple[bytes, ByteReader]:
     return payload[:r.position], r
 
 
+def with_entry_length(data: bytes, index: int, length: int) -> bytes:
+    """The stream with chunk table entry ``index``'s length field set, table CRC recomputed."""
+    out = bytearray(data)
+    struct.pack_into("<Q", out, container.HEADER_SIZE + container.ENTRY_SIZE * index + 16, length)
+    end = container.table_size(struct.unpack_from("<I", data, 12)[0]) - 4
+    struct.pack_into("<I", out, end, zlib.crc32(bytes(out[:end])))
+    return bytes(out)
+
+
 def with_flags(data: bytes, header_flags: int | None = None, chunk_flags=None) -> bytes:
     """The stream with its header's reserved flags, or each chunk's flags
     (``chunk_flags(type, flags) -> flags``), changed; CRCs recomputed."""
@@ -783,6 +792,10 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
         "unsupported", ["2"], "A REQUIRED chunk whose type bytes are not ASCII: unknown.")
     add("lowercase-type-required", container.pack(plain[:1] + [(b"head", 1, payload_of(multi, b"HEAD"))] + plain[1:]),
         "unsupported", ["2"], "A second HEAD spelt 'head', REQUIRED: types compare byte for byte, so it is unknown.")
+    # section 2: a chunk length that wraps a 64-bit offset + length
+    last = len(chunks_of(one)) - 1
+    add("chunk-length-2^64-1", with_entry_length(one, last, (1 << 64) - 1), "corrupt", ["1", "2"],
+        "The last chunk's length 2^64 - 1 (table CRC recomputed): offset + length wraps to offset - 1 in 64 bits.")
     # section 3: segments
     add("segm-swapped", container.pack(plain[:4] + [plain[5], plain[4], plain[6]]), "corrupt", ["3", "3.6"],
         "The first two SEGM chunks swapped: SEGM 0 in table order starts at frame 2, FIDX says 0.")
