@@ -29,7 +29,7 @@ from unittest import mock
 import numpy as np
 
 import meshseq_format as ms
-from meshseq_format import codec, container
+from meshseq_format import container, encoder
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
 from meshseq_format.temporal import EXTRAPOLATION, PREVIOUS, REFERENCE, FrameMode
@@ -115,7 +115,7 @@ def scripted_modes_stream(seq: ms.MeshSequence, modes: tuple[int, ...]) -> bytes
     """Encode ``seq`` with the encoder's per-frame mode choice replaced by ``modes``
     (the spec leaves the choice to the encoder, section 10)."""
     script = iter(modes)
-    with mock.patch.object(codec, "_choose_frame_mode", lambda *args: FrameMode(next(script))):
+    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(next(script))):
         return encode(seq)
 
 
@@ -129,7 +129,7 @@ SCRIPTED_TOOLS = ((0, PREVIOUS, 1), (1, REFERENCE, 2), (2, EXTRAPOLATION, 2), (0
 def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int], ...], **options) -> bytes:
     """Encode ``seq`` (1.1 tools on) with each inter frame's mode taken from ``modes``."""
     script = iter(modes)
-    with mock.patch.object(codec, "_choose_frame_mode", lambda *args: FrameMode(*next(script))):
+    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(*next(script))):
         return ms.encode(seq, ms.EncodeOptions(**options))
 
 
