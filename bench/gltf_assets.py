@@ -16,7 +16,7 @@ Prints one Markdown table (the README's and the extension spec's).  Columns:
   minus the stream and the source bytes it keeps (JSON, padding, GLB headers), as a
   share of the ``.msq.glb``.
 - decode: seconds to restore the plain glTF (best of ``--repeat``), and that time over
-  decoding the stream alone (``codec.decode``) in the same run.
+  decoding the stream alone (``meshseq_format.decode``) in the same run.
 
 A sample none of whose animations deforms a mesh (they move nodes only, or there are
 none) has nothing for the extension to carry; its row says so.

@@ -31,7 +31,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from meshseq_format import codec
+from meshseq_format import decoder, encoder
 from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError, StreamError
 from meshseq_format.model import MeshSequence, Progress, SubMesh
@@ -134,8 +134,8 @@ def _write(document: dict, buffers: list[bytes], seq: MeshSequence, placement: l
            progress: Progress | None) -> bytes:
     """Encode ``seq`` (its sub-mesh k drawn by primitive p of node n for each (k, n, p) of
     ``placement``) and lay the document out around its stream."""
-    stream_bytes = codec.encode(seq, options, progress)
-    decoded = codec.decode(stream_bytes)
+    stream_bytes = encoder.encode(seq, options, progress)
+    decoded = decoder.decode(stream_bytes)
     document = copy.deepcopy(document)
     _cover(document, decoded, placement, ranges, interpolation)
     packer = _Packer(document, buffers)
@@ -618,7 +618,7 @@ class _Restorer:
 
     def decode_stream(self, s: int) -> MeshSequence:
         try:
-            return codec.decode(self.stream_bytes(s))
+            return decoder.decode(self.stream_bytes(s))
         except StreamError as exc:
             raise type(exc)(f"{self.source}: bufferViews[{self.sequences[s]['bufferView']}]: {exc}") from exc
 
