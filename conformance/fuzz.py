@@ -40,12 +40,12 @@ from .mutate import mutate
 CASES = Path(__file__).resolve().parent / "cases"
 
 
-def seed_streams() -> list[bytes]:
-    """The positive conformance streams, in name order."""
+def seed_streams(spec_version: str | None = None) -> list[bytes]:
+    """The positive conformance streams (only those of ``spec_version`` if given), in name order."""
     streams = []
     for case_file in sorted(CASES.glob("*/case.json")):
         case = json.loads(case_file.read_text(encoding="utf-8"))
-        if case["expect"] == "decode":
+        if case["expect"] == "decode" and spec_version in (None, case["spec_version"]):
             streams.append((case_file.parent / case["stream"]).read_bytes())
     return streams
 
@@ -99,11 +99,12 @@ def _address_space() -> int:
         return int(f.read().split()[0]) * 4096
 
 
-def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool) -> None:
+def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool,
+           spec_version: str | None = None) -> None:
     """Decode inputs start..start+count-1, one JSON line each on stdout."""
     import resource
 
-    seeds = seed_streams()
+    seeds = seed_streams(spec_version)
     for data in seeds:          # compile / load the numba kernels before the limits apply
         classify(data)
     limit = _address_space() + memory_mb * (1 << 20)
@@ -136,6 +137,7 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
     cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
+    cmd += ["--spec-version", args.spec_version] if args.spec_version else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -207,7 +209,7 @@ def fuzz(args: argparse.Namespace) -> dict:
     if args.save and findings:
         save = Path(args.save)
         save.mkdir(parents=True, exist_ok=True)
-        seeds = seed_streams()
+        seeds = seed_streams(args.spec_version)
         for f in findings:
             (save / f"input-{args.seed}-{f['index']}.msq").write_bytes(mutated(seeds, args.seed, f["index"]))
     return {"seed": args.seed, "start": args.start, "inputs": args.count, "seconds": round(elapsed, 1),
@@ -236,13 +238,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--differential", action="store_true",
                         help="also decode each input with the reference decoder; a stream one accepts and the other "
                              "refuses, or different hashes, is a finding (different error kinds are counted only)")
+    parser.add_argument("--spec-version", metavar="V",
+                        help="mutate only the positive cases of this spec version (e.g. 1.1; default: all)")
     parser.add_argument("--save", metavar="DIR", help="write each finding's input to DIR")
     parser.add_argument("--progress", type=int, default=0, metavar="N", help="report on stderr every N inputs")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.seed, args.start, args.count, args.memory_mb, args.differential)
+        worker(args.seed, args.start, args.count, args.memory_mb, args.differential, args.spec_version)
         return 0
     summary = fuzz(args)
     if args.json:
