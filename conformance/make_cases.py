@@ -125,7 +125,8 @@ SCRIPTED_TOOLS = ((0, PREVIOUS, 1), (1, REFERENCE, 2), (2, EXTRAPOLATION, 2), (0
 def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int], ...], **options) -> bytes:
     """Encode ``seq`` (1.1 tools on) with each inter frame's mode taken from ``modes``."""
     script = iter(modes)
-    with mock.patch.object(codec, "_choose_frame_mode", lambda *args: FrameMode(*next(script))):
+    with mock.patch.object(codec, "_choose_frame_mode", lambda *args: FrameMode(*next(script))), \
+            mock.patch.object(codec, "_policies", lambda options: [options]):
         return ms.encode(seq, ms.EncodeOptions(**options))
 
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from typing import BinaryIO
@@ -24,8 +24,9 @@ from . import container
 from .bytesio import ByteReader, ByteWriter, write_atomically
 from .connectivity import Connectivity, canonical_faces, decode_connectivity, encode_connectivity
 from .errors import CorruptStreamError, LimitExceededError, UnsupportedVersionError
-from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable,
-                    MotionStatistics, first_stage, inter_reconstruct, mode_residuals, threshold_mode)
+from .inter import (MASK_BITS, MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WEIGHT_BITS, WEIGHT_LIMIT,
+                    WeightTable, MotionStatistics, first_stage, inter_reconstruct, mode_residuals,
+                    spatial_error_prediction, threshold_mode)
 from .intra import intra_reconstruct, intra_residuals
 from .model import MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
 from .options import EncodeOptions
@@ -252,8 +253,14 @@ def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarra
 
 #: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
 REFERENCE_SHORTLIST = 3
-#: (base, mode) candidates of a frame priced exactly, after a cheap first ranking.
-PRICED_CANDIDATES = 3
+#: The L1 distances that shortlist reference frames look at every this many vertices.
+L1_SAMPLE_STRIDE = 8
+#: Inter frames at a segment's start on which the encoding policies are compared...
+POLICY_TRIAL_FRAMES = 16
+#: ...unless the segment has at most this many vertex-frames: then all of them.
+WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
+#: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
+PRICED_TOOL_CANDIDATES = 2
 
 
 def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions) -> list[FrameMode]:
@@ -266,7 +273,8 @@ def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOpti
     depth = min(options.references, i)
     if depth >= 2:
         distances = np.arange(2, depth + 1)
-        l1 = [int(np.abs(q_rank[t] - q_rank[t - d]).sum()) for d in distances]
+        window = q_rank[t - depth:t + 1, ::L1_SAMPLE_STRIDE]
+        l1 = np.abs(window[-1][None] - window[-1 - distances]).sum(axis=(1, 2))
         for k in np.argsort(l1, kind="stable")[:REFERENCE_SHORTLIST]:
             bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
     return bases
@@ -295,20 +303,59 @@ def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t
     for base in _candidate_bases(q_rank, start, t, options):
         motion = q_rank[t] - base_frame(base, history)
         errors = motion - first_stage(motion, topo, w_flat)
-        by_mode = mode_residuals(errors, prev_errors, topo)
         for mode in _error_modes(options, errors, prev_errors, t == start + 1):
-            candidates.append((FrameMode(mode, base.base, base.distance), by_mode[mode]))
+            if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
+                continue  # to save time, the cost choice tries spatial prediction on the previous frame only
+            residuals = errors - (prev_errors if mode == MODE_TEMPORAL else
+                                  spatial_error_prediction(errors, topo) if mode == MODE_SPATIAL else 0)
+            candidates.append((FrameMode(mode, base.base, base.distance), residuals))
     if len(candidates) == 1:
         return candidates[0][0]
-    if len(candidates) > PRICED_CANDIDATES:
-        candidates.sort(key=lambda c: _rough_bits(c[1]))
-        candidates = candidates[:PRICED_CANDIDATES]
+    # The previous frame's candidates (1.0's choice) are always priced, so a frame never
+    # costs more than 1.0's greedy choice; of the others only the best by a cheap ranking.
+    others = sorted((c for c in candidates if c[0].base != PREVIOUS), key=lambda c: _rough_bits(c[1]))
+    candidates = [c for c in candidates if c[0].base == PREVIOUS] + others[:PRICED_TOOL_CANDIDATES]
     costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
     return candidates[int(np.argmin(costs))][0]
 
 
+def _policies(options: EncodeOptions) -> list[EncodeOptions]:
+    """The encoding policies a segment's trial compares.  A frame's cheapest choice can
+    make later frames dearer (its residuals are their context, its error vectors their
+    temporal prediction), so the greedy choice may lose to plainer ones over a segment:
+    with the 1.1 tools on, the same greedy choice without error prediction, without the
+    tools, and without both, are tried too.  With the tools off the 1.0 encoder's one
+    policy remains (its streams stay as they were)."""
+    if options.references == 1 and not options.extrapolation:
+        return [options]
+    plain = replace(options, references=1, extrapolation=False)
+    policies = [options, plain]
+    if options.error_prediction == "cost":
+        policies += [replace(options, error_prediction="none"), replace(plain, error_prediction="none")]
+    return policies
+
+
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
                     options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+    """Code one segment with the policy (``_policies``) that codes its first
+    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
+    policies = _policies(options)
+    if len(policies) > 1:
+        trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
+        trial_stop = min(stop, start + 1 + trial_frames)
+        trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
+                  for policy in policies]
+        best = min(range(len(policies)), key=lambda k: len(trials[k][0]))
+        if trial_stop == stop:
+            for _ in range(start, stop):
+                progress()
+            return trials[best]
+        options = policies[best]
+    return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress)
+
+
+def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+                   options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
     picks.  Returns the range-coded bytes and the modes."""
     enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
