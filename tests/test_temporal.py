@@ -7,7 +7,7 @@ import pytest
 
 import meshseq_format as ms
 from meshseq_conformance import reference
-from meshseq_format.codec import StreamDecoder
+from meshseq_format.decoder import StreamDecoder
 from meshseq_format.errors import InvalidOptionsError
 from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
 

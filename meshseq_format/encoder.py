@@ -1,0 +1,260 @@
+"""The encoder of whole streams (informative): a ``MeshSequence`` in, a stream out.
+
+Everything here is the encoder's choice within what the spec allows: the grid (from
+frame 0's box), the weight table (``weight_search``), the segment layout (key-frame
+interval) and each inter frame's error-prediction mode (by coded cost, the paper's
+correlation thresholds, or fixed).  The stages it codes with are the ones the decoder
+inverts.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import replace
+
+import numpy as np
+
+from . import container, syntax
+from .bytesio import write_atomically
+from .connectivity import canonical_faces, encode_connectivity
+from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
+                    spatial_error_prediction)
+from .intra import intra_residuals
+from .model import MeshSequence, Progress, SubMesh
+from .options import EncodeOptions
+from .quantize import Grid
+from .rangecoder import BitEncoder
+from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
+from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
+from .topology import Topology, build_topology
+from .weight_search import choose_weights
+
+FIXED_MODES = {name: number for number, name in enumerate(MODE_NAMES)}
+
+
+def _canonical_face_ranges(seq: MeshSequence) -> tuple[SubMesh, ...] | None:
+    """Sub-meshes re-pointed at the canonical face order, or None if a range would break."""
+    if not seq.submeshes:
+        return ()
+    position = canonical_faces(seq.faces)[1]
+    result = []
+    for sub in seq.submeshes:
+        pos = np.sort(position[sub.face_start:sub.face_start + sub.face_count])
+        if len(pos) and pos[-1] - pos[0] + 1 != len(pos):
+            return None
+        start = int(pos[0]) if len(pos) else 0
+        result.append(SubMesh(sub.name, sub.vertex_start, sub.vertex_count, start, sub.face_count,
+                              sub.mesh_name, sub.primitive))
+    return tuple(result)
+
+
+def _segment_starts(n_frames: int, interval: int) -> list[int]:
+    return list(range(0, n_frames, interval)) if interval > 0 else [0]
+
+
+def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t2: float) -> int:
+    """The paper's rule: correlation of this and last frame's error vectors picks the mode."""
+    a = errors.astype(np.float64).ravel()
+    b = previous_errors.astype(np.float64).ravel()
+    denom = np.sqrt((a * a).sum() * (b * b).sum())
+    corr = float((a * b).sum() / denom) if denom > 0 else 0.0
+    if corr > t2:
+        return MODE_TEMPORAL
+    if corr < t1:
+        return MODE_SPATIAL
+    return MODE_NONE
+
+
+def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarray, first_inter: bool) -> list[int]:
+    """The error-prediction modes the encoder may pick for one frame and base."""
+    if options.error_prediction in FIXED_MODES:
+        return [FIXED_MODES[options.error_prediction]]
+    if first_inter:
+        return [MODE_NONE]
+    if options.error_prediction == "thresholds":
+        return [threshold_mode(errors, previous, *options.thresholds)]
+    return [MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL]
+
+
+#: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
+REFERENCE_SHORTLIST = 3
+#: The L1 distances that shortlist reference frames look at every this many vertices.
+L1_SAMPLE_STRIDE = 8
+#: Inter frames at a segment's start on which the encoding policies are compared...
+POLICY_TRIAL_FRAMES = 16
+#: ...unless the segment has at most this many vertex-frames: then all of them.
+WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
+#: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
+PRICED_TOOL_CANDIDATES = 2
+
+
+def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions) -> list[FrameMode]:
+    """Bases worth pricing for frame t: the previous frame, the extrapolation and the
+    earlier frames of the segment (up to ``options.references`` back) closest to frame t."""
+    i = t - start
+    bases = [FrameMode(MODE_NONE)]
+    if options.extrapolation and i >= 2:
+        bases.append(FrameMode(MODE_NONE, EXTRAPOLATION, 2))
+    depth = min(options.references, i)
+    if depth >= 2:
+        distances = np.arange(2, depth + 1)
+        window = q_rank[t - depth:t + 1, ::L1_SAMPLE_STRIDE]
+        l1 = np.abs(window[-1][None] - window[-1 - distances]).sum(axis=(1, 2))
+        for k in np.argsort(l1, kind="stable")[:REFERENCE_SHORTLIST]:
+            bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
+    return bases
+
+
+def _rough_bits(residuals: np.ndarray) -> int:
+    """A cheap ranking of residual candidates: the coder's decision count (zero flags and
+    twice each magnitude's bit length)."""
+    return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
+
+
+def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
+                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(error vectors, residuals) of a frame coded with ``mode``."""
+    motion = frame - base_frame(mode, history)
+    errors = motion - first_stage(motion, topo, w_flat)
+    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
+
+
+def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
+                       topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
+                       prev_r: np.ndarray) -> FrameMode:
+    """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
+    the few that a cheap first ranking keeps."""
+    candidates = []
+    for base in _candidate_bases(q_rank, start, t, options):
+        motion = q_rank[t] - base_frame(base, history)
+        errors = motion - first_stage(motion, topo, w_flat)
+        for mode in _error_modes(options, errors, prev_errors, t == start + 1):
+            if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
+                continue  # to save time, the cost choice tries spatial prediction on the previous frame only
+            residuals = errors - (prev_errors if mode == MODE_TEMPORAL else
+                                  spatial_error_prediction(errors, topo) if mode == MODE_SPATIAL else 0)
+            candidates.append((FrameMode(mode, base.base, base.distance), residuals))
+    if len(candidates) == 1:
+        return candidates[0][0]
+    # The previous frame's candidates (1.0's choice) are always priced, so a frame never
+    # costs more than 1.0's greedy choice; of the others only the best by a cheap ranking.
+    others = sorted((c for c in candidates if c[0].base != PREVIOUS), key=lambda c: _rough_bits(c[1]))
+    candidates = [c for c in candidates if c[0].base == PREVIOUS] + others[:PRICED_TOOL_CANDIDATES]
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
+    return candidates[int(np.argmin(costs))][0]
+
+
+def _policies(options: EncodeOptions) -> list[EncodeOptions]:
+    """The encoding policies a segment's trial compares.  A frame's cheapest choice can
+    make later frames dearer (its residuals are their context, its error vectors their
+    temporal prediction), so the greedy choice may lose to plainer ones over a segment:
+    with the 1.1 tools on, the same greedy choice without error prediction, without the
+    tools, and without both, are tried too.  With the tools off the 1.0 encoder's one
+    policy remains (its streams stay as they were)."""
+    if options.references == 1 and not options.extrapolation:
+        return [options]
+    plain = replace(options, references=1, extrapolation=False)
+    policies = [options, plain]
+    if options.error_prediction == "cost":
+        policies += [replace(options, error_prediction="none"), replace(plain, error_prediction="none")]
+    return policies
+
+
+def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+    """Code one segment with the policy (``_policies``) that codes its first
+    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
+    policies = _policies(options)
+    if len(policies) > 1:
+        trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
+        trial_stop = min(stop, start + 1 + trial_frames)
+        trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
+                  for policy in policies]
+        best = min(range(len(policies)), key=lambda k: len(trials[k][0]))
+        if trial_stop == stop:
+            for _ in range(start, stop):
+                progress()
+            return trials[best]
+        options = policies[best]
+    return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress)
+
+
+def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+                   options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+    """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
+    picks.  Returns the range-coded bytes and the modes."""
+    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
+    model = ResidualModel()
+    zeros = np.zeros_like(q_rank[0])
+    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
+                     topo.nbr_indices, zeros)
+    progress()
+    modes = []
+    prev_errors, prev_r = zeros, zeros
+    for t in range(start + 1, stop):
+        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
+        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
+        encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        modes.append(mode)
+        prev_errors, prev_r = errors, residuals
+        progress()
+    return enc.finish(), modes
+
+
+def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
+    """Compress a mesh sequence into a meshseq 1.0 stream."""
+    options = options or EncodeOptions()
+    if not isinstance(seq, MeshSequence):
+        raise TypeError("encode() takes a MeshSequence")
+    grid = Grid.for_frame(seq.positions[0], options.bits)
+    conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
+    submeshes = seq.submeshes
+    if not options.keep_face_order and seq.submeshes:
+        remapped = _canonical_face_ranges(seq)
+        if remapped is None:
+            conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
+        else:
+            submeshes = remapped
+    topo = build_topology(connectivity.faces, connectivity.order)
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
+    for t, frame in enumerate(seq.positions):
+        q_rank[t] = grid.quantize(frame[connectivity.order], t)
+    table = choose_weights(q_rank, topo, options.weights)
+    w_flat = table.per_neighbour(topo)
+    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    done = [0]
+
+    def tick() -> None:
+        done[0] += 1
+        if progress is not None:
+            progress(done[0], seq.n_frames)
+
+    segments = []
+    for i, start in enumerate(starts):
+        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+    # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
+    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
+    chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
+              (b"CONN", container.FLAG_REQUIRED, conn_payload),
+              (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
+              (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
+    if depth:
+        chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
+    if seq.name or submeshes:
+        chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
+    for start, stop, coded, modes in segments:
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
+    return container.pack(chunks, (1, 1) if depth else (1, 0))
+
+
+def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
+          progress: Progress | None = None) -> int:
+    """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
+    data = encode(seq, options, progress)
+    write_atomically(path, data)
+    return len(data)
