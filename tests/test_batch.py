@@ -443,6 +443,16 @@ def test_dask_local_cluster_gives_the_local_pool_records(library, dask_local, tm
     assert all(0 < r["memory_estimate"] for r in dask)
 
 
+def test_command_line_on_a_dask_scheduler(library, dask_local, tmp_path, capsys):
+    assert mb._memory_resource(dask_local) > 0  # LocalCluster workers declare MEMORY: tasks ask for theirs
+    address = dask_local.scheduler.address
+    assert main(["batch", str(library), "-o", str(tmp_path), "--scheduler", address, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["summary"]["converted"] == len(EXPECTED)
+    for record in report["records"]:
+        _check_output(record, tmp_path)
+
+
 class _KillOneWorker:
     """At the first finished asset, SIGKILL a worker process that is converting one."""
 
