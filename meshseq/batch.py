@@ -4,15 +4,15 @@ Sources are files, folders (searched recursively), glob patterns or manifests (a
 ``.jsonl`` file, one JSON object per line: ``{"input": PATH, ...}`` with per-asset
 options).  What counts as one asset:
 
-- a glTF file (``.glb``, ``.gltf`` with its external buffers); ``.msq.glb`` files are
-  outputs and skipped;
-- an ``.npz`` sequence;
-- an OBJ sequence: a tar archive (``.tar``, ``.tar.gz``, ``.tar.xz``, ...), or a folder
-  holding ``.obj`` files (its frames; sub-folders are searched on their own), or an
-  ``.obj`` file named on its own (one frame);
-- a point cache (``.pc2``, ``.mdd``) with its base mesh: the file beside it with the same
-  stem and suffix ``.obj``, ``.glb``, ``.gltf`` or ``.npz`` (or ``"base"`` in a
-  manifest); that base is part of the asset, not an asset of its own.
+- every file a format of the converters' registry reads (``meshseq_converters.detect``):
+  a glTF file (with its external buffers), an ``.npz``, a tar archive of OBJ frames, ...;
+  hidden files and the outputs' own formats (``.msq``, ``.msq.glb``) are skipped;
+- an OBJ sequence: a folder holding ``.obj`` files (its frames; sub-folders are searched
+  on their own), or an ``.obj`` file named on its own (one frame);
+- a point cache (a format that takes a ``base``: ``.pc2``, ``.mdd``) with its base
+  mesh: the file beside it with the same stem in another format (``bend.pc2``:
+  ``bend.obj``, ``bend.glb`` ...; or ``"base"`` in a manifest); that base is part of the
+  asset, not an asset of its own.
 
 Outputs mirror the input tree: each asset's path relative to the deepest folder that
 holds every source, its suffix replaced by ``.msq`` or ``.msq.glb`` (two assets that
@@ -46,7 +46,6 @@ import math
 import multiprocessing
 import os
 import resource
-import struct
 import sys
 import tarfile
 import time
@@ -62,12 +61,11 @@ from meshseq_format.options import EncodeOptions
 MANIFEST = "meshseq-batch.jsonl"
 LOCK = ".meshseq-batch.lock"
 FORMATS = ("msq", "msq.glb")
-
 MANIFEST_SUFFIX = ".jsonl"
 
-# Memory model of one conversion (bytes), fitted by bench/batch.py on the real data:
-# the encoder's 1.75 kB per vertex and 62 B per vertex-frame (README, scaling), plus
-# the loaded, decoded and compared float32/float64 copies, plus an idle worker.
+# Memory model of one conversion (bytes; bench/batch.py prints it beside the measured
+# peaks): the encoder's 1.75 kB per vertex and 62 B per vertex-frame (README, scaling),
+# plus the loaded, decoded and compared float32/float64 copies, plus an idle worker.
 _MEMORY_BASE = 300 << 20
 _MEMORY_PER_VERTEX = 1750
 _MEMORY_PER_VERTEX_FRAME = 200
@@ -458,8 +456,7 @@ def estimate_memory(asset: Asset) -> int:
     cannot be read."""
     try:
         frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or DEFAULT_FPS)
-    except (OSError, MeshseqError, ValueError, KeyError, IndexError, TypeError, EOFError, tarfile.TarError,
-            struct.error):
+    except Exception:  # noqa: BLE001 -- a damaged input gets the fallback; its conversion says what is wrong
         size = sum(os.path.getsize(f) for f in asset.files if os.path.isfile(f))
         vertices, frames = max(size // _OBJ_BYTES_PER_VERTEX, 1), 1
     return _MEMORY_BASE + _MEMORY_PER_VERTEX * vertices + _MEMORY_PER_VERTEX_FRAME * vertices * frames

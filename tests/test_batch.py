@@ -216,7 +216,8 @@ def test_batch_msq_glb_format(library, tmp_path):
 
 
 def _bad_files(folder: Path) -> None:
-    """A truncated .glb and an OBJ archive whose second frame has fewer vertices."""
+    """A truncated .glb, an OBJ archive whose second frame has fewer vertices, and an
+    xz archive whose data after the magic bytes is garbage."""
     folder.mkdir(parents=True, exist_ok=True)
     whole = folder / "whole.glb"
     converters.save(_sequence(6, 6), whole)
@@ -232,6 +233,7 @@ def _bad_files(folder: Path) -> None:
         for name in sorted(os.listdir(frames)):
             tar.add(frames / name, arcname=name)
     shutil.rmtree(frames)
+    (folder / "garbage.tar.xz").write_bytes(b"\xfd7zXZ\x00" + bytes(range(256)) * 8)
 
 
 def test_real_data_and_bad_files_in_a_pool(shared, tmp_path):
@@ -244,18 +246,19 @@ def test_real_data_and_bad_files_in_a_pool(shared, tmp_path):
     records = mb.batch(sources, tmp_path / "out", jobs=2)
     by_name = {os.path.basename(r["input"]): r for r in records}
     assert set(by_name) == {"CesiumMan.glb", "AnimatedMorphCube.glb", "lion-poses.tgz", "truncated.glb",
-                            "mismatched.tar.xz"}
+                            "mismatched.tar.xz", "garbage.tar.xz"}
     for name in ("CesiumMan.glb", "AnimatedMorphCube.glb", "lion-poses.tgz"):
         _check_output(by_name[name], tmp_path / "out")
         assert by_name[name]["input_sha256"] == hashlib.sha256(Path(by_name[name]["input"]).read_bytes()).hexdigest()
     assert by_name["lion-poses.tgz"]["kg_error"] == pytest.approx(0.0410, abs=5e-5)  # the README's figure
-    for name in ("truncated.glb", "mismatched.tar.xz"):
+    for name in ("truncated.glb", "mismatched.tar.xz", "garbage.tar.xz"):
         assert by_name[name]["status"] == "error"
         assert by_name[name]["error"]["kind"] == "InputFormatError"
         assert not (tmp_path / "out" / by_name[name]["output"]).exists()
     assert "frame 1 has 81 vertices" in by_name["mismatched.tar.xz"]["error"]["message"]
     assert "truncated GLB" in by_name["truncated.glb"]["error"]["message"]
-    assert mb.summary(records)["failed"] == 2
+    assert "cannot read the archive" in by_name["garbage.tar.xz"]["error"]["message"]
+    assert mb.summary(records)["failed"] == 3
 
 
 def test_command_line_exit_status_table_and_json(tmp_path, capsys):
@@ -264,9 +267,9 @@ def test_command_line_exit_status_table_and_json(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["batch", str(tmp_path / "lib"), "-o", str(out), "--jobs", "1", "--bits", "9"]) == 1
     printed = capsys.readouterr()
-    assert "3 assets: 1 converted, 0 unchanged, 2 failed" in printed.out
+    assert "4 assets: 1 converted, 0 unchanged, 3 failed" in printed.out
     assert "truncated.msq: InputFormatError:" in printed.out
-    assert "meshseq batch: [3/3]" in printed.err  # one line per asset when stderr is not a terminal
+    assert "meshseq batch: [4/4]" in printed.err  # one line per asset when stderr is not a terminal
     assert main(["batch", str(tmp_path / "lib" / "good.npz"), "-o", str(out), "--jobs", "1", "--bits", "9",
                  "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
