@@ -208,6 +208,14 @@ def test_batch_converts_every_kind(library, tmp_path):
     assert _stable(_manifest(tmp_path / "out")) == _stable(records)
 
 
+def test_batch_through_a_users_executor(library, tmp_path):
+    with cf.ThreadPoolExecutor(2) as executor:
+        records = mb.batch([library], tmp_path, executor=executor)
+    assert [r["output"] for r in records] == sorted(EXPECTED)
+    for record in records:
+        _check_output(record, tmp_path)
+
+
 def test_batch_msq_glb_format(library, tmp_path):
     options = mb.ConvertOptions(format="msq.glb", gltf_fallback=True)
     (record,) = mb.batch([library / "clips" / "wave.glb"], tmp_path, options, jobs=1)
