@@ -15,7 +15,8 @@ export declare class StreamDecoder {
     private readonly weightTable;
     /** TOOL's R (section 14.1), or null for a stream without TOOL. */
     readonly references: number | null;
-    private weights;
+    /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
+    private readonly weights;
     private segment;
     private segmentIndex;
     constructor(bytes: Uint8Array);
@@ -39,7 +40,6 @@ export declare class StreamDecoder {
     /** Grid coordinates by rank of frame `t`, decoding forward from the current frame
      * when `t` is ahead of it in the same segment, else from `t`'s segment start. */
     private seek;
-    private resolvedWeights;
 }
 /** Opens a stream for frame-by-frame decoding (see `StreamDecoder`). */
 export declare function openStream(bytes: Uint8Array): StreamDecoder;

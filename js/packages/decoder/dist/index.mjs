@@ -832,7 +832,7 @@ function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weightsFor, references) {
+  constructor(bytes, header, topology, weightBits, weights, references) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
     this.pIntra = probabilities(TABLE_SIZE);
@@ -841,7 +841,7 @@ var SegmentDecoder = class {
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
-    this.weightsFor = weightsFor;
+    this.weights = weights;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
     this.history = [new Float64Array(n)];
     this.references = references;
@@ -978,7 +978,7 @@ var SegmentDecoder = class {
    * rank in one pass over N(j). */
   inter(i) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const weights = this.weightsFor();
+    const weights = this.weights;
     const mode = this.header.modes[i], kind = this.header.bases[i];
     const history = this.history;
     const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
@@ -1201,7 +1201,6 @@ function checkLimits(header, streamLength, conn, segments) {
 }
 var StreamDecoder = class {
   constructor(bytes) {
-    this.weights = null;
     this.segment = null;
     this.segmentIndex = -1;
     const container = parseContainer(bytes);
@@ -1219,6 +1218,8 @@ var StreamDecoder = class {
     this.order = conn.order;
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
+    const hasInterFrames = header.frameCount > header.segmentStarts.length;
+    this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
@@ -1295,7 +1296,7 @@ var StreamDecoder = class {
         header,
         this.topology,
         this.weightTable.weightBits,
-        () => this.resolvedWeights(),
+        this.weights,
         this.references ?? 1
       );
       this.segmentIndex = s;
@@ -1308,10 +1309,6 @@ var StreamDecoder = class {
       throw error;
     }
     return segment.q;
-  }
-  resolvedWeights() {
-    this.weights ?? (this.weights = resolveWeights(this.topology, this.weightTable));
-    return this.weights;
   }
 };
 function openStream(bytes) {

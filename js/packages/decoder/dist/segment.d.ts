@@ -12,7 +12,7 @@ export declare class SegmentDecoder {
     /** Frames of the segment decoded so far (0 before the key frame). */
     decoded: number;
     private readonly topology;
-    private readonly weightsFor;
+    private readonly weights;
     private readonly weightShift;
     private readonly rc;
     private readonly pIntra;
@@ -22,7 +22,7 @@ export declare class SegmentDecoder {
     private e;
     private ePrev;
     private readonly m;
-    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array, references: number);
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number);
     /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
     get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */

@@ -39,7 +39,8 @@ export class StreamDecoder {
   private readonly weightTable: WeightTable;
   /** TOOL's R (section 14.1), or null for a stream without TOOL. */
   readonly references: number | null;
-  private weights: Int32Array | null = null;
+  /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
+  private readonly weights: Int32Array;
   private segment: SegmentDecoder | null = null;
   private segmentIndex = -1;
 
@@ -59,6 +60,10 @@ export class StreamDecoder {
     this.order = conn.order;
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
+    // Section 10: with any inter frame, every rank with neighbours needs its PRED key,
+    // whichever segment is decoded; a stream of key frames only never uses the weights.
+    const hasInterFrames = header.frameCount > header.segmentStarts.length;
+    this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
@@ -127,7 +132,7 @@ export class StreamDecoder {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
       const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
-      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, () => this.resolvedWeights(),
+      this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, this.weights,
         this.references ?? 1);
       this.segmentIndex = s;
     }
@@ -139,11 +144,6 @@ export class StreamDecoder {
       throw error;
     }
     return segment.q;
-  }
-
-  private resolvedWeights(): Int32Array {
-    this.weights ??= resolveWeights(this.topology, this.weightTable);
-    return this.weights;
   }
 }
 

@@ -51,7 +51,7 @@ export class SegmentDecoder {
   /** Frames of the segment decoded so far (0 before the key frame). */
   decoded = 0;
   private readonly topology: Topology;
-  private readonly weightsFor: () => Int32Array;
+  private readonly weights: Int32Array;
   private readonly weightShift: number;
   private readonly rc: RangeDecoder;
   private readonly pIntra = probabilities(TABLE_SIZE);
@@ -62,13 +62,13 @@ export class SegmentDecoder {
   private ePrev: Float64Array;
   private readonly m: Float64Array;
 
-  constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array,
+  constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array,
     references: number) {
     const n = 3 * topology.vertexCount;
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
-    this.weightsFor = weightsFor;
+    this.weights = weights;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
     this.history = [new Float64Array(n)];
     this.references = references;
@@ -208,7 +208,7 @@ export class SegmentDecoder {
    * rank in one pass over N(j). */
   private inter(i: number): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const weights = this.weightsFor();
+    const weights = this.weights;
     const mode = this.header.modes[i], kind = this.header.bases[i];
     const history = this.history;
     const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;

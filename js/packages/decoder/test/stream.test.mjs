@@ -65,3 +65,11 @@ test("META nesting: 64 levels decode, 65 are a limit; brackets inside strings do
   assert.equal(decode(withMeta(`{"name": "${"[{".repeat(40)}\\"${"[".repeat(40)}"}`)).meta.name.length, 121);
   assert.throws(() => decode(withMeta(`{"name": NaN}`)), CorruptStreamError);
 });
+
+test("a missing PRED key is refused when the stream is opened, if it has any inter frame", () => {
+  const read = (name) => new Uint8Array(fs.readFileSync(path.join(cases, name, `${name}.msq`)));
+  assert.throws(() => openStream(read("pred-missing-key")), CorruptStreamError);
+  const keyFramesOnly = openStream(read("pred-missing-key-key-frames-only"));
+  assert.equal(keyFramesOnly.frameCount, keyFramesOnly.header.segmentStarts.length);
+  keyFramesOnly.frame(keyFramesOnly.frameCount - 1);
+});
