@@ -20,12 +20,18 @@ for (let at = 0; at < dracoData.length;) {
   at += 4 + n;
 }
 
+// CPU seconds of this process (user + system), not wall time: on a shared machine the
+// wall clock mostly measures the other processes.  Best of `repeats`.
+const cpuSeconds = () => {
+  const { user, system } = process.cpuUsage();
+  return (user + system) / 1e6;
+};
 const best = (fn) => {
   let fastest = Infinity, result;
   for (let i = 0; i < repeats; i++) {
-    const t0 = process.hrtime.bigint();
+    const t0 = cpuSeconds();
     result = fn();
-    fastest = Math.min(fastest, Number(process.hrtime.bigint() - t0) / 1e9);
+    fastest = Math.min(fastest, cpuSeconds() - t0);
   }
   return { seconds: fastest, result };
 };

@@ -8,8 +8,10 @@ For each sequence (default samba and CesiumMan from ../shared/data): encodes it 
 same run times the best of ``--repeats`` whole-sequence decodes: meshseq_format (Python,
 numba; compiled by a warm-up decode first), @meshseq/decoder in node (``decode()``, and
 streaming every frame through ``openStream().frame(t, out)``), and draco3d (npm, wasm) in
-the same node process decoding every frame and copying out positions and faces.  Prints
-vertex-frames per second and the ratios; the figures only compare within one run.
+the same node process decoding every frame and copying out positions and faces.  Times
+are CPU seconds of the decoding process (on a shared machine wall time mostly measures
+the other processes).  Prints vertex-frames per second and the ratios; the figures only
+compare within one run.
 Needs ``npm ci`` at the project root and the test extra (DracoPy).
 """
 
@@ -29,11 +31,12 @@ DEFAULT = ["../shared/data/seq/samba/samba.obj.tar.xz", "../shared/data/gltf/Ces
 
 
 def best_seconds(fn, repeats: int) -> float:
+    """Best CPU time of this process (time.process_time), as the node side measures."""
     fastest = float("inf")
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn()
-        fastest = min(fastest, time.perf_counter() - t0)
+        fastest = min(fastest, time.process_time() - t0)
     return fastest
 
 

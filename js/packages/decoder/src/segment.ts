@@ -93,8 +93,9 @@ export class SegmentDecoder {
     } else {
       this.residuals(this.pInter, this.rPrev);
       this.inter(this.decoded - 1);
-      [this.e, this.ePrev] = [this.ePrev, this.e];
-      [this.r, this.rPrev] = [this.rPrev, this.r];
+      const e = this.e, r = this.r;
+      this.e = this.ePrev; this.ePrev = e;
+      this.r = this.rPrev; this.rPrev = r;
     }
     this.decoded += 1;
   }

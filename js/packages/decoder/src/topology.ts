@@ -55,83 +55,112 @@ function contains(list: Int32Array, from: number, to: number, x: number): boolea
   return lo < to && list[lo] === x;
 }
 
+/** Stable counting sort of `items` by `key(item)` in `0 .. size - 1`. */
+function countingSort(items: Int32Array, key: Int32Array, size: number): Int32Array {
+  const start = new Int32Array(size + 1);
+  for (let i = 0; i < items.length; i++) start[key[items[i]] + 1] += 1;
+  for (let k = 0; k < size; k++) start[k + 1] += start[k];
+  const out = new Int32Array(items.length);
+  for (let i = 0; i < items.length; i++) out[start[key[items[i]]]++] = items[i];
+  return out;
+}
+
+/** Sorts the triples `raw[3 from .. 3 to]` lexicographically, in place. */
+function sortTriples(raw: Int32Array, from: number, to: number): void {
+  const before = (i: number, j: number) =>
+    raw[i] - raw[j] || raw[i + 1] - raw[j + 1] || raw[i + 2] - raw[j + 2];
+  if (to - from <= 16) {
+    for (let i = from + 1; i < to; i++) {
+      const x = raw[3 * i], y = raw[3 * i + 1], z = raw[3 * i + 2];
+      let k = i - 1;
+      for (; k >= from && (raw[3 * k] - x || raw[3 * k + 1] - y || raw[3 * k + 2] - z) > 0; k--) {
+        raw[3 * k + 3] = raw[3 * k]; raw[3 * k + 4] = raw[3 * k + 1]; raw[3 * k + 5] = raw[3 * k + 2];
+      }
+      raw[3 * k + 3] = x; raw[3 * k + 4] = y; raw[3 * k + 5] = z;
+    }
+    return;
+  }
+  const order = Array.from({ length: to - from }, (_, i) => 3 * (from + i)).sort(before);
+  const copy = order.flatMap((i) => [raw[i], raw[i + 1], raw[i + 2]]);
+  raw.set(copy, 3 * from);
+}
+
 /** P(j) of every rank: for each proper face with largest rank v and other ranks a < b,
  * every other proper face with a and b and third rank c < v gives (a, b, c). */
 function parallelograms(faceRanks: Int32Array, vertexCount: number): { start: Int32Array; list: Int32Array } {
-  const proper: number[] = [];
-  for (let f = 0; f < faceRanks.length / 3; f++) {
+  let properCount = 0;
+  const proper = new Int32Array(faceRanks.length / 3);
+  for (let f = 0; f < proper.length; f++) {
     const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
-    if (x !== y && y !== z && x !== z) proper.push(f);
+    if (x !== y && y !== z && x !== z) proper[properCount++] = f;
   }
-  // Every (edge, face) pair of the proper faces, sorted by the edge's key lo * V + hi
-  // (below 2^52, exact).
-  const edgeKeys = new Float64Array(3 * proper.length);
-  const edgeFace = new Int32Array(3 * proper.length);
-  const edgeThird = new Int32Array(3 * proper.length);
-  proper.forEach((f, i) => {
+  // Every side of every proper face as a record (lo, hi, third, face), sorted by
+  // (lo, hi) with two stable counting sorts; `sideStart[lo]` indexes the records.
+  const n = 3 * properCount;
+  const lo = new Int32Array(n), hi = new Int32Array(n), third = new Int32Array(n), face = new Int32Array(n);
+  for (let i = 0; i < properCount; i++) {
+    const f = proper[i];
     for (let e = 0; e < 3; e++) {
-      const x = faceRanks[3 * f + e], y = faceRanks[3 * f + ((e + 1) % 3)], z = faceRanks[3 * f + ((e + 2) % 3)];
-      edgeKeys[3 * i + e] = Math.min(x, y) * vertexCount + Math.max(x, y);
-      edgeFace[3 * i + e] = f;
-      edgeThird[3 * i + e] = z;
+      const x = faceRanks[3 * f + e], y = faceRanks[3 * f + ((e + 1) % 3)];
+      lo[3 * i + e] = Math.min(x, y); hi[3 * i + e] = Math.max(x, y);
+      third[3 * i + e] = faceRanks[3 * f + ((e + 2) % 3)]; face[3 * i + e] = f;
     }
-  });
-  const byKey = new Uint32Array(edgeKeys.length);
-  for (let i = 0; i < byKey.length; i++) byKey[i] = i;
-  byKey.sort((i, j) => edgeKeys[i] - edgeKeys[j]);
-  const sortedKeys = Float64Array.from(byKey, (i) => edgeKeys[i]);
-  const firstWithKey = (key: number): number => {
-    let lo = 0, hi = sortedKeys.length;
-    while (lo < hi) {
-      const mid = (lo + hi) >>> 1;
-      if (sortedKeys[mid] < key) lo = mid + 1;
-      else hi = mid;
+  }
+  const identity = new Int32Array(n);
+  for (let i = 0; i < n; i++) identity[i] = i;
+  const sorted = countingSort(countingSort(identity, hi, vertexCount), lo, vertexCount);
+  const sideStart = new Int32Array(vertexCount + 1);
+  for (let i = 0; i < n; i++) sideStart[lo[i] + 1] += 1;
+  for (let v = 0; v < vertexCount; v++) sideStart[v + 1] += sideStart[v];
+  /** The first record of side (a, b), a < b, or past its bucket: binary search by hi. */
+  const firstSide = (a: number, b: number): number => {
+    let l = sideStart[a], h = sideStart[a + 1];
+    while (l < h) {
+      const mid = (l + h) >>> 1;
+      if (hi[sorted[mid]] < b) l = mid + 1;
+      else h = mid;
     }
-    return lo;
+    return l;
   };
-  // Two passes over the candidate pairs (count, then fill), grouped by v.
-  const visitCandidates = (visit: (v: number, a: number, b: number, c: number) => void) => {
-    for (const f of proper) {
+  // Two passes over the candidates (count, then fill), grouped by v.
+  const start = new Int32Array(vertexCount + 1);
+  let raw = new Int32Array(0);
+  const fill = new Int32Array(vertexCount);
+  for (let pass = 0; pass < 2; pass++) {
+    for (let i = 0; i < properCount; i++) {
+      const f = proper[i];
       const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
       const v = Math.max(x, y, z), a = Math.min(x, y, z), b = x + y + z - v - a;
-      const key = a * vertexCount + b;
-      for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
-        const g = byKey[i];
-        if (edgeFace[g] !== f && edgeThird[g] < v) visit(v, a, b, edgeThird[g]);
+      const end = sideStart[a + 1];
+      for (let k = firstSide(a, b); k < end && hi[sorted[k]] === b; k++) {
+        const g = sorted[k];
+        if (face[g] === f || third[g] >= v) continue;
+        if (pass === 0) {
+          start[v + 1] += 1;
+        } else {
+          const at = 3 * fill[v]++;
+          raw[at] = a; raw[at + 1] = b; raw[at + 2] = third[g];
+        }
       }
     }
-  };
-  const start = new Int32Array(vertexCount + 1);
-  visitCandidates((v) => { start[v + 1] += 1; });
-  for (let v = 0; v < vertexCount; v++) start[v + 1] += start[v];
-  const fill = start.slice(0, vertexCount);
-  const raw = new Int32Array(3 * start[vertexCount]);
-  visitCandidates((v, a, b, c) => {
-    const at = 3 * fill[v]++;
-    raw[at] = a; raw[at + 1] = b; raw[at + 2] = c;
-  });
+    if (pass === 0) {
+      for (let v = 0; v < vertexCount; v++) start[v + 1] += start[v];
+      fill.set(start.subarray(0, vertexCount));
+      raw = new Int32Array(3 * start[vertexCount]);
+    }
+  }
   // P(j) is a set: sort each vertex's triples and drop repeats, compacting in place.
-  const less = (i: number, j: number) =>
-    raw[i] < raw[j] || (raw[i] === raw[j] && (raw[i + 1] < raw[j + 1] || (raw[i + 1] === raw[j + 1] && raw[i + 2] < raw[j + 2])));
   let kept = 0;
   for (let v = 0; v < vertexCount; v++) {
     const from = start[v], to = start[v + 1];
     start[v] = kept;
-    if (to - from <= 1) {
-      for (let i = 3 * from; i < 3 * to; i++) raw[3 * kept + i - 3 * from] = raw[i];
-      kept += to - from;
-      continue;
+    sortTriples(raw, from, to);
+    for (let i = from; i < to; i++) {
+      const t = 3 * i, u = t - 3;
+      if (i > from && raw[u] === raw[t] && raw[u + 1] === raw[t + 1] && raw[u + 2] === raw[t + 2]) continue;
+      raw[3 * kept] = raw[t]; raw[3 * kept + 1] = raw[t + 1]; raw[3 * kept + 2] = raw[t + 2];
+      kept += 1;
     }
-    let order = Array.from({ length: to - from }, (_, i) => 3 * (from + i));
-    order = order.sort((i, j) => (less(i, j) ? -1 : less(j, i) ? 1 : 0));
-    const triples = order.map((i) => [raw[i], raw[i + 1], raw[i + 2]]);
-    triples.forEach((t, i) => {
-      const u = triples[i - 1];
-      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) {
-        raw[3 * kept] = t[0]; raw[3 * kept + 1] = t[1]; raw[3 * kept + 2] = t[2];
-        kept += 1;
-      }
-    });
   }
   start[vertexCount] = kept;
   return { start, list: raw.slice(0, 3 * kept) };
