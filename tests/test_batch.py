@@ -4,6 +4,7 @@ the same batch through a Dask LocalCluster, one of whose workers is killed."""
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import contextlib
 import fcntl
 import hashlib
@@ -215,7 +216,8 @@ def test_batch_msq_glb_format(library, tmp_path):
 
 
 def _bad_files(folder: Path) -> None:
-    """A truncated .glb and an OBJ archive whose second frame has fewer vertices."""
+    """A truncated .glb, an OBJ archive whose second frame has fewer vertices, and an
+    xz archive whose data after the magic bytes is garbage."""
     folder.mkdir(parents=True, exist_ok=True)
     whole = folder / "whole.glb"
     converters.save(_sequence(6, 6), whole)
@@ -231,6 +233,7 @@ def _bad_files(folder: Path) -> None:
         for name in sorted(os.listdir(frames)):
             tar.add(frames / name, arcname=name)
     shutil.rmtree(frames)
+    (folder / "garbage.tar.xz").write_bytes(b"\xfd7zXZ\x00" + bytes(range(256)) * 8)
 
 
 def test_real_data_and_bad_files_in_a_pool(shared, tmp_path):
@@ -243,18 +246,19 @@ def test_real_data_and_bad_files_in_a_pool(shared, tmp_path):
     records = mb.batch(sources, tmp_path / "out", jobs=2)
     by_name = {os.path.basename(r["input"]): r for r in records}
     assert set(by_name) == {"CesiumMan.glb", "AnimatedMorphCube.glb", "lion-poses.tgz", "truncated.glb",
-                            "mismatched.tar.xz"}
+                            "mismatched.tar.xz", "garbage.tar.xz"}
     for name in ("CesiumMan.glb", "AnimatedMorphCube.glb", "lion-poses.tgz"):
         _check_output(by_name[name], tmp_path / "out")
         assert by_name[name]["input_sha256"] == hashlib.sha256(Path(by_name[name]["input"]).read_bytes()).hexdigest()
     assert by_name["lion-poses.tgz"]["kg_error"] == pytest.approx(0.0410, abs=5e-5)  # the README's figure
-    for name in ("truncated.glb", "mismatched.tar.xz"):
+    for name in ("truncated.glb", "mismatched.tar.xz", "garbage.tar.xz"):
         assert by_name[name]["status"] == "error"
         assert by_name[name]["error"]["kind"] == "InputFormatError"
         assert not (tmp_path / "out" / by_name[name]["output"]).exists()
     assert "frame 1 has 81 vertices" in by_name["mismatched.tar.xz"]["error"]["message"]
     assert "truncated GLB" in by_name["truncated.glb"]["error"]["message"]
-    assert mb.summary(records)["failed"] == 2
+    assert "cannot read the archive" in by_name["garbage.tar.xz"]["error"]["message"]
+    assert mb.summary(records)["failed"] == 3
 
 
 def test_command_line_exit_status_table_and_json(tmp_path, capsys):
@@ -263,9 +267,9 @@ def test_command_line_exit_status_table_and_json(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["batch", str(tmp_path / "lib"), "-o", str(out), "--jobs", "1", "--bits", "9"]) == 1
     printed = capsys.readouterr()
-    assert "3 assets: 1 converted, 0 unchanged, 2 failed" in printed.out
+    assert "4 assets: 1 converted, 0 unchanged, 3 failed" in printed.out
     assert "truncated.msq: InputFormatError:" in printed.out
-    assert "meshseq batch: [3/3]" in printed.err  # one line per asset when stderr is not a terminal
+    assert "meshseq batch: [4/4]" in printed.err  # one line per asset when stderr is not a terminal
     assert main(["batch", str(tmp_path / "lib" / "good.npz"), "-o", str(out), "--jobs", "1", "--bits", "9",
                  "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
@@ -275,6 +279,59 @@ def test_command_line_exit_status_table_and_json(tmp_path, capsys):
                           (["--memory", "lots"], "must be an amount of memory")):
         assert main(["batch", str(tmp_path / "lib"), "-o", str(out), *argv]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_admission_keeps_a_large_asset_alone_and_fills_with_what_fits():
+    def asset(name: str) -> mb.Asset:
+        return mb.Asset(name, "npz", (name,), name, mb.ConvertOptions())
+
+    big, smalls = asset("big"), [asset(f"small{k}") for k in range(4)]
+    estimates = {"big": 900, **{a.output: 200 for a in smalls}}
+    pending = [big, *smalls]
+    assert mb._admit(pending, [], estimates, 4, 1000, {}) == [big]  # nothing else fits beside it
+    assert mb._admit(smalls, [], estimates, 4, 1000, {}) == smalls  # 800 of 1000
+    assert mb._admit(smalls, [], estimates, 2, 1000, {}) == smalls[:2]  # no more than the workers
+    assert mb._admit(smalls[1:], [smalls[0]], estimates, 4, 500, {}) == smalls[1:2]
+    huge = {**estimates, "big": 5000}
+    assert mb._admit(pending, [], huge, 4, 1000, {}) == [big]  # larger than the budget: alone
+    assert mb._admit([big, *smalls[1:]], [smalls[0]], huge, 4, 1000, {}) == smalls[1:4]  # big waits
+    assert mb._admit(smalls, [], estimates, 4, 1000, {"small0": 1}) == [smalls[0]]  # a suspect runs alone
+    assert mb._admit(smalls[1:], [smalls[0]], estimates, 4, 1000, {"small0": 1}) == []
+
+
+class _KillPoolWorker:
+    """At the first finished asset, SIGKILL one of the pool's worker processes."""
+
+    killed: int | None = None
+
+    def planned(self, total: int, unchanged: int) -> None:
+        pass
+
+    def finished(self, record: dict) -> None:
+        import multiprocessing
+        if self.killed is None:
+            self.killed = multiprocessing.active_children()[0].pid
+            os.kill(self.killed, signal.SIGKILL)
+
+
+def test_pool_worker_killed_midway_loses_and_duplicates_nothing(tmp_path, monkeypatch):
+    pools = []
+
+    class CountedPool(cf.ProcessPoolExecutor):
+        def __init__(self, *args, **kwargs) -> None:
+            pools.append(self)
+            super().__init__(*args, **kwargs)
+
+    monkeypatch.setattr(mb.cf, "ProcessPoolExecutor", CountedPool)
+    lib = _make_library(tmp_path / "lib", resolution=12, frames=24, copies=3)
+    killer = _KillPoolWorker()
+    records = mb.batch([lib], tmp_path / "out", jobs=2, progress=killer)
+    assert killer.killed is not None and len(pools) >= 2  # the broken pool was replaced
+    outputs = [r["output"] for r in records]
+    assert len(outputs) == len(set(outputs)) == len(EXPECTED) + 3
+    for record in records:
+        _check_output(record, tmp_path / "out")
+    assert sorted(r["output"] for r in _manifest(tmp_path / "out")) == sorted(outputs)
 
 
 # ---------------------------------------------------------------- resuming
@@ -387,6 +444,16 @@ def test_dask_local_cluster_gives_the_local_pool_records(library, dask_local, tm
     assert _stable(dask) == _stable(local)
     assert _files(tmp_path / "dask") == _files(tmp_path / "local")
     assert all(0 < r["memory_estimate"] for r in dask)
+
+
+def test_command_line_on_a_dask_scheduler(library, dask_local, tmp_path, capsys):
+    assert mb._memory_resource(dask_local) > 0  # LocalCluster workers declare MEMORY: tasks ask for theirs
+    address = dask_local.scheduler.address
+    assert main(["batch", str(library), "-o", str(tmp_path), "--scheduler", address, "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["summary"]["converted"] == len(EXPECTED)
+    for record in report["records"]:
+        _check_output(record, tmp_path)
 
 
 class _KillOneWorker:
