@@ -4,7 +4,9 @@ back to plain glTF.
 
     python3 -m bench.gltf_assets [--samples DIR] [--bits N] [--repeat R]
 
-Prints one Markdown table (the README's and the extension spec's).  Columns:
+Prints one Markdown table (the README's and the extension spec's), then the decode time
+of a synthetic sequence at doubling frame counts (it grows linearly: the restore writes
+each primitive's targets as one bufferView and packs the buffer in one pass).  Columns:
 
 - kept: materials / textures / images of the source that the file keeps (all of them
   unless a number is missing), the vertex attributes of the deformed primitives it
@@ -32,10 +34,13 @@ import struct
 import time
 from pathlib import Path
 
+import numpy as np
+
 import meshseq_format as ms
 from meshseq_converters import gltf
 from meshseq_converters import gltf_extension as gx
 from meshseq_format.errors import InputFormatError
+from meshseq_format.model import MeshSequence
 
 DEFAULT_SAMPLES = "../shared/data/gltf"
 _REPLACED = ("POSITION", "NORMAL", "TANGENT")
@@ -106,6 +111,23 @@ def row(path: Path, options: ms.EncodeOptions, repeat: int) -> str:
             f"({decode_time / stream_time:.2f}×) |")
 
 
+def scaling(counts: tuple[int, ...], repeat: int) -> list[str]:
+    """Decode-to-glTF time of a 20 x 20 grid (400 vertices) waving over ``counts`` frames."""
+    grid = np.stack(np.meshgrid(np.arange(20.0), np.arange(20.0), indexing="ij"), -1).reshape(-1, 2)
+    index = np.arange(400).reshape(20, 20)
+    a, b, c, d = index[:-1, :-1].ravel(), index[1:, :-1].ravel(), index[1:, 1:].ravel(), index[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    lines = []
+    for count in counts:
+        t = np.arange(count)[:, None] / 30.0
+        height = np.sin(grid[None, :, 0] / 3 + t) * np.cos(grid[None, :, 1] / 4 - t)
+        positions = np.concatenate([np.broadcast_to(grid, (count, 400, 2)), height[..., None]], axis=2)
+        data = gx.encode(MeshSequence(positions.astype(np.float32), faces, name="wave"))
+        seconds, _ = _best(repeat, lambda: gx.decode(data))
+        lines.append(f"{count:,} frames: {seconds:.3f} s ({1e3 * seconds / count:.3f} ms per frame)")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--samples", default=DEFAULT_SAMPLES, help="folder of <Name>/<Name>.glb|.gltf samples")
@@ -124,6 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     options = ms.EncodeOptions(bits=args.bits)
     for path in paths:
         print(row(path, options, args.repeat), flush=True)
+    print("\nDecode to glTF, 400-vertex grid: " + "; ".join(scaling((250, 500, 1000, 2000), args.repeat)))
     return 0
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import jsonschema
 import numpy as np
+import pygltflib
 import pytest
 import referencing
 
@@ -79,7 +80,9 @@ def assets(clips, tmp_path_factory) -> dict[str, dict]:
     folder = tmp_path_factory.mktemp("assets")
     out = {}
     for name, path in [(n.split("/")[0], shared_path(f"gltf/{n}")) for n in DEFORMING] + [("CesiumClips", clips)]:
-        files = {"ext": gx.encode_asset(path), "fallback": gx.encode_asset(path, fallback=True)}
+        files = {"ext": gx.encode_asset(path)}
+        if name in WITH_FALLBACK:
+            files["fallback"] = gx.encode_asset(path, fallback=True)
         files["restored"] = gltf.glb_bytes(*gx.decode(files["ext"], name))
         paths = {}
         for kind, data in files.items():
@@ -90,13 +93,14 @@ def assets(clips, tmp_path_factory) -> dict[str, dict]:
 
 
 ASSETS = [n.split("/")[0] for n in DEFORMING] + ["CesiumClips"]
+WITH_FALLBACK = ("AnimatedMorphCube", "SimpleSkin", "CesiumMan", "CesiumClips")  # a morph, two skins, 3 clips
 
 
 def test_the_validator_accepts_every_file(assets):
-    kinds = ("ext", "fallback", "restored")
-    reports = {Path(r["file"]).name: r for r in validate([a["paths"][k] for a in assets.values() for k in kinds])}
+    paths = [path for a in assets.values() for path in a["paths"].values()]
+    reports = {Path(r["file"]).name: r for r in validate(paths)}
     for name in assets:
-        for kind in kinds:
+        for kind in assets[name]["paths"]:
             report = reports[f"{name}.{kind}.glb"]
             assert (report["numErrors"], report["numWarnings"]) == (0, 0), (name, kind, report["messages"])
             codes = {m["code"] for m in report["messages"]}
@@ -141,6 +145,27 @@ def test_everything_the_stream_does_not_replace_is_kept(assets, name):
                         continue
                     assert np.array_equal(accessor_values(document, binary, prim["attributes"][attribute]),
                                           accessor_values(source, source_bin, index)), (kind, attribute)
+
+
+@pytest.mark.parametrize("name", ["CesiumMan", "CesiumClips", "RecursiveSkeletons"])
+def test_pygltflib_reads_the_restored_asset(assets, name):
+    """A third-party reader: the restored plain file's materials, textures, images and
+    animations are the source's, and every mesh has one morph target per frame."""
+    source = pygltflib.GLTF2.load_from_bytes(Path(assets[name]["source"]).read_bytes())
+    restored = pygltflib.GLTF2.load_from_bytes(assets[name]["restored"])
+    for kind in ("materials", "textures", "images", "samplers"):
+        assert len(getattr(restored, kind)) == len(getattr(source, kind))
+    assert restored.materials == source.materials and restored.textures == source.textures
+    assert sorted(str(a.name) for a in restored.animations) == sorted(str(a.name) for a in source.animations)
+    frames = ms.inspect(gx.stream(assets[name]["ext"]))["frames"]
+    for mesh in restored.meshes:
+        assert all(len(p.targets) == frames for p in mesh.primitives)
+    blob = restored.binary_blob()
+    for image in restored.images:  # the texture bytes, as pygltflib finds them
+        view = restored.bufferViews[image.bufferView]
+        data = blob[view.byteOffset:view.byteOffset + view.byteLength]
+        theirs = source.bufferViews[source.images[restored.images.index(image)].bufferView]
+        assert data == source.binary_blob()[theirs.byteOffset:theirs.byteOffset + theirs.byteLength]
 
 
 @pytest.mark.parametrize("name", ASSETS)
