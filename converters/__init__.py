@@ -12,8 +12,8 @@ module that ends with ``register(FormatSpec(...))`` and is imported here.
 from __future__ import annotations
 
 from . import gltf, gltf_extension, msq, npz, obj, pointcache, usd  # noqa: F401  (each registers its formats)
-from .registry import FormatSpec, detect, formats, load, register, save
+from .registry import FormatSpec, detect, formats, load, register, save, writer
 
 POINT_CACHE_SUFFIXES = pointcache.SUFFIXES
 
-__all__ = ["FormatSpec", "register", "formats", "detect", "load", "save", "POINT_CACHE_SUFFIXES"]
+__all__ = ["FormatSpec", "register", "formats", "detect", "writer", "load", "save", "POINT_CACHE_SUFFIXES"]

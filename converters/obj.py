@@ -23,9 +23,10 @@ to the identical float32) and 1-based ``f a b c`` lines, same vertex and face or
 The target is a directory (``out/``: files ``frame_0000.obj`` ...), a pattern whose one
 run of ``#`` is the zero-padded frame number (``out/name_####.obj``), or, for a
 one-frame sequence, a plain ``.obj`` file.  A path without a suffix counts as a
-directory.  Output never overwrites: nothing is written if a file of the pattern
-already exists (for a directory target: any ``.obj`` file in it, since the directory
-is read back whole).  Frames are written to a temporary directory and moved into
+directory.  Output does not overwrite unless ``overwrite=True`` (``meshseq --force``):
+nothing is written if a file of the pattern already exists (for a directory target:
+any ``.obj`` file in it, since the directory is read back whole); with it, those files
+are replaced, and the ones the sequence does not rewrite are removed.  Frames are written to a temporary directory and moved into
 place only when all of them are complete.
 """
 
@@ -40,7 +41,7 @@ import shutil
 import tarfile
 import tempfile
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,20 +63,26 @@ _LEADING_BLANKS = re.compile(rb"(?m)^[ \t]+")
 _DIGITS = re.compile(r"(\d+)")
 
 
-def load(path: str | os.PathLike, *, fps: float | None = None,
+def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | None = None,
          progress: Progress | None = None) -> MeshSequence:
-    """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive).
+    """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive, or a
+    list of ``.obj`` files: one frame each, in the list's order).
 
     fps: frame rate of the result (OBJ carries no timing; default 30).
     progress: called as ``progress(done, total)`` after each frame; for archives
         ``total`` is an estimate (from how much of the archive has been read) until
         the final call, which is exact.
     """
-    source = os.fspath(path)
+    if isinstance(path, (list, tuple)):
+        listed = [os.fspath(p) for p in path]
+        source, found = listed[0], _listed_files(listed)
+    else:
+        source = os.fspath(path)
+        found = _frame_files(source)
     frames: list[tuple[str, _Frame]] = []
     reference: _Frame | None = None
     reported = (0, 0)
-    for key, label, data, total in _frame_files(source):
+    for key, label, data, total in found:
         frame = _scan(data, label)
         if reference is None:
             reference = frame
@@ -106,10 +113,20 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
         raise InputFormatError(f"{source}: {err}") from err
 
 
-def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | None = None) -> None:
+def save(seq: MeshSequence, path: str | os.PathLike, *, overwrite: bool = False,
+         progress: Progress | None = None) -> None:
     """Write ``seq`` as one ``.obj`` file per frame (see the module docstring for
-    the accepted targets); ``progress(done, total)`` is called after each frame."""
-    directory, names = _output_names(os.fspath(path), seq.n_frames)
+    the accepted targets); ``progress(done, total)`` is called after each frame.
+
+    overwrite: replace the files in the way (see the module docstring) instead of
+        refusing; those of them the sequence does not rewrite are removed once every
+        new frame is written, so that the target reads back as ``seq``.
+    """
+    directory, names, existing = _output_names(os.fspath(path), seq.n_frames)
+    if existing and not overwrite:
+        raise InputFormatError(f"{path}: {os.path.join(directory, existing[0])} already exists "
+                               f"({len(existing)} file(s) in the way); OBJ output never overwrites unless "
+                               f"told to (overwrite=True, meshseq --force)")
     faces_text = (("f %d %d %d\n" * seq.n_faces) % tuple((seq.faces + 1).ravel().tolist())).encode("ascii")
     vertex_format = "v %.9g %.9g %.9g\n" * seq.n_vertices
     created = not os.path.isdir(directory)
@@ -122,6 +139,8 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | Non
                 f.write(faces_text)
             if progress is not None:
                 progress(t + 1, seq.n_frames)
+        for name in set(existing) - set(names):
+            os.unlink(os.path.join(directory, name))
         for name in names:
             os.replace(os.path.join(staging, name), os.path.join(directory, name))
     except BaseException:
@@ -161,6 +180,19 @@ def _frame_files(source: str) -> Iterator[tuple[str, str, bytes, int]]:
                  if os.path.isfile(p) and _is_frame_name(os.path.basename(p))]
     else:
         raise InputFormatError(f"{source}: no such file or directory")
+    yield from _read_files(files)
+
+
+def _listed_files(paths: list[str]) -> Iterator[tuple[str, str, bytes, int]]:
+    """The frames of a list of ``.obj`` files, keyed so that they keep the list's order."""
+    for path in paths:
+        if not (os.path.isfile(path) and _is_frame_name(os.path.basename(path))):
+            raise InputFormatError(f"{path}: several inputs are the frames of one OBJ sequence, and this is "
+                                   f"not an .obj file")
+    yield from _read_files([(f"{i:012d}", path) for i, path in enumerate(paths)])
+
+
+def _read_files(files: list[tuple[str, str]]) -> Iterator[tuple[str, str, bytes, int]]:
     for key, file in files:
         try:
             data = Path(file).read_bytes()
@@ -394,8 +426,8 @@ def _check_consistent(frames: list[_Frame]) -> None:
 
 # ---------------------------------------------------------------- output names
 
-def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
-    """The directory and the file names that ``save`` writes, refusing to overwrite."""
+def _output_names(target: str, n_frames: int) -> tuple[str, list[str], list[str]]:
+    """The directory, the file names that ``save`` writes, and the files in the way."""
     if is_directory_target(target):
         directory, pattern = target, DEFAULT_PATTERN
         taken = re.compile(r"[^.].*\.obj", re.IGNORECASE)   # the directory is read back whole
@@ -418,10 +450,7 @@ def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
         raise InputFormatError(f"{target}: {n_frames} frames need a directory ('out/') or a pattern "
                                f"with '#' for the frame number ('out/frame_####.obj')")
     existing = sorted(n for n in os.listdir(directory) if taken.fullmatch(n)) if os.path.isdir(directory) else []
-    if existing:
-        raise InputFormatError(f"{target}: {os.path.join(directory, existing[0])} already exists "
-                               f"({len(existing)} file(s) in the way); OBJ output never overwrites")
-    return directory, names
+    return directory, names, existing
 
 
 def _is_source(path: str) -> bool:
@@ -429,5 +458,5 @@ def _is_source(path: str) -> bool:
 
 
 register(FormatSpec("obj", (".obj",), load=load, save=save, claims_source=_is_source,
-                    claims_target=is_directory_target))
+                    claims_target=is_directory_target, save_options=("overwrite",), several_files=True))
 register(FormatSpec("obj-archive", ARCHIVE_SUFFIXES, load=load))

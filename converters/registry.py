@@ -9,9 +9,12 @@ to know the format exists.  Which format reads a path:
    a ``.glb`` carrying the meshseq extension, registers after it); else the format
    with the longest matching suffix;
 2. anything else (a directory, a glob pattern): the first format whose
-   ``claims_source`` accepts the path.
+   ``claims_source`` accepts the path;
+3. a list of several paths (one sequence, e.g. what a shell makes of ``frames/*.obj``):
+   the format all of them are, which must have ``several_files``; its reader gets the
+   list, in order.
 
-Which format writes a path: ``format=NAME`` when given; else the first format whose
+Which format writes a path (``writer``): ``format=NAME`` when given; else the first format whose
 ``claims_target`` accepts the path (a directory target), else the longest matching
 suffix.  An unknown type is an ``InputFormatError``.
 
@@ -25,14 +28,14 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import BinaryIO
 
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, InvalidSequenceError
 from meshseq_format.model import MeshSequence, Progress
 
-__all__ = ["FormatSpec", "register", "formats", "detect", "load", "save"]
+__all__ = ["FormatSpec", "register", "formats", "detect", "writer", "load", "save"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class FormatSpec:
     claims_source / claims_target: whether the format reads / writes a path that is
         not one existing file (a directory, a glob pattern).
     load_options / save_options: the extra keywords ``load`` / ``save`` accept.
+    several_files: ``load`` also takes a list of files, one frame each, in order.
     """
 
     name: str
@@ -60,6 +64,7 @@ class FormatSpec:
     claims_target: Callable[[str], bool] | None = None
     load_options: tuple[str, ...] = ()
     save_options: tuple[str, ...] = ()
+    several_files: bool = False
 
 
 _FORMATS: list[FormatSpec] = []
@@ -96,9 +101,10 @@ def detect(path: str | os.PathLike) -> FormatSpec:
     raise InputFormatError(f"{source}: cannot read this kind of path")
 
 
-def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None,
-         **options) -> MeshSequence:
-    """Read a mesh sequence from ``path`` in whatever registered format it is.
+def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | None = None,
+         progress: Progress | None = None, **options) -> MeshSequence:
+    """Read a mesh sequence from ``path`` (or a list of paths: one sequence, in order) in
+    whatever registered format it is.
 
     fps: frame rate of the result; for formats that carry one it replaces the file's.
     progress: ``progress(done, total)`` is called as frames are read; where the count
@@ -107,9 +113,24 @@ def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progres
     options: the format's own keywords (e.g. glTF ``animation``, ``node``, ``space``;
         a point cache's ``base`` mesh); None values count as not given.
     """
-    source = os.fspath(path)
     if fps is not None and not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidSequenceError(f"fps must be a positive number, got {fps}")
+    if isinstance(path, (list, tuple)):
+        if not path:
+            raise InputFormatError("no input given")
+        if len(path) > 1:
+            sources = [os.fspath(p) for p in path]
+            specs = [detect(s) for s in sources]
+            names = sorted({spec.name for spec in specs})
+            if len(names) > 1 or not specs[0].several_files:
+                several = [spec.name for spec in _FORMATS if spec.several_files]
+                raise InputFormatError(f"{sources[0]} ... ({len(sources)} inputs, {', '.join(names)}): several "
+                                       f"inputs make one sequence only as {' or '.join(several)} frames, one "
+                                       f"file per frame")
+            given = _given(options, specs[0].load_options, sources[0], f"{specs[0].name} input")
+            return specs[0].load(sources, fps=fps, progress=progress, **given)
+        path = path[0]
+    source = os.fspath(path)
     spec = detect(source)
     given = _given(options, spec.load_options, source, f"{spec.name} input")
     return spec.load(source, fps=fps, progress=progress, **given)
@@ -124,17 +145,22 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, format: str | None = Non
         ``EncodeOptions``); None values count as not given.
     """
     target = os.fspath(path)
+    spec = writer(target, format)
+    given = _given(options, spec.save_options, target, f"{spec.name} output")
+    spec.save(seq, target, progress=progress, **given)
+
+
+def writer(path: str | os.PathLike, format: str | None = None) -> FormatSpec:
+    """The format that ``save`` writes ``path`` in (``format`` names one)."""
+    target = os.fspath(path)
     writers = [f for f in _FORMATS if f.save is not None]
     if format is not None:
         named = [f for f in writers if f.name == format]
         if not named:
             raise InvalidOptionsError(f"no format {format!r} to write (known: {', '.join(f.name for f in writers)})")
-        spec = named[0]
-    else:
-        claimed = [f for f in reversed(writers) if f.claims_target is not None and f.claims_target(target)]
-        spec = claimed[0] if claimed else _by_suffix(target, writers, "write")
-    given = _given(options, spec.save_options, target, f"{spec.name} output")
-    spec.save(seq, target, progress=progress, **given)
+        return named[0]
+    claimed = [f for f in reversed(writers) if f.claims_target is not None and f.claims_target(target)]
+    return claimed[0] if claimed else _by_suffix(target, writers, "write")
 
 
 def _given(options: dict, accepted: tuple[str, ...], path: str, what: str) -> dict:

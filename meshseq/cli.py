@@ -160,22 +160,51 @@ def _source_options(args: argparse.Namespace) -> dict:
             if (value := getattr(args, key, None)) is not None}
 
 
-def _load(path: str, fps: float | None, **options) -> MeshSequence:
-    """A sequence from anything the registry reads; ``options`` are its keywords."""
+def _load(paths: str | list[str], fps: float | None, **options) -> MeshSequence:
+    """A sequence from anything the registry reads (several files: one sequence, in the
+    order given); ``options`` are its keywords."""
     import meshseq_converters
 
-    _check_exists(path)
+    paths = [paths] if isinstance(paths, str) else paths
+    for path in paths:
+        _check_exists(path)
     with _progress("reading", "frame") as progress:
-        return meshseq_converters.load(path, fps=fps, progress=progress, **options)
+        return meshseq_converters.load(paths, fps=fps, progress=progress, **options)
 
 
-def _check_output(source: str | None, output: str) -> None:
-    """The output's directory must exist and the output must not be the input."""
-    parent = os.path.dirname(os.path.abspath(output.rstrip("/" + os.sep) or output))
+def _is_frames_target(output: str) -> bool:
+    """Whether the registry writes ``output`` as OBJ frames (a directory or a pattern)."""
+    import meshseq_converters
+
+    try:
+        return meshseq_converters.writer(output).name == "obj"
+    except MeshseqError:
+        return False
+
+
+def _check_output(sources: list[str], output: str, force: bool) -> None:
+    """The one overwrite policy: an existing output is an error unless ``--force``
+    (for OBJ frames, the files in the way: the writer checks); an input is never an
+    output.  A single file's directory must exist; OBJ frames create theirs."""
+    for source in sources:
+        if _same_file(source, output):
+            raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+    if _is_frames_target(output):
+        return
+    parent = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(parent):
         raise FileNotFoundError(errno.ENOENT, "output directory does not exist", parent)
-    if source is not None and _same_file(source, output):
-        raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+    if os.path.exists(output) and not force:
+        raise FileExistsError(errno.EEXIST, "exists (--force replaces it)", output)
+
+
+def _save(seq: MeshSequence, output: str, force: bool, progress: Progress | None, **options) -> None:
+    """``meshseq_converters.save``, telling the OBJ writer the overwrite policy."""
+    import meshseq_converters
+
+    if _is_frames_target(output):
+        options["overwrite"] = force
+    meshseq_converters.save(seq, output, progress=progress, **options)
 
 
 # ---------------------------------------------------------------- options
@@ -218,6 +247,15 @@ def _encode_parent() -> argparse.ArgumentParser:
     group.add_argument("--keep-face-order", action="store_true",
                        help="reproduce the input's face order and first vertices exactly (costs bits; "
                             "default: canonical order, same triangles and orientation)")
+    return parent
+
+
+def _output_parent() -> argparse.ArgumentParser:
+    parent = _Parser(add_help=False)
+    group = parent.add_argument_group("output options")
+    group.add_argument("--force", action="store_true",
+                       help="replace an existing output (OBJ frames: the frame files in the way, removing "
+                            "those the sequence does not rewrite); without it an existing output is an error")
     return parent
 
 
@@ -338,14 +376,16 @@ def _cmd_encode(args: argparse.Namespace) -> int:
     from meshseq_format.metrics import bpvf
 
     options = _options(args)
-    _check_output(args.input, args.output)
-    if args.gltf_fallback and not args.gltf_extension:
-        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
-    if args.gltf_extension and not args.output.lower().endswith(".glb"):
-        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
+    name = args.output.lower()
+    extension = args.gltf_extension or name.endswith(".msq.glb")
+    if args.gltf_fallback and not extension:
+        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension (or a .msq.glb output) only")
+    if not name.endswith(".glb" if extension else ".msq"):
+        raise InvalidOptionsError(f"encode writes a .msq stream, or with --gltf-extension a .glb, not {args.output}")
+    _check_output(args.input, args.output, args.force)
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("encoding", "frame") as progress:
-        if args.gltf_extension:
+        if extension:
             meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
                                     fallback=args.gltf_fallback, progress=progress)
         else:
@@ -357,11 +397,10 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
-    import meshseq_converters
     from meshseq_converters import gltf, gltf_extension
 
     spec = _stream_format(args.input)
-    _check_output(args.input, args.output)
+    _check_output([args.input], args.output, args.force)
     if spec.name == "msq.glb" and args.output.lower().endswith((".glb", ".gltf")):
         document, binary = gltf_extension.decode(Path(args.input).read_bytes(), args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
@@ -371,7 +410,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
     with _stage("decoding"):
         seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
-        meshseq_converters.save(seq, args.output, progress=progress)
+        _save(seq, args.output, args.force, progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
     return 0
 
@@ -379,10 +418,10 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 def _cmd_convert(args: argparse.Namespace) -> int:
     import meshseq_converters
 
-    _check_output(args.input, args.output)
+    _check_output(args.input, args.output, args.force)
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("writing", "frame") as progress:
-        meshseq_converters.save(seq, args.output, progress=progress)
+        _save(seq, args.output, args.force, progress)
     note = ", positions only" if args.output.lower().endswith(meshseq_converters.POINT_CACHE_SUFFIXES) else ""
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
           f"{seq.n_faces:,} faces{note}")
@@ -460,7 +499,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     seq = _load(args.input, args.fps, **_source_options(args))
     result, _ = _evaluate(seq, options)
     if args.json:
-        _print_json({"input": args.input, **result})
+        _print_json({"input": args.input[0] if len(args.input) == 1 else args.input, **result})
     else:
         _print_table(result)
     return 0
@@ -471,7 +510,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     options = _options(args)
     if args.output:
-        _check_output(None, args.output)
+        if not args.output.lower().endswith(".msq"):
+            raise InvalidOptionsError(f"demo writes a .msq stream, not {args.output}")
+        _check_output([], args.output, args.force)
     seq = demo_sequence(frames=args.frames, resolution=args.resolution)
     result, data = _evaluate(seq, options)
     if args.output:
@@ -513,11 +554,11 @@ def _cmd_preview(args: argparse.Namespace) -> int:
                                      elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)
     if args.original and not args.error:
         raise InvalidOptionsError("--original only makes sense with --error")
-    _check_output(args.input, args.output)
+    _check_output(args.input, args.output, args.force)
     seq = _load(args.input, args.fps, **_source_options(args))
     errors = None
     if args.error:
-        if meshseq_converters.detect(args.input).name in STREAM_FORMATS:
+        if len(args.input) == 1 and meshseq_converters.detect(args.input[0]).name in STREAM_FORMATS:
             if not args.original:
                 raise InvalidOptionsError("--error on a .msq input needs the sequence it was coded from: "
                                           "--original PATH")
@@ -613,16 +654,22 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog=f"Start with '{PROG} demo'.  '{PROG} COMMAND --help' documents each command.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    encode_opts, input_opts = _encode_parent(), _input_parent()
-    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
-              "point cache (with --base), or a .msq stream")
+    encode_opts, input_opts, output_opts = _encode_parent(), _input_parent(), _output_parent()
+    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, several .obj files (one frame "
+              "each, in the order given: an unquoted frames/*.obj works), .gltf/.glb, a .pc2/.mdd point cache "
+              "(with --base), or a .msq stream")
     outputs = ("OUTPUT's type follows its name: .npz, .glb/.gltf, .pc2/.mdd (positions only), or OBJ frames "
-               "(a directory, or a pattern such as 'out/frame_####.obj')")
+               "(a directory, or a pattern such as 'out/frame_####.obj', whose directory is created); an "
+               "unknown type is refused")
+    several = "the sequence to {}: one input, or several .obj files (its frames, in this order)"
 
-    p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
-                       description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to compress")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
+    p = sub.add_parser("encode", parents=[encode_opts, input_opts, output_opts],
+                       help="compress a sequence into a .msq file",
+                       description=f"Compress a mesh sequence into a .msq file (or a .msq.glb: the glTF "
+                                   f"extension).  {inputs}.")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("compress"))
+    p.add_argument("-o", "--output", required=True, metavar="OUT.msq",
+                   help="the stream to write (atomically): .msq, or .msq.glb / --gltf-extension .glb")
     p.add_argument("--gltf-extension", action="store_true",
                    help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
                         "extension, its frames exposed as morph targets")
@@ -631,17 +678,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
-    p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
+    p = sub.add_parser("decode", parents=[output_opts], help="expand a .msq file to an interchange format",
                        description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
                                    f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
     p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
 
-    p = sub.add_parser("convert", parents=[input_opts], help="convert between interchange formats (no coding)",
+    p = sub.add_parser("convert", parents=[input_opts, output_opts],
+                       help="convert between interchange formats (no coding)",
                        description=f"Read a sequence and write it in another format, without compressing.  "
                                    f"{inputs}.  {outputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to read")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("read"))
     p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
     p.set_defaults(run=_cmd_convert)
 
@@ -658,11 +706,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="encode and decode in memory; print rate, distortion and speed",
                        description=f"Encode and decode a sequence in memory and report size, bpvf, SNR "
                                    f"(paper eq. 17), KG error, max/RMS error and timings.  {inputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to evaluate")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("evaluate"))
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_eval)
 
-    p = sub.add_parser("demo", parents=[encode_opts], help="evaluate the codec on a built-in animated mesh",
+    p = sub.add_parser("demo", parents=[encode_opts, output_opts],
+                       help="evaluate the codec on a built-in animated mesh",
                        description="Build a procedural animated mesh (a curling tentacle), encode and decode "
                                    "it, and print the same report as 'eval'.")
     p.add_argument("--frames", type=_positive_int, default=60, metavar="N",
@@ -673,12 +722,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_demo)
 
-    p = sub.add_parser("preview", parents=[encode_opts, input_opts], help="draw frames to a PNG or an animated GIF",
+    p = sub.add_parser("preview", parents=[encode_opts, input_opts, output_opts],
+                       help="draw frames to a PNG or an animated GIF",
                        description="Render frames of any input (or a .msq stream) headless to a PNG (several "
                                    "frames: one panel each) or an animated GIF.  With --error, the input is "
                                    "coded with the encoder options and each vertex is coloured by its "
                                    "reconstruction error.  Needs matplotlib (the 'preview' extra).")
-    p.add_argument("input", metavar="INPUT", help="the sequence to draw")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("draw"))
     p.add_argument("-o", "--output", required=True, metavar="OUT.png|OUT.gif", help="the picture to write")
     p.add_argument("--frames", metavar="LIST",
                    help="frames to draw: N, N,M,... or START:STOP[:STEP] (default: a still shows 4 evenly "
@@ -699,7 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", parents=[input_opts], help="play a sequence in an interactive 3D window",
                        description="Play a sequence (any input, or a .msq stream) in an open3d window.  Needs "
                                    "the optional 'viewer' extra (pip install 'meshseq[viewer]') and a display.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to play")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("play"))
     p.add_argument("--play-fps", type=_positive_float, metavar="F",
                    help="playback rate (default: the sequence's frame rate)")
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")

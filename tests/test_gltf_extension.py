@@ -179,8 +179,9 @@ def test_cli_encode_decode_and_read(tmp_path, capsys):
     assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-extension"]) == 2
     assert main(["encode", str(asset), "-o", str(tmp_path / "x.msq"), "--gltf-fallback"]) == 2
     err = capsys.readouterr().err.splitlines()
-    assert err == [f"meshseq: error: --gltf-extension writes a .glb file, not {tmp_path / 'x.msq'}",
-                   "meshseq: error: --gltf-fallback applies with --gltf-extension only"]
+    assert err == [f"meshseq: error: encode writes a .msq stream, or with --gltf-extension a .glb, not "
+                   f"{tmp_path / 'x.msq'}",
+                   "meshseq: error: --gltf-fallback applies with --gltf-extension (or a .msq.glb output) only"]
 
 
 def _corrupt_stream(document: dict, binary: bytes) -> None:
