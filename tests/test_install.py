@@ -1,7 +1,9 @@
 """The README's two set-up lines, in order, in one fresh virtual environment, leave a
 working ``meshseq`` command (once, a numba cache left in site-packages turned the
 package into an empty namespace that shadowed the editable install).  Slow: it
-installs twice and compiles the kernels from a cold cache."""
+installs twice and compiles the kernels from a cold cache (8 minutes on a loaded
+machine), so it runs in CI (``CI=true``, as ``.ci/run`` runs the suite) or when
+``MESHSEQ_INSTALL_TEST=1`` asks for it, and says so when it skips."""
 
 from __future__ import annotations
 
@@ -11,7 +13,13 @@ import shutil
 import subprocess
 import sys
 
+import pytest
+
 from .conftest import PROJECT_ROOT
+
+pytestmark = pytest.mark.skipif(
+    os.environ.get("CI", "").lower() != "true" and os.environ.get("MESHSEQ_INSTALL_TEST") != "1",
+    reason="the install test runs under CI=true or MESHSEQ_INSTALL_TEST=1 (two installs and a cold compile)")
 
 
 def readme_setup_lines() -> tuple[str, str]:
