@@ -200,7 +200,8 @@ def markdown(results: list[dict], bits: int) -> str:
              "interpolated (between bit depths) at that SNR; a baseline whose SNR at those bits is lower "
              "than meshseq's (gltfpack quantises base positions and morph deltas separately) also gets "
              "its ratio at equal SNR.  Speeds are wall time on a shared 2-core machine (other jobs "
-             "running: load average about 7), so they are rough.  Peak memory is Python-tracked (tracemalloc: Python objects and numpy "
+             "running: load average about 7), so they are rough.  Peak memory is Python-tracked "
+             "(tracemalloc: Python objects and numpy "
              "arrays, not DracoPy's native buffers, arrays made inside numba kernels or a child process "
              "(meshopt, gltfpack)); empty where not measured.", "",
              "## Headline", "",

@@ -40,7 +40,7 @@ class Decoded:
     faces: bytes
 
     @classmethod
-    def from_arrays(cls, grid, positions, faces) -> "Decoded":
+    def from_arrays(cls, grid, positions, faces) -> Decoded:
         """From a (T, V, 3) integer grid, (T, V, 3) float32 positions and (F, 3) faces."""
         g = np.asarray(grid, dtype=np.int64)
         p = np.asarray(positions)
@@ -54,7 +54,7 @@ class Decoded:
         return HEADER.pack(self.n_frames, self.n_vertices, self.n_faces) + self.grid + self.positions + self.faces
 
     @classmethod
-    def from_bytes(cls, data: bytes) -> "Decoded":
+    def from_bytes(cls, data: bytes) -> Decoded:
         if len(data) < HEADER.size:
             raise LayoutError(f"{len(data)} bytes: shorter than the 12-byte header")
         t, v, f = HEADER.unpack_from(data)

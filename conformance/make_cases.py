@@ -569,13 +569,15 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     add("reserved-flags-set", with_flags(base, 0xFFFF, lambda t, f: f | 0xFFFFFFFE), "container", ["2"],
         "Header flags 0xFFFF and every reserved chunk_flags bit set: all ignored.")
     add("required-bit-of-known-chunks",
-        with_flags(base, chunk_flags=lambda t, f: f ^ container.FLAG_REQUIRED if t in (b"META", b"HEAD", b"SEGM") else f),
+        with_flags(base, chunk_flags=lambda t, f: f ^ container.FLAG_REQUIRED if t in (b"META", b"HEAD", b"SEGM")
+                   else f),
         "container", ["2", "3"], "META with the REQUIRED bit, HEAD and SEGM without it: not checked for known types.")
     add("unknown-chunk-non-ascii", container.pack(plain[:2] + [(b"\xffXT\x00", 0, b"\x80\x81")] + plain[2:]),
         "container", ["2"], "An optional chunk whose type bytes are not ASCII (FF 58 54 00): unknown, skipped.")
     add("segm-interleaved", container.pack([plain[4], plain[0], (b"XTRA", 0, b"between"), plain[5], plain[1],
                                             plain[6], plain[2], plain[3]]),
-        "container", ["3", "3.6", "11"], "SEGM 0 first, then HEAD, an optional chunk, SEGM 1, CONN, SEGM 2, PRED, FIDX.")
+        "container", ["3", "3.6", "11"],
+        "SEGM 0 first, then HEAD, an optional chunk, SEGM 1, CONN, SEGM 2, PRED, FIDX.")
     conn = payload_of(one, b"CONN")
     add("conn-trailing-bytes", replace_chunk(one, b"CONN", conn + bytes(7) + b"\xff"), "container", ["5.1"],
         "Eight bytes appended to CONN's range-coded data: left over, ignored.")
@@ -608,7 +610,7 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     add("meta-depth-64", replace_chunk(base, b"META", nested.encode()), "extended", ["3.5", "12"],
         "META nesting 64 deep (an ignored key holding 63 nested arrays): the limit, accepted.")
     head, r = head_tail(one)
-    bits, origin, rest = r.u8(), struct.unpack("<3d", r.take(24)), bytes(r.rest())
+    bits, _origin, rest = r.u8(), struct.unpack("<3d", r.take(24)), bytes(r.rest())
     bound = float(np.finfo(np.float32).max)
     add("head-step-bound-rounds", replace_chunk(one, b"HEAD", head + bytes([bits]) + struct.pack(
         "<4d", bound, 0.0, 0.0, 2.0 ** 40) + rest[8:]), "extended", ["3.1", "4"],
@@ -632,10 +634,12 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     k8_v, k8_f = grid_mesh(4, 4)
     k8_f = np.concatenate([k8_f, [(16, 16, g) for g in (0, 1, 2, 4, 5, 6, 8, 9, 10)]])
     add("pattern-key-k8", encode(sequence(np.concatenate([k8_v, [(12, 12, 8)]]), k8_f, frames=3)), "extended",
-        ["3.3", "6", "10"], "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
+        ["3.3", "6", "10"],
+        "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
     cap = 4096 * (len(fallback_conn([], 1)) + 64)
     add("faces-at-expansion-limit", stream(Head(1, cap, 1), fallback_conn([], 1), [single_vertex_segm([(0, 0, 0)])]),
-        "extended", ["5.6", "12"], f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
+        "extended", ["5.6", "12"],
+        f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
 
 
 def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
@@ -838,7 +842,8 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
             ("meta-name-not-string", json.dumps(dict(meta, name=5)).encode(), "corrupt", "the name 5, not a string"),
             ("meta-submeshes-not-list", json.dumps(dict(meta, submeshes={})).encode(), "corrupt",
              "submeshes {}, not a list"),
-            ("meta-integer-true", json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], primitive=True)])).encode(),
+            ("meta-integer-true",
+             json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], primitive=True)])).encode(),
              "corrupt", "a sub-mesh primitive true, not an integer"),
             ("meta-integer-fraction",
              json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], vertex_start=0.5)])).encode(), "corrupt",
@@ -1091,7 +1096,8 @@ def _with_coverage(readme: str, coverage: dict[str, list[str]], read_by: Counter
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.make_cases", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.make_cases",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--write", action="store_true", help="rewrite the case files (after checking them)")
     args = parser.parse_args(argv)
     files = build()

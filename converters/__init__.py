@@ -4,8 +4,9 @@
 project reads or writes, each registered beside its reader and writer (see
 ``registry``): ``.npz`` (``npz``), OBJ frames as a file, directory, glob pattern or tar
 archive (``obj``), glTF ``.glb``/``.gltf`` (``gltf``), PC2/MDD point caches
-(``pointcache``), USD ``.usd``/``.usda``/``.usdc``/``.usdz`` (``usd``), the ``.msq`` stream (``msq``) and a ``.glb`` carrying one under the
-``MSQ_mesh_sequence_compression`` extension (``gltf_extension``).  A new format is a
+(``pointcache``), USD ``.usd``/``.usda``/``.usdc``/``.usdz`` (``usd``), the ``.msq``
+stream (``msq``) and a ``.glb`` carrying one under the ``MSQ_mesh_sequence_compression``
+extension (``gltf_extension``).  A new format is a
 module that ends with ``register(FormatSpec(...))`` and is imported here.
 """
 

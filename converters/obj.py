@@ -26,8 +26,9 @@ one-frame sequence, a plain ``.obj`` file.  A path without a suffix counts as a
 directory.  Output does not overwrite unless ``overwrite=True`` (``meshseq --force``):
 nothing is written if a file of the pattern already exists (for a directory target:
 any ``.obj`` file in it, since the directory is read back whole); with it, those files
-are replaced, and the ones the sequence does not rewrite are removed.  Frames are written to a temporary directory and moved into
-place only when all of them are complete.
+are replaced, and the ones the sequence does not rewrite are removed.  Frames are
+written to a temporary directory and moved into place only when all of them are
+complete.
 """
 
 from __future__ import annotations

@@ -51,7 +51,7 @@ OP_CONTEXTS = 2           # context of the op type: focus has one free edge left
 EG_CONTEXTS = 32          # unary-prefix probabilities of one exp-Golomb table
 EG_MAX_PREFIX = 40        # longer prefixes are corrupt
 
-# Offsets of the spec's probability tables in one flat array (section 2).
+# Offsets of the spec's probability tables in one flat array (section 5.2).
 P_COMPONENT = 0
 P_OP = P_COMPONENT + 1
 P_VALENCE = P_OP + 3 * OP_CONTEXTS
@@ -633,7 +633,7 @@ def _get_op(state, data, probs, context):
 
 @njit(cache=True)
 def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, capacity):
-    """Section 4 for at most ``capacity`` iterations: ``(status, faces, refs, symbols)``.
+    """Section 5.4 for at most ``capacity`` iterations: ``(status, faces, refs, symbols)``.
 
     ``faces`` are the emitted triangles (ranks, dummies as -1, -2, ...), ``refs`` the
     permutation reference of each real vertex, ``symbols`` one row per iteration as the
@@ -753,8 +753,9 @@ def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, ca
 
 @njit(cache=True)
 def _read_permutation(state, data, probs, refs, n_vertices, delta, nbits):
-    """Section 5: ``(status, orig, used)`` for the visited vertices with references ``refs``
-    (each ``refs[r] < r`` by construction)."""
+    """Section 5.5: ``(status, visit, used)``: ``visit[r]`` the input vertex of rank ``r``
+    for the visited ranks, whose references ``refs`` give each delta's base (``refs[r] <
+    r`` by construction), and ``used[v]`` whether input vertex ``v`` was assigned."""
     visit = np.empty(len(refs), np.int64)
     used = np.zeros(n_vertices, np.bool_)
     for rank in range(len(refs)):
@@ -794,7 +795,7 @@ def _read_direct(state, data, count, nbits):
 
 @njit(cache=True)
 def _read_face_order(state, data, probs, n_faces, delta, fbits):
-    """Section 7's positions and rotations: ``(status, position, rotation)``."""
+    """Section 5.7's face positions and rotations: ``(status, position, rotation)``."""
     position = np.empty(n_faces, np.int64)
     rotation = np.empty(n_faces, np.int64)
     previous = -1
@@ -1041,7 +1042,7 @@ def _encode_components(closed, indptr, nbr, third, face, valence, n_real, firsts
 
 @njit(cache=True)
 def _write_traversal(state, out, probs, symbols):
-    """Code the symbol rows of ``_encode_components`` (section 4)."""
+    """Code the symbol rows of ``_encode_components`` (section 5.4)."""
     context = 1
     for i in range(len(symbols)):
         kind, ctx, a, b, c = symbols[i, 0], symbols[i, 1], symbols[i, 2], symbols[i, 3], symbols[i, 4]
@@ -1218,7 +1219,7 @@ def _initial_capacity(n_vertices: int, n_faces: int, n_bytes: int) -> int:
 
 def _decode_traversal(dec: BitDecoder, probs: np.ndarray, n_vertices: int,
                       n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Section 4: the emitted faces (ranks; dummies -1, -2, ...), each real vertex's
+    """Section 5.4: the emitted faces (ranks; dummies -1, -2, ...), each real vertex's
     permutation reference and the decoded symbol rows (see ``_decode_traversal_kernel``).
 
     A stream runs at most ``4 F + 1`` iterations; room for them is made step by step so

@@ -176,7 +176,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         q_rank[t] = grid.quantize(frame[connectivity.order], t)
     table = choose_weights(q_rank, topo, options.weights)
     w_flat = table.per_neighbour(topo)
-    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
+    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
+                           options.keyframe_interval)
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     done = [0]
 

@@ -27,7 +27,7 @@ class Grid:
     bits: int
 
     @classmethod
-    def for_frame(cls, frame0: np.ndarray, bits: int) -> "Grid":
+    def for_frame(cls, frame0: np.ndarray, bits: int) -> Grid:
         lo = frame0.astype(np.float64).min(axis=0)
         extent = float((frame0.astype(np.float64).max(axis=0) - lo).max())
         step = extent / ((1 << bits) - 1) if extent > 0 else 1.0

@@ -58,7 +58,7 @@ class ResidualModel:
     def __init__(self) -> None:
         self.probs = np.full((2, TABLE_SIZE), PROB_INIT, dtype=np.uint16)
 
-    def copy(self) -> "ResidualModel":
+    def copy(self) -> ResidualModel:
         """An independent model in the same state (e.g. to try a frame's coding modes)."""
         other = ResidualModel.__new__(ResidualModel)
         other.probs = self.probs.copy()

@@ -26,6 +26,7 @@ def test_unique_rows_matches_numpy(rows):
 
 
 @settings(max_examples=200, deadline=None)
-@given(arrays(np.int64, st.integers(0, 30), elements=small_ints), arrays(np.int64, st.integers(0, 30), elements=small_ints))
+@given(arrays(np.int64, st.integers(0, 30), elements=small_ints),
+       arrays(np.int64, st.integers(0, 30), elements=small_ints))
 def test_isin_matches_numpy(values, keys):
     assert np.array_equal(isin(values, keys), np.isin(values, keys))

@@ -107,14 +107,16 @@ def test_mismatched_obj_frames(tmp_path, capsys):
     assert err.count("\n") == 1
     assert f"{tmp_path / 'f' / 'frame_2.obj'}: frame 1 has different faces from frame 0" in err
     (tmp_path / "f" / "frame_2.obj").unlink()
-    with pytest.raises(InputFormatError, match=r"frame_10\.obj: frame 1 has 4 vertices, frame 0 \(.*frame_1\.obj\) has 3"):
+    with pytest.raises(InputFormatError,
+                       match=r"frame_10\.obj: frame 1 has 4 vertices, frame 0 \(.*frame_1\.obj\) has 3"):
         meshseq_converters.load(tmp_path / "f")
 
 
 @pytest.mark.parametrize("name, make, words", [
     ("cut.pc2", lambda b: b[:-12], "truncated: the header's 2 samples x 4 points need 96 bytes of points, "
                                    "the file has 84"),
-    ("count.pc2", lambda b: b[:16] + struct.pack("<i", 5) + b[20:], "truncated: the header's 2 samples x 5 points need 120 bytes "
+    ("count.pc2", lambda b: b[:16] + struct.pack("<i", 5) + b[20:],
+     "truncated: the header's 2 samples x 5 points need 120 bytes "
                                                                       "of points, the file has 96"),
 ])
 def test_bad_point_cache(tmp_path, capsys, name, make, words):

@@ -12,11 +12,12 @@ import pytest
 
 from bench import rd
 from bench.baselines import deltas, draco, elp, gltfpack, meshopt, pca
-from meshseq_format.connectivity import canonical_faces
 from meshseq.demo import demo_sequence
 from meshseq_format.model import MeshSequence
 from meshseq_format.quantize import Grid
 from tests.conftest import node_package
+
+from .helpers import canonical_faces
 
 BITS = 10
 
@@ -33,8 +34,7 @@ def on_grid(seq: MeshSequence, bits: int = BITS) -> np.ndarray:
 
 def same_triangles(a: np.ndarray, b: np.ndarray) -> bool:
     """Same oriented triangles, whatever the face order and each face's first vertex."""
-    return len(a) == len(b) and np.array_equal(np.unique(canonical_faces(a)[0], axis=0),
-                                               np.unique(canonical_faces(b)[0], axis=0))
+    return canonical_faces(a) == canonical_faces(b)
 
 
 def test_elp_is_lossless_on_the_grid(seq):

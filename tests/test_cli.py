@@ -16,6 +16,8 @@ from meshseq.cli import main
 from meshseq.demo import demo_sequence
 from meshseq_format.model import MeshSequence
 
+from .helpers import canonical_faces
+
 ROOT = Path(__file__).resolve().parent.parent
 SUBCOMMANDS = ("encode", "decode", "info", "eval", "demo")
 
@@ -45,15 +47,6 @@ def small_sequence(frames: int = 6) -> MeshSequence:
 def tolerance(seq: MeshSequence, step: float) -> float:
     """Half a quantisation step plus float32 rounding of the dequantised coordinate."""
     return step / 2 * (1 + 1e-9) + float(np.abs(seq.positions).max()) * 2.0 ** -23
-
-
-def canonical_faces(faces: np.ndarray) -> np.ndarray:
-    """Faces as a sorted array of triangles, each rotated to start at its smallest
-    index (rotation keeps the orientation)."""
-    faces = np.asarray(faces)
-    shift = np.argmin(faces, axis=1)
-    rolled = np.stack([faces[np.arange(len(faces)), (shift + k) % 3] for k in range(3)], -1)
-    return rolled[np.lexsort(rolled.T[::-1])]
 
 
 def write_obj_dir(seq: MeshSequence, folder: Path) -> None:

@@ -16,6 +16,7 @@ from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.decoder import StreamDecoder
 
 from .conftest import PROJECT_ROOT, shared_path
+from .helpers import canonical_faces
 
 
 def wave_sequence(frames: int = 12, subdivisions: int = 2, seed: int = 0) -> ms.MeshSequence:
@@ -37,11 +38,6 @@ def assert_on_grid(original: ms.MeshSequence, decoded: ms.MeshSequence, data: by
     # half a step on the grid, plus the float32 rounding of the output coordinate.
     ulp = np.spacing(np.abs(original.positions).astype(np.float32)).astype(np.float64)
     assert np.all(error <= step / 2 + ulp)
-
-
-def canonical_faces(faces: np.ndarray) -> list[tuple[int, int, int]]:
-    rotations = [tuple(min((f[0], f[1], f[2]), (f[1], f[2], f[0]), (f[2], f[0], f[1]))) for f in faces.tolist()]
-    return sorted(rotations)
 
 
 @lru_cache(maxsize=1)
@@ -349,7 +345,7 @@ def test_random_and_mutated_streams_raise_only_library_errors():
     data = small_stream()
     _, chunks = container.unpack(data)
     plain = [(c.type, c.flags, bytes(c.payload)) for c in chunks]
-    for trial in range(300):
+    for _trial in range(300):
         index = int(rng.integers(len(plain)))
         ctype, flags, payload = plain[index]
         mutated = bytearray(payload)
@@ -361,7 +357,7 @@ def test_random_and_mutated_streams_raise_only_library_errors():
             decode_all(candidate)
         except ms.MeshseqError:
             pass
-    for trial in range(100):
+    for _trial in range(100):
         junk = container.MAGIC + bytes(rng.integers(0, 256, size=int(rng.integers(0, 200)), dtype=np.uint8))
         with pytest.raises(ms.MeshseqError):
             decode_all(junk)

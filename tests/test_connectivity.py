@@ -22,15 +22,12 @@ from meshseq_format.connectivity import Connectivity, decode_connectivity, encod
 from meshseq_format.errors import CorruptStreamError, LimitExceededError, StreamError
 from meshseq_format.rangecoder import D_POS, BitDecoder, BitEncoder, new_probs
 
+from .helpers import canonical_faces
+
 TETRA = [[0, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
 
 
 # --------------------------------------------------------------------------- helpers
-
-def canonical_list(faces) -> list[tuple[int, int, int]]:
-    """Each face as its smallest cyclic rotation, sorted (the spec's canonical order)."""
-    return sorted(min((a, b, c), (b, c, a), (c, a, b)) for a, b, c in np.asarray(faces).reshape(-1, 3).tolist())
-
 
 def round_trip(faces, n_vertices: int, keep: bool = False) -> tuple[bytes, Connectivity]:
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -44,7 +41,7 @@ def round_trip(faces, n_vertices: int, keep: bool = False) -> tuple[bytes, Conne
     if keep:
         assert np.array_equal(got.faces, faces)
     else:
-        assert [tuple(f) for f in got.faces.tolist()] == canonical_list(faces)
+        assert [tuple(f) for f in got.faces.tolist()] == canonical_faces(faces)
     return payload, got
 
 
@@ -284,7 +281,7 @@ def test_fin_on_a_sphere():
     faces = np.asarray(s.faces, dtype=np.int64)
     a, b = faces[0, :2]
     faces = np.concatenate([faces, [[a, b, len(s.vertices)]]])
-    canonical = np.array(canonical_list(faces))
+    canonical = np.array(canonical_faces(faces))
     keep = connectivity._fast_path(canonical, len(s.vertices) + 1)
     dropped = {tuple(f) for f in canonical[~keep].tolist()}
     assert len(dropped) == 3 and all({int(a), int(b)} <= set(f) for f in dropped)
@@ -293,7 +290,7 @@ def test_fin_on_a_sphere():
 
 def test_bow_tie_keeps_the_larger_fan(trace):
     faces = [[0, 1, 2], [0, 2, 3], [0, 4, 5]]        # vertex 0: a 2-face fan and a 1-face fan
-    keep = connectivity._fast_path(np.array(canonical_list(faces)), 6)
+    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 6)
     assert keep.tolist() == [True, True, False]
     payload, got = round_trip(faces, 6)
     assert count(trace(payload, 6, 3), "start") == 1
@@ -302,7 +299,7 @@ def test_bow_tie_keeps_the_larger_fan(trace):
 
 def test_inconsistent_orientation():
     faces = [[0, 1, 2], [0, 1, 3], [2, 1, 4]]        # edge 0->1 used twice in the same direction
-    keep = connectivity._fast_path(np.array(canonical_list(faces)), 5)
+    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 5)
     assert keep.tolist() == [True, False, True]
     round_trip(faces, 5)
     round_trip(faces, 5, keep=True)
@@ -310,7 +307,7 @@ def test_inconsistent_orientation():
 
 def test_degenerate_and_duplicate_faces():
     faces = [[0, 1, 2], [1, 2, 0], [0, 1, 2], [0, 0, 1], [3, 3, 3], [2, 1, 1], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    keep = connectivity._fast_path(np.array(canonical_list(faces)), 4)
+    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 4)
     assert keep.sum() == 4                           # one copy of the tetrahedron's faces
     for k in (False, True):
         round_trip(faces, 4, keep=k)
@@ -470,7 +467,7 @@ def test_samba(shared):
     got = decode_connectivity(payload, n, len(faces))
     t2 = time.perf_counter()
     assert np.array_equal(got.order, expected.order) and np.array_equal(got.faces, expected.faces)
-    assert [tuple(f) for f in got.faces.tolist()] == canonical_list(faces)
+    assert [tuple(f) for f in got.faces.tolist()] == canonical_faces(faces)
     assert earlier_neighbour_misses(faces, got.order) == 1
     dec = BitDecoder(payload[1:])
     connectivity._decode_traversal(dec, connectivity._new_probs(), n, len(faces))

@@ -19,6 +19,8 @@ from meshseq_converters import gltf
 from meshseq_format.errors import InputFormatError
 from tests.conftest import shared_path
 
+from .helpers import canonical_faces
+
 FLOAT, USHORT, SHORT = 5126, 5123, 5122
 
 
@@ -393,10 +395,6 @@ def test_frame_zero_at_rest_matches_trimesh_world_space(relative):
         a = ours[np.lexsort(np.round(ours, 5).T[::-1])]
         b = theirs[np.lexsort(np.round(theirs, 5).T[::-1])]
         np.testing.assert_allclose(a, b, atol=1e-5)
-
-
-def canonical_faces(faces: np.ndarray) -> list[tuple[int, ...]]:
-    return sorted(min((a, b, c), (b, c, a), (c, a, b)) for a, b, c in faces.tolist())
 
 
 def test_cesium_man_round_trip_within_half_a_step():

@@ -60,7 +60,8 @@ def test_face_corner_syntaxes(tmp_path, corner):
 
 
 def test_polygons_are_fan_triangulated(tmp_path):
-    seq = meshseq_converters.load(write(tmp_path / "p.obj", VERTS + "f 1 2 3 4\nf 2/1/1 3/1/1 4/1/1 5/1/1 6/1/1\nf 6 5 4\n"))
+    text = VERTS + "f 1 2 3 4\nf 2/1/1 3/1/1 4/1/1 5/1/1 6/1/1\nf 6 5 4\n"
+    seq = meshseq_converters.load(write(tmp_path / "p.obj", text))
     assert seq.faces.tolist() == [[0, 1, 2], [0, 2, 3],
                                   [1, 2, 3], [1, 3, 4], [1, 4, 5],
                                   [5, 4, 3]]

@@ -143,7 +143,8 @@ def test_point_count_must_match_the_base(tmp_path, base):
 
 @pytest.mark.parametrize("name, mutate, words", [
     ("short.pc2", lambda b: b[:20], "truncated PC2 header"),
-    ("cut.pc2", lambda b: b[:-4], r"truncated: the header's 2 samples x 4 points need 96 bytes of points, the file has 92"),
+    ("cut.pc2", lambda b: b[:-4],
+     r"truncated: the header's 2 samples x 4 points need 96 bytes of points, the file has 92"),
     ("long.pc2", lambda b: b + b"\0" * 12, "12 bytes too long"),
     ("count.pc2", lambda b: b[:28] + struct.pack("<i", 3) + b[32:], "truncated: the header's 3 samples"),
     ("zero.pc2", lambda b: b[:16] + struct.pack("<i", 0) + b[20:], "header says 2 samples of 0 points"),

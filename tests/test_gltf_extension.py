@@ -169,7 +169,8 @@ def test_cli_encode_decode_and_read(tmp_path, capsys):
     assert main(["decode", str(out), "-o", str(tmp_path / "frames.npz")]) == 0
     assert main(["convert", str(out), str(tmp_path / "again.npz")]) == 0
     for name in ("frames.npz", "again.npz"):
-        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions, gx.sequence(out.read_bytes()).positions)
+        assert np.array_equal(meshseq_converters.load(tmp_path / name).positions,
+                              gx.sequence(out.read_bytes()).positions)
     capsys.readouterr()
     assert main(["info", str(out), "--json"]) == 0
     info = json.loads(capsys.readouterr().out)

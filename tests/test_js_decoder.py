@@ -76,7 +76,8 @@ def test_differential_reports_a_disagreement(node, tmp_path):
         "import sys, struct, json\n"
         "while (h := sys.stdin.buffer.read(4)):\n"
         "    sys.stdin.buffer.read(struct.unpack('<I', h)[0])\n"
-        "    print(json.dumps({'outcome': 'decoded', 'grid_sha256': '', 'positions_sha256': '', 'faces_sha256': ''}), flush=True)\n")
+        "    print(json.dumps({'outcome': 'decoded', 'grid_sha256': '', 'positions_sha256': '',\n"
+        "                      'faces_sha256': ''}), flush=True)\n")
     summary = differential.run(count=30, seed=3, command=f"{sys.executable} {fake}")
     kinds = {f["finding"] for f in summary["findings"]}
     assert kinds == {"accept", "hash"} or kinds == {"accept"}

@@ -21,7 +21,8 @@ def sheet(n: int = 12, frames: int = 3) -> MeshSequence:
     xs, ys = np.meshgrid(np.linspace(-1, 1, n), np.linspace(-1, 1, n))
     base = np.stack([xs.ravel(), ys.ravel(), np.zeros(n * n)], axis=1)
     positions = np.stack([base + [0, 0, 0.2 * t] * np.sin(base[:, :1] * 3) for t in range(frames)])
-    quads = [(r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c) for r in range(n - 1) for c in range(n - 1)]
+    quads = [(r * n + c, r * n + c + 1, (r + 1) * n + c + 1, (r + 1) * n + c)
+             for r in range(n - 1) for c in range(n - 1)]
     faces = [tri for a, b, c, d in quads for tri in ((a, b, c), (a, c, d))]
     return MeshSequence(positions=positions.astype(np.float32), faces=np.array(faces), fps=10.0)
 

@@ -1,7 +1,7 @@
 """Residual coding: round trips, a decoder written from the spec text, costs, limits, hostile data.
 
 The truth here is independent of the numba kernels: decode(encode(x)) == x, a plain
-Python decoder that follows spec/draft/residuals.md and spec section 7 line by line,
+Python decoder that follows spec sections 8 (residual coding) and 7 (entropy coder) line by line,
 hand-worked table entries and probabilities, and the order-0 entropy as a baseline.
 """
 
@@ -320,7 +320,7 @@ def crafted_stream(mantissa_bits: list[int] | None, prefix_ones: int) -> bytes:
         enc.bit(P, base, mantissa_bits[0])
         enc.bit(P, base + 1 + mantissa_bits[0], mantissa_bits[1])
         enc.direct(int("".join(map(str, mantissa_bits[2:])), 2), n - 3)
-    for axis in range(2):                                    # y and z: zero, m = 45 too
+    for _axis in range(2):                                   # y and z: zero, m = 45 too
         enc.bit(P, ZERO + 45, 0)
     return enc.finish()
 
