@@ -326,7 +326,8 @@ def _drop_unused_skins(document: dict) -> set[int]:
         document["skins"] = [skins[s] for s in used]
     else:
         document.pop("skins", None)
-    kept = {j for s in used for j in skins[s]["joints"]} | {skins[s]["skeleton"] for s in used if "skeleton" in skins[s]}
+    kept = ({j for s in used for j in skins[s]["joints"]}
+            | {skins[s]["skeleton"] for s in used if "skeleton" in skins[s]})
     return {j for s, skin in enumerate(skins) if s not in index for j in skin["joints"]} - kept
 
 
@@ -630,7 +631,7 @@ class _Restorer:
         fallback = any("targets" in primitive for _, _, primitive, _, _ in covered)
         blocks: list[_Block] = []
         if not fallback:
-            for label, mesh_index, primitive, s, k in covered:
+            for label, _mesh_index, primitive, s, k in covered:
                 blocks += self._fill(label, primitive, self.decoded[s], k)
             for s in range(len(self.sequences)):
                 blocks += self._weights(s, covered)

@@ -774,8 +774,9 @@ def batch(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
 
     executor: a ``concurrent.futures.Executor`` or ``dask.distributed.Client`` to run
         the conversions on (its workers must see ``sources`` and ``outdir`` at the same
-        paths; conversions in threads of one process share its peak memory); default a process pool of ``jobs`` processes (default: the usable
-        cores; 1 converts in this process) that keeps the memory estimates of the
+        paths; conversions in threads of one process share its peak memory); default a
+        process pool of ``jobs`` processes (default: the usable cores; 1 converts in
+        this process) that keeps the memory estimates of the
         assets it runs at once within ``memory`` bytes (default: 80 % of what is
         available now).
     """
