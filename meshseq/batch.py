@@ -42,6 +42,7 @@ import fcntl
 import glob
 import hashlib
 import json
+import logging
 import math
 import multiprocessing
 import os
@@ -526,8 +527,10 @@ def convert_asset(asset: Asset, outdir: str) -> dict[str, Any]:
     input_bytes, input_sha256 (:func:`input_digest`); status "ok" or "error"; frames,
     vertices, faces, bytes, output_sha256, bpvf (of the whole output file), step,
     kg_error (percent), max_error (largest vertex distance, against the input), or
-    error {kind, message}; seconds, peak_rss_bytes (this conversion's peak resident
-    memory, where the system can reset it; else the process's), memory_estimate.
+    error {kind, message}; seconds (wall time in the worker; a worker's first
+    conversion includes loading the codec's compiled kernels), peak_rss_bytes (this
+    conversion's peak resident memory, the worker's own included, where the system can
+    reset the peak; else the process's), memory_estimate.
     """
     start = time.perf_counter()
     reset = _reset_peak_rss()
@@ -838,7 +841,8 @@ def dask_client(scheduler: str | None = None, local_workers: int | None = None):
         return
     share = int(0.8 * available_memory() / local_workers)
     with LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True, memory_limit=share,
-                      resources={"MEMORY": share}, dashboard_address=None) as cluster, Client(cluster) as client:
+                      resources={"MEMORY": share}, dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
         yield client
 
 
