@@ -74,20 +74,50 @@ def load(path: str | os.PathLike, *, fps: float | None = DEFAULT_FPS, animation:
     progress: ``progress(done, total)`` is called as frames are evaluated.
     """
     source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    return _evaluate(_Document(source), fps, animation, node, space, progress)
+
+
+@dataclass(frozen=True)
+class Asset:
+    """A glTF file read once: its JSON ``document``, the bytes of each of its
+    ``buffers``, and its scene sampled over each animation (``animations[i]`` as
+    ``load(path, animation=i, ...)`` gives it)."""
+
+    document: dict
+    buffers: list[bytes]
+    animations: list[MeshSequence]
+
+
+def read_asset(path: str | os.PathLike, *, fps: float | None = 30.0, space: str = "world") -> Asset:
+    """Read a glTF 2.0 file with every animation sampled (see ``load``), parsing it once."""
+    source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    doc = _Document(source)
+    count = len(doc.raw.get("animations") or [])
+    animations = [_evaluate(doc, fps, i, None, space, None) for i in range(count)]
+    return Asset(doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))], animations)
+
+
+def _check_sampling(fps: float | None, space: str) -> float:
     if fps is None:
         fps = DEFAULT_FPS
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
     if space not in ("world", "local"):
         raise InvalidOptionsError(f"space must be 'world' or 'local', got {space!r}")
-    doc = _Document(source)
+    return float(fps)
+
+
+def _evaluate(doc: _Document, fps: float, animation, node: str | None, space: str,
+              progress: Progress | None) -> MeshSequence:
     try:
-        return doc.sequence(float(fps), animation, node, space, progress)
+        return doc.sequence(fps, animation, node, space, progress)
     except InvalidSequenceError as err:
-        raise InputFormatError(f"{source}: {err}") from err
+        raise InputFormatError(f"{doc.source}: {err}") from err
     except (TypeError, ValueError, KeyError, AttributeError, IndexError) as err:
         # a field of the wrong JSON type somewhere (e.g. a string where a list belongs)
-        raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
+        raise InputFormatError(f"{doc.source}: malformed glTF ({type(err).__name__}: {err})") from err
 
 
 # --------------------------------------------------------------------------- container
@@ -896,26 +926,36 @@ def _references(n_frames: int, keyframe_interval: int) -> list[int]:
 
 
 def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Float32 key times (rounded down, plus a closing key if the last one was rounded)
-    and the (keys, T - 1) weights that select each frame."""
+    """Float32 key times (``key_times``) and the (keys, T - 1) weights that select each
+    frame."""
     times = seq.frame_times()
     if times[0] < 0:
         raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
-    keys = times.astype(np.float32)
-    above = keys.astype(np.float64) > times
-    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    keys = key_times(times)
     n = seq.n_frames
-    weights = np.zeros((n, n - 1), dtype=np.float32)
+    weights = np.zeros((len(keys), n - 1), dtype=np.float32)
     for t in range(1, n):
         weights[t, t - 1] = 1
         if references[t]:
             weights[t, references[t] - 1] = 1
+    weights[n:] = weights[n - 1]
+    return keys, weights
+
+
+def key_times(times: np.ndarray) -> np.ndarray:
+    """glTF (float32) key times for frames at ``times``: each rounded down, so that a
+    player sampling at a frame's own time shows that frame, and when the last one was
+    rounded, a closing key one float32 step above the last time (to repeat the last
+    frame), so that the animation's duration covers it."""
+    times = np.asarray(times, dtype=np.float64)
+    keys = times.astype(np.float32)
+    above = keys.astype(np.float64) > times
+    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
     if keys[-1] < times[-1]:
         keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
-        weights = np.concatenate([weights, weights[-1:]])
     if np.any(np.diff(keys) <= 0):
         raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
-    return keys, weights
+    return keys
 
 
 class _Binary:
