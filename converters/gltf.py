@@ -945,14 +945,14 @@ def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, 
 def key_times(times: np.ndarray) -> np.ndarray:
     """glTF (float32) key times for frames at ``times``: each rounded down, so that a
     player sampling at a frame's own time shows that frame, and when the last one was
-    rounded, a closing key one float32 step above the last time (to repeat the last
+    rounded, a closing key at the float32 just above the last time (to repeat the last
     frame), so that the animation's duration covers it."""
     times = np.asarray(times, dtype=np.float64)
     keys = times.astype(np.float32)
     above = keys.astype(np.float64) > times
     keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
-    if keys[-1] < times[-1]:
-        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
+    if keys[-1] < times[-1]:  # the float32 just above the last time
+        keys = np.append(keys, np.nextafter(keys[-1], np.float32(np.inf)))
     if np.any(np.diff(keys) <= 0):
         raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
     return keys

@@ -305,6 +305,15 @@ def test_the_extension_objects_follow_the_schemas(assets):
         primitive.validate({"submesh": 0})
 
 
+def test_key_times_by_hand():
+    # 0.2 lies between the float32s 0.199999988079 and 0.200000002980: the key is the one
+    # below, the closing key the one above; 0.5 is a float32, so no closing key
+    below, above = np.float32(0.19999998807907104), np.float32(0.20000000298023224)
+    assert np.nextafter(below, np.float32(1)) == above
+    assert gltf.key_times(np.array([0.0, 0.1, 0.2])).tolist() == [0.0, np.float32(0.099999994), below, above]
+    assert gltf.key_times(np.array([0.0, 0.5])).tolist() == [0.0, 0.5]
+
+
 def test_vertex_normals_by_hand():
     # two triangles folded along the x axis: areas 1/2 and 1, normals +z and -y;
     # vertex 4 is on no triangle
