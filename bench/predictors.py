@@ -17,6 +17,12 @@ depend on the predictor).  Candidates:
   1.0 prediction); float, so only a measure of what an integer version could reach.
 
     python3 -m bench.predictors                 # samba, the moving glTF samples, a cycle clip
+    python3 -m bench.predictors --cycle         # the cycle test with the real encoder
+
+``--cycle`` codes a 30-frame samba clip, the clip played four times in a row, and the
+same four plays with Gaussian noise (standard deviation one grid step, and a quarter of
+one) added to the last three, with the 1.1 encoder and the 1.0 one (``references=1, extrapolation=False``),
+and prints whole-stream sizes and their ratios to the one clip.
 """
 
 from __future__ import annotations
@@ -123,10 +129,26 @@ def sequences(frames: int | None) -> list[tuple[str, object]]:
         out.append(("samba-30x4", msq.MeshSequence(np.concatenate([clip] * 4), samba.faces, fps=samba.fps)))
         rng = np.random.default_rng(1)
         step = float(np.ptp(clip[0], axis=0).max()) / 4095
-        noisy = np.concatenate([clip] + [clip + rng.normal(0, step, clip.shape).astype(np.float32)
-                                         for _ in range(3)])
-        out.append(("samba-30x4-noisy", msq.MeshSequence(noisy, samba.faces, fps=samba.fps)))
+        for suffix, sigma in (("", 1.0), ("-quarter", 0.25)):
+            noisy = np.concatenate([clip] + [clip + rng.normal(0, sigma * step, clip.shape).astype(np.float32)
+                                             for _ in range(3)])
+            out.append((f"samba-30x4-noisy{suffix}", msq.MeshSequence(noisy, samba.faces, fps=samba.fps)))
     return out
+
+
+def cycle_test(bits: int) -> None:
+    """Whole-stream sizes of the clip, its four plays and its noisy four plays."""
+    named = dict(sequences(None))
+    clips = {"one clip (30 frames)": msq.MeshSequence(named["samba-30x4"].positions[:30], named["samba-30x4"].faces),
+             "played 4x (120 frames)": named["samba-30x4"],
+             "4x, noise 1 step": named["samba-30x4-noisy"],
+             "4x, noise 1/4 step": named["samba-30x4-noisy-quarter"]}
+    for label, options in (("1.1", msq.EncodeOptions(bits=bits)),
+                           ("1.0", msq.EncodeOptions(bits=bits, references=1, extrapolation=False))):
+        sizes = {name: len(msq.encode(seq, options)) for name, seq in clips.items()}
+        one = sizes["one clip (30 frames)"]
+        for name, size in sizes.items():
+            print(f"encoder {label}  {name:26s} {size:9,d} bytes  {size / one:5.2f}x the clip", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -135,7 +157,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--frames", type=int, default=None, help="only the first N frames of each sequence")
     parser.add_argument("--only", nargs="*", default=None, help="sequence names to keep")
     parser.add_argument("--rotation", action="store_true", help="also price the (slow, float) rotation bound")
+    parser.add_argument("--cycle", action="store_true", help="only the cycle test, with the real encoder")
     args = parser.parse_args(argv)
+    if args.cycle:
+        cycle_test(args.bits)
+        return 0
     variants = {"1.0": set(), "ref": {"ref"}, "extrap": {"extrap"}, "ref+extrap": {"ref", "extrap"},
                 "gain": {"gain"}}
     if args.rotation:

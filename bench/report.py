@@ -37,6 +37,9 @@ ABLATIONS = (
     ("Lagrange weights vs uniform (both with EVP)", "meshseq-lagrange", "meshseq-uniform"),
     ("weights=auto vs Lagrange", "meshseq", "meshseq-lagrange"),
     ("key frame every 30 frames vs none", "meshseq-key30", "meshseq"),
+    ("spec 1.1 tools vs the 1.0 encoder", "meshseq", "meshseq-1.0"),
+    ("reference frames vs none (1.1)", "meshseq", "meshseq-no-ref"),
+    ("motion extrapolation vs none (1.1)", "meshseq", "meshseq-no-extrap"),
 )
 STYLE = {"meshseq": dict(color="black", linewidth=2.2, marker="o", zorder=5)}
 

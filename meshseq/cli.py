@@ -218,6 +218,12 @@ def _encode_parent() -> argparse.ArgumentParser:
     group.add_argument("--keep-face-order", action="store_true",
                        help="reproduce the input's face order and first vertices exactly (costs bits; "
                             "default: canonical order, same triangles and orientation)")
+    group.add_argument("--references", type=int, default=DEFAULTS.references, metavar="R",
+                       help="how many frames back (1..255) a frame may be predicted from (spec 1.1 reference "
+                            "frames; 1: the previous frame only; default: %(default)s)")
+    group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
+                       help="never predict a frame from the linear extrapolation of the two before it "
+                            "(spec 1.1); with --references 1 the stream is a 1.0 stream")
     return parent
 
 
@@ -249,7 +255,8 @@ def _input_parent() -> argparse.ArgumentParser:
 def _options(args: argparse.Namespace) -> EncodeOptions:
     return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
                          error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
-                         weights=args.weights, keep_face_order=args.keep_face_order)
+                         weights=args.weights, keep_face_order=args.keep_face_order,
+                         references=args.references, extrapolation=args.extrapolation)
 
 
 # ---------------------------------------------------------------- evaluation
@@ -445,13 +452,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
         for i, chunk in enumerate(chunks):
             print(f"  {i:>6} {chunk['type']:<6} {chunk['offset']:>12,} {chunk['length']:>12,}")
 
-    modes = info.get("modes") or {}
-    total = sum(modes.values())
-    print("\nerror-vector modes (inter frames)")
-    if not total:
-        print("  (no inter frames)")
-    for mode, count in modes.items():
-        print(f"  {mode:<10} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<10} {count:>7,}")
+    for title, counts in (("error-vector modes (inter frames)", info.get("modes") or {}),
+                          ("bases (inter frames; spec 1.1 TOOL: "
+                           f"R = {info.get('references') or 'none'})", info.get("bases") or {})):
+        total = sum(counts.values())
+        print(f"\n{title}")
+        if not total:
+            print("  (no inter frames)")
+        for mode, count in counts.items():
+            print(f"  {mode:<13} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<13} {count:>7,}")
     return 0
 
 

@@ -93,3 +93,20 @@ def test_without_tools_the_stream_is_1_0_with_no_tool_chunk():
 def test_tool_options_are_validated(bad):
     with pytest.raises(InvalidOptionsError):
         ms.EncodeOptions(**bad)
+
+
+def test_cli_tool_options_choose_between_1_1_and_1_0_streams(tmp_path, capsys):
+    from meshseq.cli import main
+
+    seq = looping_sequence()
+    source = tmp_path / "loop.npz"
+    np.savez(source, positions=seq.positions, faces=seq.faces)
+    versions = {}
+    for name, flags in (("tools", []), ("plain", ["--references", "1", "--no-extrapolation"])):
+        out = tmp_path / f"{name}.msq"
+        assert main(["encode", str(source), "-o", str(out), *flags]) == 0
+        versions[name] = ms.inspect(out.read_bytes())["version"]
+    assert versions == {"tools": "1.1", "plain": "1.0"}
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "tools.msq")]) == 0
+    assert "reference" in capsys.readouterr().out
