@@ -161,6 +161,17 @@ def _policies(options: EncodeOptions) -> list[EncodeOptions]:
     return policies
 
 
+#: Bytes a TOOL chunk adds to a stream: its table entry and its one-byte payload.
+TOOL_CHUNK_BYTES = container.ENTRY_SIZE + 1
+
+
+def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
+    """What a segment's coding adds to the stream: the range-coded bytes, the distance
+    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk."""
+    distances = sum(m.base == REFERENCE for m in modes)
+    return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
+
+
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
                     options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
@@ -171,7 +182,7 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
         trial_stop = min(stop, start + 1 + trial_frames)
         trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
                   for policy in policies]
-        best = min(range(len(policies)), key=lambda k: len(trials[k][0]))
+        best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
         if trial_stop == stop:
             for _ in range(start, stop):
                 progress()
