@@ -53,13 +53,20 @@ from .mutate import mutate
 CASES = Path(__file__).resolve().parent / "cases"
 
 
-def seed_streams(files: list[str] = ()) -> list[bytes]:
-    """The positive conformance streams, in name order, then ``files`` (``.msq`` streams
-    or ``.msq.glb`` files carrying one)."""
+#: Seeds with more faces are left out: every mutation of the face-limit case (282,624
+#: degenerate faces) would take seconds, mostly in the reference decoder.
+SEED_MAX_FACES = 65536
+
+
+def seed_streams(spec_version: str | None = None, files: list[str] = ()) -> list[bytes]:
+    """The positive conformance streams of at most ``SEED_MAX_FACES`` faces (only those of
+    ``spec_version`` if given), in name order, then ``files`` (``.msq`` streams or
+    ``.msq.glb`` files carrying one)."""
     streams = []
     for case_file in sorted(CASES.glob("*/case.json")):
         case = json.loads(case_file.read_text(encoding="utf-8"))
-        if case["expect"] == "decode":
+        if (case["expect"] == "decode" and case["elements"]["faces"] <= SEED_MAX_FACES
+                and spec_version in (None, case["spec_version"])):
             streams.append((case_file.parent / case["stream"]).read_bytes())
     return streams + [Path(f).read_bytes() for f in files]
 
@@ -88,9 +95,7 @@ def _with_stream(glb: bytes, stream: bytes) -> bytes:
     binary = binary + bytes(offset - len(binary)) + stream
     document["bufferViews"].append({"buffer": 0, "byteOffset": offset, "byteLength": len(stream)})
     document["buffers"][0]["byteLength"] = len(binary)
-    for mesh in document["meshes"]:
-        for primitive in mesh["primitives"]:
-            primitive["extensions"][gltf_extension.EXTENSION]["bufferView"] = len(document["bufferViews"]) - 1
+    document["extensions"][gltf_extension.EXTENSION]["sequences"][0]["bufferView"] = len(document["bufferViews"]) - 1
     return glb_bytes(document, binary)
 
 
@@ -168,7 +173,7 @@ def worker(args: argparse.Namespace) -> None:
             fuzz_readers.load_file(*item, folder, base, limits)
         warm = [make(i) for i in range(20)]
     else:
-        seeds = seed_streams(args.seeds)
+        seeds = seed_streams(args.spec_version, args.seeds)
 
         def make(index: int):
             return mutated(seeds, args.seed, index)
@@ -210,6 +215,7 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
            "--alloc-mb", str(args.alloc_mb), *(arg for f in args.seeds for arg in ("--seed-file", f)), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
+    cmd += ["--spec-version", args.spec_version] if args.spec_version else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -287,7 +293,7 @@ def fuzz(args: argparse.Namespace) -> dict:
                 suffix, data = fuzz_readers.mutated_file(seeds, random.Random(f"{args.seed}:{f['index']}"))
                 (save / f"input-{args.seed}-{f['index']}{suffix}").write_bytes(data)
         else:
-            seeds = seed_streams(args.seeds)
+            seeds = seed_streams(args.spec_version, args.seeds)
             for f in findings:
                 data = mutated(seeds, args.seed, f["index"])
                 suffix = ".msq.glb" if data[:4] == _GLB_MAGIC else ".msq"
@@ -324,6 +330,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed-file", dest="seeds", action="append", default=[], metavar="F",
                         help="a further seed file (repeatable): .msq/.msq.glb for streams; .gltf/.glb/.obj/.npz/"
                              ".tar/.pc2 for readers")
+    parser.add_argument("--spec-version", metavar="V",
+                        help="mutate only the positive cases of this spec version (e.g. 1.1; default: all)")
     parser.add_argument("--save", metavar="DIR", help="write each finding's input to DIR")
     parser.add_argument("--progress", type=int, default=0, metavar="N", help="report on stderr every N inputs")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")

@@ -129,7 +129,8 @@ SCRIPTED_TOOLS = ((0, PREVIOUS, 1), (1, REFERENCE, 2), (2, EXTRAPOLATION, 2), (0
 def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int], ...], **options) -> bytes:
     """Encode ``seq`` (1.1 tools on) with each inter frame's mode taken from ``modes``."""
     script = iter(modes)
-    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(*next(script))):
+    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(*next(script))), \
+            mock.patch.object(encoder, "_policies", lambda options: [options]):
         return ms.encode(seq, ms.EncodeOptions(**options))
 
 
@@ -273,6 +274,15 @@ def head_tail(data: bytes) -> tuple[bytes, ByteReader]:
     for _ in range(3):
         r.varuint()
     return payload[:r.position], r
+
+
+def with_entry_length(data: bytes, index: int, length: int) -> bytes:
+    """The stream with chunk table entry ``index``'s length field set, table CRC recomputed."""
+    out = bytearray(data)
+    struct.pack_into("<Q", out, container.HEADER_SIZE + container.ENTRY_SIZE * index + 16, length)
+    end = container.table_size(struct.unpack_from("<I", data, 12)[0]) - 4
+    struct.pack_into("<I", out, end, zlib.crc32(bytes(out[:end])))
+    return bytes(out)
 
 
 def with_flags(data: bytes, header_flags: int | None = None, chunk_flags=None) -> bytes:
@@ -560,13 +570,15 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     add("reserved-flags-set", with_flags(base, 0xFFFF, lambda t, f: f | 0xFFFFFFFE), "container", ["2"],
         "Header flags 0xFFFF and every reserved chunk_flags bit set: all ignored.")
     add("required-bit-of-known-chunks",
-        with_flags(base, chunk_flags=lambda t, f: f ^ container.FLAG_REQUIRED if t in (b"META", b"HEAD", b"SEGM") else f),
+        with_flags(base, chunk_flags=lambda t, f: f ^ container.FLAG_REQUIRED if t in (b"META", b"HEAD", b"SEGM")
+                   else f),
         "container", ["2", "3"], "META with the REQUIRED bit, HEAD and SEGM without it: not checked for known types.")
     add("unknown-chunk-non-ascii", container.pack(plain[:2] + [(b"\xffXT\x00", 0, b"\x80\x81")] + plain[2:]),
         "container", ["2"], "An optional chunk whose type bytes are not ASCII (FF 58 54 00): unknown, skipped.")
     add("segm-interleaved", container.pack([plain[4], plain[0], (b"XTRA", 0, b"between"), plain[5], plain[1],
                                             plain[6], plain[2], plain[3]]),
-        "container", ["3", "3.6", "11"], "SEGM 0 first, then HEAD, an optional chunk, SEGM 1, CONN, SEGM 2, PRED, FIDX.")
+        "container", ["3", "3.6", "11"],
+        "SEGM 0 first, then HEAD, an optional chunk, SEGM 1, CONN, SEGM 2, PRED, FIDX.")
     conn = payload_of(one, b"CONN")
     add("conn-trailing-bytes", replace_chunk(one, b"CONN", conn + bytes(7) + b"\xff"), "container", ["5.1"],
         "Eight bytes appended to CONN's range-coded data: left over, ignored.")
@@ -599,7 +611,7 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     add("meta-depth-64", replace_chunk(base, b"META", nested.encode()), "extended", ["3.5", "12"],
         "META nesting 64 deep (an ignored key holding 63 nested arrays): the limit, accepted.")
     head, r = head_tail(one)
-    bits, origin, rest = r.u8(), struct.unpack("<3d", r.take(24)), bytes(r.rest())
+    bits, _origin, rest = r.u8(), struct.unpack("<3d", r.take(24)), bytes(r.rest())
     bound = float(np.finfo(np.float32).max)
     add("head-step-bound-rounds", replace_chunk(one, b"HEAD", head + bytes([bits]) + struct.pack(
         "<4d", bound, 0.0, 0.0, 2.0 ** 40) + rest[8:]), "extended", ["3.1", "4"],
@@ -623,10 +635,12 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     k8_v, k8_f = grid_mesh(4, 4)
     k8_f = np.concatenate([k8_f, [(16, 16, g) for g in (0, 1, 2, 4, 5, 6, 8, 9, 10)]])
     add("pattern-key-k8", encode(sequence(np.concatenate([k8_v, [(12, 12, 8)]]), k8_f, frames=3)), "extended",
-        ["3.3", "6", "10"], "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
+        ["3.3", "6", "10"],
+        "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
     cap = 4096 * (len(fallback_conn([], 1)) + 64)
     add("faces-at-expansion-limit", stream(Head(1, cap, 1), fallback_conn([], 1), [single_vertex_segm([(0, 0, 0)])]),
-        "extended", ["5.6", "12"], f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
+        "extended", ["5.6", "12"],
+        f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
 
 
 def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
@@ -783,6 +797,10 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
         "unsupported", ["2"], "A REQUIRED chunk whose type bytes are not ASCII: unknown.")
     add("lowercase-type-required", container.pack(plain[:1] + [(b"head", 1, payload_of(multi, b"HEAD"))] + plain[1:]),
         "unsupported", ["2"], "A second HEAD spelt 'head', REQUIRED: types compare byte for byte, so it is unknown.")
+    # section 2: a chunk length that wraps a 64-bit offset + length
+    last = len(chunks_of(one)) - 1
+    add("chunk-length-2^64-1", with_entry_length(one, last, (1 << 64) - 1), "corrupt", ["1", "2"],
+        "The last chunk's length 2^64 - 1 (table CRC recomputed): offset + length wraps to offset - 1 in 64 bits.")
     # section 3: segments
     add("segm-swapped", container.pack(plain[:4] + [plain[5], plain[4], plain[6]]), "corrupt", ["3", "3.6"],
         "The first two SEGM chunks swapped: SEGM 0 in table order starts at frame 2, FIDX says 0.")
@@ -825,7 +843,8 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
             ("meta-name-not-string", json.dumps(dict(meta, name=5)).encode(), "corrupt", "the name 5, not a string"),
             ("meta-submeshes-not-list", json.dumps(dict(meta, submeshes={})).encode(), "corrupt",
              "submeshes {}, not a list"),
-            ("meta-integer-true", json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], primitive=True)])).encode(),
+            ("meta-integer-true",
+             json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], primitive=True)])).encode(),
              "corrupt", "a sub-mesh primitive true, not an integer"),
             ("meta-integer-fraction",
              json.dumps(dict(meta, submeshes=[dict(meta["submeshes"][0], vertex_start=0.5)])).encode(), "corrupt",
@@ -1078,7 +1097,8 @@ def _with_coverage(readme: str, coverage: dict[str, list[str]], read_by: Counter
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.make_cases", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m meshseq_conformance.make_cases",
+                                     description=__doc__.split("\n")[0])
     parser.add_argument("--write", action="store_true", help="rewrite the case files (after checking them)")
     args = parser.parse_args(argv)
     files = build()

@@ -40,7 +40,7 @@ from meshseq_format.bytesio import read_file, write_atomically
 from meshseq_format.errors import (InputFormatError, InvalidOptionsError, InvalidSequenceError, LimitExceededError,
                                    quoted)
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
-from meshseq_format.model import MeshSequence, Progress, SubMesh
+from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress, SubMesh
 
 from .registry import FormatSpec, register
 
@@ -67,7 +67,7 @@ _UNSUPPORTED_REQUIRED = ("KHR_draco_mesh_compression", "EXT_meshopt_compression"
                          "MSQ_mesh_sequence_compression")  # the last: gltf_extension decodes it
 
 
-def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | int | None = None,
+def load(path: str | os.PathLike, *, fps: float | None = DEFAULT_FPS, animation: str | int | None = None,
          node: str | None = None, space: str = "world", progress: Progress | None = None,
          limits: Limits | None = None, resource_root: str | os.PathLike | None = None) -> MeshSequence:
     """Read a glTF 2.0 file as a mesh sequence.
@@ -79,7 +79,7 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
     asset's); absolute paths and URLs are always refused.  ``limits``: the resource
     policy (``meshseq_format.limits``).
 
-    fps: sampling rate (None means 30).
+    fps: sampling rate (None means ``DEFAULT_FPS``, 30).
     animation: name or index of the animation to sample; default the first.
     node: name of the one node whose mesh to read; default every mesh of the scene.
     space: "world" (node and joint transforms applied) or "local" (the mesh's own
@@ -87,21 +87,51 @@ def load(path: str | os.PathLike, *, fps: float | None = 30.0, animation: str | 
     progress: ``progress(done, total)`` is called as frames are evaluated.
     """
     source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    return _evaluate(_Document(source, limits, resource_root), fps, animation, node, space, progress)
+
+
+@dataclass(frozen=True)
+class Asset:
+    """A glTF file read once: its JSON ``document``, the bytes of each of its
+    ``buffers``, and its scene sampled over each animation (``animations[i]`` as
+    ``load(path, animation=i, ...)`` gives it)."""
+
+    document: dict
+    buffers: list[bytes]
+    animations: list[MeshSequence]
+
+
+def read_asset(path: str | os.PathLike, *, fps: float | None = 30.0, space: str = "world") -> Asset:
+    """Read a glTF 2.0 file with every animation sampled (see ``load``), parsing it once."""
+    source = os.fspath(path)
+    fps = _check_sampling(fps, space)
+    doc = _Document(source)
+    count = len(doc.raw.get("animations") or [])
+    animations = [_evaluate(doc, fps, i, None, space, None) for i in range(count)]
+    return Asset(doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))], animations)
+
+
+def _check_sampling(fps: float | None, space: str) -> float:
     if fps is None:
-        fps = 30.0
+        fps = DEFAULT_FPS
     if not (isinstance(fps, (int, float)) and math.isfinite(fps) and fps > 0):
         raise InvalidOptionsError(f"fps must be a positive number, got {fps!r}")
     if space not in ("world", "local"):
         raise InvalidOptionsError(f"space must be 'world' or 'local', got {space!r}")
-    doc = _Document(source, limits or DEFAULT_LIMITS, resource_root)
+    return float(fps)
+
+
+def _evaluate(doc: _Document, fps: float, animation, node: str | None, space: str,
+              progress: Progress | None) -> MeshSequence:
     try:
         with np.errstate(all="ignore"):   # non-finite results are refused by MeshSequence
-            return doc.sequence(float(fps), animation, node, space, progress)
+            return doc.sequence(fps, animation, node, space, progress)
     except InvalidSequenceError as err:
-        raise InputFormatError(f"{source}: {err}") from err
+        raise InputFormatError(f"{doc.source}: {err}") from err
     except (TypeError, ValueError, KeyError, AttributeError, IndexError) as err:
         # a field of the wrong JSON type somewhere (e.g. a string where a list belongs)
-        raise InputFormatError(f"{source}: malformed glTF ({type(err).__name__}: {err})") from err
+        raise InputFormatError(f"{doc.source}: malformed glTF ({type(err).__name__}: {err})") from err
 
 
 # --------------------------------------------------------------------------- container
@@ -267,9 +297,9 @@ def sample(times: np.ndarray, keys: np.ndarray, values: np.ndarray, interpolatio
 
 
 class _Document:
-    def __init__(self, source: str, limits: Limits, resource_root: str | os.PathLike | None = None):
+    def __init__(self, source: str, limits: Limits | None = None, resource_root: str | os.PathLike | None = None):
         self.source = source
-        self.limits = limits
+        self.limits = limits = limits or DEFAULT_LIMITS
         self.folder = os.path.realpath(os.path.dirname(os.path.abspath(source)))
         self.resource_root = os.path.realpath(resource_root) if resource_root is not None else self.folder
         self._input_bytes = 0      # of external buffers and data URIs, read so far
@@ -984,26 +1014,36 @@ def _references(n_frames: int, keyframe_interval: int) -> list[int]:
 
 
 def _weight_keys(seq: MeshSequence, references: list[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Float32 key times (rounded down, plus a closing key if the last one was rounded)
-    and the (keys, T - 1) weights that select each frame."""
+    """Float32 key times (``key_times``) and the (keys, T - 1) weights that select each
+    frame."""
     times = seq.frame_times()
     if times[0] < 0:
         raise InvalidSequenceError(f"glTF animation times start at 0 or later, the sequence starts at {times[0]:g} s")
-    keys = times.astype(np.float32)
-    above = keys.astype(np.float64) > times
-    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    keys = key_times(times)
     n = seq.n_frames
-    weights = np.zeros((n, n - 1), dtype=np.float32)
+    weights = np.zeros((len(keys), n - 1), dtype=np.float32)
     for t in range(1, n):
         weights[t, t - 1] = 1
         if references[t]:
             weights[t, references[t] - 1] = 1
-    if keys[-1] < times[-1]:
-        keys = np.append(keys, np.nextafter(np.float32(times[-1]), np.float32(np.inf)))
-        weights = np.concatenate([weights, weights[-1:]])
+    weights[n:] = weights[n - 1]
+    return keys, weights
+
+
+def key_times(times: np.ndarray) -> np.ndarray:
+    """glTF (float32) key times for frames at ``times``: each rounded down, so that a
+    player sampling at a frame's own time shows that frame, and when the last one was
+    rounded, a closing key at the float32 just above the last time (to repeat the last
+    frame), so that the animation's duration covers it."""
+    times = np.asarray(times, dtype=np.float64)
+    keys = times.astype(np.float32)
+    above = keys.astype(np.float64) > times
+    keys[above] = np.nextafter(keys[above], np.float32(-np.inf))
+    if keys[-1] < times[-1]:  # the float32 just above the last time
+        keys = np.append(keys, np.nextafter(keys[-1], np.float32(np.inf)))
     if np.any(np.diff(keys) <= 0):
         raise InvalidSequenceError("two frame times fall on the same float32 value; glTF key times are float32")
-    return keys, weights
+    return keys
 
 
 class _Binary:

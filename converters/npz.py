@@ -8,7 +8,6 @@ file that replaces the target only when complete.
 
 from __future__ import annotations
 
-import io
 import math
 import os
 import zipfile
@@ -120,9 +119,7 @@ def save(seq: MeshSequence, path: str | os.PathLike, *,
               "name": np.str_(seq.name)}
     if seq.times is not None:
         arrays["times"] = seq.times
-    buffer = io.BytesIO()
-    np.savez(buffer, **arrays)
-    write_atomically(target, buffer.getbuffer())
+    write_atomically(target, lambda f: np.savez(f, **arrays))
     if progress is not None:
         progress(seq.n_frames, seq.n_frames)
 

@@ -23,10 +23,12 @@ to the identical float32) and 1-based ``f a b c`` lines, same vertex and face or
 The target is a directory (``out/``: files ``frame_0000.obj`` ...), a pattern whose one
 run of ``#`` is the zero-padded frame number (``out/name_####.obj``), or, for a
 one-frame sequence, a plain ``.obj`` file.  A path without a suffix counts as a
-directory.  Output never overwrites: nothing is written if a file of the pattern
-already exists, and a directory target must be new or empty.  Frames are written to a
-staging directory beside the target and appear only when all of them are complete (see
-``save``: a new directory appears whole, by one rename).
+directory.  Output does not overwrite unless ``overwrite=True`` (``meshseq --force``):
+nothing is written if a file of the pattern already exists (for a directory target:
+any ``.obj`` file in it, since the directory is read back whole); with it, those files
+are replaced, and the ones the sequence does not rewrite are removed.  Frames are
+written to a staging directory beside the target and appear only when all of them are
+complete (a new or empty directory appears whole, by one rename; see ``save``).
 """
 
 from __future__ import annotations
@@ -41,20 +43,18 @@ import shutil
 import tarfile
 import uuid
 import zlib
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
 from meshseq_format.bytesio import open_regular_file, read_file
 from meshseq_format.errors import InputFormatError, InvalidSequenceError, quoted
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
-from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress
 
 from .registry import FormatSpec, register
 
-DEFAULT_FPS = 30.0
 ARCHIVE_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
 DEFAULT_PATTERN = "frame_####.obj"
 
@@ -66,9 +66,10 @@ _LEADING_BLANKS = re.compile(rb"(?m)^[ \t]+")
 _DIGITS = re.compile(r"(\d+)")
 
 
-def load(path: str | os.PathLike, *, fps: float | None = None,
+def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | None = None,
          progress: Progress | None = None, limits: Limits | None = None) -> MeshSequence:
-    """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive).
+    """Read an OBJ sequence (directory, glob pattern, ``.obj`` file or tar archive, or a
+    list of ``.obj`` files: one frame each, in the list's order).
 
     fps: frame rate of the result (OBJ carries no timing; default 30).
     progress: called as ``progress(done, total)`` after each frame; for archives
@@ -78,13 +79,18 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
         archive: every member's expanded size, checked from its header before it is
         inflated), the members and the frames x vertices.
     """
-    source = os.fspath(path)
     limits = limits or DEFAULT_LIMITS
+    if isinstance(path, (list, tuple)):
+        listed = [os.fspath(p) for p in path]
+        source, found = listed[0], _listed_files(listed, limits)
+    else:
+        source = os.fspath(path)
+        found = _frame_files(source, limits)
     frames: dict[str, _Frame] = {}     # by member name: a later member of the same name replaces it
     links: dict[str, str] = {}         # symbolic links, resolved when the archive has been read
     reference: _Frame | None = None
     reported = (0, 0)
-    for key, label, data, total in _frame_files(source, limits):
+    for key, label, data, total in found:
         frames.pop(key, None)
         links.pop(key, None)
         if isinstance(data, _Link):
@@ -126,34 +132,40 @@ def load(path: str | os.PathLike, *, fps: float | None = None,
         raise InputFormatError(f"{source}: {err}") from err
 
 
-def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | None = None) -> None:
+def save(seq: MeshSequence, path: str | os.PathLike, *, overwrite: bool = False,
+         progress: Progress | None = None) -> None:
     """Write ``seq`` as one ``.obj`` file per frame (see the module docstring for
     the accepted targets); ``progress(done, total)`` is called after each frame.
 
-    The frames are written into a staging directory beside the target; a directory
-    target (and a pattern whose directory does not exist yet) is that staging directory
-    renamed into place, so it appears complete or not at all, even under ``kill -9``.  A
-    pattern into an existing directory moves the frames in after all are written (and
-    takes them out again on a failure or a signal).  Staging left by a killed run is
-    recognisable (``.NAME.meshseq-staging-PID-HEX``) and removed by the next save there.
+    overwrite: replace the files in the way (see the module docstring) instead of
+        refusing; those of them the sequence does not rewrite are removed once every
+        new frame is written, so that the target reads back as ``seq``.
+
+    The frames are written into a staging directory beside the target.  A new or empty
+    target directory (also a pattern's) is that staging directory renamed into place,
+    so it appears complete or not at all, even under ``kill -9``.  Into a directory that
+    holds files, the frames are moved in after all are written (and taken out again on
+    a failure or a signal).  Staging left by a killed run is recognisable
+    (``.NAME.meshseq-staging-PID-HEX``) and removed by the next save there.
     """
     target = os.fspath(path)
-    directory, names = _output_names(target, seq.n_frames)
+    directory, names, existing = _output_names(target, seq.n_frames)
+    if existing and not overwrite:
+        raise InputFormatError(f"{path}: {os.path.join(directory, existing[0])} already exists "
+                               f"({len(existing)} file(s) in the way); OBJ output never overwrites unless "
+                               f"told to (overwrite=True, meshseq --force)")
     faces_text = (("f %d %d %d\n" * seq.n_faces) % tuple((seq.faces + 1).ravel().tolist())).encode("ascii")
     vertex_format = "v %.9g %.9g %.9g\n" * seq.n_vertices
-    whole = not os.path.isdir(directory) or (is_directory_target(target) and not os.listdir(directory))
-    if is_directory_target(target) and not whole:
-        raise InputFormatError(f"{target}: OBJ frames go into a new or empty directory, so that they appear "
-                               f"all at once; it holds {len(os.listdir(directory))} entries")
     absolute = os.path.abspath(directory)
+    whole = not os.path.isdir(absolute) or not os.listdir(absolute)
     parent = os.path.dirname(absolute) if whole else absolute
     os.makedirs(parent, exist_ok=True)
     _remove_stale_staging(parent)
     staging = os.path.join(parent, f".{os.path.basename(absolute)}{STAGING_MARK}{os.getpid()}-"
                                    f"{uuid.uuid4().hex[:12]}")
-    os.mkdir(staging)
     moved: list[str] = []
     try:
+        os.mkdir(staging)   # inside: a signal right after it must still clean up
         for t, name in enumerate(names):
             with open(os.path.join(staging, name), "wb") as f:
                 f.write((vertex_format % tuple(seq.positions[t].ravel().tolist())).encode("ascii"))
@@ -163,6 +175,8 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, progress: Progress | Non
         if whole:
             os.replace(staging, absolute)    # one rename: onto nothing, or onto an empty directory
             return
+        for name in set(existing) - set(names):
+            os.unlink(os.path.join(absolute, name))
         for name in names:
             os.replace(os.path.join(staging, name), os.path.join(absolute, name))
             moved.append(os.path.join(absolute, name))
@@ -254,7 +268,21 @@ def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes 
                  if not os.path.isdir(p) and _is_frame_name(os.path.basename(p))]
     else:
         raise InputFormatError(f"{source}: no such file or directory")
-    limits.check_members(len(files), source)
+    yield from _read_files(files, limits)
+
+
+def _listed_files(paths: list[str], limits: Limits) -> Iterator[tuple[str, str, bytes, int]]:
+    """The frames of a list of ``.obj`` files, keyed so that they keep the list's order."""
+    for path in paths:
+        if not (os.path.isfile(path) and _is_frame_name(os.path.basename(path))):
+            raise InputFormatError(f"{path}: several inputs are the frames of one OBJ sequence, and this is "
+                                   f"not an .obj file")
+    yield from _read_files([(f"{i:012d}", path) for i, path in enumerate(paths)], limits)
+
+
+def _read_files(files: list[tuple[str, str]], limits: Limits) -> Iterator[tuple[str, str, bytes, int]]:
+    """Each file's bytes (regular files only), all of them within ``limits.max_input_bytes``."""
+    limits.check_members(len(files), files[0][1] if files else "")
     remaining = limits.max_input_bytes
     for key, file in files:
         data = read_file(file, remaining, file)
@@ -515,8 +543,8 @@ def _check_consistent(frames: list[_Frame]) -> None:
 
 # ---------------------------------------------------------------- output names
 
-def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
-    """The directory and the file names that ``save`` writes, refusing to overwrite."""
+def _output_names(target: str, n_frames: int) -> tuple[str, list[str], list[str]]:
+    """The directory, the file names that ``save`` writes, and the files in the way."""
     if is_directory_target(target):
         directory, pattern = target, DEFAULT_PATTERN
         taken = re.compile(r"[^.].*\.obj", re.IGNORECASE)   # the directory is read back whole
@@ -539,10 +567,7 @@ def _output_names(target: str, n_frames: int) -> tuple[str, list[str]]:
         raise InputFormatError(f"{target}: {n_frames} frames need a directory ('out/') or a pattern "
                                f"with '#' for the frame number ('out/frame_####.obj')")
     existing = sorted(n for n in os.listdir(directory) if taken.fullmatch(n)) if os.path.isdir(directory) else []
-    if existing:
-        raise InputFormatError(f"{target}: {os.path.join(directory, existing[0])} already exists "
-                               f"({len(existing)} file(s) in the way); OBJ output never overwrites")
-    return directory, names
+    return directory, names, existing
 
 
 def _is_source(path: str) -> bool:
@@ -550,5 +575,6 @@ def _is_source(path: str) -> bool:
 
 
 register(FormatSpec("obj", (".obj",), load=load, save=save, claims_source=_is_source,
-                    claims_target=is_directory_target, load_options=("limits",)))
+                    claims_target=is_directory_target, load_options=("limits",), save_options=("overwrite",),
+                    several_files=True))
 register(FormatSpec("obj-archive", ARCHIVE_SUFFIXES, load=load, load_options=("limits",)))

@@ -4,15 +4,15 @@ Sources are files, folders (searched recursively), glob patterns or manifests (a
 ``.jsonl`` file, one JSON object per line: ``{"input": PATH, ...}`` with per-asset
 options).  What counts as one asset:
 
-- a glTF file (``.glb``, ``.gltf`` with its external buffers); ``.msq.glb`` files are
-  outputs and skipped;
-- an ``.npz`` sequence;
-- an OBJ sequence: a tar archive (``.tar``, ``.tar.gz``, ``.tar.xz``, ...), or a folder
-  holding ``.obj`` files (its frames; sub-folders are searched on their own), or an
-  ``.obj`` file named on its own (one frame);
-- a point cache (``.pc2``, ``.mdd``) with its base mesh: the file beside it with the same
-  stem and suffix ``.obj``, ``.glb``, ``.gltf`` or ``.npz`` (or ``"base"`` in a
-  manifest); that base is part of the asset, not an asset of its own.
+- every file a format of the converters' registry reads (``meshseq_converters.detect``):
+  a glTF file (with its external buffers), an ``.npz``, a tar archive of OBJ frames, ...;
+  hidden files and the outputs' own formats (``.msq``, ``.msq.glb``) are skipped;
+- an OBJ sequence: a folder holding ``.obj`` files (its frames; sub-folders are searched
+  on their own), or an ``.obj`` file named on its own (one frame);
+- a point cache (a format that takes a ``base``: ``.pc2``, ``.mdd``) with its base
+  mesh: the file beside it with the same stem in another format (``bend.pc2``:
+  ``bend.obj``, ``bend.glb`` ...; or ``"base"`` in a manifest); that base is part of the
+  asset, not an asset of its own.
 
 Outputs mirror the input tree: each asset's path relative to the deepest folder that
 holds every source, its suffix replaced by ``.msq`` or ``.msq.glb`` (two assets that
@@ -42,11 +42,11 @@ import fcntl
 import glob
 import hashlib
 import json
+import logging
 import math
 import multiprocessing
 import os
 import resource
-import struct
 import sys
 import tarfile
 import time
@@ -56,17 +56,17 @@ from typing import Any, Protocol
 
 from meshseq_format.bytesio import stale_staging_files, write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, MeshseqError
+from meshseq_format.model import DEFAULT_FPS
 from meshseq_format.options import EncodeOptions
 
 MANIFEST = "meshseq-batch.jsonl"
 LOCK = ".meshseq-batch.lock"
 FORMATS = ("msq", "msq.glb")
-
 MANIFEST_SUFFIX = ".jsonl"
 
-# Memory model of one conversion (bytes), fitted by bench/batch.py on the real data:
-# the encoder's 1.75 kB per vertex and 62 B per vertex-frame (README, scaling), plus
-# the loaded, decoded and compared float32/float64 copies, plus an idle worker.
+# Memory model of one conversion (bytes; bench/batch.py prints it beside the measured
+# peaks): the encoder's 1.75 kB per vertex and 62 B per vertex-frame (README, scaling),
+# plus the loaded, decoded and compared float32/float64 copies, plus an idle worker.
 _MEMORY_BASE = 300 << 20
 _MEMORY_PER_VERTEX = 1750
 _MEMORY_PER_VERTEX_FRAME = 200
@@ -456,9 +456,8 @@ def estimate_memory(asset: Asset) -> int:
     process included); from the input's size as if it were OBJ text when its header
     cannot be read."""
     try:
-        frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or 30.0)
-    except (OSError, MeshseqError, ValueError, KeyError, IndexError, TypeError, EOFError, tarfile.TarError,
-            struct.error):
+        frames, vertices = _shape(asset.kind, asset.path, asset.files, asset.options.fps or DEFAULT_FPS)
+    except Exception:  # noqa: BLE001 -- a damaged input gets the fallback; its conversion says what is wrong
         size = sum(os.path.getsize(f) for f in asset.files if os.path.isfile(f))
         vertices, frames = max(size // _OBJ_BYTES_PER_VERTEX, 1), 1
     return _MEMORY_BASE + _MEMORY_PER_VERTEX * vertices + _MEMORY_PER_VERTEX_FRAME * vertices * frames
@@ -528,8 +527,10 @@ def convert_asset(asset: Asset, outdir: str) -> dict[str, Any]:
     input_bytes, input_sha256 (:func:`input_digest`); status "ok" or "error"; frames,
     vertices, faces, bytes, output_sha256, bpvf (of the whole output file), step,
     kg_error (percent), max_error (largest vertex distance, against the input), or
-    error {kind, message}; seconds, peak_rss_bytes (this conversion's peak resident
-    memory, where the system can reset it; else the process's), memory_estimate.
+    error {kind, message}; seconds (wall time in the worker; a worker's first
+    conversion includes loading the codec's compiled kernels), peak_rss_bytes (this
+    conversion's peak resident memory, the worker's own included, where the system can
+    reset the peak; else the process's), memory_estimate.
     """
     start = time.perf_counter()
     reset = _reset_peak_rss()
@@ -776,8 +777,9 @@ def batch(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
 
     executor: a ``concurrent.futures.Executor`` or ``dask.distributed.Client`` to run
         the conversions on (its workers must see ``sources`` and ``outdir`` at the same
-        paths); default a process pool of ``jobs`` processes (default: the usable
-        cores; 1 converts in this process) that keeps the memory estimates of the
+        paths; conversions in threads of one process share its peak memory); default a
+        process pool of ``jobs`` processes (default: the usable cores; 1 converts in
+        this process) that keeps the memory estimates of the
         assets it runs at once within ``memory`` bytes (default: 80 % of what is
         available now).
     """
@@ -840,7 +842,8 @@ def dask_client(scheduler: str | None = None, local_workers: int | None = None):
         return
     share = int(0.8 * available_memory() / local_workers)
     with LocalCluster(n_workers=local_workers, threads_per_worker=1, processes=True, memory_limit=share,
-                      resources={"MEMORY": share}, dashboard_address=None) as cluster, Client(cluster) as client:
+                      resources={"MEMORY": share}, dashboard_address=None, silence_logs=logging.ERROR) as cluster, \
+            Client(cluster) as client:
         yield client
 
 

@@ -10,6 +10,7 @@ import re
 import stat
 import struct
 import uuid
+from collections.abc import Callable
 from typing import BinaryIO
 
 from .errors import CorruptStreamError, InputFormatError, LimitExceededError
@@ -153,13 +154,14 @@ def probe_writable(directory: str | os.PathLike, target: str | os.PathLike) -> N
     os.unlink(probe)
 
 
-def write_atomically(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete and flushed to disk (a failure, Ctrl-C or a
-    crash leaves no partial file; a ``kill -9`` at most a hidden ``.NAME.<hex>.tmp``,
-    see ``stale_staging_files``).  Only a regular file is replaced (``check_replaceable``);
+def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO], None]) -> None:
+    """Write ``data`` (bytes, or a function that writes to the open binary file) to
+    ``path`` through a temporary file in the same directory that replaces the target
+    only when complete and flushed to disk (a failure, Ctrl-C or a crash leaves no
+    partial file; a ``kill -9`` at most a hidden ``.NAME.<hex>.tmp``, see
+    ``stale_staging_files``).  Only a regular file is replaced (``check_replaceable``);
     errors name ``path``.  The file gets the usual permissions (umask), unlike a
-    ``mkstemp`` file's 0600."""
+    ``mkstemp`` file's 0600.  The project's one routine for writing a file."""
     check_replaceable(path)
     directory, base = os.path.split(os.path.abspath(path))
     staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
@@ -169,7 +171,10 @@ def write_atomically(path: str | os.PathLike, data: bytes) -> None:
         except OSError as err:
             raise OSError(err.errno, f"cannot write here ({err.strerror})", os.fspath(path)) from None
         with f:
-            f.write(data)
+            if callable(data):
+                data(f)
+            else:
+                f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(staging, path)
