@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -225,15 +226,27 @@ def test_ctrl_c_during_start_up_is_one_line(tmp_path, interpreter_start_up, dela
     assert "Traceback" not in err.decode() and len(err.decode().splitlines()) <= 2, err
 
 
-def test_obj_directory_output_goes_into_a_new_or_empty_directory(tmp_path):
+def test_a_new_or_empty_obj_directory_appears_by_one_rename(tmp_path, monkeypatch):
+    """No frame is ever moved into a new or empty target: the staging directory becomes it."""
     seq = demo_sequence(frames=3, resolution=6)
+    moves = []
+    real_replace = os.replace
+
+    def replace(src, dst):
+        moves.append(os.path.basename(dst))
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    (tmp_path / "empty").mkdir()
+    for target in (tmp_path / "new", tmp_path / "empty"):
+        moves.clear()
+        converters.save(seq, target)
+        assert moves == [target.name]
+        np.testing.assert_array_equal(converters.load(target).positions, seq.positions)
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "notes.txt").write_text("x")
-    with pytest.raises(ms.InputFormatError, match="new or empty directory"):
-        converters.save(seq, tmp_path / "busy")
-    (tmp_path / "empty").mkdir()
-    converters.save(seq, tmp_path / "empty")
-    np.testing.assert_array_equal(converters.load(tmp_path / "empty").positions, seq.positions)
+    converters.save(seq, tmp_path / "busy")
+    assert sorted(os.listdir(tmp_path / "busy")) == ["frame_0000.obj", "frame_0001.obj", "frame_0002.obj", "notes.txt"]
 
 
 def test_the_readers_fuzzer_finds_only_library_errors():
