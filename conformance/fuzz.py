@@ -211,8 +211,9 @@ def worker(args: argparse.Namespace) -> None:
 # ---------------------------------------------------------------- the parent
 
 def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
-    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--target", args.target, "--seed", str(args.seed),
-           "--alloc-mb", str(args.alloc_mb), *(arg for f in args.seeds for arg in ("--seed-file", f)), "--start", str(start),
+    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--target", args.target,
+           "--seed", str(args.seed), "--alloc-mb", str(args.alloc_mb),
+           *(arg for f in args.seeds for arg in ("--seed-file", f)), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
     cmd += ["--spec-version", args.spec_version] if args.spec_version else []
@@ -298,7 +299,8 @@ def fuzz(args: argparse.Namespace) -> dict:
                 data = mutated(seeds, args.seed, f["index"])
                 suffix = ".msq.glb" if data[:4] == _GLB_MAGIC else ".msq"
                 (save / f"input-{args.seed}-{f['index']}{suffix}").write_bytes(data)
-    return {"target": args.target, "seed": args.seed, "start": args.start, "inputs": args.count, "seconds": round(elapsed, 1),
+    return {"target": args.target, "seed": args.seed, "start": args.start, "inputs": args.count,
+            "seconds": round(elapsed, 1),
             "outcomes": dict(sorted(counts.items())),
             "slowest": {"seconds": slowest[0], "index": slowest[1], "bytes": slowest[2]},
             "largest_allocation": {"bytes": largest[0], "index": largest[1], "input_bytes": largest[2]},

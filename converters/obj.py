@@ -115,7 +115,7 @@ def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | 
         reported = (count, max(total, count))
         if progress is not None:
             progress(*reported)
-    for key, target in links.items():
+    for key in links:
         frames[key] = _linked_frame(frames, _follow(links, key, source), f"{source} (member {key})")
     if not frames:
         if is_glob(source) and not os.path.exists(source) and not glob.glob(source, recursive=True):

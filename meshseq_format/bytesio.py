@@ -146,7 +146,8 @@ def check_replaceable(path: str | os.PathLike) -> None:
 def probe_writable(directory: str | os.PathLike, target: str | os.PathLike) -> None:
     """Check, by creating and removing an empty file, that ``directory`` takes new files;
     the error (an ``OSError``) names ``target``, the path the caller asked for."""
-    probe = os.path.join(directory, f".{os.path.basename(os.path.abspath(target))}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
+    name = os.path.basename(os.path.abspath(target))
+    probe = os.path.join(directory, f".{name}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
     try:
         os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
     except OSError as err:

@@ -94,7 +94,8 @@ class StreamDecoder:
         for entry in entries:
             if entry.type not in syntax.KNOWN_CHUNKS:
                 if entry.required:
-                    raise UnsupportedVersionError(f"stream needs chunk type {container.chunk_name(entry.type)}, unknown to this decoder")
+                    raise UnsupportedVersionError(f"stream needs chunk type {container.chunk_name(entry.type)}, "
+                                                  f"unknown to this decoder")
                 self._source.payload(entry)  # skipped, but its CRC must match too (spec section 2)
             by_type.setdefault(entry.type, []).append(entry)
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):

@@ -331,7 +331,8 @@ def test_external_buffer_and_unsupported_extensions(tmp_path):
     with pytest.raises(InputFormatError, match=r"ext.gltf: buffers\[0\].*truncated"):
         gltf.load(tmp_path / "ext.gltf")
     (tmp_path / "tri data.bin").unlink()
-    with pytest.raises(InputFormatError, match=r"buffers\[0\]: external buffer .tri%20data.bin.: cannot read \(No such file"):
+    with pytest.raises(InputFormatError,
+                       match=r"buffers\[0\]: external buffer .tri%20data.bin.: cannot read \(No such file"):
         gltf.load(tmp_path / "ext.gltf")
     b.doc.extensionsRequired = ["KHR_draco_mesh_compression"]
     b.doc.save_json(str(tmp_path / "draco.gltf"))

@@ -183,8 +183,8 @@ def test_a_signal_while_writing_frames_leaves_nothing(obj_decode, signum):
     proc.send_signal(signum)
     _out, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum
-    assert err.decode().splitlines()[-1] == (f"meshseq: error: {'interrupted' if signum == signal.SIGINT else 'terminated'}"
-                                             f" ({signal.Signals(signum).name}); no output written")
+    word = "interrupted" if signum == signal.SIGINT else "terminated"
+    assert err.decode().splitlines()[-1] == f"meshseq: error: {word} ({signal.Signals(signum).name}); no output written"
     assert "Traceback" not in err.decode()
     assert not target.exists() and not [p for p in folder.iterdir() if ".meshseq-staging-" in p.name]
 
