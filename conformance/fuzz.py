@@ -104,8 +104,9 @@ def _address_space() -> int:
         return int(f.read().split()[0]) * 4096
 
 
-def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool) -> None:
-    """Decode inputs start..start+count-1, one JSON line each on stdout."""
+def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool, trace_alloc: bool = True) -> None:
+    """Decode inputs start..start+count-1, one JSON line each on stdout (allocation 0
+    for every input unless ``trace_alloc``)."""
     import resource
 
     seeds = seed_streams()
@@ -113,7 +114,8 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
         classify(data)
     limit = _address_space() + memory_mb * (1 << 20)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    tracemalloc.start()
+    if trace_alloc:
+        tracemalloc.start()
     for index in range(start, start + count):
         try:
             data = mutated(seeds, seed, index)
@@ -125,7 +127,7 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
         t0 = time.perf_counter()
         outcome, detail = classify(data)
         seconds = time.perf_counter() - t0
-        alloc = tracemalloc.get_traced_memory()[1] - base
+        alloc = tracemalloc.get_traced_memory()[1] - base if trace_alloc else 0
         if differential and outcome != "foreign":
             disagreement, both = differ(data)
             if disagreement:
@@ -141,6 +143,7 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
     cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
+    cmd += ["--no-alloc-trace"] if args.no_alloc_trace else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -236,6 +239,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="kill the worker when one input takes this long (default: %(default)s)")
     parser.add_argument("--alloc-mb", type=float, default=64.0, metavar="MB",
                         help="a per-input tracemalloc peak above this is a finding (default: %(default)s)")
+    parser.add_argument("--no-alloc-trace", action="store_true",
+                        help="do not measure per-input allocations (tracemalloc slows decoding about six times; "
+                             "the address-space cap stays), e.g. for long differential runs")
     parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
                         help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
     parser.add_argument("--differential", action="store_true",
@@ -247,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.seed, args.start, args.count, args.memory_mb, args.differential)
+        worker(args.seed, args.start, args.count, args.memory_mb, args.differential, not args.no_alloc_trace)
         return 0
     summary = fuzz(args)
     if args.json:
