@@ -9,6 +9,7 @@ same target is ``python -m meshseq_conformance.fuzz``.
 from __future__ import annotations
 
 import json
+import random
 import struct
 import subprocess
 import sys
@@ -20,7 +21,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import meshseq_format as ms
-from meshseq_conformance import fuzz, make_cases
+from meshseq_conformance import fuzz, make_cases, mutate as mutations
 from meshseq_conformance.mutate import mutate
 from meshseq_format import container
 
@@ -83,6 +84,37 @@ def test_fuzz_run_reports_its_outcomes():
     summary = json.loads(out.stdout)
     assert sum(summary["outcomes"].values()) == 150 and summary["findings"] == []
     assert summary["outcomes"].get("decoded", 0) > 0 and summary["outcomes"].get("corrupt", 0) > 0
+
+
+def test_fuzz_run_without_allocation_tracing():
+    """--no-alloc-trace: the same outcomes, and no allocation figure."""
+    out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--count", "40", "--seed", "3", "--json",
+                          "--no-alloc-trace"], capture_output=True, text=True, timeout=600, cwd=make_cases.ROOT.parent)
+    assert out.returncode == 0, out.stdout + out.stderr
+    summary = json.loads(out.stdout)
+    assert sum(summary["outcomes"].values()) == 40 and summary["largest_allocation"]["bytes"] == 0
+
+
+def test_biased_mutations_reach_varint_forms_and_chunk_boundaries():
+    """The container mutations write HEAD varints overlong and beyond 2^64, and move
+    chunk boundaries (a HEAD that grew or shrank by 1 to 4 bytes at its end)."""
+    rng = random.Random(5)
+    forms = set()
+    for _ in range(400):
+        chunks = [(t, f, bytes(p)) for t, f, p in make_cases.chunks_of(SEEDS[0])]
+        head = chunks[0][2]
+        (mutations._varint if rng.random() < 0.5 else mutations._boundary)(chunks, rng)
+        new = chunks[0][2]
+        if new == head:
+            continue
+        first = mutations._varint_starts(new, 0, 2)
+        if len(first) == 2 and first[1] - first[0] > 1 and new[first[1] - 1] == 0:
+            forms.add("overlong")
+        if len(first) == 2 and first[1] - first[0] >= 10:
+            forms.add("ten bytes or more")
+        if new[:-4] == head[:len(new) - 4] and len(new) != len(head):
+            forms.add("boundary moved")
+    assert forms == {"overlong", "ten bytes or more", "boundary moved"}
 
 
 def test_face_count_within_the_limit_costs_no_memory_the_data_cannot_fill():
