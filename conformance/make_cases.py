@@ -411,6 +411,21 @@ def point_stream(q_frames: list[tuple[int, int, int]], origin=(0.0, 0.0, 0.0), s
                   [single_vertex_segm(residuals)])
 
 
+def shared_edge_stream(degenerate: int) -> bytes:
+    """272 fallback faces (0, 1, c) on one edge and ``degenerate`` faces (0, 0, 0), one
+    frame at the origin: parallelogram work 272^2 + 2 * 272 = 74,528 (spec 6), against a
+    budget of 16 (V + F) + 65536, which ``degenerate = 16`` meets exactly."""
+    from meshseq_format.residuals import INTRA, ResidualModel, encode_residuals
+    from meshseq_format.topology import build_topology
+
+    fan = [(0, 1, c) for c in range(2, 274)]
+    faces = fan + [(0, 0, 0)] * degenerate
+    topo = build_topology(np.array(fan), np.arange(274))
+    enc, zero = BitEncoder(), np.zeros((274, 3), dtype=np.int64)
+    encode_residuals(enc, ResidualModel(), INTRA, zero, topo.nbr_indptr, topo.nbr_indices, zero)
+    return stream(Head(274, len(faces), 1), fallback_conn(faces, 274), [varuints(0, 1) + enc.finish()])
+
+
 def triangle_stream(frames: list[list[tuple[int, int, int]]], weights: dict[int, list[int]]) -> bytes:
     """One triangle, its vertices (by rank) at ``frames[t][rank]``; PRED weights by
     neighbour count (``weights[K]``); inter frames in mode none.  The residuals are
@@ -633,6 +648,9 @@ def rule_cases(cases: dict[str, dict], add) -> None:
     k8_f = np.concatenate([k8_f, [(16, 16, g) for g in (0, 1, 2, 4, 5, 6, 8, 9, 10)]])
     add("pattern-key-k8", encode(sequence(np.concatenate([k8_v, [(12, 12, 8)]]), k8_f, frames=3)), "extended",
         ["3.3", "6", "10"], "A vertex on degenerate fallback faces only, with 8 earlier neighbours: key 8 << 28 | mask >= 2^31.")
+    add("parallelogram-work-at-limit", shared_edge_stream(16), "extended", ["6", "12"],
+        "272 faces on one edge and 16 degenerate ones: parallelogram work 74,528, exactly 16 (V + F) + 65536.",
+        spec_version="1.1")
     cap = 4096 * (len(fallback_conn([], 1)) + 64)
     add("faces-at-expansion-limit", stream(Head(1, cap, 1), fallback_conn([], 1), [single_vertex_segm([(0, 0, 0)])]),
         "extended", ["5.6", "12"], f"One vertex, {cap} degenerate fallback faces in a 5-byte CONN: the face limit, accepted.")
@@ -834,6 +852,8 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
             ("meta-invalid-utf8", text.replace('"three parts"', '"three \udcff"').encode("utf-8", "surrogateescape"),
              "corrupt", "a lone byte FF inside the name: not UTF-8"),
             ("meta-nan", (text[:-1] + ', "x": NaN}').encode(), "corrupt", "NaN in an ignored key: not JSON"),
+            ("meta-depth-65", (text[:-1] + ', "x": ' + "[" * 64 + "]" * 64 + "}").encode(), "limit",
+             "an ignored key nesting 64 arrays, 65 levels in all"),
             ("meta-not-object", json.dumps([meta]).encode(), "corrupt", "a JSON array holding the object"),
             ("meta-name-not-string", json.dumps(dict(meta, name=5)).encode(), "corrupt", "the name 5, not a string"),
             ("meta-submeshes-not-list", json.dumps(dict(meta, submeshes={})).encode(), "corrupt",
@@ -948,6 +968,7 @@ CLAIMS = {
     "intra-negative-floor": lambda e: e["vertices"] == 3 and e["frames"] == 1,
     "residual-36-bits": lambda e: e["longest_residual_bits"] == 36,
     "pattern-key-k8": lambda e: e["most_neighbours"] == 8 and e["frames"] > e["segments"],
+    "parallelogram-work-at-limit": lambda e: e["fallback_faces"] == e["faces"] == 288,
     "faces-at-expansion-limit": lambda e: e["fallback_faces"] == e["faces"] == 4096 * 69,
     "tools-scripted": lambda e: e["references"] == 5 and e["bases"] == {"previous": 2, "reference": 6,
                                                                          "extrapolation": 3}

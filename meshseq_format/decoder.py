@@ -28,7 +28,7 @@ from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals
 from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
-from .topology import Topology, build_topology
+from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
 
 class _Source:
@@ -142,7 +142,11 @@ class StreamDecoder:
 
     @cached_property
     def topology(self) -> Topology:
-        return build_topology(self.connectivity.faces, self.connectivity.order)
+        h, faces = self.header, self.connectivity.faces
+        work, budget = parallelogram_work(faces), parallelogram_budget(h.n_vertices, h.n_faces)
+        if work > budget:
+            raise LimitExceededError(f"faces share edges too often: parallelogram work {work} exceeds {budget}")
+        return build_topology(faces, self.connectivity.order)
 
     @cached_property
     def _w_flat(self) -> np.ndarray:

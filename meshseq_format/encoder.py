@@ -19,13 +19,14 @@ from .bytesio import write_atomically
 from .connectivity import canonical_faces, encode_connectivity
 from .inter import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals
 from .intra import intra_residuals
+from .errors import EncodingError
 from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
 from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
-from .topology import Topology, build_topology
+from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
 FIXED_MODES = {name: number for number, name in enumerate(MODE_NAMES)}
@@ -169,6 +170,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
             conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
         else:
             submeshes = remapped
+    if parallelogram_work(connectivity.faces) > parallelogram_budget(seq.n_vertices, seq.n_faces):
+        raise EncodingError("too many faces share edges: decoders refuse the stream (spec section 12)")
     topo = build_topology(connectivity.faces, connectivity.order)
     # The one whole-sequence array the encoder holds: grid coordinates in rank order.
     q_rank = np.empty(seq.positions.shape, dtype=np.int64)

@@ -154,6 +154,25 @@ def _parallelograms(faces_rank, edge_key_sorted, edge_opp_sorted, n):
     return out_v[:m], out_a[:m], out_b[:m], out_c[:m]
 
 
+def parallelogram_work(faces: np.ndarray) -> int:
+    """Spec 6 (1.1 limit): the sum over edges of m(e)^2, where m(e) counts the proper
+    faces (repeats included) with edge e among their sides.  It bounds the work of
+    finding the parallelogram candidates, which is quadratic in the faces of one edge."""
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    proper = faces[(faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) & (faces[:, 2] != faces[:, 0])]
+    if not len(proper):
+        return 0
+    sides = np.roll(proper, -1, axis=1)
+    lo, hi = np.minimum(proper, sides).ravel(), np.maximum(proper, sides).ravel()
+    counts = unique(lo * (int(hi.max()) + 1) + hi).counts.astype(np.int64)
+    return int((counts * counts).sum())
+
+
+def parallelogram_budget(n_vertices: int, n_faces: int) -> int:
+    """The largest ``parallelogram_work`` a stream may have (spec section 12)."""
+    return 16 * (n_vertices + n_faces) + 65536
+
+
 def build_topology(faces: np.ndarray, order: np.ndarray) -> Topology:
     """Rank-space neighbourhoods, weight-pattern keys and parallelogram candidates."""
     n = len(order)

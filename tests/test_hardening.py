@@ -17,6 +17,7 @@ import time
 import tracemalloc
 import zlib
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
@@ -115,6 +116,20 @@ def test_biased_mutations_reach_varint_forms_and_chunk_boundaries():
         if new[:-4] == head[:len(new) - 4] and len(new) != len(head):
             forms.add("boundary moved")
     assert forms == {"overlong", "ten bytes or more", "boundary moved"}
+
+
+def test_faces_sharing_one_edge_are_refused_before_the_quadratic_candidates():
+    """4,000 fallback faces on one edge (a 37 kB stream, 19 s and 1.2 GB before the
+    parallelogram work limit of spec 6): refused as limit, quickly and in little memory;
+    the encoder refuses to write such a stream."""
+    faces = [(0, 1, c) for c in range(2, 4002)]
+    data = make_cases.stream(make_cases.Head(4002, len(faces), 1), make_cases.fallback_conn(faces, 4002),
+                             [make_cases.varuints(0, 1) + bytes(4)])
+    start = time.perf_counter()
+    peak = refused_with_peak(lambda: ms.decode(data), ms.LimitExceededError)
+    assert time.perf_counter() - start < 5 and peak < 32 << 20, peak
+    with pytest.raises(ms.EncodingError, match="share edges"):
+        ms.encode(ms.MeshSequence(np.zeros((1, 4002, 3), dtype=np.float32), np.array(faces)))
 
 
 def test_face_count_within_the_limit_costs_no_memory_the_data_cannot_fill():

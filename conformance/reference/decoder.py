@@ -50,6 +50,19 @@ def base(kind: int, distance: int, Q: list) -> list:
     return [tuple(2 * Q[0][j][a] - Q[1][j][a] for a in range(3)) for j in range(len(Q[0]))]
 
 
+def check_parallelogram_work(faces: list, V: int, F: int) -> None:
+    """Sections 6 and 12 (1.1): the sum over edges of m(e)^2, m(e) the proper faces
+    having edge e among their sides, is at most 16 (V + F) + 65536."""
+    m = {}
+    for (a, b, c) in faces:
+        if a != b and b != c and c != a:
+            for x, y in ((a, b), (b, c), (c, a)):
+                e = (min(x, y), max(x, y))
+                m[e] = m.get(e, 0) + 1
+    if sum(k * k for k in m.values()) > 16 * (V + F) + 65536:
+        raise ReferenceDecodeError("faces share edges beyond the parallelogram work limit", "limit")
+
+
 def decode(data: bytes) -> dict:
     """Section 11, ``decode(stream)``.
 
@@ -69,6 +82,7 @@ def decode(data: bytes) -> dict:
         raise corrupt("SEGM chunk count differs from FIDX")
     check_segment_limits(V, n_frames, firsts, segms)
     faces, order = decode_connectivity(chunks["CONN"], V, F)
+    check_parallelogram_work(faces, V, F)
     topo = Topology(faces, order)
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
