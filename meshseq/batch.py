@@ -75,25 +75,30 @@ _OBJ_BYTES_PER_VERTEX = 24  # a 'v x y z' line is at least this long in practice
 
 # ---------------------------------------------------------------- options
 
+def input_option_names() -> tuple[str, ...]:
+    """The keywords some registered format's reader takes (glTF ``animation``, ``node``,
+    ``space``, USD ``prim`` ...), except a point cache's ``base``, which is per asset."""
+    import meshseq_converters
+
+    return tuple(sorted({name for spec in meshseq_converters.formats() for name in spec.load_options} - {"base"}))
+
+
 @dataclass(frozen=True)
 class ConvertOptions:
-    """How to convert one asset: the encoder's options, the output format and the
-    input options of ``meshseq_converters.load``, given to the assets whose format takes
-    them (``base`` is per asset: beside the point cache, or in a manifest).
+    """How to convert one asset: the encoder's options, the output format, the frame
+    rate and the readers' keywords (``inputs``: name -> value, see
+    :func:`input_option_names`), each given to the assets whose format takes it.
 
-    format: "msq" (a stream) or "msq.glb" (a ``.glb`` carrying the stream under the
-        MSQ_mesh_sequence_compression extension); gltf_fallback keeps its
-        uncompressed morph targets too.
-    fps, animation, node, space: as ``meshseq encode``'s input options.
+    format: "msq" (a stream) or "msq.glb" (a ``.glb`` carrying the stream of the
+        sequence under the MSQ_mesh_sequence_compression extension); gltf_fallback
+        keeps its uncompressed morph targets too.
     """
 
     encode: EncodeOptions = field(default_factory=EncodeOptions)
     format: str = "msq"
     gltf_fallback: bool = False
     fps: float | None = None
-    animation: str | int | None = None
-    node: str | None = None
-    space: str | None = None
+    inputs: Mapping[str, Any] | tuple[tuple[str, Any], ...] = ()  # kept as sorted (name, value) pairs
 
     def __post_init__(self) -> None:
         if self.format not in FORMATS:
@@ -103,28 +108,36 @@ class ConvertOptions:
         if self.fps is not None and not (isinstance(self.fps, (int, float)) and math.isfinite(self.fps)
                                          and self.fps > 0):
             raise InvalidOptionsError(f"fps must be a positive number, got {self.fps!r}")
+        given = {k: v for k, v in dict(self.inputs).items() if v is not None}
+        unknown = sorted(set(given) - set(input_option_names()))
+        if unknown:
+            raise InvalidOptionsError(f"no format reads option(s) {', '.join(unknown)} "
+                                      f"(known: {', '.join(input_option_names())})")
+        object.__setattr__(self, "inputs", tuple(sorted(given.items())))  # frozen: hashable, comparable
 
     def as_dict(self) -> dict[str, Any]:
-        """Every option under its own name (the encoder's and the others'), JSON-ready."""
-        flat = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "encode"}
+        """Every option under its own name (the encoder's, the readers' and the others'), JSON-ready."""
+        flat = {"format": self.format, "gltf_fallback": self.gltf_fallback, "fps": self.fps, **dict(self.inputs)}
         return json.loads(json.dumps({**dataclasses.asdict(self.encode), **flat}))
 
     def updated(self, overrides: Mapping[str, Any], where: str) -> ConvertOptions:
         """These options with ``overrides`` (flat names, as :meth:`as_dict`) applied;
         an unknown name raises InvalidOptionsError naming ``where``."""
         encode_fields = {f.name: f for f in dataclasses.fields(EncodeOptions)}
-        own = {f.name for f in dataclasses.fields(self)} - {"encode"}
-        unknown = sorted(set(overrides) - set(encode_fields) - own)
+        own = ("format", "gltf_fallback", "fps")
+        readers = input_option_names()
+        unknown = sorted(set(overrides) - set(encode_fields) - set(own) - set(readers))
         if unknown:
             raise InvalidOptionsError(f"{where}: unknown option(s) {', '.join(unknown)} "
-                                      f"(known: {', '.join(sorted(set(encode_fields) | own))})")
+                                      f"(known: {', '.join(sorted({*encode_fields, *own, *readers}))})")
         encode = {}
         for name, value in overrides.items():
             if name in encode_fields:
                 default = encode_fields[name].default
                 encode[name] = tuple(value) if isinstance(default, tuple) and isinstance(value, list) else value
+        inputs = {**dict(self.inputs), **{k: v for k, v in overrides.items() if k in readers}}
         try:
-            return dataclasses.replace(self, encode=dataclasses.replace(self.encode, **encode),
+            return dataclasses.replace(self, encode=dataclasses.replace(self.encode, **encode), inputs=inputs,
                                        **{k: v for k, v in overrides.items() if k in own})
         except (InvalidOptionsError, TypeError, ValueError) as exc:
             raise InvalidOptionsError(f"{where}: {exc}") from None
@@ -555,8 +568,10 @@ def _encode(asset: Asset, outdir: str) -> dict[str, Any]:
     from meshseq_format.metrics import bpvf, kg_error, max_error
 
     options = asset.options
-    takes = meshseq_converters.detect(asset.path).load_options
-    given = {"animation": options.animation, "node": options.node, "space": options.space, "base": asset.base}
+    takes = set(meshseq_converters.detect(asset.path).load_options)
+    if asset.base is not None:  # a point cache hands its readers' options on to its base mesh's reader
+        takes &= {"base", *meshseq_converters.detect(asset.base).load_options}
+    given = {**dict(options.inputs), "base": asset.base}
     seq = meshseq_converters.load(asset.path, fps=options.fps,
                                   **{k: v for k, v in given.items() if k in takes and v is not None})
     if options.format == "msq.glb":

@@ -640,7 +640,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise InvalidOptionsError("--jobs and --memory size the local process pool; Dask workers are sized "
                                   "when they start")
     options = batch.ConvertOptions(encode=_options(args), format=args.format, gltf_fallback=args.gltf_fallback,
-                                   fps=args.fps, animation=args.animation, node=args.node, space=args.space)
+                                   fps=args.fps, inputs=_source_options(args))
     start = time.perf_counter()
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(batch.dask_client(args.scheduler, args.dask_local)) if cluster else None

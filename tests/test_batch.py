@@ -155,10 +155,13 @@ def test_manifest_source_with_per_asset_options(library, tmp_path):
     lines = [{"input": str(library / "clips" / "tentacle.npz"), "bits": 9, "keyframe_interval": 4},
              {"input": str(library / "caches" / "bend.pc2"), "base": str(library / "caches" / "bend.obj"),
               "output": "shots/bend.msq", "thresholds": [0.2, 0.6]},
-             {"input": str(library / "frames" / "walk"), "format": "msq.glb"}]
+             {"input": str(library / "frames" / "walk"), "format": "msq.glb"},
+             {"input": str(library / "clips" / "wave.glb"), "space": "local", "fps": 24}]
     listing.write_text("\n".join(json.dumps(x) for x in lines) + "\n\n")
     assets = {a.output: a for a in mb.find_assets([listing], tmp_path / "out")}
-    assert set(assets) == {"clips/tentacle.msq", "shots/bend.msq", "frames/walk.msq.glb"}
+    assert set(assets) == {"clips/tentacle.msq", "shots/bend.msq", "frames/walk.msq.glb", "clips/wave.msq"}
+    assert assets["clips/wave.msq"].options.inputs == (("space", "local"),)
+    assert assets["clips/wave.msq"].options.as_dict()["fps"] == 24
     assert assets["clips/tentacle.msq"].options.encode == msq.EncodeOptions(bits=9, keyframe_interval=4)
     assert assets["shots/bend.msq"].options.encode.thresholds == (0.2, 0.6)
     assert assets["frames/walk.msq.glb"].kind == "obj"
@@ -206,6 +209,14 @@ def test_batch_converts_every_kind(library, tmp_path):
                                             next(a for a in mb.find_assets([library], tmp_path / "out")
                                                  if a.output == record["output"]).files)
     assert _stable(_manifest(tmp_path / "out")) == _stable(records)
+
+
+def test_input_options_reach_only_the_formats_that_take_them(library, tmp_path, capsys):
+    assert main(["batch", str(library), "-o", str(tmp_path), "--jobs", "1", "--node", "nosuch", "--json"]) == 1
+    records = {r["output"]: r for r in json.loads(capsys.readouterr().out)["records"]}
+    assert records["clips/wave.msq"]["status"] == "error" and "nosuch" in records["clips/wave.msq"]["error"]["message"]
+    assert all(r["status"] == "ok" for o, r in records.items() if o != "clips/wave.msq")
+    assert records["clips/tentacle.msq"]["options"]["node"] == "nosuch"
 
 
 def test_batch_through_a_users_executor(library, tmp_path):
