@@ -906,6 +906,9 @@ def rule_negative_cases(positive: dict[str, dict], add) -> None:
     _exact, short = final_normalise_cut(degenerate_fallback_streams(), b"CONN", 1)
     add("conn-final-normalise", short, "corrupt", ["5.1", "7"],
         "conn-no-spare-bytes one byte shorter: only the normalise() after CONN's last decision runs out.")
+    add("parallelogram-work-beyond-limit", shared_edge_stream(15), "limit", ["6", "12"],
+        "272 faces on one edge and 15 degenerate ones: parallelogram work 74,528 against a budget of 74,512.",
+        spec_version="1.1")
     cap = 4096 * (len(fallback_conn([], 1)) + 64)
     add("faces-beyond-expansion-limit", stream(Head(1, cap + 1, 1), fallback_conn([], 1), [single_vertex_segm(
         [(0, 0, 0)])]), "limit", ["12"], f"One vertex, {cap + 1} degenerate fallback faces in a 5-byte CONN: "
