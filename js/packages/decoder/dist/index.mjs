@@ -1102,6 +1102,16 @@ function sortTriples(raw, from, to) {
   const copy = order.flatMap((i) => [raw[i], raw[i + 1], raw[i + 2]]);
   raw.set(copy, 3 * from);
 }
+function checkParallelogramWork(sorted, lo, hi, vertexCount, faceCount) {
+  const limit = 16 * (vertexCount + faceCount) + 65536;
+  let work = 0, run = 0;
+  for (let i = 0; i < sorted.length; i++) {
+    const s = sorted[i], t = sorted[i - 1];
+    run = i > 0 && lo[s] === lo[t] && hi[s] === hi[t] ? run + 1 : 1;
+    work += 2 * run - 1;
+    if (work > limit) throw new LimitExceededError(`faces sharing edges: parallelogram work above 16 (V + F) + 65536 = ${limit}`);
+  }
+}
 function parallelograms(faceRanks, vertexCount) {
   let properCount = 0;
   const proper = new Int32Array(faceRanks.length / 3);
@@ -1124,6 +1134,7 @@ function parallelograms(faceRanks, vertexCount) {
   const identity = new Int32Array(n);
   for (let i = 0; i < n; i++) identity[i] = i;
   const sorted = countingSort(countingSort(identity, hi, vertexCount), lo, vertexCount);
+  checkParallelogramWork(sorted, lo, hi, vertexCount, faceRanks.length / 3);
   const sideStart = new Int32Array(vertexCount + 1);
   for (let i = 0; i < n; i++) sideStart[lo[i] + 1] += 1;
   for (let v = 0; v < vertexCount; v++) sideStart[v + 1] += sideStart[v];

@@ -1,6 +1,7 @@
 // The structures of spec section 6, derived from the decoded faces and coding order.
 
 import { patternKey } from "./chunks.js";
+import { LimitExceededError } from "./errors.js";
 
 export const MAX_NEIGHBOURS = 8;
 
@@ -85,6 +86,22 @@ function sortTriples(raw: Int32Array, from: number, to: number): void {
   raw.set(copy, 3 * from);
 }
 
+/** The limit on the work of P(j) (spec 1.1, sections 6 and 12): with m(e) the number of
+ * proper faces that have edge e as a side, the sum of m(e)^2 over the edges may be at
+ * most 16 (V + F) + 65536.  The sides come sorted by edge; the k-th side of an edge adds
+ * 2k - 1 to the sum (so m sides add m^2), and the check stops at the first excess, so
+ * the sum stays a small exact integer. */
+function checkParallelogramWork(sorted: Int32Array, lo: Int32Array, hi: Int32Array, vertexCount: number, faceCount: number): void {
+  const limit = 16 * (vertexCount + faceCount) + 65536;
+  let work = 0, run = 0;
+  for (let i = 0; i < sorted.length; i++) {
+    const s = sorted[i], t = sorted[i - 1];
+    run = i > 0 && lo[s] === lo[t] && hi[s] === hi[t] ? run + 1 : 1;
+    work += 2 * run - 1;
+    if (work > limit) throw new LimitExceededError(`faces sharing edges: parallelogram work above 16 (V + F) + 65536 = ${limit}`);
+  }
+}
+
 /** P(j) of every rank: for each proper face with largest rank v and other ranks a < b,
  * every other proper face with a and b and third rank c < v gives (a, b, c). */
 function parallelograms(faceRanks: Int32Array, vertexCount: number): { start: Int32Array; list: Int32Array } {
@@ -109,6 +126,7 @@ function parallelograms(faceRanks: Int32Array, vertexCount: number): { start: In
   const identity = new Int32Array(n);
   for (let i = 0; i < n; i++) identity[i] = i;
   const sorted = countingSort(countingSort(identity, hi, vertexCount), lo, vertexCount);
+  checkParallelogramWork(sorted, lo, hi, vertexCount, faceRanks.length / 3);
   const sideStart = new Int32Array(vertexCount + 1);
   for (let i = 0; i < n; i++) sideStart[lo[i] + 1] += 1;
   for (let v = 0; v < vertexCount; v++) sideStart[v + 1] += sideStart[v];

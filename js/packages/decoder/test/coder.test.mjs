@@ -6,7 +6,7 @@ import {
   ByteReader, CorruptStreamError, crc32, LimitExceededError, MeshseqError, NotAStreamError,
   parseContainer, probabilities, RangeDecoder, UnsupportedError,
 } from "../dist/index.mjs";
-import { container } from "./streams.mjs";
+import { container, RangeEncoder } from "./streams.mjs";
 
 const bytes = (...xs) => Uint8Array.from(xs);
 const ascii = (s) => Uint8Array.from(s, (c) => c.charCodeAt(0));
@@ -113,36 +113,11 @@ test("range decoder: a byte needed past the end is corrupt, also in the final no
   assert.equal(new RangeDecoder(bytes(0, 0, 0, 0), 0, 4, "t").direct(7), 0);
 });
 
-// A minimal LZMA-style range *encoder* written here from the decoder's rules
-// (carry-propagating low, cache and cache size), so that values over 32 bits can be
-// round-tripped: direct(45) must give back 45-bit values exactly.
-function encodeDirect(values, width) {
-  const out = [];
-  let low = 0, range = 0xffffffff, cache = 0, cacheSize = 1;
-  const shiftLow = () => {
-    if (low < 0xff000000 || low >= 2 ** 32) {
-      const carry = low >= 2 ** 32 ? 1 : 0;
-      let temp = cache;
-      do { out.push((temp + carry) & 0xff); temp = 0xff; } while (--cacheSize !== 0);
-      cache = Math.floor(low / 2 ** 24) & 0xff;
-    }
-    cacheSize++;
-    low = (low % 2 ** 24) * 256;
-  };
-  for (const v of values) {
-    for (let i = width - 1; i >= 0; i--) {
-      range = Math.floor(range / 2);
-      if (Math.floor(v / 2 ** i) % 2 === 1) low += range;
-      while (range < 2 ** 24) { range = range * 256; shiftLow(); }
-    }
-  }
-  for (let i = 0; i < 5; i++) shiftLow();
-  return Uint8Array.from(out.slice(1)); // LZMA's first output byte is always 0
-}
-
 test("range decoder: direct(45) round-trips values past 2^32 exactly", () => {
   const values = [0, 1, 2 ** 45 - 1, 2 ** 44 + 12345, 2 ** 32 + 1, 35184372088831];
-  const data = encodeDirect(values, 45);
+  const enc = new RangeEncoder();
+  for (const v of values) enc.direct(v, 45);
+  const data = enc.finish();
   const rc = new RangeDecoder(data, 0, data.length, "t");
   assert.deepEqual(values.map(() => rc.direct(45)), values);
 });

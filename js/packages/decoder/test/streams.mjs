@@ -39,3 +39,60 @@ export function chunksOf(data) {
       payload: data.slice(offset, offset + length) };
   });
 }
+
+/** A range *encoder* written here from the decoder's rules of spec section 7 (the
+ * carry-propagating low, cache and cache size of LZMA's encoder; 12-bit probabilities,
+ * the decoder's 4-byte init), to make test payloads: adaptive decisions and direct bits. */
+export class RangeEncoder {
+  constructor() {
+    this.out = [];
+    this.low = 0;
+    this.range = 0xffffffff;
+    this.cache = 0;
+    this.cacheSize = 1;
+  }
+
+  shiftLow() {
+    if (this.low < 0xff000000 || this.low >= 2 ** 32) {
+      const carry = this.low >= 2 ** 32 ? 1 : 0;
+      let temp = this.cache;
+      do { this.out.push((temp + carry) & 0xff); temp = 0xff; } while (--this.cacheSize !== 0);
+      this.cache = Math.floor(this.low / 2 ** 24) & 0xff;
+    }
+    this.cacheSize++;
+    this.low = (this.low % 2 ** 24) * 256;
+  }
+
+  normalise() {
+    while (this.range < 2 ** 24) { this.range *= 256; this.shiftLow(); }
+  }
+
+  /** One adaptive decision `bit` with probability `probs[i]` (of a 0, in 1/4096). */
+  bit(probs, i, bit) {
+    const p = probs[i];
+    const bound = Math.floor(this.range / 4096) * p;
+    if (bit === 0) {
+      this.range = bound;
+      probs[i] = p + ((4096 - p) >> 5);
+    } else {
+      this.low += bound;
+      this.range -= bound;
+      probs[i] = p - (p >> 5);
+    }
+    this.normalise();
+  }
+
+  /** `width` equiprobable bits of `value`, most significant first. */
+  direct(value, width) {
+    for (let i = width - 1; i >= 0; i--) {
+      this.range = Math.floor(this.range / 2);
+      if (Math.floor(value / 2 ** i) % 2 === 1) this.low += this.range;
+      this.normalise();
+    }
+  }
+
+  finish() {
+    for (let i = 0; i < 5; i++) this.shiftLow();
+    return Uint8Array.from(this.out.slice(1)); // LZMA's first output byte is always 0
+  }
+}
