@@ -27,7 +27,8 @@ export declare class SegmentDecoder {
     get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */
     next(): void;
-    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
+     * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
      * of the three axes are taken in one pass over N(j).  Floor divisions of the
      * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
      * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
@@ -41,9 +42,13 @@ export declare class SegmentDecoder {
     private parallelogram;
     /** The same with BigInt, for more candidates than float64 sums hold exactly. */
     private parallelogramBig;
-    /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
-     * the inter frame with index `i` in the header's mode lists; the three axes of a
-     * rank in one pass over N(j). */
+    /** An inter frame: its residuals (section 8, kind INTER, prev = the previous frame's)
+     * and section 10 from the base of section 14.3 (the previous frame without TOOL), for
+     * the inter frame with index `i` in the header's mode lists.  One pass over the ranks:
+     * rank j's residuals need only earlier ranks' residuals, and its reconstruction only
+     * its own residual and earlier ranks' motion and errors, so each neighbour list is
+     * read once for the contexts of 8.2 and the sums of section 10 together (the bits are
+     * read in the same rank order as by `residuals`). */
     private inter;
     /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
      * the reference frame or the extrapolation `2 base - older` (section 14.3). */

@@ -91,7 +91,6 @@ export class SegmentDecoder {
       this.residuals(this.pIntra, this.rPrev);
       this.intra();
     } else {
-      this.residuals(this.pInter, this.rPrev);
       this.inter(this.decoded - 1);
       const e = this.e, r = this.r;
       this.e = this.ePrev; this.ePrev = e;
@@ -100,7 +99,8 @@ export class SegmentDecoder {
     this.decoded += 1;
   }
 
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
+   * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
    * of the three axes are taken in one pass over N(j).  Floor divisions of the
    * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
    * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
@@ -204,9 +204,13 @@ export class SegmentDecoder {
     return Number(quotient);
   }
 
-  /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
-   * the inter frame with index `i` in the header's mode lists; the three axes of a
-   * rank in one pass over N(j). */
+  /** An inter frame: its residuals (section 8, kind INTER, prev = the previous frame's)
+   * and section 10 from the base of section 14.3 (the previous frame without TOOL), for
+   * the inter frame with index `i` in the header's mode lists.  One pass over the ranks:
+   * rank j's residuals need only earlier ranks' residuals, and its reconstruction only
+   * its own residual and earlier ranks' motion and errors, so each neighbour list is
+   * read once for the contexts of 8.2 and the sums of section 10 together (the bits are
+   * read in the same rank order as by `residuals`). */
   private inter(i: number): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weights;
@@ -217,17 +221,25 @@ export class SegmentDecoder {
     // index is read from the base before it is written, so that buffer may be the base).
     const q = history.length === this.references ? history.pop()! : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m;
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
       let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
       for (let n = from; n < to; n++) {
         const u = 3 * neighbours[n], w = weights[n];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x); S1 += Math.abs(y); S2 += Math.abs(z);
+        T0 += x; T1 += y; T2 += z;
+        U0 += prev[u]; U1 += prev[u + 1]; U2 += prev[u + 2];
         w0 += w * m[u]; w1 += w * m[u + 1]; w2 += w * m[u + 2];
         e0 += e[u]; e1 += e[u + 1]; e2 += e[u + 2];
       }
       const o = 3 * j;
+      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
+      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
+      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
       // mhat = (sum + 2^(P-1)) >> P: division by a power of two is exact, then floor.
       const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
       let h0 = 0, h1 = 0, h2 = 0;
