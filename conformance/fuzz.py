@@ -107,8 +107,9 @@ def _address_space() -> int:
 
 
 def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool,
-           spec_version: str | None = None) -> None:
-    """Decode inputs start..start+count-1, one JSON line each on stdout."""
+           spec_version: str | None = None, trace_alloc: bool = True) -> None:
+    """Decode inputs start..start+count-1, one JSON line each on stdout (allocation 0
+    for every input unless ``trace_alloc``)."""
     import resource
 
     seeds = seed_streams(spec_version)
@@ -116,7 +117,8 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
         classify(data)
     limit = _address_space() + memory_mb * (1 << 20)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    tracemalloc.start()
+    if trace_alloc:
+        tracemalloc.start()
     for index in range(start, start + count):
         try:
             data = mutated(seeds, seed, index)
@@ -128,7 +130,7 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
         t0 = time.perf_counter()
         outcome, detail = classify(data)
         seconds = time.perf_counter() - t0
-        alloc = tracemalloc.get_traced_memory()[1] - base
+        alloc = tracemalloc.get_traced_memory()[1] - base if trace_alloc else 0
         if differential and outcome != "foreign":
             disagreement, both = differ(data)
             if disagreement:
@@ -141,10 +143,12 @@ def worker(seed: int, start: int, count: int, memory_mb: int, differential: bool
 # ---------------------------------------------------------------- the parent
 
 def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess.Popen, queue.Queue]:
-    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed), "--start", str(start),
+    cmd = [sys.executable, "-m", "meshseq_conformance.fuzz", "--worker", "--seed", str(args.seed),
+           "--start", str(start),
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
     cmd += ["--spec-version", args.spec_version] if args.spec_version else []
+    cmd += ["--no-alloc-trace"] if args.no_alloc_trace else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -240,6 +244,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="kill the worker when one input takes this long (default: %(default)s)")
     parser.add_argument("--alloc-mb", type=float, default=64.0, metavar="MB",
                         help="a per-input tracemalloc peak above this is a finding (default: %(default)s)")
+    parser.add_argument("--no-alloc-trace", action="store_true",
+                        help="do not measure per-input allocations (tracemalloc slows decoding about six times; "
+                             "the address-space cap stays), e.g. for long differential runs")
     parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
                         help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
     parser.add_argument("--differential", action="store_true",
@@ -253,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.worker:
-        worker(args.seed, args.start, args.count, args.memory_mb, args.differential, args.spec_version)
+        worker(args.seed, args.start, args.count, args.memory_mb, args.differential, args.spec_version,
+               not args.no_alloc_trace)
         return 0
     summary = fuzz(args)
     if args.json:

@@ -160,22 +160,51 @@ def _source_options(args: argparse.Namespace) -> dict:
             if (value := getattr(args, key, None)) is not None}
 
 
-def _load(path: str, fps: float | None, **options) -> MeshSequence:
-    """A sequence from anything the registry reads; ``options`` are its keywords."""
+def _load(paths: str | list[str], fps: float | None, **options) -> MeshSequence:
+    """A sequence from anything the registry reads (several files: one sequence, in the
+    order given); ``options`` are its keywords."""
     import meshseq_converters
 
-    _check_exists(path)
+    paths = [paths] if isinstance(paths, str) else paths
+    for path in paths:
+        _check_exists(path)
     with _progress("reading", "frame") as progress:
-        return meshseq_converters.load(path, fps=fps, progress=progress, **options)
+        return meshseq_converters.load(paths, fps=fps, progress=progress, **options)
 
 
-def _check_output(source: str | None, output: str) -> None:
-    """The output's directory must exist and the output must not be the input."""
-    parent = os.path.dirname(os.path.abspath(output.rstrip("/" + os.sep) or output))
+def _is_frames_target(output: str) -> bool:
+    """Whether the registry writes ``output`` as OBJ frames (a directory or a pattern)."""
+    import meshseq_converters
+
+    try:
+        return meshseq_converters.writer(output).name == "obj"
+    except MeshseqError:
+        return False
+
+
+def _check_output(sources: list[str], output: str, force: bool) -> None:
+    """The one overwrite policy: an existing output is an error unless ``--force``
+    (for OBJ frames, the files in the way: the writer checks); an input is never an
+    output.  A single file's directory must exist; OBJ frames create theirs."""
+    for source in sources:
+        if _same_file(source, output):
+            raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+    if _is_frames_target(output):
+        return
+    parent = os.path.dirname(os.path.abspath(output))
     if not os.path.isdir(parent):
         raise FileNotFoundError(errno.ENOENT, "output directory does not exist", parent)
-    if source is not None and _same_file(source, output):
-        raise InvalidOptionsError(f"output {output} is the input file; refusing to overwrite it")
+    if os.path.exists(output) and not force:
+        raise FileExistsError(errno.EEXIST, "exists (--force replaces it)", output)
+
+
+def _save(seq: MeshSequence, output: str, force: bool, progress: Progress | None, **options) -> None:
+    """``meshseq_converters.save``, telling the OBJ writer the overwrite policy."""
+    import meshseq_converters
+
+    if _is_frames_target(output):
+        options["overwrite"] = force
+    meshseq_converters.save(seq, output, progress=progress, **options)
 
 
 # ---------------------------------------------------------------- options
@@ -218,6 +247,21 @@ def _encode_parent() -> argparse.ArgumentParser:
     group.add_argument("--keep-face-order", action="store_true",
                        help="reproduce the input's face order and first vertices exactly (costs bits; "
                             "default: canonical order, same triangles and orientation)")
+    group.add_argument("--references", type=int, default=DEFAULTS.references, metavar="R",
+                       help="how many frames back (1..255) a frame may be predicted from (spec 1.1 reference "
+                            "frames; 1: the previous frame only; default: %(default)s)")
+    group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
+                       help="never predict a frame from the linear extrapolation of the two before it "
+                            "(spec 1.1); with --references 1 the stream is a 1.0 stream")
+    return parent
+
+
+def _output_parent() -> argparse.ArgumentParser:
+    parent = _Parser(add_help=False)
+    group = parent.add_argument_group("output options")
+    group.add_argument("--force", action="store_true",
+                       help="replace an existing output (OBJ frames: the frame files in the way, removing "
+                            "those the sequence does not rewrite); without it an existing output is an error")
     return parent
 
 
@@ -249,7 +293,8 @@ def _input_parent() -> argparse.ArgumentParser:
 def _options(args: argparse.Namespace) -> EncodeOptions:
     return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
                          error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
-                         weights=args.weights, keep_face_order=args.keep_face_order)
+                         weights=args.weights, keep_face_order=args.keep_face_order,
+                         references=args.references, extrapolation=args.extrapolation)
 
 
 # ---------------------------------------------------------------- evaluation
@@ -340,7 +385,6 @@ def _cmd_encode(args: argparse.Namespace) -> int:
     from meshseq_format.metrics import bpvf
 
     options = _options(args)
-    _check_output(args.input, args.output)
     output = args.output.lower()
     if not output.endswith((".msq", ".glb")):
         raise InvalidOptionsError(f"{args.output}: encode writes a .msq stream, or a .msq.glb / .glb carrying "
@@ -348,15 +392,19 @@ def _cmd_encode(args: argparse.Namespace) -> int:
     in_gltf = output.endswith(".glb")
     if args.gltf_fallback and not in_gltf:
         raise InvalidOptionsError("--gltf-fallback applies to a .glb output only")
+    _check_output(args.input, args.output, args.force)
     source = _source_options(args)
-    _check_exists(args.input)
-    if in_gltf and os.path.isfile(args.input) and meshseq_converters.detect(args.input).name == "gltf":
+    for path in args.input:
+        _check_exists(path)
+    whole_asset = (in_gltf and len(args.input) == 1 and os.path.isfile(args.input[0])
+                   and meshseq_converters.detect(args.input[0]).name == "gltf")
+    if whole_asset:
         scene_options = [f"--{key}" for key in ("animation", "node", "space") if key in source]
         if scene_options:
             raise InvalidOptionsError(f"{' '.join(scene_options)}: a .glb output carries every animation of the "
                                       f"whole scene, in each mesh node's own space")
         with _progress("encoding", "frame") as progress:
-            data = gltf_extension.encode_asset(args.input, options, fps=args.fps, fallback=args.gltf_fallback,
+            data = gltf_extension.encode_asset(args.input[0], options, fps=args.fps, fallback=args.gltf_fallback,
                                                progress=progress)
         write_atomically(args.output, data)
         info = msq.inspect(gltf_extension.stream(data, args.output))
@@ -377,11 +425,10 @@ def _cmd_encode(args: argparse.Namespace) -> int:
 
 
 def _cmd_decode(args: argparse.Namespace) -> int:
-    import meshseq_converters
     from meshseq_converters import gltf, gltf_extension
 
     spec = _stream_format(args.input)
-    _check_output(args.input, args.output)
+    _check_output([args.input], args.output, args.force)
     if spec.name == "msq.glb" and args.output.lower().endswith((".glb", ".gltf")):
         document, binary = gltf_extension.decode(Path(args.input).read_bytes(), args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
@@ -391,7 +438,7 @@ def _cmd_decode(args: argparse.Namespace) -> int:
     with _stage("decoding"):
         seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
-        meshseq_converters.save(seq, args.output, progress=progress)
+        _save(seq, args.output, args.force, progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
     return 0
 
@@ -399,10 +446,10 @@ def _cmd_decode(args: argparse.Namespace) -> int:
 def _cmd_convert(args: argparse.Namespace) -> int:
     import meshseq_converters
 
-    _check_output(args.input, args.output)
+    _check_output(args.input, args.output, args.force)
     seq = _load(args.input, args.fps, **_source_options(args))
     with _progress("writing", "frame") as progress:
-        meshseq_converters.save(seq, args.output, progress=progress)
+        _save(seq, args.output, args.force, progress)
     note = ", positions only" if args.output.lower().endswith(meshseq_converters.POINT_CACHE_SUFFIXES) else ""
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, "
           f"{seq.n_faces:,} faces{note}")
@@ -465,13 +512,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
         for i, chunk in enumerate(chunks):
             print(f"  {i:>6} {chunk['type']:<6} {chunk['offset']:>12,} {chunk['length']:>12,}")
 
-    modes = info.get("modes") or {}
-    total = sum(modes.values())
-    print("\nerror-vector modes (inter frames)")
-    if not total:
-        print("  (no inter frames)")
-    for mode, count in modes.items():
-        print(f"  {mode:<10} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<10} {count:>7,}")
+    for title, counts in (("error-vector modes (inter frames)", info.get("modes") or {}),
+                          ("bases (inter frames; spec 1.1 TOOL: "
+                           f"R = {info.get('references') or 'none'})", info.get("bases") or {})):
+        total = sum(counts.values())
+        print(f"\n{title}")
+        if not total:
+            print("  (no inter frames)")
+        for mode, count in counts.items():
+            print(f"  {mode:<13} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<13} {count:>7,}")
     return 0
 
 
@@ -480,7 +529,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     seq = _load(args.input, args.fps, **_source_options(args))
     result, _ = _evaluate(seq, options)
     if args.json:
-        _print_json({"input": args.input, **result})
+        _print_json({"input": args.input[0] if len(args.input) == 1 else args.input, **result})
     else:
         _print_table(result)
     return 0
@@ -491,7 +540,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     options = _options(args)
     if args.output:
-        _check_output(None, args.output)
+        if not args.output.lower().endswith(".msq"):
+            raise InvalidOptionsError(f"demo writes a .msq stream, not {args.output}")
+        _check_output([], args.output, args.force)
     seq = demo_sequence(frames=args.frames, resolution=args.resolution)
     result, data = _evaluate(seq, options)
     if args.output:
@@ -533,11 +584,11 @@ def _cmd_preview(args: argparse.Namespace) -> int:
                                      elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)
     if args.original and not args.error:
         raise InvalidOptionsError("--original only makes sense with --error")
-    _check_output(args.input, args.output)
+    _check_output(args.input, args.output, args.force)
     seq = _load(args.input, args.fps, **_source_options(args))
     errors = None
     if args.error:
-        if meshseq_converters.detect(args.input).name in STREAM_FORMATS:
+        if len(args.input) == 1 and meshseq_converters.detect(args.input[0]).name in STREAM_FORMATS:
             if not args.original:
                 raise InvalidOptionsError("--error on a .msq input needs the sequence it was coded from: "
                                           "--original PATH")
@@ -598,7 +649,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise InvalidOptionsError("--jobs and --memory size the local process pool; Dask workers are sized "
                                   "when they start")
     options = batch.ConvertOptions(encode=_options(args), format=args.format, gltf_fallback=args.gltf_fallback,
-                                   fps=args.fps, animation=args.animation, node=args.node, space=args.space)
+                                   fps=args.fps, inputs=_source_options(args))
     start = time.perf_counter()
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(batch.dask_client(args.scheduler, args.dask_local)) if cluster else None
@@ -633,17 +684,21 @@ def build_parser() -> argparse.ArgumentParser:
                      epilog=f"Start with '{PROG} demo'.  '{PROG} COMMAND --help' documents each command.")
     parser.add_argument("--version", action="version", version=_version())
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    encode_opts, input_opts = _encode_parent(), _input_parent()
-    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, .gltf/.glb, a .pc2/.mdd "
-              "point cache (with --base), or a .msq stream")
+    encode_opts, input_opts, output_opts = _encode_parent(), _input_parent(), _output_parent()
+    inputs = ("INPUT: .npz, a directory / glob / .tar(.xz) of .obj frames, several .obj files (one frame "
+              "each, in the order given: an unquoted frames/*.obj works), .gltf/.glb, a .pc2/.mdd point cache "
+              "(with --base), or a .msq stream")
     outputs = ("OUTPUT's type follows its name: .npz, .glb/.gltf, .pc2/.mdd (positions only), or OBJ frames "
-               "(a directory, or a pattern such as 'out/frame_####.obj')")
+               "(a directory, or a pattern such as 'out/frame_####.obj', whose directory is created); an "
+               "unknown type is refused")
+    several = "the sequence to {}: one input, or several .obj files (its frames, in this order)"
 
-    p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
+    p = sub.add_parser("encode", parents=[encode_opts, input_opts, output_opts],
+                       help="compress a sequence into a .msq file",
                        description=f"Compress a mesh sequence into a .msq file, or into a .msq.glb / .glb "
                                    f"carrying the stream under the MSQ_mesh_sequence_compression extension "
                                    f"(from a glTF input: the whole asset, every animation).  {inputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to compress")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("compress"))
     p.add_argument("-o", "--output", required=True, metavar="OUT.msq|OUT.msq.glb",
                    help="the file to write (atomically); its suffix decides: .msq a raw stream, .glb the extension")
     p.add_argument("--gltf-fallback", action="store_true",
@@ -651,17 +706,18 @@ def build_parser() -> argparse.ArgumentParser:
                         "loaders without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
-    p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
+    p = sub.add_parser("decode", parents=[output_opts], help="expand a .msq file to an interchange format",
                        description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
                                    f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
     p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
     p.set_defaults(run=_cmd_decode)
 
-    p = sub.add_parser("convert", parents=[input_opts], help="convert between interchange formats (no coding)",
+    p = sub.add_parser("convert", parents=[input_opts, output_opts],
+                       help="convert between interchange formats (no coding)",
                        description=f"Read a sequence and write it in another format, without compressing.  "
                                    f"{inputs}.  {outputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to read")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("read"))
     p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
     p.set_defaults(run=_cmd_convert)
 
@@ -678,11 +734,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="encode and decode in memory; print rate, distortion and speed",
                        description=f"Encode and decode a sequence in memory and report size, bpvf, SNR "
                                    f"(paper eq. 17), KG error, max/RMS error and timings.  {inputs}.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to evaluate")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("evaluate"))
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_eval)
 
-    p = sub.add_parser("demo", parents=[encode_opts], help="evaluate the codec on a built-in animated mesh",
+    p = sub.add_parser("demo", parents=[encode_opts, output_opts],
+                       help="evaluate the codec on a built-in animated mesh",
                        description="Build a procedural animated mesh (a curling tentacle), encode and decode "
                                    "it, and print the same report as 'eval'.")
     p.add_argument("--frames", type=_positive_int, default=60, metavar="N",
@@ -693,12 +750,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(run=_cmd_demo)
 
-    p = sub.add_parser("preview", parents=[encode_opts, input_opts], help="draw frames to a PNG or an animated GIF",
+    p = sub.add_parser("preview", parents=[encode_opts, input_opts, output_opts],
+                       help="draw frames to a PNG or an animated GIF",
                        description="Render frames of any input (or a .msq stream) headless to a PNG (several "
                                    "frames: one panel each) or an animated GIF.  With --error, the input is "
                                    "coded with the encoder options and each vertex is coloured by its "
                                    "reconstruction error.  Needs matplotlib (the 'preview' extra).")
-    p.add_argument("input", metavar="INPUT", help="the sequence to draw")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("draw"))
     p.add_argument("-o", "--output", required=True, metavar="OUT.png|OUT.gif", help="the picture to write")
     p.add_argument("--frames", metavar="LIST",
                    help="frames to draw: N, N,M,... or START:STOP[:STEP] (default: a still shows 4 evenly "
@@ -719,7 +777,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", parents=[input_opts], help="play a sequence in an interactive 3D window",
                        description="Play a sequence (any input, or a .msq stream) in an open3d window.  Needs "
                                    "the optional 'viewer' extra (pip install 'meshseq[viewer]') and a display.")
-    p.add_argument("input", metavar="INPUT", help="the sequence to play")
+    p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("play"))
     p.add_argument("--play-fps", type=_positive_float, metavar="F",
                    help="playback rate (default: the sequence's frame rate)")
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")

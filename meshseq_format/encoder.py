@@ -21,13 +21,14 @@ from .connectivity import canonical_faces, encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
                     spatial_error_prediction)
 from .intra import intra_residuals
+from .errors import EncodingError
 from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
 from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
-from .topology import Topology, build_topology
+from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
 FIXED_MODES = {name: number for number, name in enumerate(MODE_NAMES)}
@@ -161,6 +162,17 @@ def _policies(options: EncodeOptions) -> list[EncodeOptions]:
     return policies
 
 
+#: Bytes a TOOL chunk adds to a stream: its table entry and its one-byte payload.
+TOOL_CHUNK_BYTES = container.ENTRY_SIZE + 1
+
+
+def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
+    """What a segment's coding adds to the stream: the range-coded bytes, the distance
+    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk."""
+    distances = sum(m.base == REFERENCE for m in modes)
+    return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
+
+
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
                     options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
@@ -171,7 +183,7 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
         trial_stop = min(stop, start + 1 + trial_frames)
         trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
                   for policy in policies]
-        best = min(range(len(policies)), key=lambda k: len(trials[k][0]))
+        best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
         if trial_stop == stop:
             for _ in range(start, stop):
                 progress()
@@ -217,6 +229,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
             conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
         else:
             submeshes = remapped
+    if parallelogram_work(connectivity.faces) > parallelogram_budget(seq.n_vertices, seq.n_faces):
+        raise EncodingError("too many faces share edges: decoders refuse the stream (spec section 12)")
     topo = build_topology(connectivity.faces, connectivity.order)
     # The one whole-sequence array the encoder holds: grid coordinates in rank order.
     q_rank = np.empty(seq.positions.shape, dtype=np.int64)
@@ -224,7 +238,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         q_rank[t] = grid.quantize(frame[connectivity.order], t)
     table = choose_weights(q_rank, topo, options.weights)
     w_flat = table.per_neighbour(topo)
-    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times, options.keyframe_interval)
+    header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
+                           options.keyframe_interval)
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     done = [0]
 
