@@ -9,22 +9,25 @@ not used; its faces and sub-meshes are.
 PC2, little-endian: a 32-byte header ``char[12] "POINTCACHE2\\0"``, ``int32 version``
 (1), ``int32 numPoints``, ``float32 startFrame``, ``float32 sampleRate``, ``int32
 numSamples``, then ``numSamples * numPoints`` points.  ``startFrame`` and ``sampleRate``
-count scene frames (Blender's MeshCache modifier reads sample ``(frame - start) /
-rate``); the file holds no frame rate, so ``fps`` (default 30) says what a scene frame
-is: sample i lies at ``(startFrame + i * sampleRate) / fps`` seconds.  Written with
+count scene frames; the file holds no frame rate, so ``fps`` (default 30) says what a
+scene frame is: sample i lies at ``(startFrame + i * sampleRate) / fps`` seconds.
+(Blender's Mesh Cache modifier, in its default FRAME time mode, shows sample f at scene
+frame f whatever these two fields say; checked with Blender 3.4.1.)  Written with
 ``sampleRate`` 1 and ``startFrame`` the first frame's time times ``fps``.
 
 MDD, big-endian: ``int32 frameCount``, ``int32 pointCount``, ``float32 times[frameCount]``
-(seconds), then ``frameCount`` frames of points.  Blender's exporter writes one extra
-block before the frames (a "rest frame", the first frame again); a file of exactly that
-size is read without it.  Times that are ``i / f`` for a frame rate ``f`` (to float32
-precision) give ``fps = f``, other increasing times are kept as the sequence's times;
-times that do not increase (some exporters write zeros) are ignored.  ``fps``, when
-given, replaces the file's timing.  Written without the rest frame, times ``float32``.
+(seconds), then ``frameCount`` frames of points.  A file holding exactly one block of
+points more than that (an uncounted leading "rest frame") is read without it.
+(Blender's exporter writes a rest frame only when asked, off by default, and counts it
+in ``frameCount``: it is read as the first frame.)  Times that are ``i / f`` for a
+frame rate ``f`` (to float32 precision) give ``fps = f``, other increasing times are
+kept as the sequence's times; times that do not increase (some exporters write zeros)
+are ignored.  ``fps``, when given, replaces the file's timing.  Written without a rest
+frame, times ``float32``.
 
-Coordinates are stored as they are: no axis swap (Blender's MDD exporter swaps y and z
-for LightWave; its importer does not swap back).  Writing goes through a temporary file
-that replaces the target only when complete.
+Coordinates are stored as they are, with no axis swap (Blender's MDD exporter and
+importer swap none either; checked with Blender 3.4.1).  Writing goes through a
+temporary file that replaces the target only when complete.
 """
 
 from __future__ import annotations
@@ -102,7 +105,7 @@ def load_mdd(path: str | os.PathLike, *, base: MeshSequence, base_label: str = "
     times = np.frombuffer(data, ">f4", frames, _MDD_HEADER.size).astype(np.float32)
     offset = times_end
     if len(data) - times_end == 12 * points * (frames + 1):
-        offset += 12 * points          # Blender's leading rest frame
+        offset += 12 * points          # an uncounted leading rest frame
     positions = _points(data, offset, frames, points, ">f4", source, "frames")
     if fps is not None:
         rate, seq_times = fps, None

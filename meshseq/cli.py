@@ -241,9 +241,15 @@ def _encode_parent() -> argparse.ArgumentParser:
                        help="how each frame's error-vector mode is chosen: cost (fewest bits), thresholds "
                             "(the paper's rule), or one fixed mode (default: %(default)s)")
     group.add_argument("--thresholds", type=float, nargs=2, default=DEFAULTS.thresholds, metavar=("T1", "T2"),
-                       help="t1 < t2 < 1 for --error-prediction thresholds (default: %(default)s)")
+                       help="-1 <= T1 < T2 < 1 for --error-prediction thresholds (default: %(default)s)")
     group.add_argument("--weights", choices=WEIGHT_MODES, default=DEFAULTS.weights,
                        help="first-stage prediction weights (default: %(default)s)")
+    group.add_argument("--references", type=int, default=DEFAULTS.references, metavar="R",
+                       help="how many frames back (1..255) an inter frame may take its base from (spec 1.1 "
+                            "reference frames; 1: the previous frame only) (default: %(default)s)")
+    group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
+                       help="never take the linear extrapolation of the two frames before as a base (with "
+                            "--references 1 the stream is then a 1.0 stream)")
     group.add_argument("--keep-face-order", action="store_true",
                        help="reproduce the input's face order and first vertices exactly (costs bits; "
                             "default: canonical order, same triangles and orientation)")
@@ -285,9 +291,10 @@ def _input_parent() -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> EncodeOptions:
-    return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
-                         error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
-                         weights=args.weights, keep_face_order=args.keep_face_order)
+    """The ``EncodeOptions`` of the encoder options: one per field, of the same name
+    (``tests/test_cli.py`` checks that every field has its option and default)."""
+    values = {field.name: getattr(args, field.name) for field in dataclasses.fields(EncodeOptions)}
+    return EncodeOptions(**dict(values, thresholds=tuple(values["thresholds"])))
 
 
 # ---------------------------------------------------------------- evaluation

@@ -23,15 +23,6 @@ class ByteWriter:
     def u8(self, value: int) -> None:
         self._buf += struct.pack("<B", value)
 
-    def u16(self, value: int) -> None:
-        self._buf += struct.pack("<H", value)
-
-    def u32(self, value: int) -> None:
-        self._buf += struct.pack("<I", value)
-
-    def u64(self, value: int) -> None:
-        self._buf += struct.pack("<Q", value)
-
     def f64(self, value: float) -> None:
         self._buf += struct.pack("<d", value)
 
@@ -86,15 +77,6 @@ class ByteReader:
 
     def u8(self) -> int:
         return self._unpack("<B", 1)
-
-    def u16(self) -> int:
-        return self._unpack("<H", 2)
-
-    def u32(self) -> int:
-        return self._unpack("<I", 4)
-
-    def u64(self) -> int:
-        return self._unpack("<Q", 8)
 
     def f64(self) -> float:
         return self._unpack("<d", 8)

@@ -20,7 +20,7 @@ class EncodeOptions:
     error_prediction: how each inter frame's error-vector mode is chosen:
         "cost" (the mode that costs fewest bits), "thresholds" (the paper's rule with
         ``thresholds``), or one fixed mode "none" / "temporal" / "spatial".
-    thresholds: (t1, t2), t1 < t2 < 1, for ``error_prediction="thresholds"``.
+    thresholds: (t1, t2), -1 <= t1 < t2 < 1, for ``error_prediction="thresholds"``.
     weights: first-stage weights: "lagrange" (the paper's alpha/beta/gamma model),
         "fitted" (least squares per neighbourhood pattern), "uniform" (plain mean), or
         "auto": whichever of the three codes a sample of the frames in the fewest bits.

@@ -264,15 +264,3 @@ class BitDecoder:
         """Raise if any decision so far needed bytes beyond the end of the data."""
         if self._state[D_ERROR]:
             raise CorruptStreamError("range-coded data ended before all its symbols were decoded")
-
-    def bit(self, probs: np.ndarray, index: int) -> int:
-        bit = decode_bit(self._state, self._data, probs, index)
-        if self._state[D_ERROR]:
-            self.check()
-        return bit
-
-    def direct(self, nbits: int) -> int:
-        value = decode_direct(self._state, self._data, nbits)
-        if self._state[D_ERROR]:
-            self.check()
-        return value

@@ -295,3 +295,27 @@ def test_wrong_input_type(tmp_path: Path, capsys):
     assert not out.exists()
     assert main(["info", str(tmp_path)]) == 1
     assert_one_error_line(capsys.readouterr().err)
+
+
+def test_encoder_options_are_the_option_dataclass():
+    """Every EncodeOptions field is an encoder option of the same name and default, and
+    the options given reach the encoder unchanged."""
+    import dataclasses
+
+    from meshseq.cli import _options, build_parser
+    from meshseq_format.options import EncodeOptions
+
+    parser = build_parser()
+    defaults = parser.parse_args(["encode", "in.obj", "-o", "out.msq"])
+    assert _options(defaults) == EncodeOptions()
+    for command in ("eval", "preview", "batch"):
+        argv = [command, "in.obj"] + (["-o", "out.png"] if command == "preview" else [])
+        argv += ["-o", "out"] if command == "batch" else []
+        assert _options(parser.parse_args(argv)) == EncodeOptions()
+    given = parser.parse_args(["encode", "in.obj", "-o", "out.msq", "--bits", "9", "--keyframe-interval", "5",
+                               "--error-prediction", "thresholds", "--thresholds", "0.1", "0.2", "--weights",
+                               "uniform", "--references", "3", "--no-extrapolation", "--keep-face-order"])
+    expected = EncodeOptions(bits=9, keyframe_interval=5, error_prediction="thresholds", thresholds=(0.1, 0.2),
+                             weights="uniform", references=3, extrapolation=False, keep_face_order=True)
+    assert _options(given) == expected
+    assert {f.name for f in dataclasses.fields(EncodeOptions)} == set(vars(given)) & set(vars(expected))
