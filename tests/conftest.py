@@ -61,3 +61,13 @@ def python_module(name: str, what: str):
         if os.environ.get("CI", "").lower() == "true":
             pytest.fail(message + " (CI=true: .ci/run installs it)", pytrace=False)
         pytest.skip(message, allow_module_level=True)
+
+
+@pytest.fixture(autouse=True)
+def quiet_stages(monkeypatch):
+    """In-process command-line runs print no "STAGE ..." line however slow the shared
+    machine makes a stage (tests compare stderr exactly); ``tests/test_cli_shell.py``
+    checks the lines themselves with the threshold at 0."""
+    import meshseq.cli
+
+    monkeypatch.setattr(meshseq.cli, "STAGE_NOTICE_S", 1e6)

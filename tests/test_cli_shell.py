@@ -105,3 +105,13 @@ def test_a_frame_pattern_creates_its_directory(tmp_path, frames, capsys):
     code, _out, err = run(capsys, "convert", tmp_path / "src.npz", tmp_path / "new" / "deeper" / "frame_####.obj")
     assert code == 0, err
     assert same_bits(obj.load(str(tmp_path / "new" / "deeper" / "frame_*.obj")).positions, seq.positions)
+
+
+def test_a_slow_stage_says_so_when_stderr_is_not_a_terminal(tmp_path, frames, capsys, monkeypatch):
+    import meshseq.cli
+
+    monkeypatch.setattr(meshseq.cli, "STAGE_NOTICE_S", 0.0)
+    _seq, files = frames
+    code, out, err = run(capsys, "encode", *files, "-o", tmp_path / "a.msq")
+    assert code == 0 and out.startswith("wrote ")
+    assert err.splitlines()[:2] == ["meshseq: reading ...", "meshseq: encoding ..."]
