@@ -30,7 +30,7 @@ import numpy as np
 
 import meshseq_format as msq
 from meshseq_format.weight_search import choose_weights
-from meshseq_format.connectivity import encode_connectivity
+from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.inter import first_stage, mode_residuals
 from meshseq_format.quantize import Grid
 from meshseq_format.rangecoder import BitEncoder

@@ -17,7 +17,8 @@ import numpy as np
 
 from . import container, syntax
 from .bytesio import write_atomically
-from .connectivity import canonical_faces, encode_connectivity
+from .connectivity import canonical_faces
+from .connectivity_encoder import encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
                     spatial_error_prediction)
 from .intra import intra_residuals

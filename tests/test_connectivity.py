@@ -17,8 +17,9 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from meshseq_format import connectivity
-from meshseq_format.connectivity import Connectivity, decode_connectivity, encode_connectivity
+from meshseq_format import connectivity, connectivity_encoder
+from meshseq_format.connectivity import Connectivity, decode_connectivity
+from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.errors import CorruptStreamError, LimitExceededError, StreamError
 from meshseq_format.rangecoder import D_POS, BitDecoder, BitEncoder, new_probs
 
@@ -282,7 +283,7 @@ def test_fin_on_a_sphere():
     a, b = faces[0, :2]
     faces = np.concatenate([faces, [[a, b, len(s.vertices)]]])
     canonical = np.array(canonical_faces(faces))
-    keep = connectivity._fast_path(canonical, len(s.vertices) + 1)
+    keep = connectivity_encoder._fast_path(canonical, len(s.vertices) + 1)
     dropped = {tuple(f) for f in canonical[~keep].tolist()}
     assert len(dropped) == 3 and all({int(a), int(b)} <= set(f) for f in dropped)
     round_trip(faces, len(s.vertices) + 1)
@@ -290,7 +291,7 @@ def test_fin_on_a_sphere():
 
 def test_bow_tie_keeps_the_larger_fan(trace):
     faces = [[0, 1, 2], [0, 2, 3], [0, 4, 5]]        # vertex 0: a 2-face fan and a 1-face fan
-    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 6)
+    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 6)
     assert keep.tolist() == [True, True, False]
     payload, got = round_trip(faces, 6)
     assert count(trace(payload, 6, 3), "start") == 1
@@ -299,7 +300,7 @@ def test_bow_tie_keeps_the_larger_fan(trace):
 
 def test_inconsistent_orientation():
     faces = [[0, 1, 2], [0, 1, 3], [2, 1, 4]]        # edge 0->1 used twice in the same direction
-    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 5)
+    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 5)
     assert keep.tolist() == [True, False, True]
     round_trip(faces, 5)
     round_trip(faces, 5, keep=True)
@@ -307,7 +308,7 @@ def test_inconsistent_orientation():
 
 def test_degenerate_and_duplicate_faces():
     faces = [[0, 1, 2], [1, 2, 0], [0, 1, 2], [0, 0, 1], [3, 3, 3], [2, 1, 1], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    keep = connectivity._fast_path(np.array(canonical_faces(faces)), 4)
+    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 4)
     assert keep.sum() == 4                           # one copy of the tetrahedron's faces
     for k in (False, True):
         round_trip(faces, 4, keep=k)
@@ -409,7 +410,7 @@ def test_decoder_reads_back_the_encoders_symbols():
     for faces, n in (genus_plate(2), grid(4, 4, holes={(1, 1)}), (np.array(TETRA), 4)):
         payload, _ = encode_connectivity(faces, n, False)
         canonical, _ = connectivity.canonical_faces(faces)
-        written = connectivity._traverse(canonical, n, connectivity._walk_budget(n, len(faces)))[0]
+        written = connectivity_encoder._traverse(canonical, n, connectivity._walk_budget(n, len(faces)))[0]
         _, _, read = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
                                                     n, len(faces))
         assert len(written) and np.array_equal(read, written)
@@ -437,6 +438,7 @@ def test_walk_budget(monkeypatch):
     faces, n = genus_plate(2)
     payload, _ = round_trip(faces, n)
     monkeypatch.setattr(connectivity, "_walk_budget", lambda v, f: 0)
+    monkeypatch.setattr(connectivity_encoder, "_walk_budget", lambda v, f: 0)
     with pytest.raises(LimitExceededError):
         decode_connectivity(payload, n, len(faces))
     # The encoder, held to the same budget, sends the component through the fallback.

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from meshseq_format.bytesio import ByteReader, ByteWriter
-from meshseq_format.connectivity import Connectivity, decode_connectivity, encode_connectivity
+from meshseq_format.connectivity import Connectivity, decode_connectivity
+from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.model import MeshSequence
 from meshseq_format.quantize import Grid
 
