@@ -244,15 +244,15 @@ def _encode_parent() -> argparse.ArgumentParser:
                        help="-1 <= T1 < T2 < 1 for --error-prediction thresholds (default: %(default)s)")
     group.add_argument("--weights", choices=WEIGHT_MODES, default=DEFAULTS.weights,
                        help="first-stage prediction weights (default: %(default)s)")
-    group.add_argument("--references", type=int, default=DEFAULTS.references, metavar="R",
-                       help="how many frames back (1..255) an inter frame may take its base from (spec 1.1 "
-                            "reference frames; 1: the previous frame only) (default: %(default)s)")
-    group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
-                       help="never take the linear extrapolation of the two frames before as a base (with "
-                            "--references 1 the stream is then a 1.0 stream)")
     group.add_argument("--keep-face-order", action="store_true",
                        help="reproduce the input's face order and first vertices exactly (costs bits; "
                             "default: canonical order, same triangles and orientation)")
+    group.add_argument("--references", type=int, default=DEFAULTS.references, metavar="R",
+                       help="how many frames back (1..255) a frame may be predicted from (spec 1.1 reference "
+                            "frames; 1: the previous frame only; default: %(default)s)")
+    group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
+                       help="never predict a frame from the linear extrapolation of the two before it "
+                            "(spec 1.1); with --references 1 the stream is a 1.0 stream")
     return parent
 
 
@@ -512,13 +512,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
         for i, chunk in enumerate(chunks):
             print(f"  {i:>6} {chunk['type']:<6} {chunk['offset']:>12,} {chunk['length']:>12,}")
 
-    modes = info.get("modes") or {}
-    total = sum(modes.values())
-    print("\nerror-vector modes (inter frames)")
-    if not total:
-        print("  (no inter frames)")
-    for mode, count in modes.items():
-        print(f"  {mode:<10} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<10} {count:>7,}")
+    for title, counts in (("error-vector modes (inter frames)", info.get("modes") or {}),
+                          ("bases (inter frames; spec 1.1 TOOL: "
+                           f"R = {info.get('references') or 'none'})", info.get("bases") or {})):
+        total = sum(counts.values())
+        print(f"\n{title}")
+        if not total:
+            print("  (no inter frames)")
+        for mode, count in counts.items():
+            print(f"  {mode:<13} {count:>7,}  {100 * count / total:5.1f}%" if total else f"  {mode:<13} {count:>7,}")
     return 0
 
 
