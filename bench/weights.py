@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 import meshseq_converters
-from meshseq_format.connectivity import encode_connectivity
+from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.errors import MeshseqError
 from meshseq_format.inter import first_stage
 from meshseq_format.weight_search import MotionStatistics

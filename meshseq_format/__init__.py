@@ -1,9 +1,12 @@
 """meshseq: compression of animated triangle-mesh sequences.
 
-The public API is small: ``encode``/``decode`` between a ``MeshSequence`` and bytes,
-``iter_frames`` for streaming (and seeking) decode, ``read``/``write`` for files,
-``inspect`` for a stream's header and chunk sizes.  Every deliberate failure is a
-``MeshseqError``.
+The public API is small and symmetric: ``encode(seq, options) -> bytes`` and
+``decode(source)`` (bytes, a path or a binary file); ``write(path, seq, options)`` and
+``read(path)`` for ``.msq`` files; ``iter_frames(source, start, stop)`` and the
+``StreamDecoder`` context manager for streaming (and seeking) decode; ``inspect`` for a
+stream's header and chunk sizes.  Any other file format is ``meshseq_converters`` (and
+``meshseq``): ``load(path, **options)`` / ``save(seq, path, **options)``, the ``.msq``
+stream among them.  Every deliberate failure is a ``MeshseqError``.
 
 The errors are imported with the package; everything else on first use (PEP 562), so
 that importing the package, or one light module of it, costs no numpy.

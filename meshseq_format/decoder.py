@@ -231,10 +231,11 @@ class StreamDecoder:
                             submeshes=self.submeshes)
 
 
-def decode(data: bytes) -> MeshSequence:
-    """Decompress a whole meshseq stream."""
-    decoder = StreamDecoder(data)
-    return decoder.sequence()
+def decode(source: bytes | bytearray | memoryview | str | os.PathLike | BinaryIO) -> MeshSequence:
+    """Decompress a whole meshseq stream: bytes, a path or a binary file (the sources
+    ``iter_frames`` and ``StreamDecoder`` take)."""
+    with StreamDecoder(source) as decoder:
+        return decoder.sequence()
 
 
 def iter_frames(source, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
