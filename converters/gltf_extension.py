@@ -333,12 +333,12 @@ def _drop_unused_skins(document: dict) -> set[int]:
 
 def _dead_joints(document: dict, freed: set[int]) -> set[int]:
     """The freed joints that, with everything below them, carry nothing (no mesh, camera,
-    extension or child that does): they only moved the removed skins' vertices."""
+    extension, extras or child that does): they only moved the removed skins' vertices."""
     nodes = document["nodes"]
     dead: set[int] = set()
     for n in _post_order(document):
         node = nodes[n]
-        if n in freed and not ({"mesh", "camera", "extensions"} & node.keys()) \
+        if n in freed and not ({"mesh", "camera", "extensions", "extras"} & node.keys()) \
                 and all(c in dead for c in node.get("children", [])):
             dead.add(n)
     return dead
