@@ -18,6 +18,7 @@ depend on the predictor).  Candidates:
 
     python3 -m bench.predictors                 # samba, the moving glTF samples, a cycle clip
     python3 -m bench.predictors --cycle         # the cycle test with the real encoder
+    python3 -m bench.predictors --ablations     # whole-stream bpvf of the 1.1 encoder's variants
 
 ``--cycle`` codes a 30-frame samba clip, the clip played four times in a row, and the
 same four plays with Gaussian noise (standard deviation one grid step, and a quarter of
@@ -151,6 +152,23 @@ def cycle_test(bits: int) -> None:
             print(f"encoder {label}  {name:26s} {size:9,d} bytes  {size / one:5.2f}x the clip", flush=True)
 
 
+#: Encoder variants of ``--ablations`` (the rd.py method names).
+ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False}, "meshseq": {},
+                     "meshseq-no-ref": {"references": 1}, "meshseq-no-extrap": {"extrapolation": False}}
+
+
+def ablations(bits: int, only: list[str] | None) -> None:
+    """Whole-stream bpvf of each sequence under the encoder variants."""
+    print(f"{'sequence':24s} " + " ".join(f"{name:>17s}" for name in ABLATION_VARIANTS) + "  1.1 vs 1.0")
+    for name, seq in sequences(None):
+        if only and name not in only:
+            continue
+        row = [8 * len(msq.encode(seq, msq.EncodeOptions(bits=bits, **options))) / (seq.n_vertices * seq.n_frames)
+               for options in ABLATION_VARIANTS.values()]
+        print(f"{name:24s} " + " ".join(f"{x:17.3f}" for x in row) + f"  {100 * (row[1] / row[0] - 1):+6.1f} %",
+              flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--bits", type=int, default=12)
@@ -158,9 +176,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="*", default=None, help="sequence names to keep")
     parser.add_argument("--rotation", action="store_true", help="also price the (slow, float) rotation bound")
     parser.add_argument("--cycle", action="store_true", help="only the cycle test, with the real encoder")
+    parser.add_argument("--ablations", action="store_true", help="only the encoder variants' whole-stream bpvf")
     args = parser.parse_args(argv)
     if args.cycle:
         cycle_test(args.bits)
+        return 0
+    if args.ablations:
+        ablations(args.bits, args.only)
         return 0
     variants = {"1.0": set(), "ref": {"ref"}, "extrap": {"extrap"}, "ref+extrap": {"ref", "extrap"},
                 "gain": {"gain"}}

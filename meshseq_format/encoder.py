@@ -138,9 +138,16 @@ def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t
     if len(candidates) == 1:
         return candidates[0][0]
     # The previous frame's candidates (1.0's choice) are always priced, so a frame never
-    # costs more than 1.0's greedy choice; of the others only the best by a cheap ranking.
-    others = sorted((c for c in candidates if c[0].base != PREVIOUS), key=lambda c: _rough_bits(c[1]))
-    candidates = [c for c in candidates if c[0].base == PREVIOUS] + others[:PRICED_TOOL_CANDIDATES]
+    # costs more than 1.0's greedy choice; of the others at most the best two by a cheap
+    # ranking.
+    previous = [c for c in candidates if c[0].base == PREVIOUS]
+    bar = min((_rough_bits(r) for _m, r in previous), default=None)
+    ranked = sorted(((_rough_bits(r), k) for k, (m, r) in enumerate(candidates) if m.base != PREVIOUS))
+    # A 1.1 base is priced only when the cheap ranking puts it ahead of the previous frame.
+    candidates = previous + [candidates[k] for rough, k in ranked[:PRICED_TOOL_CANDIDATES]
+                             if bar is None or rough < bar]
+    if len(candidates) == 1:
+        return candidates[0][0]
     costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
     return candidates[int(np.argmin(costs))][0]
 
