@@ -241,7 +241,7 @@ def _encode_parent() -> argparse.ArgumentParser:
                        help="how each frame's error-vector mode is chosen: cost (fewest bits), thresholds "
                             "(the paper's rule), or one fixed mode (default: %(default)s)")
     group.add_argument("--thresholds", type=float, nargs=2, default=DEFAULTS.thresholds, metavar=("T1", "T2"),
-                       help="t1 < t2 < 1 for --error-prediction thresholds (default: %(default)s)")
+                       help="-1 <= T1 < T2 < 1 for --error-prediction thresholds (default: %(default)s)")
     group.add_argument("--weights", choices=WEIGHT_MODES, default=DEFAULTS.weights,
                        help="first-stage prediction weights (default: %(default)s)")
     group.add_argument("--keep-face-order", action="store_true",
@@ -291,10 +291,10 @@ def _input_parent() -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> EncodeOptions:
-    return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
-                         error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
-                         weights=args.weights, keep_face_order=args.keep_face_order,
-                         references=args.references, extrapolation=args.extrapolation)
+    """The ``EncodeOptions`` of the encoder options: one per field, of the same name
+    (``tests/test_cli.py`` checks that every field has its option and default)."""
+    values = {field.name: getattr(args, field.name) for field in dataclasses.fields(EncodeOptions)}
+    return EncodeOptions(**dict(values, thresholds=tuple(values["thresholds"])))
 
 
 # ---------------------------------------------------------------- evaluation
