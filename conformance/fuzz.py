@@ -152,9 +152,11 @@ def _address_space() -> int:
 
 
 def worker(args: argparse.Namespace) -> None:
-    """Decode inputs start..start+count-1, one JSON line each on stdout.  The library runs
-    under ``Limits`` whose budget is half of ``--alloc-mb``, so an allocation past the
-    bound is a finding against the library's own accounting."""
+    """Decode inputs start..start+count-1, one JSON line each on stdout (allocation 0 for
+    every input with ``--no-alloc-trace``).  The library runs under ``Limits`` whose
+    budget is half of ``--alloc-mb``, so an allocation past the bound is a finding
+    against the library's own accounting."""
+    trace_alloc = not args.no_alloc_trace
     import resource
     import tempfile
 
@@ -185,7 +187,8 @@ def worker(args: argparse.Namespace) -> None:
         classify(item, run=run)
     limit = _address_space() + args.memory_mb * (1 << 20)
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    tracemalloc.start()
+    if trace_alloc:
+        tracemalloc.start()
     for index in range(args.start, args.start + args.count):
         try:
             item = make(index)
@@ -198,7 +201,7 @@ def worker(args: argparse.Namespace) -> None:
         t0 = time.perf_counter()
         outcome, detail = classify(item, run=run)
         seconds = time.perf_counter() - t0
-        alloc = tracemalloc.get_traced_memory()[1] - base_bytes
+        alloc = tracemalloc.get_traced_memory()[1] - base_bytes if trace_alloc else 0
         if args.differential and outcome != "foreign":
             disagreement, both = differ(data)
             if disagreement:
@@ -217,6 +220,7 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
            "--count", str(count), "--memory-mb", str(args.memory_mb)]
     cmd += ["--differential"] if args.differential else []
     cmd += ["--spec-version", args.spec_version] if args.spec_version else []
+    cmd += ["--no-alloc-trace"] if args.no_alloc_trace else []
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
     lines: queue.Queue = queue.Queue()
 
@@ -321,6 +325,9 @@ def main(argv: list[str] | None = None) -> int:
                         help="kill the worker when one input takes this long (default: %(default)s)")
     parser.add_argument("--alloc-mb", type=float, default=64.0, metavar="MB",
                         help="a per-input tracemalloc peak above this is a finding (default: %(default)s)")
+    parser.add_argument("--no-alloc-trace", action="store_true",
+                        help="do not measure per-input allocations (tracemalloc slows decoding about six times; "
+                             "the address-space cap stays), e.g. for long differential runs")
     parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
                         help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
     parser.add_argument("--differential", action="store_true",

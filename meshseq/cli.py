@@ -259,7 +259,7 @@ def _encode_parent() -> argparse.ArgumentParser:
                        help="how each frame's error-vector mode is chosen: cost (fewest bits), thresholds "
                             "(the paper's rule), or one fixed mode (default: %(default)s)")
     group.add_argument("--thresholds", type=float, nargs=2, default=DEFAULTS.thresholds, metavar=("T1", "T2"),
-                       help="t1 < t2 < 1 for --error-prediction thresholds (default: %(default)s)")
+                       help="-1 <= T1 < T2 < 1 for --error-prediction thresholds (default: %(default)s)")
     group.add_argument("--weights", choices=WEIGHT_MODES, default=DEFAULTS.weights,
                        help="first-stage prediction weights (default: %(default)s)")
     group.add_argument("--keep-face-order", action="store_true",
@@ -309,10 +309,10 @@ def _input_parent() -> argparse.ArgumentParser:
 
 
 def _options(args: argparse.Namespace) -> EncodeOptions:
-    return EncodeOptions(bits=args.bits, keyframe_interval=args.keyframe_interval,
-                         error_prediction=args.error_prediction, thresholds=tuple(args.thresholds),
-                         weights=args.weights, keep_face_order=args.keep_face_order,
-                         references=args.references, extrapolation=args.extrapolation)
+    """The ``EncodeOptions`` of the encoder options: one per field, of the same name
+    (``tests/test_cli.py`` checks that every field has its option and default)."""
+    values = {field.name: getattr(args, field.name) for field in dataclasses.fields(EncodeOptions)}
+    return EncodeOptions(**dict(values, thresholds=tuple(values["thresholds"])))
 
 
 # ---------------------------------------------------------------- evaluation
@@ -667,7 +667,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise InvalidOptionsError("--jobs and --memory size the local process pool; Dask workers are sized "
                                   "when they start")
     options = batch.ConvertOptions(encode=_options(args), format=args.format, gltf_fallback=args.gltf_fallback,
-                                   fps=args.fps, animation=args.animation, node=args.node, space=args.space)
+                                   fps=args.fps, inputs=_source_options(args))
     start = time.perf_counter()
     with contextlib.ExitStack() as stack:
         client = stack.enter_context(batch.dask_client(args.scheduler, args.dask_local)) if cluster else None

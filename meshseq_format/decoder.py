@@ -28,7 +28,7 @@ from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals
 from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
-from .topology import Topology, build_topology
+from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
 #: The decoder's working memory, bounded above (measured: samba, 9,971 vertices and
 #: 19,938 faces, peaks at 1,116 bytes per vertex), plus two copies of the stream.
@@ -176,7 +176,11 @@ class StreamDecoder:
 
     @cached_property
     def topology(self) -> Topology:
-        return build_topology(self.connectivity.faces, self.connectivity.order)
+        h, faces = self.header, self.connectivity.faces
+        work, budget = parallelogram_work(faces), parallelogram_budget(h.n_vertices, h.n_faces)
+        if work > budget:
+            raise LimitExceededError(f"faces share edges too often: parallelogram work {work} exceeds {budget}")
+        return build_topology(faces, self.connectivity.order)
 
     @cached_property
     def _w_flat(self) -> np.ndarray:
@@ -268,13 +272,15 @@ class StreamDecoder:
                             submeshes=self.submeshes)
 
 
-def decode(data: bytes, limits: Limits | None = None) -> MeshSequence:
-    """Decompress a whole meshseq stream.  It may allocate ``limits.decode_budget(len(data))``
-    bytes (default: the larger of 1 GiB and 256 x its size); a stream that needs more
-    raises ``LimitExceededError`` before the frames are allocated (``iter_frames`` decodes
-    one frame at a time)."""
-    decoder = StreamDecoder(data, limits)
-    return decoder.sequence()
+def decode(source: bytes | bytearray | memoryview | str | os.PathLike | BinaryIO,
+           limits: Limits | None = None) -> MeshSequence:
+    """Decompress a whole meshseq stream: bytes, a path or a binary file (the sources
+    ``iter_frames`` and ``StreamDecoder`` take).  It may allocate
+    ``limits.decode_budget(stream size)`` bytes (default: the larger of 1 GiB and 256 x
+    its size); a stream that needs more raises ``LimitExceededError`` before the frames
+    are allocated (``iter_frames`` decodes one frame at a time)."""
+    with StreamDecoder(source, limits) as decoder:
+        return decoder.sequence()
 
 
 def iter_frames(source, start: int = 0, stop: int | None = None,

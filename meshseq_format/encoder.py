@@ -17,17 +17,19 @@ import numpy as np
 
 from . import container, syntax
 from .bytesio import write_atomically
-from .connectivity import canonical_faces, encode_connectivity
+from .connectivity import canonical_faces
+from .connectivity_encoder import encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
                     spatial_error_prediction)
 from .intra import intra_residuals
+from .errors import EncodingError
 from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
 from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
-from .topology import Topology, build_topology
+from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
 FIXED_MODES = {name: number for number, name in enumerate(MODE_NAMES)}
@@ -138,9 +140,16 @@ def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t
     if len(candidates) == 1:
         return candidates[0][0]
     # The previous frame's candidates (1.0's choice) are always priced, so a frame never
-    # costs more than 1.0's greedy choice; of the others only the best by a cheap ranking.
-    others = sorted((c for c in candidates if c[0].base != PREVIOUS), key=lambda c: _rough_bits(c[1]))
-    candidates = [c for c in candidates if c[0].base == PREVIOUS] + others[:PRICED_TOOL_CANDIDATES]
+    # costs more than 1.0's greedy choice; of the others at most the best two by a cheap
+    # ranking.
+    previous = [c for c in candidates if c[0].base == PREVIOUS]
+    bar = min((_rough_bits(r) for _m, r in previous), default=None)
+    ranked = sorted(((_rough_bits(r), k) for k, (m, r) in enumerate(candidates) if m.base != PREVIOUS))
+    # A 1.1 base is priced only when the cheap ranking puts it ahead of the previous frame.
+    candidates = previous + [candidates[k] for rough, k in ranked[:PRICED_TOOL_CANDIDATES]
+                             if bar is None or rough < bar]
+    if len(candidates) == 1:
+        return candidates[0][0]
     costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
     return candidates[int(np.argmin(costs))][0]
 
@@ -228,6 +237,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
             conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, True)
         else:
             submeshes = remapped
+    if parallelogram_work(connectivity.faces) > parallelogram_budget(seq.n_vertices, seq.n_faces):
+        raise EncodingError("too many faces share edges: decoders refuse the stream (spec section 12)")
     topo = build_topology(connectivity.faces, connectivity.order)
     # The one whole-sequence array the encoder holds: grid coordinates in rank order.
     q_rank = np.empty(seq.positions.shape, dtype=np.int64)
