@@ -38,6 +38,8 @@ CLI_MODULE = "meshseq.cli"
 SECRET = b"SECRET-0123456789-do-not-read"
 ADDRESS_SPACE = 1 << 30
 SECONDS = 10.0
+#: A case still running after this is killed (a hang).
+KILL_SECONDS = 120.0
 
 
 # ---------------------------------------------------------------- building blocks
@@ -411,8 +413,8 @@ class Result:
     peak_rss_mb: float
     opened_outside: tuple[str, ...]
 
-    def problems(self) -> list[str]:
-        """What is wrong with the outcome (empty: the case passed)."""
+    def problems(self, seconds: float = SECONDS) -> list[str]:
+        """What is wrong with the outcome (empty: the case passed); over ``seconds`` too."""
         found = []
         # besides the error, only the command's stage notices ("meshseq: reading ...")
         lines = [line for line in self.stderr.splitlines() if not re.fullmatch(r"meshseq: [\w ]+ \.\.\.", line)]
@@ -432,7 +434,7 @@ class Result:
             found.append(f"opened outside the asset: {', '.join(self.opened_outside)}")
         if SECRET.decode() in self.stdout + self.stderr:
             found.append("the secret shows in the output")
-        if self.seconds > SECONDS:
+        if self.seconds > seconds:
             found.append(f"{self.seconds:.1f} s")
         return found
 
@@ -455,7 +457,7 @@ def run_case(case: Case, workdir: Path, address_space: int = ADDRESS_SPACE) -> R
     with open(workdir / "stdout", "wb") as stdout, open(workdir / "stderr", "wb") as stderr:
         proc = subprocess.Popen([sys.executable, "-m", "bench.hostile", "--child", *args], cwd=ROOT, env=env,
                                 stdout=stdout, stderr=stderr, preexec_fn=limit)
-        timer = threading.Timer(max(3 * SECONDS, 30), proc.kill)
+        timer = threading.Timer(KILL_SECONDS, proc.kill)
         timer.start()
         _pid, status, usage = os.wait4(proc.pid, 0)    # the child's own peak RSS
         timer.cancel()

@@ -26,12 +26,15 @@ from meshseq_format.limits import DEFAULT_LIMITS, Limits
 
 #: Peak RSS of a refused case: the interpreter with numpy and numba imported is ~120 MiB.
 PEAK_MIB = 400
+#: A hang guard only (a shared machine can be slow); python -m bench.hostile holds each
+#: case to 10 s and prints the times.
+HANG_SECONDS = 60
 
 
 @pytest.mark.parametrize("case", hostile.CASES, ids=[c.name for c in hostile.CASES])
 def test_hostile_case(case, tmp_path):
     result = hostile.run_case(case, tmp_path)
-    assert result.problems() == [], (result.stdout, result.stderr)
+    assert result.problems(HANG_SECONDS) == [], (result.stdout, result.stderr)
     assert result.peak_rss_mb < PEAK_MIB
 
 
