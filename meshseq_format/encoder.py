@@ -82,8 +82,11 @@ def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarra
 REFERENCE_SHORTLIST = 3
 #: The L1 distances that shortlist reference frames look at every this many vertices.
 L1_SAMPLE_STRIDE = 8
+#: A 1.1 base is tried only when its L1 distance to the frame is below this many times
+#: the previous frame's.
+L1_BAR = 1
 #: Inter frames at a segment's start on which the encoding policies are compared...
-POLICY_TRIAL_FRAMES = 16
+POLICY_TRIAL_FRAMES = 8
 #: ...unless the segment has at most this many vertex-frames: then all of them.
 WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
@@ -95,15 +98,21 @@ def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOpti
     earlier frames of the segment (up to ``options.references`` back) closest to frame t."""
     i = t - start
     bases = [FrameMode(MODE_NONE)]
+    frame = q_rank[t, ::L1_SAMPLE_STRIDE]
+    # A 1.1 base farther from the frame than the previous frame rarely pays: skipped.
+    bar = L1_BAR * int(np.abs(frame - q_rank[t - 1, ::L1_SAMPLE_STRIDE]).sum())
     if options.extrapolation and i >= 2:
-        bases.append(FrameMode(MODE_NONE, EXTRAPOLATION, 2))
+        extrapolated = 2 * q_rank[t - 1, ::L1_SAMPLE_STRIDE] - q_rank[t - 2, ::L1_SAMPLE_STRIDE]
+        if np.abs(frame - extrapolated).sum() < bar:
+            bases.append(FrameMode(MODE_NONE, EXTRAPOLATION, 2))
     depth = min(options.references, i)
     if depth >= 2:
         distances = np.arange(2, depth + 1)
         window = q_rank[t - depth:t + 1, ::L1_SAMPLE_STRIDE]
         l1 = np.abs(window[-1][None] - window[-1 - distances]).sum(axis=(1, 2))
         for k in np.argsort(l1, kind="stable")[:REFERENCE_SHORTLIST]:
-            bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
+            if l1[k] < bar:
+                bases.append(FrameMode(MODE_NONE, REFERENCE, int(distances[k])))
     return bases
 
 
