@@ -1,0 +1,269 @@
+// The meshseq example viewer: drop or pick a .msq.glb (played through the GLTFLoader
+// plugin as morph targets, or through the streaming player) or a raw .msq stream
+// (streaming player).  `window.viewer` exposes the same operations to scripts (the
+// browser tests drive it): open(source, {mode}), seek(seconds), play(), pause(),
+// render(), and the current scene, camera and statistics.
+import * as THREE from "three";
+import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
+import { OrbitControls } from "three/addons/controls/OrbitControls.js";
+import { openStream } from "@meshseq/decoder";
+import { MSQPlugin, MSQPlayer, EXTENSION_NAME } from "@meshseq/three";
+
+const element = (id) => document.getElementById(id);
+const ui = {
+  view: element("view"), file: element("file"), mode: element("mode"), clip: element("clip"),
+  play: element("play"), timeline: element("timeline"), clock: element("clock"),
+  stats: element("stats"), error: element("error"),
+};
+
+const renderer = new THREE.WebGLRenderer({ antialias: true, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio);
+renderer.setClearColor(0x1d1f24);
+ui.view.appendChild(renderer.domElement);
+const camera = new THREE.PerspectiveCamera(40, 1, 0.01, 1000);
+const controls = new OrbitControls(camera, renderer.domElement);
+const clock = new THREE.Clock();
+
+/** What is loaded: the scene root, and one playback (mixer action or stream players). */
+let content = null;
+
+function lights() {
+  const group = new THREE.Group();
+  group.add(new THREE.HemisphereLight(0xffffff, 0x404050, 2.0));
+  const sun = new THREE.DirectionalLight(0xffffff, 1.5);
+  sun.position.set(1, 2, 3);
+  group.add(sun);
+  return group;
+}
+
+function resize() {
+  const { clientWidth: width, clientHeight: height } = ui.view;
+  renderer.setSize(width, height, false);
+  camera.aspect = width / Math.max(height, 1);
+  camera.updateProjectionMatrix();
+}
+
+/** Point the camera at the object's bounding box (taken once, at the shown frame). */
+function frameCamera(object) {
+  object.updateMatrixWorld(true);
+  const box = new THREE.Box3().setFromObject(object, true);
+  const size = box.getSize(new THREE.Vector3()).length() || 1;
+  const center = box.getCenter(new THREE.Vector3());
+  const distance = size / (2 * Math.tan(THREE.MathUtils.degToRad(camera.fov) / 2));
+  camera.position.copy(center).add(new THREE.Vector3(0, size * 0.1, distance));
+  camera.near = distance / 100;
+  camera.far = distance * 100;
+  camera.updateProjectionMatrix();
+  controls.target.copy(center);
+  controls.update();
+}
+
+async function readSource(source) {
+  if (source instanceof ArrayBuffer) return { bytes: new Uint8Array(source), name: "buffer" };
+  if (typeof source === "string") {
+    const response = await fetch(source);
+    if (!response.ok) throw new Error(`${source}: HTTP ${response.status}`);
+    return { bytes: new Uint8Array(await response.arrayBuffer()), name: source.split("/").pop() };
+  }
+  return { bytes: new Uint8Array(await source.arrayBuffer()), name: source.name };
+}
+
+const isGlb = (bytes) => bytes.length >= 4 && new TextDecoder().decode(bytes.subarray(0, 4)) === "glTF";
+
+async function loadGltf(bytes, mode) {
+  const loader = new GLTFLoader().register((parser) => new MSQPlugin(parser, { mode }));
+  const buffer = bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteLength);
+  return new Promise((resolve, reject) => loader.parse(buffer, "", resolve, reject));
+}
+
+/** Open a .msq.glb or .msq (URL, File or ArrayBuffer) in "morph" or "stream" mode. */
+async function open(source, { mode = ui.mode.value } = {}) {
+  ui.error.textContent = "";
+  const { bytes, name } = await readSource(source);
+  const root = new THREE.Group();
+  root.add(lights());
+  let playback;
+  let streamBytes = 0;
+  let vertices = 0;
+  let frames = 0;
+  if (isGlb(bytes)) {
+    const gltf = await loadGltf(bytes, mode);
+    root.add(gltf.scene);
+    const players = gltf.userData.msqPlayers ?? [];
+    for (const info of gltf.userData.msqStreams ?? []) {
+      streamBytes += info.byteLength;
+      vertices += info.vertexCount;
+      frames = Math.max(frames, info.frameCount);
+    }
+    playback = mode === "stream" && players.length
+      ? streamPlayback(players, gltf)
+      : mixerPlayback(gltf);
+  } else {
+    const stream = openStream(bytes);
+    const player = new MSQPlayer(stream);
+    root.add(player.createMesh());
+    streamBytes = bytes.length;
+    vertices = stream.vertexCount;
+    frames = stream.frameCount;
+    playback = streamPlayback([player], null);
+    mode = "stream";
+  }
+  content = { root, playback, name, mode, bytes: bytes.length, streamBytes, vertices, frames };
+  frameCamera(root);
+  fillClips(playback.clips);
+  ui.play.disabled = ui.timeline.disabled = false;
+  ui.timeline.max = String(playback.duration);
+  seek(playback.start);
+  return state();
+}
+
+/** Playback through AnimationMixer (the plugin's morph targets, or any glTF animation). */
+function mixerPlayback(gltf) {
+  const mixer = new THREE.AnimationMixer(gltf.scene);
+  const clips = gltf.animations;
+  let action = null;
+  const playback = {
+    clips: clips.map((clip) => clip.name || "(unnamed)"),
+    start: 0,
+    duration: 0,
+    time: 0,
+    playing: false,
+    select(index) {
+      mixer.stopAllAction();
+      action = clips.length ? mixer.clipAction(clips[index]) : null;
+      playback.duration = action ? clips[index].duration : 0;
+      if (action) {
+        action.setLoop(THREE.LoopRepeat, Infinity);
+        action.play();
+      }
+    },
+    seek(seconds) {
+      playback.time = seconds;
+      mixer.setTime(seconds);
+    },
+    advance(delta) {
+      if (playback.playing && playback.duration > 0) playback.seek((playback.time + delta) % playback.duration);
+    },
+  };
+  playback.select(0);
+  return playback;
+}
+
+/** Playback through MSQPlayer instances (streaming; one position buffer per stream). */
+function streamPlayback(players, gltf) {
+  const sequences = gltf?.userData.msqSequences ?? [{ name: "sequence", start: players[0].times[0], end: players[0].times.at(-1) }];
+  const playback = {
+    clips: sequences.map((sequence) => sequence.name),
+    start: 0,
+    duration: 0,
+    time: 0,
+    playing: false,
+    select(index) {
+      playback.start = sequences[index].start;
+      playback.duration = sequences[index].end - sequences[index].start;
+    },
+    seek(seconds) {
+      playback.time = seconds;
+      for (const player of players) player.seek(seconds);
+    },
+    advance(delta) {
+      if (!playback.playing) return;
+      const offset = playback.duration > 0 ? (playback.time - playback.start + delta) % playback.duration : 0;
+      playback.seek(playback.start + offset);
+    },
+    players,
+  };
+  playback.select(0);
+  return playback;
+}
+
+function fillClips(names) {
+  ui.clip.replaceChildren(...names.map((name, index) => new Option(name, String(index))));
+  ui.clip.disabled = names.length < 2;
+}
+
+function seek(seconds) {
+  if (!content) return;
+  content.playback.seek(seconds);
+  render();
+}
+
+function render() {
+  if (content) {
+    const { time, start, duration } = content.playback;
+    ui.timeline.min = String(start);
+    ui.timeline.max = String(start + duration);
+    ui.timeline.value = String(time);
+    ui.clock.textContent = `${time.toFixed(3)} s / ${(start + duration).toFixed(3)} s`;
+    ui.stats.textContent = statsLine(state());
+    renderer.render(content.root, camera);
+  }
+}
+
+function state() {
+  if (!content) return null;
+  const { name, mode, bytes, streamBytes, vertices, frames, playback } = content;
+  const bpvf = vertices && frames ? (8 * streamBytes) / (vertices * frames) : 0;
+  const frame = playback.players ? playback.players[0].frame : null;
+  return { name, mode, bytes, streamBytes, vertices, frames, bpvf, time: playback.time, frame, playing: playback.playing };
+}
+
+function statsLine({ name, bytes, streamBytes, vertices, frames, bpvf, frame }) {
+  const kb = (n) => `${(n / 1024).toFixed(1)} KiB`;
+  const shown = frame === null ? "" : `   frame ${frame}`;
+  return `${name}: ${frames} frames x ${vertices} vertices   file ${kb(bytes)}   stream ${kb(streamBytes)}   ${bpvf.toFixed(2)} bpvf${shown}`;
+}
+
+function play() {
+  content.playback.playing = true;
+  ui.play.textContent = "pause";
+}
+
+function pause() {
+  content.playback.playing = false;
+  ui.play.textContent = "play";
+}
+
+function showError(error) {
+  ui.error.textContent = String(error.message ?? error);
+  console.error(error);
+}
+
+ui.file.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(showError));
+ui.play.addEventListener("click", () => (content.playback.playing ? pause() : play()));
+ui.timeline.addEventListener("input", () => seek(Number(ui.timeline.value)));
+ui.clip.addEventListener("change", () => {
+  content.playback.select(Number(ui.clip.value));
+  seek(content.playback.start);
+});
+ui.mode.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(showError));
+window.addEventListener("dragover", (event) => {
+  event.preventDefault();
+  document.body.classList.add("dragging");
+});
+window.addEventListener("dragleave", () => document.body.classList.remove("dragging"));
+window.addEventListener("drop", (event) => {
+  event.preventDefault();
+  document.body.classList.remove("dragging");
+  const file = event.dataTransfer.files[0];
+  if (file) open(file).catch(showError);
+});
+window.addEventListener("resize", resize);
+controls.addEventListener("change", render);
+resize();
+
+renderer.setAnimationLoop(() => {
+  const delta = clock.getDelta();
+  if (content?.playback.playing) {
+    content.playback.advance(delta);
+    render();
+  }
+});
+
+window.viewer = {
+  THREE, EXTENSION_NAME, open, seek, play, pause, render, state,
+  get scene() { return content?.root ?? null; },
+  get camera() { return camera; },
+  get playback() { return content?.playback ?? null; },
+};
+document.body.dataset.ready = "true";
