@@ -72,12 +72,27 @@ def play(base: str, items: list[dict]) -> list[dict]:
     return json.loads(proc.stdout)
 
 
-def checked_times(times: np.ndarray) -> tuple[list[int], list[float]]:
-    """Frames to check (first, second, middle, last but one) and a time inside each
-    frame's interval, so that STEP sampling shows exactly that frame whatever the
-    float32 rounding of the key times."""
-    frames = sorted({0, 1, len(times) // 2, len(times) - 2})
-    return frames, [float(times[k] + (times[k + 1] - times[k]) / 2) if k else 0.0 for k in frames]
+def float32_at_most(x: float) -> float:
+    """The largest float32 not above ``x`` (how the extension writes key times)."""
+    nearest = np.float32(x)
+    return float(nearest if nearest <= x else np.nextafter(nearest, np.float32(-np.inf)))
+
+
+def checked_frames(document: dict, frame_times: np.ndarray) -> list[tuple[str | int, list[int], list[float]]]:
+    """Per range of the file's one sequence: which animation it is (name, or index into the
+    document's animations), the stream frames to check (first, second, middle, last of the
+    range) and their key times as the extension's spec defines them, where a player shows
+    exactly that frame."""
+    (sequence,) = document["extensions"]["MSQ_mesh_sequence_compression"]["sequences"]
+    out = []
+    first = 0
+    for r in sequence["ranges"]:
+        n = r["frames"]
+        picked = sorted({0, min(1, n - 1), n // 2, n - 1})
+        keys = [float32_at_most(r.get("start", 0.0) + frame_times[first + k] - frame_times[first]) for k in picked]
+        out.append((r["animation"] if "animation" in r else r["name"], [first + k for k in picked], keys))
+        first += n
+    return out
 
 
 def played_positions(frame: dict) -> np.ndarray:
@@ -107,6 +122,15 @@ def shown_mask(screenshot: str) -> np.ndarray:
     return np.abs(rgb - rgb[0, 0]).max(axis=2) > 8
 
 
+def textured(screenshot: str) -> bool:
+    """Whether the drawn mesh shows saturated colours (CesiumMan's texture is blue and green
+    on white; the untextured default material is grey)."""
+    rgb = np.asarray(Image.open(screenshot).convert("RGB"), dtype=np.float64)
+    mesh = shown_mask(screenshot)
+    saturation = rgb.max(axis=2) - rgb.min(axis=2)
+    return bool((saturation[mesh] > 60).mean() > 0.1)
+
+
 def check_screenshot(frame: dict, positions: np.ndarray, faces: np.ndarray) -> None:
     shown = shown_mask(frame["screenshot"])
     expected = expected_mask(frame, positions, faces)
@@ -116,23 +140,81 @@ def check_screenshot(frame: dict, positions: np.ndarray, faces: np.ndarray) -> N
     assert (shown & ~expected).sum() / shown.sum() < 0.05, f"{frame['screenshot']}: pixels drawn off the mesh"
 
 
-@pytest.mark.parametrize("mode", ["morph", "stream"])
-@pytest.mark.parametrize("sample", ["AnimatedMorphSphere/AnimatedMorphSphere.glb", "CesiumMan/CesiumMan.glb"])
-def test_viewer_plays_msq_glb_exactly(served, tmp_path, sample, mode):
-    base, data = served
-    source = shared_path(f"gltf/{sample}")
-    name = Path(sample).stem.lower() + ".msq.glb"
-    file = data / name
-    if not file.exists():
-        encode_extension(source, file)
-    seq = gltf_extension.sequence(file.read_bytes())
-    times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
-    frames, seconds = checked_times(times)
-    (result,) = play(base, [{"url": f"/data/{name}", "mode": mode, "times": seconds,
-                             "screenshots": str(tmp_path / f"{name}-{mode}")}])
-    assert result["state"]["frames"] == seq.n_frames
-    assert result["state"]["vertices"] == seq.n_vertices
-    for k, frame in zip(frames, result["frames"], strict=True):
-        played = played_positions(frame)
-        np.testing.assert_array_equal(played, seq.positions[k], err_msg=f"frame {k} ({mode})")
-        check_screenshot(frame, seq.positions[k], seq.faces)
+def multi_animation_cesium_man(folder: Path) -> Path:
+    """CesiumMan (textured, skinned) with a second animation, "Upper", that plays only the
+    channels of the first half of its joints: two ranges whose frames differ."""
+    from converters import gltf
+
+    document, binary = gltf.parse_container(shared_path("gltf/CesiumMan/CesiumMan.glb").read_bytes(), "CesiumMan")
+    (walk,) = document["animations"]
+    walk["name"] = "Walk"
+    joints = document["skins"][0]["joints"]
+    upper = set(joints[: len(joints) // 2])
+    channels = [c for c in walk["channels"] if c["target"]["node"] in upper]
+    samplers = sorted({c["sampler"] for c in channels})
+    document["animations"].append({
+        "name": "Upper",
+        "samplers": [walk["samplers"][i] for i in samplers],
+        "channels": [{**c, "sampler": samplers.index(c["sampler"])} for c in channels],
+    })
+    path = folder / "CesiumManTwoClips.glb"
+    path.write_bytes(gltf.glb_bytes(document, binary))
+    return path
+
+
+SAMPLES = {
+    "AnimatedMorphSphere": lambda folder: shared_path("gltf/AnimatedMorphSphere/AnimatedMorphSphere.glb"),
+    "CesiumMan": lambda folder: shared_path("gltf/CesiumMan/CesiumMan.glb"),
+    "CesiumManTwoClips": multi_animation_cesium_man,
+    "samba": lambda folder: shared_path("seq/samba/samba.obj.tar.xz"),
+}
+TEXTURED = {"CesiumMan", "CesiumManTwoClips"}
+
+
+@pytest.fixture(scope="module")
+def encoded(served):
+    """sample name -> its .msq.glb in the served folder, encoded on first use."""
+    _, data = served
+
+    def make(sample: str) -> Path:
+        out = data / f"{sample}.msq.glb"
+        if not out.exists():
+            encode_extension(SAMPLES[sample](data), out)
+        return out
+    return make
+
+
+def clip_name(document: dict, animation: str | int) -> str:
+    """The viewer's name of a range's clip: its animation's (GLTFLoader's rule for
+    unnamed ones), or the range's own name."""
+    if isinstance(animation, str):
+        return animation
+    return document["animations"][animation].get("name") or f"animation_{animation}"
+
+
+@pytest.mark.parametrize("mode", ["morph", "morph-worker", "stream"])
+@pytest.mark.parametrize("sample", sorted(SAMPLES))
+def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample, mode):
+    from converters import gltf
+
+    base, _ = served
+    file = encoded(sample)
+    data = file.read_bytes()
+    document, _ = gltf.parse_container(data, file.name)
+    seq = gltf_extension.sequence(data)
+    frame_times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
+    ranges = checked_frames(document, frame_times)
+    items = [{"url": f"/data/{file.name}", "mode": mode,
+              "clip": clip_name(document, animation),
+              "times": keys, "screenshots": str(tmp_path / f"{sample}-{mode}-{r}")}
+             for r, (animation, _, keys) in enumerate(ranges)]
+    results = play(base, items)
+    for (_, frames, _), result in zip(ranges, results, strict=True):
+        assert result["state"]["frames"] == seq.n_frames
+        assert result["state"]["vertices"] == seq.n_vertices
+        for k, frame in zip(frames, result["frames"], strict=True):
+            np.testing.assert_array_equal(played_positions(frame), seq.positions[k],
+                                          err_msg=f"{sample} frame {k} ({mode}, clip {result['state']})")
+            check_screenshot(frame, seq.positions[k], seq.faces)
+            if sample in TEXTURED:
+                assert textured(frame["screenshot"]), f"{frame['screenshot']}: no texture colours on the mesh"

@@ -7,7 +7,7 @@ import * as THREE from "three";
 import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { OrbitControls } from "three/addons/controls/OrbitControls.js";
 import { openStream } from "@meshseq/decoder";
-import { MSQPlugin, MSQPlayer, EXTENSION_NAME } from "@meshseq/three";
+import { MSQPlugin, MSQPlayer, EXTENSION_NAME, workerDecoder } from "@meshseq/three";
 
 const element = (id) => document.getElementById(id);
 const ui = {
@@ -70,13 +70,18 @@ async function readSource(source) {
 
 const isGlb = (bytes) => bytes.length >= 4 && new TextDecoder().decode(bytes.subarray(0, 4)) === "glTF";
 
+/** Decoding off the main thread, for the "morph-worker" mode (created on first use). */
+let inWorker = null;
+
 async function loadGltf(bytes, mode) {
-  const loader = new GLTFLoader().register((parser) => new MSQPlugin(parser, { mode }));
+  if (mode === "morph-worker") inWorker ??= workerDecoder({ decoderURL: import.meta.resolve("@meshseq/decoder") });
+  const options = mode === "morph-worker" ? { mode: "morph", decode: inWorker } : { mode };
+  const loader = new GLTFLoader().register((parser) => new MSQPlugin(parser, options));
   const buffer = bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteLength);
   return new Promise((resolve, reject) => loader.parse(buffer, "", resolve, reject));
 }
 
-/** Open a .msq.glb or .msq (URL, File or ArrayBuffer) in "morph" or "stream" mode. */
+/** Open a .msq.glb or .msq (URL, File or ArrayBuffer) in "morph", "morph-worker" or "stream" mode. */
 async function open(source, { mode = ui.mode.value } = {}) {
   ui.error.textContent = "";
   const { bytes, name } = await readSource(source);
@@ -117,29 +122,48 @@ async function open(source, { mode = ui.mode.value } = {}) {
   return state();
 }
 
+/**
+ * One clip at a time on a mixer, sampled at the times the viewer asks for: the viewer
+ * wraps playback itself, so the clip is played once and clamped (its last key shows at
+ * its own time instead of wrapping to the first).
+ */
+function clipTimeline(root) {
+  const mixer = new THREE.AnimationMixer(root);
+  let action = null;
+  return {
+    select(clip) {
+      mixer.stopAllAction();
+      action = clip ? mixer.clipAction(clip) : null;
+      if (action) {
+        action.setLoop(THREE.LoopOnce, 1);
+        action.clampWhenFinished = true;
+      }
+    },
+    seek(seconds) {
+      if (!action) return;
+      action.reset().play();
+      mixer.setTime(seconds);
+    },
+  };
+}
+
 /** Playback through AnimationMixer (the plugin's morph targets, or any glTF animation). */
 function mixerPlayback(gltf) {
-  const mixer = new THREE.AnimationMixer(gltf.scene);
+  const timeline = clipTimeline(gltf.scene);
   const clips = gltf.animations;
-  let action = null;
   const playback = {
-    clips: clips.map((clip) => clip.name || "(unnamed)"),
+    clips: clips.map((clip) => clip.name),
     start: 0,
     duration: 0,
     time: 0,
     playing: false,
     select(index) {
-      mixer.stopAllAction();
-      action = clips.length ? mixer.clipAction(clips[index]) : null;
-      playback.duration = action ? clips[index].duration : 0;
-      if (action) {
-        action.setLoop(THREE.LoopRepeat, Infinity);
-        action.play();
-      }
+      timeline.select(clips[index]);
+      playback.duration = clips[index]?.duration ?? 0;
     },
     seek(seconds) {
       playback.time = seconds;
-      mixer.setTime(seconds);
+      timeline.seek(seconds);
     },
     advance(delta) {
       if (playback.playing && playback.duration > 0) playback.seek((playback.time + delta) % playback.duration);
@@ -149,22 +173,30 @@ function mixerPlayback(gltf) {
   return playback;
 }
 
-/** Playback through MSQPlayer instances (streaming; one position buffer per stream). */
+/**
+ * Playback through MSQPlayer instances (streaming; one position buffer per stream).  The
+ * players' ranges are the clips; a range that belongs to a glTF animation also plays
+ * that animation's node channels through a mixer, at the same time.
+ */
 function streamPlayback(players, gltf) {
-  const sequences = gltf?.userData.msqSequences ?? [{ name: "sequence", start: players[0].times[0], end: players[0].times.at(-1) }];
+  const [lead] = players;
+  const timeline = gltf ? clipTimeline(gltf.scene) : null;
   const playback = {
-    clips: sequences.map((sequence) => sequence.name),
+    clips: lead.ranges.map((range) => range.name),
     start: 0,
     duration: 0,
     time: 0,
     playing: false,
     select(index) {
-      playback.start = sequences[index].start;
-      playback.duration = sequences[index].end - sequences[index].start;
+      for (const player of players) player.select(index);
+      playback.start = lead.start;
+      playback.duration = lead.duration;
+      timeline?.select(gltf.animations[lead.range.animation]);
     },
     seek(seconds) {
       playback.time = seconds;
       for (const player of players) player.seek(seconds);
+      timeline?.seek(seconds);
     },
     advance(delta) {
       if (!playback.playing) return;
@@ -175,6 +207,16 @@ function streamPlayback(players, gltf) {
   };
   playback.select(0);
   return playback;
+}
+
+/** Select the clip (animation, or range of a stream) called `name`; returns its index. */
+function selectClip(name) {
+  const index = content.playback.clips.indexOf(name);
+  if (index < 0) throw new Error(`no clip named ${JSON.stringify(name)} (clips: ${content.playback.clips.join(", ")})`);
+  ui.clip.value = String(index);
+  content.playback.select(index);
+  seek(content.playback.start);
+  return index;
 }
 
 function fillClips(names) {
@@ -261,7 +303,7 @@ renderer.setAnimationLoop(() => {
 });
 
 window.viewer = {
-  THREE, EXTENSION_NAME, open, seek, play, pause, render, state,
+  THREE, EXTENSION_NAME, open, selectClip, seek, play, pause, render, state,
   get scene() { return content?.root ?? null; },
   get camera() { return camera; },
   get playback() { return content?.playback ?? null; },

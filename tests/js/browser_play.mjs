@@ -1,8 +1,9 @@
 // Play files in the example viewer inside headless Chromium (software WebGL through
 // SwiftShader) and report what it shows.  Reads a JSON request from stdin:
 //   {"chromium": path, "page": url of viewer.html, "items": [
-//      {"url": file url, "mode": "morph" | "stream", "times": [t0, ...], "screenshots": prefix}]}
-// For every item and time it seeks the viewer, renders, saves a PNG of the canvas
+//      {"url": file url, "mode": "morph" | "stream", "clip": name (optional), "times": [t0, ...],
+//       "screenshots": prefix}]}
+// For every item it opens the file, selects the clip and, at each time, seeks the viewer, renders, saves a PNG of the canvas
 // (prefix + "-<k>.png") and reports, for every mesh in scene order, the vertex
 // positions three.js plays (Mesh.getVertexPosition: morph targets and skinning
 // applied, in the mesh's own space, rounded to float32 as the GPU holds them) as
@@ -31,7 +32,11 @@ try {
   await page.waitForFunction(() => document.body.dataset.ready === "true", { timeout: 30000 });
   const results = [];
   for (const item of request.items) {
-    const state = await page.evaluate((url, mode) => window.viewer.open(url, { mode }), item.url, item.mode);
+    const state = await page.evaluate(async (url, mode, clip) => {
+      await window.viewer.open(url, { mode });
+      if (clip !== undefined) window.viewer.selectClip(clip);
+      return window.viewer.state();
+    }, item.url, item.mode, item.clip);
     const frames = [];
     for (const [k, time] of item.times.entries()) {
       const shown = await page.evaluate((seconds) => {

@@ -12,7 +12,7 @@ self.onmessage = async ({ data }) => {
   const { id, bytes } = data;
   try {
     const decoded = (await decoder).decode(bytes);
-    const transfer = [decoded.positions.buffer, decoded.faces.buffer, decoded.times.buffer];
+    const transfer = [...new Set([decoded.positions.buffer, decoded.faces.buffer, decoded.times.buffer])];
     self.postMessage({ id, decoded }, transfer);
   } catch (error) {
     self.postMessage({ id, error: { name: error.name, kind: error.kind, message: error.message } });

@@ -1,0 +1,84 @@
+// What the MSQ_mesh_sequence_compression spec (revision 2, "Decoding") defines on top of
+// a decoded stream: the sub-mesh ranges, the ranges' key times and the vertex normals.
+
+export const EXTENSION_NAME = "MSQ_mesh_sequence_compression";
+
+/**
+ * Vertex and face range of sub-mesh `index` of a decoded stream (`meta`, vertex and face
+ * counts); the whole stream when it has no sub-mesh table (then `index` must be 0).
+ */
+export function submeshRange({ meta, vertexCount, faceCount }, index) {
+  const table = meta?.submeshes ?? [];
+  if (table.length === 0) {
+    if (index !== 0) throw new Error(`${EXTENSION_NAME}: submesh ${index} of a stream without a sub-mesh table`);
+    return { vertexStart: 0, vertexCount, faceStart: 0, faceCount };
+  }
+  const entry = table[index];
+  if (!entry) throw new Error(`${EXTENSION_NAME}: submesh ${index} is not in the stream's table of ${table.length}`);
+  return { vertexStart: entry.vertex_start, vertexCount: entry.vertex_count, faceStart: entry.face_start, faceCount: entry.face_count };
+}
+
+/**
+ * The ranges of a sequence definition with their first frames and key times
+ * (`key_k = start + tau(first + k) - tau(first)`, the largest float32 not above it), checked
+ * to tile the stream's `times`.
+ * @param {{ranges: {frames: number, animation?: number, name?: string, start?: number}[]}} sequence
+ * @param {Float64Array} times the stream's frame times tau
+ */
+export function sequenceRanges(sequence, times) {
+  let first = 0;
+  const ranges = sequence.ranges.map((range, r) => {
+    const { frames, animation, name = `range ${r}`, start = 0 } = range;
+    if (!Number.isInteger(frames) || frames < 1 || first + frames > times.length) {
+      throw new Error(`${EXTENSION_NAME}: range ${r} (${frames} frames from frame ${first}) does not fit the stream's ${times.length} frames`);
+    }
+    const keys = new Float32Array(frames);
+    for (let k = 0; k < frames; k++) keys[k] = float32AtMost(start + times[first + k] - times[first]);
+    const result = { name, animation, first, frames, keys };
+    first += frames;
+    return result;
+  });
+  if (first !== times.length) throw new Error(`${EXTENSION_NAME}: the ranges cover ${first} of the stream's ${times.length} frames`);
+  return ranges;
+}
+
+const scratch = new DataView(new ArrayBuffer(4));
+
+/** The largest float32 value not above `x`. */
+export function float32AtMost(x) {
+  const nearest = Math.fround(x);
+  if (nearest <= x) return nearest;
+  if (nearest === 0) return -1.401298464324817e-45; // x is negative, above the least subnormal
+  scratch.setFloat32(0, nearest);
+  scratch.setInt32(0, scratch.getInt32(0) + (nearest > 0 ? -1 : 1));
+  return scratch.getFloat32(0);
+}
+
+/**
+ * Vertex normals of one frame (spec, Decoding 4): per vertex the sum of the unnormalised
+ * face normals cross(b - a, c - a) of its triangles, normalised; (0, 0, 1) where the sum
+ * is zero.  `positions` (V*3) and `indices` (F*3) are the primitive's own; writes `out`.
+ */
+export function vertexNormals(positions, indices, out = new Float32Array(positions.length)) {
+  const sums = new Float64Array(positions.length);
+  for (let f = 0; f < indices.length; f += 3) {
+    const a = 3 * indices[f];
+    const b = 3 * indices[f + 1];
+    const c = 3 * indices[f + 2];
+    const ux = positions[b] - positions[a], uy = positions[b + 1] - positions[a + 1], uz = positions[b + 2] - positions[a + 2];
+    const vx = positions[c] - positions[a], vy = positions[c + 1] - positions[a + 1], vz = positions[c + 2] - positions[a + 2];
+    const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+    sums[a] += nx; sums[a + 1] += ny; sums[a + 2] += nz;
+    sums[b] += nx; sums[b + 1] += ny; sums[b + 2] += nz;
+    sums[c] += nx; sums[c + 1] += ny; sums[c + 2] += nz;
+  }
+  for (let v = 0; v < sums.length; v += 3) {
+    const length = Math.hypot(sums[v], sums[v + 1], sums[v + 2]);
+    if (length === 0) {
+      out[v] = 0; out[v + 1] = 0; out[v + 2] = 1;
+    } else {
+      out[v] = sums[v] / length; out[v + 1] = sums[v + 1] / length; out[v + 2] = sums[v + 2] / length;
+    }
+  }
+  return out;
+}
