@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from meshseq_format import gltf_extension
+from meshseq_converters import gltf_extension
 from tests.conftest import PROJECT_ROOT, node_package, shared_path
 
 PIL = pytest.importorskip("PIL.Image", reason="Pillow (a matplotlib dependency of the test extra) is missing")
@@ -58,7 +58,7 @@ def served(tmp_path_factory):
 
 def encode_extension(source: Path, out: Path, *options: str) -> Path:
     """``meshseq encode SOURCE -o OUT --gltf-extension`` (the command a user runs)."""
-    proc = subprocess.run([sys.executable, "-m", "meshseq_format", "encode", str(source), "-o", str(out),
+    proc = subprocess.run([sys.executable, "-m", "meshseq", "encode", str(source), "-o", str(out),
                            "--gltf-extension", *options], capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return out
@@ -143,7 +143,7 @@ def check_screenshot(frame: dict, positions: np.ndarray, faces: np.ndarray) -> N
 def multi_animation_cesium_man(folder: Path) -> Path:
     """CesiumMan (textured, skinned) with a second animation, "Upper", that plays only the
     channels of the first half of its joints: two ranges whose frames differ."""
-    from converters import gltf
+    from meshseq_converters import gltf
 
     document, binary = gltf.parse_container(shared_path("gltf/CesiumMan/CesiumMan.glb").read_bytes(), "CesiumMan")
     (walk,) = document["animations"]
@@ -195,7 +195,7 @@ def clip_name(document: dict, animation: str | int) -> str:
 @pytest.mark.parametrize("mode", ["morph", "morph-worker", "stream"])
 @pytest.mark.parametrize("sample", sorted(SAMPLES))
 def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample, mode):
-    from converters import gltf
+    from meshseq_converters import gltf
 
     base, _ = served
     file = encoded(sample)
@@ -218,3 +218,22 @@ def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample, mode):
             check_screenshot(frame, seq.positions[k], seq.faces)
             if sample in TEXTURED:
                 assert textured(frame["screenshot"]), f"{frame['screenshot']}: no texture colours on the mesh"
+
+
+def test_player_plays_raw_msq_exactly(served, encoded, tmp_path):
+    """A raw .msq stream (no glTF around it) plays through the streaming player."""
+    base, data = served
+    stream = data / "samba.msq"
+    stream.write_bytes(gltf_extension.stream(encoded("samba").read_bytes()))
+    from meshseq_converters import msq
+
+    seq = msq.load(stream)
+    frame_times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
+    frames = [0, 1, seq.n_frames // 2, seq.n_frames - 1]
+    keys = [float32_at_most(frame_times[k] - frame_times[0]) for k in frames]
+    (result,) = play(base, [{"url": "/data/samba.msq", "mode": "stream", "times": keys,
+                             "screenshots": str(tmp_path / "samba-raw")}])
+    assert result["state"]["mode"] == "stream" and result["state"]["bytes"] == stream.stat().st_size
+    for k, frame in zip(frames, result["frames"], strict=True):
+        np.testing.assert_array_equal(played_positions(frame), seq.positions[k], err_msg=f"frame {k}")
+        check_screenshot(frame, seq.positions[k], seq.faces)

@@ -48,7 +48,7 @@ const scratch = new DataView(new ArrayBuffer(4));
 export function float32AtMost(x) {
   const nearest = Math.fround(x);
   if (nearest <= x) return nearest;
-  if (nearest === 0) return -1.401298464324817e-45; // x is negative, above the least subnormal
+  if (nearest === 0) return -1.401298464324817e-45; // x in (-2^-150, 0): the float32 below is -2^-149
   scratch.setFloat32(0, nearest);
   scratch.setInt32(0, scratch.getInt32(0) + (nearest > 0 ? -1 : 1));
   return scratch.getFloat32(0);
