@@ -19,12 +19,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image, ImageDraw  # Pillow comes with matplotlib (the test extra)
 
-from meshseq_converters import gltf_extension
+from meshseq_converters import gltf, gltf_extension, msq
 from tests.conftest import PROJECT_ROOT, node_package, shared_path
-
-PIL = pytest.importorskip("PIL.Image", reason="Pillow (a matplotlib dependency of the test extra) is missing")
-from PIL import Image, ImageDraw  # noqa: E402
 
 
 def chromium() -> str:
@@ -143,8 +141,6 @@ def check_screenshot(frame: dict, positions: np.ndarray, faces: np.ndarray) -> N
 def multi_animation_cesium_man(folder: Path) -> Path:
     """CesiumMan (textured, skinned) with a second animation, "Upper", that plays only the
     channels of the first half of its joints: two ranges whose frames differ."""
-    from meshseq_converters import gltf
-
     document, binary = gltf.parse_container(shared_path("gltf/CesiumMan/CesiumMan.glb").read_bytes(), "CesiumMan")
     (walk,) = document["animations"]
     walk["name"] = "Walk"
@@ -192,11 +188,14 @@ def clip_name(document: dict, animation: str | int) -> str:
     return document["animations"][animation].get("name") or f"animation_{animation}"
 
 
-@pytest.mark.parametrize("mode", ["morph", "morph-worker", "stream"])
-@pytest.mark.parametrize("sample", sorted(SAMPLES))
-def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample, mode):
-    from meshseq_converters import gltf
+MODES = ("morph", "morph-worker", "stream")  # plugin (decoding in the page, in a worker), player
 
+
+@pytest.mark.parametrize("sample", sorted(SAMPLES))
+def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample):
+    """Every range of the file, in every mode: at the first, second, middle and last frame's
+    key time the played positions are the Python decoder's frame, bit for bit, and the
+    screenshot shows the mesh where that frame projects (with its texture, if any)."""
     base, _ = served
     file = encoded(sample)
     data = file.read_bytes()
@@ -204,17 +203,15 @@ def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample, mode):
     seq = gltf_extension.sequence(data)
     frame_times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
     ranges = checked_frames(document, frame_times)
-    items = [{"url": f"/data/{file.name}", "mode": mode,
-              "clip": clip_name(document, animation),
-              "times": keys, "screenshots": str(tmp_path / f"{sample}-{mode}-{r}")}
-             for r, (animation, _, keys) in enumerate(ranges)]
+    cases = [(mode, frames) for mode in MODES for _, frames, _ in ranges]
+    items = [{"url": f"/data/{file.name}", "mode": mode, "clip": clip_name(document, animation), "times": keys,
+              "screenshots": str(tmp_path / f"{sample}-{mode}-{r}")}
+             for mode in MODES for r, (animation, _, keys) in enumerate(ranges)]
     results = play(base, items)
-    for (_, frames, _), result in zip(ranges, results, strict=True):
-        assert result["state"]["frames"] == seq.n_frames
-        assert result["state"]["vertices"] == seq.n_vertices
+    for (mode, frames), result in zip(cases, results, strict=True):
+        assert (result["state"]["frames"], result["state"]["vertices"]) == (seq.n_frames, seq.n_vertices)
         for k, frame in zip(frames, result["frames"], strict=True):
-            np.testing.assert_array_equal(played_positions(frame), seq.positions[k],
-                                          err_msg=f"{sample} frame {k} ({mode}, clip {result['state']})")
+            np.testing.assert_array_equal(played_positions(frame), seq.positions[k], err_msg=f"{sample} frame {k} ({mode})")
             check_screenshot(frame, seq.positions[k], seq.faces)
             if sample in TEXTURED:
                 assert textured(frame["screenshot"]), f"{frame['screenshot']}: no texture colours on the mesh"
@@ -225,8 +222,6 @@ def test_player_plays_raw_msq_exactly(served, encoded, tmp_path):
     base, data = served
     stream = data / "samba.msq"
     stream.write_bytes(gltf_extension.stream(encoded("samba").read_bytes()))
-    from meshseq_converters import msq
-
     seq = msq.load(stream)
     frame_times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
     frames = [0, 1, seq.n_frames // 2, seq.n_frames - 1]
