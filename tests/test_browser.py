@@ -232,3 +232,33 @@ def test_player_plays_raw_msq_exactly(served, encoded, tmp_path):
     for k, frame in zip(frames, result["frames"], strict=True):
         np.testing.assert_array_equal(played_positions(frame), seq.positions[k], err_msg=f"frame {k}")
         check_screenshot(frame, seq.positions[k], seq.faces)
+
+
+PYTHON_KINDS = {"NotAStreamError": "not-a-stream", "UnsupportedVersionError": "unsupported",
+                "CorruptStreamError": "corrupt", "LimitExceededError": "limit"}
+
+
+def test_viewer_refuses_damaged_files_with_the_decoders_error(served, encoded):
+    """Hostile input: a truncated stream, bytes that are no stream, and a .msq.glb whose
+    ranges do not tile its stream are refused with a clear error on the page, of the kind
+    the Python decoder gives the same bytes."""
+    base, data = served
+    stream = gltf_extension.stream(encoded("AnimatedMorphSphere").read_bytes())
+    files = {"truncated.msq": stream[: len(stream) // 2], "noise.msq": bytes(range(256)) * 4}
+    for name, payload in files.items():
+        (data / name).write_bytes(payload)
+    document, binary = gltf.parse_container(encoded("AnimatedMorphSphere").read_bytes(), "sphere")
+    document["extensions"]["MSQ_mesh_sequence_compression"]["sequences"][0]["ranges"][0]["frames"] += 1
+    (data / "bad-ranges.msq.glb").write_bytes(gltf.glb_bytes(document, binary))
+
+    items = [{"url": f"/data/{name}", "mode": "stream", "times": []} for name in files]
+    items += [{"url": "/data/bad-ranges.msq.glb", "mode": mode, "times": []} for mode in MODES]
+    results = play(base, items)
+    for name, result in zip(files, results):
+        with pytest.raises(Exception) as python:
+            msq.load(data / name)
+        assert result["error"]["kind"] == PYTHON_KINDS[type(python.value).__name__], (name, result, python.value)
+        assert result["shown"].startswith(result["error"]["kind"] + ": ")
+    for result in results[len(files):]:
+        assert result["error"]["kind"] is None, result
+        assert "ranges cover" in result["shown"] or "does not fit" in result["shown"], result

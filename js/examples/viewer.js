@@ -81,9 +81,22 @@ async function loadGltf(bytes, mode) {
   return new Promise((resolve, reject) => loader.parse(buffer, "", resolve, reject));
 }
 
-/** Open a .msq.glb or .msq (URL, File or ArrayBuffer) in "morph", "morph-worker" or "stream" mode. */
-async function open(source, { mode = ui.mode.value } = {}) {
+/**
+ * Open a .msq.glb or .msq (URL, File or ArrayBuffer) in "morph", "morph-worker" or
+ * "stream" mode.  A file that does not load is refused with its error on the page (the
+ * decoder's errors carry a `kind`: not-a-stream, unsupported, corrupt, limit).
+ */
+async function open(source, options) {
   ui.error.textContent = "";
+  try {
+    return await load(source, options);
+  } catch (error) {
+    showError(error);
+    throw error;
+  }
+}
+
+async function load(source, { mode = ui.mode.value } = {}) {
   const { bytes, name } = await readSource(source);
   const root = new THREE.Group();
   root.add(lights());
@@ -267,18 +280,18 @@ function pause() {
 }
 
 function showError(error) {
-  ui.error.textContent = String(error.message ?? error);
-  console.error(error);
+  ui.error.textContent = `${error.kind ? `${error.kind}: ` : ""}${error.message ?? error}`;
 }
 
-ui.file.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(showError));
+const ignore = () => {}; // open() has shown the error
+ui.file.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(ignore));
 ui.play.addEventListener("click", () => (content.playback.playing ? pause() : play()));
 ui.timeline.addEventListener("input", () => seek(Number(ui.timeline.value)));
 ui.clip.addEventListener("change", () => {
   content.playback.select(Number(ui.clip.value));
   seek(content.playback.start);
 });
-ui.mode.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(showError));
+ui.mode.addEventListener("change", () => ui.file.files[0] && open(ui.file.files[0]).catch(ignore));
 window.addEventListener("dragover", (event) => {
   event.preventDefault();
   document.body.classList.add("dragging");
@@ -288,7 +301,7 @@ window.addEventListener("drop", (event) => {
   event.preventDefault();
   document.body.classList.remove("dragging");
   const file = event.dataTransfer.files[0];
-  if (file) open(file).catch(showError);
+  if (file) open(file).catch(ignore);
 });
 window.addEventListener("resize", resize);
 controls.addEventListener("change", render);

@@ -33,10 +33,18 @@ try {
   const results = [];
   for (const item of request.items) {
     const state = await page.evaluate(async (url, mode, clip) => {
-      await window.viewer.open(url, { mode });
+      try {
+        await window.viewer.open(url, { mode });
+      } catch (error) {
+        return { error: { name: error.name, kind: error.kind ?? null, message: error.message } };
+      }
       if (clip !== undefined) window.viewer.selectClip(clip);
       return window.viewer.state();
     }, item.url, item.mode, item.clip);
+    if (state.error) {
+      results.push({ url: item.url, mode: item.mode, error: state.error, shown: await page.$eval("#error", (e) => e.textContent) });
+      continue;
+    }
     const frames = [];
     for (const [k, time] of item.times.entries()) {
       const shown = await page.evaluate((seconds) => {
