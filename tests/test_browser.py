@@ -84,11 +84,11 @@ def checked_frames(document: dict, frame_times: np.ndarray) -> list[tuple[str | 
     (sequence,) = document["extensions"]["MSQ_mesh_sequence_compression"]["sequences"]
     out = []
     first = 0
-    for r in sequence["ranges"]:
+    for index, r in enumerate(sequence["ranges"]):
         n = r["frames"]
         picked = sorted({0, min(1, n - 1), n // 2, n - 1})
         keys = [float32_at_most(r.get("start", 0.0) + frame_times[first + k] - frame_times[first]) for k in picked]
-        out.append((r["animation"] if "animation" in r else r["name"], [first + k for k in picked], keys))
+        out.append((r["animation"] if "animation" in r else r.get("name", f"range {index}"), [first + k for k in picked], keys))
         first += n
     return out
 

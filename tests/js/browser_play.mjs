@@ -1,14 +1,15 @@
 // Play files in the example viewer inside headless Chromium (software WebGL through
 // SwiftShader) and report what it shows.  Reads a JSON request from stdin:
 //   {"chromium": path, "page": url of viewer.html, "items": [
-//      {"url": file url, "mode": "morph" | "stream", "clip": name (optional), "times": [t0, ...],
-//       "screenshots": prefix}]}
-// For every item it opens the file, selects the clip and, at each time, seeks the viewer, renders, saves a PNG of the canvas
-// (prefix + "-<k>.png") and reports, for every mesh in scene order, the vertex
-// positions three.js plays (Mesh.getVertexPosition: morph targets and skinning
-// applied, in the mesh's own space, rounded to float32 as the GPU holds them) as
-// base64 float32, its matrixWorld, and the camera's view-projection matrix and the
-// canvas size in pixels.  Output (stdout):
+//      {"url": file url, "mode": "morph" | "morph-worker" | "stream", "clip": name (optional),
+//       "times": [t0, ...], "screenshots": prefix}]}
+// For every item it opens the file, selects the clip and, at each time, seeks the viewer,
+// renders, saves a PNG of the canvas (prefix + "-<k>.png") and reports, for every mesh in
+// scene order, the vertex positions three.js plays (Mesh.getVertexPosition: morph targets
+// and skinning applied, in the mesh's own space, rounded to float32 as the GPU holds
+// them) as base64 float32, its matrixWorld, and the camera's view-projection matrix and
+// the canvas size in pixels.  A file the viewer refuses gives {"url", "mode", "error":
+// {name, kind, message}, "shown": the page's error line} instead.  Output (stdout):
 //   [{"url", "mode", "state", "frames": [{"time", "screenshot", "viewProjection", "width",
 //     "height", "meshes": [{"name", "count", "matrixWorld", "positions"}]}]}]
 import fs from "node:fs";
@@ -74,8 +75,10 @@ try {
         return { time: seconds, meshes, viewProjection, width: canvas.width, height: canvas.height, state: viewer.state() };
       }, time);
       shown.screenshot = `${item.screenshots}-${k}.png`;
-      const canvas = await page.$("#view canvas");
-      await canvas.screenshot({ path: shown.screenshot });
+      // The canvas's own pixels (preserveDrawingBuffer), read after the render finished:
+      // a compositor screenshot can catch the frame before the GPU process presented it.
+      const png = await page.evaluate(() => document.querySelector("#view canvas").toDataURL("image/png"));
+      fs.writeFileSync(shown.screenshot, Buffer.from(png.slice(png.indexOf(",") + 1), "base64"));
       frames.push(shown);
     }
     results.push({ url: item.url, mode: item.mode, state, frames });
