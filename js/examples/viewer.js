@@ -126,7 +126,9 @@ async function load(source, { mode = ui.mode.value } = {}) {
     playback = streamPlayback([player], null);
     mode = "stream";
   }
+  if (content) dispose(content.root);
   content = { root, playback, name, mode, bytes: bytes.length, streamBytes, vertices, frames };
+  if (isGlb(bytes)) ui.mode.value = mode;
   frameCamera(root);
   fillClips(playback.clips);
   ui.play.disabled = ui.timeline.disabled = false;
@@ -158,6 +160,17 @@ function clipTimeline(root) {
       mixer.setTime(seconds);
     },
   };
+}
+
+/** Free the GPU memory of what was shown before. */
+function dispose(root) {
+  root.traverse((object) => {
+    object.geometry?.dispose();
+    for (const material of [object.material ?? []].flat()) {
+      for (const value of Object.values(material)) if (value?.isTexture) value.dispose();
+      material.dispose();
+    }
+  });
 }
 
 /** Playback through AnimationMixer (the plugin's morph targets, or any glTF animation). */
