@@ -54,10 +54,11 @@ def served(tmp_path_factory):
         server.wait(timeout=10)
 
 
-def encode_extension(source: Path, out: Path, *options: str) -> Path:
-    """``meshseq encode SOURCE -o OUT --gltf-extension`` (the command a user runs)."""
-    proc = subprocess.run([sys.executable, "-m", "meshseq", "encode", str(source), "-o", str(out),
-                           "--gltf-extension", *options], capture_output=True, text=True, timeout=600)
+def encode_extension(source: Path, out: Path) -> Path:
+    """``meshseq encode SOURCE -o OUT.msq.glb`` (the command a user runs; the suffix asks
+    for the extension)."""
+    proc = subprocess.run([sys.executable, "-m", "meshseq", "encode", str(source), "-o", str(out)],
+                          cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return out
 
