@@ -19,9 +19,13 @@ export function submeshRange({ meta, vertexCount, faceCount }, index) {
 }
 
 /**
- * The ranges of a sequence definition with their first frames and key times
- * (`key_k = start + tau(first + k) - tau(first)`, the largest float32 not above it), checked
- * to tile the stream's `times`.
+ * The ranges of a sequence definition, checked to tile the stream's `times`, each with its
+ * first frame and its key times (spec, Decoding: Animations): `keys[k]` for frame
+ * `first + k` is the largest float32 not above `start + tau(first + k) - tau(first)`; when
+ * the last one was rounded down, `closingKey` is the float32 just above its exact value
+ * (a key that repeats the last frame, so that the animation's duration covers it), else
+ * null.  `trackTimes` and `trackFrames` are the keys of the range's weights tracks and the
+ * stream frame each one shows.
  * @param {{ranges: {frames: number, animation?: number, name?: string, start?: number}[]}} sequence
  * @param {Float64Array} times the stream's frame times tau
  */
@@ -32,9 +36,14 @@ export function sequenceRanges(sequence, times) {
     if (!Number.isInteger(frames) || frames < 1 || first + frames > times.length) {
       throw new Error(`${EXTENSION_NAME}: range ${r} (${frames} frames from frame ${first}) does not fit the stream's ${times.length} frames`);
     }
+    const exact = (k) => start + times[first + k] - times[first];
     const keys = new Float32Array(frames);
-    for (let k = 0; k < frames; k++) keys[k] = float32AtMost(start + times[first + k] - times[first]);
-    const result = { name, animation, first, frames, keys };
+    for (let k = 0; k < frames; k++) keys[k] = float32AtMost(exact(k));
+    const last = exact(frames - 1);
+    const closingKey = keys[frames - 1] < last ? -float32AtMost(-last) : null;
+    const trackTimes = closingKey === null ? keys : Float32Array.of(...keys, closingKey);
+    const trackFrames = Array.from(trackTimes, (_, k) => first + Math.min(k, frames - 1));
+    const result = { name, animation, first, frames, keys, closingKey, trackTimes, trackFrames };
     first += frames;
     return result;
   });
@@ -44,7 +53,7 @@ export function sequenceRanges(sequence, times) {
 
 const scratch = new DataView(new ArrayBuffer(4));
 
-/** The largest float32 value not above `x`. */
+/** The largest float32 value not above `x` (its negation of `-x` is the least not below). */
 export function float32AtMost(x) {
   const nearest = Math.fround(x);
   if (nearest <= x) return nearest;

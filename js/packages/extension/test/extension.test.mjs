@@ -23,6 +23,12 @@ test("sequenceRanges: first frames and key times from the stream's times", () =>
   ]);
   assert.deepEqual([...ranges[0].keys], [0, 0.09999999403953552, 0.19999998807907104]);
   assert.deepEqual([...ranges[1].keys], [4, 4.5]); // start + tau(first + k) - tau(first)
+  // 0.2 was rounded down: a closing key at the float32 above 0.2 repeats the last frame
+  assert.equal(ranges[0].closingKey, 0.20000000298023224);
+  assert.deepEqual([...ranges[0].trackTimes], [0, 0.09999999403953552, 0.19999998807907104, 0.20000000298023224]);
+  assert.deepEqual(ranges[0].trackFrames, [0, 1, 2, 2]);
+  assert.equal(ranges[1].closingKey, null); // 4.5 is exact
+  assert.deepEqual(ranges[1].trackFrames, [3, 4]);
 });
 
 test("sequenceRanges: ranges must tile the stream", () => {

@@ -98,10 +98,10 @@ export class MSQMeshSequenceCompression extends Extension {
       ? context.animations[range.animation]
       : this.document.createAnimation(range.name);
     if (!animation) throw new Error(`${EXTENSION_NAME}: range ${range.name} names animation ${range.animation}, which is not in the document`);
-    const weights = new Float32Array(range.frames * targetCount);
-    for (let k = 0; k < range.frames; k++) weights[k * targetCount + range.first + k] = 1;
+    const weights = new Float32Array(range.trackTimes.length * targetCount);
+    range.trackFrames.forEach((frame, k) => { weights[k * targetCount + frame] = 1; });
     const sampler = this.document.createAnimationSampler()
-      .setInput(this._createAccessor(range.keys, Accessor.Type.SCALAR))
+      .setInput(this._createAccessor(range.trackTimes, Accessor.Type.SCALAR))
       .setOutput(this._createAccessor(weights, Accessor.Type.SCALAR))
       .setInterpolation(interpolation);
     animation.addSampler(sampler);

@@ -43,10 +43,10 @@ export class MSQPlayer {
     return this.range.keys[0];
   }
 
-  /** Seconds from the selected range's first key to its last. */
+  /** Seconds from the selected range's first key to its last (the closing key, if any). */
   get duration() {
-    const { keys } = this.range;
-    return keys[keys.length - 1] - keys[0];
+    const { trackTimes } = this.range;
+    return trackTimes[trackTimes.length - 1] - trackTimes[0];
   }
 
   /** Select range `index` and show its first frame. */

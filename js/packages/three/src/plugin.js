@@ -143,10 +143,10 @@ export class MSQPlugin {
     const targetCount = sequence.info.frameCount;
     const interpolation = (sequence.definition.interpolation ?? "LINEAR") === "STEP" ? InterpolateDiscrete : InterpolateLinear;
     for (const range of sequence.ranges) {
-      const values = new Float32Array(range.frames * targetCount);
-      for (let k = 0; k < range.frames; k++) values[k * targetCount + range.first + k] = 1;
+      const values = new Float32Array(range.trackTimes.length * targetCount);
+      range.trackFrames.forEach((frame, k) => { values[k * targetCount + frame] = 1; });
       const tracks = objects.map((object) => new NumberKeyframeTrack(
-        `${object.name || object.uuid}.morphTargetInfluences`, range.keys, values, interpolation));
+        `${object.name || object.uuid}.morphTargetInfluences`, range.trackTimes, values, interpolation));
       const clip = range.animation !== undefined ? gltf.animations[range.animation] : null;
       if (range.animation !== undefined && !clip) throw new Error(`${EXTENSION_NAME}: range ${range.name} names animation ${range.animation}, which is not in the document`);
       if (clip) {
