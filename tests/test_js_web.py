@@ -35,11 +35,42 @@ def glb_document(path: Path) -> dict:
     return document
 
 
+def plain_contents(path: Path) -> dict:
+    """What a plain morph-target glTF plays, read independently of its layout (strides,
+    sparse accessors, accessor order): per primitive its POSITION, NORMAL, indices and
+    target arrays; per animation its weights channels (node name, interpolation, key times,
+    weights)."""
+    document = gltf._Document(str(path))
+    raw = document.raw
+    primitives = []
+    for mesh in raw["meshes"]:
+        for primitive in mesh["primitives"]:
+            attributes = {name: document.accessor(index) for name, index in primitive["attributes"].items()
+                          if name in ("POSITION", "NORMAL")}
+            attributes["indices"] = document.accessor(primitive["indices"])
+            attributes["targets"] = [{name: document.accessor(i) for name, i in target.items()}
+                                     for target in primitive.get("targets", [])]
+            primitives.append(attributes)
+    animations = []
+    for animation in raw.get("animations", []):
+        channels = []
+        for channel in animation["channels"]:
+            if channel["target"]["path"] != "weights":
+                continue
+            sampler = animation["samplers"][channel["sampler"]]
+            channels.append((raw["nodes"][channel["target"]["node"]].get("name"), sampler.get("interpolation", "LINEAR"),
+                             document.accessor(sampler["input"]), document.accessor(sampler["output"])))
+        animations.append((animation.get("name"), len(animation["channels"]), channels))
+    return {"primitives": primitives, "animations": animations}
+
+
 @pytest.mark.parametrize("sample", ["AnimatedMorphSphere/AnimatedMorphSphere.glb", "CesiumMan/CesiumMan.glb"])
 def test_gltf_transform_reads_msq_glb_as_the_python_reader_does(tmp_path, sample):
     """glTF-Transform with the extension registered turns a .msq.glb into plain glTF that
     the Khronos validator accepts, that keeps the materials, textures and attributes, and
-    whose every animation plays the same positions as the Python reader's plain glTF."""
+    that holds the Python reader's plain glTF: the same positions, indices and targets
+    bit for bit, the same weights channels and key times (normals, computed by each side,
+    to float32 rounding)."""
     node_package("@gltf-transform/core")
     node_package("@meshseq/gltf-transform")
     encoded = encode_extension(shared_path(f"gltf/{sample}"), tmp_path / "asset.msq.glb")
@@ -53,15 +84,30 @@ def test_gltf_transform_reads_msq_glb_as_the_python_reader_does(tmp_path, sample
     assert report["numErrors"] == 0 and report["numWarnings"] == 0, report["messages"][:10]
     plain, expected = glb_document(ours), glb_document(reference)
     assert "extensionsUsed" not in plain and "extensionsRequired" not in plain
-    for key in ("materials", "textures", "images", "samplers", "animations"):
+    for key in ("materials", "textures", "images", "samplers", "animations", "nodes"):
         assert len(plain.get(key, [])) == len(expected.get(key, [])), key
     attributes = [sorted(p["attributes"]) for m in plain["meshes"] for p in m["primitives"]]
     assert attributes == [sorted(p["attributes"]) for m in expected["meshes"] for p in m["primitives"]]
-    for animation in range(len(expected["animations"])):
-        played = gltf.load(ours, animation=animation)
-        wanted = gltf.load(reference, animation=animation)
-        np.testing.assert_array_equal(played.positions, wanted.positions)
-        np.testing.assert_array_equal(played.faces, wanted.faces)
+
+    ours_plays, python_plays = plain_contents(ours), plain_contents(reference)
+    for got, want in zip(ours_plays["primitives"], python_plays["primitives"], strict=True):
+        np.testing.assert_array_equal(got["POSITION"], want["POSITION"])
+        np.testing.assert_array_equal(got["indices"], want["indices"])
+        assert len(got["targets"]) == len(want["targets"])
+        for got_target, want_target in zip(got["targets"], want["targets"]):
+            np.testing.assert_array_equal(got_target["POSITION"], want_target["POSITION"])
+        if "NORMAL" in want:
+            np.testing.assert_allclose(got["NORMAL"], want["NORMAL"], atol=1e-6)
+            for got_target, want_target in zip(got["targets"], want["targets"]):
+                np.testing.assert_allclose(got_target["NORMAL"], want_target["NORMAL"], atol=1e-6)
+    for (name, n_channels, channels), (want_name, want_n, want_channels) in zip(
+            ours_plays["animations"], python_plays["animations"], strict=True):
+        assert (name, n_channels, len(channels)) == (want_name, want_n, len(want_channels))
+        for (node, interpolation, keys, weights), (want_node, want_interpolation, want_keys, want_weights) in zip(
+                channels, want_channels):
+            assert (node, interpolation) == (want_node, want_interpolation)
+            np.testing.assert_array_equal(keys, want_keys)
+            np.testing.assert_array_equal(weights, want_weights)
 
 
 @pytest.fixture
