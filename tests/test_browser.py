@@ -77,19 +77,25 @@ def float32_at_most(x: float) -> float:
     return float(nearest if nearest <= x else np.nextafter(nearest, np.float32(-np.inf)))
 
 
-def checked_frames(document: dict, frame_times: np.ndarray) -> list[tuple[str | int, list[int], list[float]]]:
-    """Per range of the file's one sequence: which animation it is (name, or index into the
-    document's animations), the stream frames to check (first, second, middle, last of the
-    range) and their key times as the extension's spec defines them, where a player shows
-    exactly that frame."""
+def checked_frames(document: dict, frame_times: np.ndarray) -> list[tuple[str, list[int], list[float]]]:
+    """Per range of the file's one sequence: the name three.js gives its animation, the
+    stream frames to check (first, second, middle, last of the range) and their key times
+    as the extension's spec defines them, where a player shows exactly that frame."""
     (sequence,) = document["extensions"]["MSQ_mesh_sequence_compression"]["sequences"]
     out = []
     first = 0
-    for index, r in enumerate(sequence["ranges"]):
+    animations = document.get("animations", [])
+    created = len(animations)
+    for r in sequence["ranges"]:
         n = r["frames"]
         picked = sorted({0, min(1, n - 1), n // 2, n - 1})
         keys = [float32_at_most(r.get("start", 0.0) + frame_times[first + k] - frame_times[first]) for k in picked]
-        out.append((r["animation"] if "animation" in r else r.get("name", f"range {index}"), [first + k for k in picked], keys))
+        if "animation" in r:  # GLTFLoader's clip name: the animation's, else animation_<index>
+            clip = animations[r["animation"]].get("name") or f"animation_{r['animation']}"
+        else:  # an animation the loader appends after the document's
+            clip = r.get("name") or f"animation_{created}"
+            created += 1
+        out.append((clip, [first + k for k in picked], keys))
         first += n
     return out
 
@@ -181,14 +187,6 @@ def encoded(served):
     return make
 
 
-def clip_name(document: dict, animation: str | int) -> str:
-    """The viewer's name of a range's clip: its animation's (GLTFLoader's rule for
-    unnamed ones), or the range's own name."""
-    if isinstance(animation, str):
-        return animation
-    return document["animations"][animation].get("name") or f"animation_{animation}"
-
-
 MODES = ("morph", "morph-worker", "stream")  # plugin (decoding in the page, in a worker), player
 
 
@@ -205,9 +203,9 @@ def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample):
     frame_times = seq.times if seq.times is not None else np.arange(seq.n_frames) / seq.fps
     ranges = checked_frames(document, frame_times)
     cases = [(mode, frames) for mode in MODES for _, frames, _ in ranges]
-    items = [{"url": f"/data/{file.name}", "mode": mode, "clip": clip_name(document, animation), "times": keys,
+    items = [{"url": f"/data/{file.name}", "mode": mode, "clip": clip, "times": keys,
               "screenshots": str(tmp_path / f"{sample}-{mode}-{r}")}
-             for mode in MODES for r, (animation, _, keys) in enumerate(ranges)]
+             for mode in MODES for r, (clip, _, keys) in enumerate(ranges)]
     results = play(base, items)
     for (mode, frames), result in zip(cases, results, strict=True):
         assert (result["state"]["frames"], result["state"]["vertices"]) == (seq.n_frames, seq.n_vertices)

@@ -208,7 +208,7 @@ function streamPlayback(players, gltf) {
   const [lead] = players;
   const timeline = gltf ? clipTimeline(gltf.scene) : null;
   const playback = {
-    clips: lead.ranges.map((range) => range.name),
+    clips: lead.ranges.map((range) => range.clipName),
     start: 0,
     duration: 0,
     time: 0,

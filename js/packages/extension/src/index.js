@@ -26,16 +26,33 @@ export function submeshRange({ meta, vertexCount, faceCount }, index) {
  * (a key that repeats the last frame, so that the animation's duration covers it), else
  * null.  `trackTimes` and `trackFrames` are the keys of the range's weights tracks and the
  * stream frame each one shows.
+ *
+ * A range plays in the document's `animation`, or in an animation the loader appends
+ * after the document's (`created`: its index, in range order) with the range's `name`
+ * (none if it has none).  `clipName` is what three.js's GLTFLoader calls that animation
+ * (its name, else `animation_<index>`).
  * @param {{ranges: {frames: number, animation?: number, name?: string, start?: number}[]}} sequence
  * @param {Float64Array} times the stream's frame times tau
+ * @param {{name?: string}[]} [animations] the document's animations
  */
-export function sequenceRanges(sequence, times) {
+export function sequenceRanges(sequence, times, animations = []) {
   let first = 0;
+  let created = animations.length;
+  const claimed = new Set();
   const ranges = sequence.ranges.map((range, r) => {
-    const { frames, animation, name = `range ${r}`, start = 0 } = range;
+    const { frames, start = 0 } = range;
+    const where = `${EXTENSION_NAME}: range ${r}`;
     if (!Number.isInteger(frames) || frames < 1 || first + frames > times.length) {
-      throw new Error(`${EXTENSION_NAME}: range ${r} (${frames} frames from frame ${first}) does not fit the stream's ${times.length} frames`);
+      throw new Error(`${where} (${frames} frames from frame ${first}) does not fit the stream's ${times.length} frames`);
     }
+    if (!Number.isFinite(start) || start < 0) throw new Error(`${where}: start ${start} is not a time >= 0`);
+    const own = range.animation !== undefined;
+    if (own && (!animations[range.animation] || claimed.has(range.animation))) {
+      throw new Error(`${where}: animation ${range.animation} does not exist or has two ranges`);
+    }
+    if (own) claimed.add(range.animation);
+    const index = own ? range.animation : created++;
+    const name = own ? animations[index].name : range.name;
     const exact = (k) => start + times[first + k] - times[first];
     const keys = new Float32Array(frames);
     for (let k = 0; k < frames; k++) keys[k] = float32AtMost(exact(k));
@@ -43,7 +60,10 @@ export function sequenceRanges(sequence, times) {
     const closingKey = keys[frames - 1] < last ? -float32AtMost(-last) : null;
     const trackTimes = closingKey === null ? keys : Float32Array.of(...keys, closingKey);
     const trackFrames = Array.from(trackTimes, (_, k) => first + Math.min(k, frames - 1));
-    const result = { name, animation, first, frames, keys, closingKey, trackTimes, trackFrames };
+    const result = {
+      animation: own ? index : null, created: own ? null : index, name, clipName: name || `animation_${index}`,
+      first, frames, keys, closingKey, trackTimes, trackFrames,
+    };
     first += frames;
     return result;
   });

@@ -16,10 +16,12 @@ test("float32AtMost: the largest float32 not above x", () => {
 
 test("sequenceRanges: first frames and key times from the stream's times", () => {
   const times = Float64Array.from([0, 0.1, 0.2, 1, 1.5]);
-  const ranges = sequenceRanges({ ranges: [{ frames: 3, animation: 2 }, { frames: 2, name: "Run", start: 4 }] }, times);
-  assert.deepEqual(ranges.map(({ name, animation, first, frames }) => ({ name, animation, first, frames })), [
-    { name: "range 0", animation: 2, first: 0, frames: 3 },
-    { name: "Run", animation: undefined, first: 3, frames: 2 },
+  const animations = [{ name: "Idle" }, {}, { name: "Walk" }];
+  const ranges = sequenceRanges({ ranges: [{ frames: 3, animation: 2 }, { frames: 2, name: "Run", start: 4 }] }, times, animations);
+  const fields = ({ name, clipName, animation, created, first, frames }) => ({ name, clipName, animation, created, first, frames });
+  assert.deepEqual(ranges.map(fields), [
+    { name: "Walk", clipName: "Walk", animation: 2, created: null, first: 0, frames: 3 },
+    { name: "Run", clipName: "Run", animation: null, created: 3, first: 3, frames: 2 },
   ]);
   assert.deepEqual([...ranges[0].keys], [0, 0.09999999403953552, 0.19999998807907104]);
   assert.deepEqual([...ranges[1].keys], [4, 4.5]); // start + tau(first + k) - tau(first)
@@ -31,11 +33,22 @@ test("sequenceRanges: first frames and key times from the stream's times", () =>
   assert.deepEqual(ranges[1].trackFrames, [3, 4]);
 });
 
-test("sequenceRanges: ranges must tile the stream", () => {
+test("sequenceRanges: unnamed animations are named as GLTFLoader names them", () => {
+  const times = Float64Array.from([0, 1, 2]);
+  const ranges = sequenceRanges({ ranges: [{ frames: 1, animation: 1 }, { frames: 1 }, { frames: 1 }] }, times, [{ name: "A" }, {}]);
+  assert.deepEqual(ranges.map((range) => [range.name, range.clipName, range.created]),
+    [[undefined, "animation_1", null], [undefined, "animation_2", 2], [undefined, "animation_3", 3]]);
+});
+
+test("sequenceRanges: invalid ranges are refused", () => {
   const times = Float64Array.from([0, 1, 2]);
   assert.throws(() => sequenceRanges({ ranges: [{ frames: 2 }] }, times), /cover 2 of the stream's 3 frames/);
   assert.throws(() => sequenceRanges({ ranges: [{ frames: 2 }, { frames: 2 }] }, times), /range 1/);
   assert.throws(() => sequenceRanges({ ranges: [{ frames: 0 }, { frames: 3 }] }, times), /range 0/);
+  assert.throws(() => sequenceRanges({ ranges: [{ frames: 3, start: -1 }] }, times), /range 0: start -1/);
+  assert.throws(() => sequenceRanges({ ranges: [{ frames: 3, animation: 0 }] }, times, []), /animation 0 does not exist/);
+  assert.throws(() => sequenceRanges({ ranges: [{ frames: 1, animation: 0 }, { frames: 2, animation: 0 }] }, times, [{}]),
+    /range 1: animation 0 does not exist or has two ranges/);
 });
 
 test("submeshRange: the table's entry, or the whole stream without a table", () => {

@@ -26,7 +26,7 @@ export class MSQMeshSequenceCompression extends Extension {
     const covered = coveredMeshes(json, sequences.length);
     sequences.forEach((definition, s) => {
       const stream = decode(streamBytes(context, definition.bufferView, s));
-      const ranges = sequenceRanges(definition, stream.times);
+      const ranges = sequenceRanges(definition, stream.times, json.animations);
       const meshes = [...covered].filter(([, sequence]) => sequence === s).map(([mesh]) => mesh);
       for (const meshIndex of meshes) this._fillMesh(context, meshIndex, stream);
       const nodes = (json.nodes ?? []).flatMap((node, n) => (meshes.includes(node.mesh) ? [context.nodes[n]] : []));
@@ -94,10 +94,7 @@ export class MSQMeshSequenceCompression extends Extension {
 
   /** The range's weights channels (spec, Decoding: Animations) on every covered node. */
   _addChannels(context, range, nodes, targetCount, interpolation) {
-    const animation = range.animation !== undefined
-      ? context.animations[range.animation]
-      : this.document.createAnimation(range.name);
-    if (!animation) throw new Error(`${EXTENSION_NAME}: range ${range.name} names animation ${range.animation}, which is not in the document`);
+    const animation = range.animation !== null ? context.animations[range.animation] : this.document.createAnimation(range.name);
     const weights = new Float32Array(range.trackTimes.length * targetCount);
     range.trackFrames.forEach((frame, k) => { weights[k * targetCount + frame] = 1; });
     const sampler = this.document.createAnimationSampler()

@@ -17,15 +17,17 @@ import { sequenceRanges, vertexNormals } from "@meshseq/extension";
 export class MSQPlayer {
   /**
    * @param {import("@meshseq/decoder").StreamDecoder} stream
-   * @param {{ranges?: {frames: number, animation?: number, name?: string, start?: number}[], loop?: boolean}} [options]
-   *   `ranges` as in the extension's sequence object (default: the whole stream, from 0 s).
+   * @param {{ranges?: {frames: number, animation?: number, name?: string, start?: number}[],
+   *   animations?: {name?: string}[], loop?: boolean}} [options]
+   *   `ranges` as in the extension's sequence object (default: the whole stream, from 0 s),
+   *   `animations` the glTF document's (for the ranges' clip names).
    */
-  constructor(stream, { ranges = [{ frames: stream.frameCount, name: stream.meta?.name || "sequence" }], loop = true } = {}) {
+  constructor(stream, { ranges = [{ frames: stream.frameCount, name: stream.meta?.name || "sequence" }], animations = [], loop = true } = {}) {
     this.stream = stream;
     this.loop = loop;
     this.vertexCount = stream.vertexCount;
     this.frameCount = stream.frameCount;
-    this.ranges = sequenceRanges({ ranges }, Float64Array.from(stream.times));
+    this.ranges = sequenceRanges({ ranges }, Float64Array.from(stream.times), animations);
     this.positions = new Float32Array(3 * this.vertexCount);
     this.playing = false;
     this.frame = -1;

@@ -80,17 +80,14 @@ export class MSQPlugin {
     const info = { sequence: index, bufferView: definition.bufferView, byteLength: data.byteLength };
     if (this.mode === "stream") {
       const stream = openStream(data);
-      const animations = this.parser.json.animations ?? [];
-      const ranges = definition.ranges.map((range) => (range.animation === undefined ? range
-        : { ...range, name: animations[range.animation]?.name || `animation_${range.animation}` })); // GLTFLoader's clip names
-      const player = new MSQPlayer(stream, { ranges });
+      const player = new MSQPlayer(stream, { ranges: definition.ranges, animations: this.parser.json.animations });
       Object.assign(info, { vertexCount: stream.vertexCount, frameCount: stream.frameCount });
       return { index, definition, info, player, stream: { meta: stream.meta, faces: stream.faces, vertexCount: stream.vertexCount } };
     }
     const decoded = await this.decode(data);
     const { vertexCount, frameCount } = decoded.header;
     Object.assign(info, { vertexCount, frameCount });
-    const ranges = sequenceRanges(definition, decoded.times);
+    const ranges = sequenceRanges(definition, decoded.times, this.parser.json.animations);
     return { index, definition, info, decoded, ranges, stream: { meta: decoded.meta, faces: decoded.faces, vertexCount } };
   }
 
@@ -147,13 +144,13 @@ export class MSQPlugin {
       range.trackFrames.forEach((frame, k) => { values[k * targetCount + frame] = 1; });
       const tracks = objects.map((object) => new NumberKeyframeTrack(
         `${object.name || object.uuid}.morphTargetInfluences`, range.trackTimes, values, interpolation));
-      const clip = range.animation !== undefined ? gltf.animations[range.animation] : null;
-      if (range.animation !== undefined && !clip) throw new Error(`${EXTENSION_NAME}: range ${range.name} names animation ${range.animation}, which is not in the document`);
-      if (clip) {
+      if (range.animation !== null) {
+        const clip = gltf.animations[range.animation];
         clip.tracks.push(...tracks);
         clip.resetDuration();
       } else {
-        gltf.animations.push(new AnimationClip(range.name, -1, tracks));
+        // named as GLTFLoader names the animation in the plain glTF, where it is appended
+        gltf.animations.push(new AnimationClip(range.name || `animation_${gltf.animations.length}`, -1, tracks));
       }
     }
   }
