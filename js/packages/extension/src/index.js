@@ -19,6 +19,15 @@ export function submeshRange({ meta, vertexCount, faceCount }, index) {
 }
 
 /**
+ * Frame `t` of a sub-mesh's vertices: a view into whole-stream `positions` (T x V x 3,
+ * frame-major, as `decode` returns them) of `part` (from `submeshRange`).
+ */
+export function partFrame(positions, vertexCount, part, t) {
+  const start = 3 * (t * vertexCount + part.vertexStart);
+  return positions.subarray(start, start + 3 * part.vertexCount);
+}
+
+/**
  * The ranges of a sequence definition, checked to tile the stream's `times`, each with its
  * first frame and its key times (spec, Decoding: Animations): `keys[k]` for frame
  * `first + k` is the largest float32 not above `start + tau(first + k) - tau(first)`; when

@@ -12,7 +12,7 @@
 // `meshseq encode`.
 import { Accessor, Extension, GLB_BUFFER } from "@gltf-transform/core";
 import { decode } from "@meshseq/decoder";
-import { EXTENSION_NAME, sequenceRanges, submeshRange, vertexNormals } from "@meshseq/extension";
+import { EXTENSION_NAME, partFrame, sequenceRanges, submeshRange, vertexNormals } from "@meshseq/extension";
 
 export { EXTENSION_NAME };
 
@@ -60,8 +60,7 @@ export class MSQMeshSequenceCompression extends Extension {
       const where = `mesh ${meshIndex} primitive ${p}`;
       const primitive = mesh.listPrimitives()[p];
       const part = submeshRange({ meta: stream.meta, vertexCount: header.vertexCount, faceCount: faces.length / 3 }, primitiveDef.extensions[EXTENSION_NAME].submesh);
-      const frame = (t) => positions.subarray(3 * (t * header.vertexCount + part.vertexStart),
-        3 * (t * header.vertexCount + part.vertexStart + part.vertexCount));
+      const frame = (t) => partFrame(positions, header.vertexCount, part, t);
       const triangles = faces.subarray(3 * part.faceStart, 3 * (part.faceStart + part.faceCount));
       const local = Uint32Array.from(triangles, (index) => index - part.vertexStart);
       const fill = (semantic, accessorIndex, elementSize, array) => {

@@ -20,7 +20,7 @@
 import { AnimationClip, BufferAttribute, InterpolateDiscrete, InterpolateLinear, NumberKeyframeTrack } from "three";
 import { decode, openStream } from "@meshseq/decoder";
 import { MSQPlayer } from "./player.js";
-import { EXTENSION_NAME, sequenceRanges, submeshRange, vertexNormals } from "@meshseq/extension";
+import { EXTENSION_NAME, partFrame, sequenceRanges, submeshRange, vertexNormals } from "@meshseq/extension";
 
 /** Decode in this thread (the default `decode` option). */
 const decodeHere = async (bytes) => decode(bytes);
@@ -107,8 +107,7 @@ export class MSQPlugin {
       return;
     }
     const { positions, header } = sequence.decoded;
-    const frame = (t) => positions.subarray(3 * (t * header.vertexCount + part.vertexStart),
-      3 * (t * header.vertexCount + part.vertexStart + part.vertexCount));
+    const frame = (t) => partFrame(positions, header.vertexCount, part, t);
     const targets = [];
     const normalTargets = [];
     for (let t = 0; t < header.frameCount; t++) {
