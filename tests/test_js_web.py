@@ -1,6 +1,6 @@
-"""The web packages outside the browser: @meshseq/extension's rules (node unit tests),
-@meshseq/gltf-transform against the Python reader of the extension, and the example's
-static server."""
+"""The web packages outside the browser: node unit tests of @meshseq/extension's rules
+and @meshseq/three's player, @meshseq/gltf-transform against the Python reader of the
+extension, and the example's static server."""
 
 from __future__ import annotations
 
@@ -23,9 +23,12 @@ def run(args: list[str], **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run(args, cwd=PROJECT_ROOT, capture_output=True, text=True, timeout=600, **kwargs)
 
 
-def test_extension_rules_node_unit_tests():
-    node_package("@meshseq/extension")
-    proc = run(["node", "--test", *map(str, sorted((PACKAGES / "extension" / "test").glob("*.test.mjs")))])
+@pytest.mark.parametrize("package", ["extension", "three"])
+def test_node_unit_tests(package):
+    """@meshseq/extension's rules and @meshseq/three's player clock against hand-worked values."""
+    node_package(f"@meshseq/{package}")
+    node_package("three")
+    proc = run(["node", "--test", *map(str, sorted((PACKAGES / package / "test").glob("*.test.mjs")))])
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     assert "# fail 0" in proc.stdout
 
