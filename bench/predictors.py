@@ -29,7 +29,7 @@ from pathlib import Path
 import numpy as np
 
 import meshseq_format as msq
-from meshseq_format.codec import _choose_weights
+from meshseq_format.weight_search import choose_weights
 from meshseq_format.connectivity import encode_connectivity
 from meshseq_format.inter import first_stage, mode_residuals
 from meshseq_format.quantize import Grid
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.only and name not in args.only:
             continue
         q, topo = rank_grid(seq, args.bits)
-        w_flat = _choose_weights(q, topo, "auto").per_neighbour(topo)
+        w_flat = choose_weights(q, topo, "auto").per_neighbour(topo)
         vf = q.shape[1] * (len(q) - 1)
         base = None
         for variant, tools in variants.items():

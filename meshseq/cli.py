@@ -1,5 +1,5 @@
-"""The ``meshseq`` command line: encode, decode, convert, info, eval, demo, preview, view
-and conformance.
+"""The ``meshseq`` command line: encode, decode, convert, batch, info, eval, demo, preview,
+view and conformance.
 
 Every failure the library reports on purpose (``MeshseqError``) or an operating-system
 error becomes one line ``meshseq: error: ...`` on stderr with exit status 1 (2 for
@@ -9,6 +9,7 @@ usage errors); anything else is a bug and surfaces with its traceback.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import errno
 import glob
@@ -18,15 +19,18 @@ import os
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
+from meshseq_format import kernels
 from meshseq_format.bytesio import write_atomically
-from meshseq_format.errors import InvalidOptionsError, MeshseqError, NotAStreamError
-from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
-from meshseq_format.model import MeshSequence, Progress
+from meshseq_format.errors import InvalidOptionsError, MeshseqError
 from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+
+if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
+    from meshseq_format.model import MeshSequence, Progress
 
 PROG = "meshseq"
 DEFAULTS = EncodeOptions()
@@ -52,12 +56,45 @@ def _version() -> str:
 
 # ---------------------------------------------------------------- progress and timing
 
+#: A stage that lasts longer than this says so on stderr.
+STAGE_NOTICE_S = 1.0
+
+
+def _say(message: str) -> None:
+    print(f"{PROG}: {message}", file=sys.stderr, flush=True)
+
+
+def _say_compiling() -> None:
+    """Once per run: numba is compiling (a kernel cache miss)."""
+    if not _say_compiling.done:
+        _say_compiling.done = True
+        _say(f"compiling the codec kernels (first run after an install: about a minute; cached in "
+             f"{kernels.cache_dir()}) ...")
+
+
+_say_compiling.done = False
+
+
+@contextmanager
+def _stage(desc: str) -> Iterator[None]:
+    """Says "DESC ..." on stderr if the stage lasts more than ``STAGE_NOTICE_S``."""
+    timer = threading.Timer(STAGE_NOTICE_S, _say, (f"{desc} ...",))
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
 @contextmanager
 def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
-    """A ``(done, total)`` callback drawing a tqdm bar on stderr, or None when stderr
-    is not a terminal.  The bar appears only if the run lasts more than a second."""
+    """A ``(done, total)`` callback drawing a tqdm bar on stderr, shown if the stage lasts
+    more than a second; when stderr is not a terminal (a pipe, a log), None and the one
+    line of ``_stage`` instead."""
     if not sys.stderr.isatty():
-        yield None
+        with _stage(desc):
+            yield None
         return
     from tqdm import tqdm
 
@@ -65,7 +102,7 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
     def update(done: int, total: int) -> None:
         if not bar:
-            bar.append(tqdm(total=total, desc=desc, unit=unit, delay=1.0, leave=False,
+            bar.append(tqdm(total=total, desc=desc, unit=unit, delay=STAGE_NOTICE_S, leave=False,
                             file=sys.stderr, dynamic_ncols=True))
         if total != bar[0].total:
             bar[0].total = total
@@ -80,21 +117,15 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
 def _warm_up(options: EncodeOptions) -> None:
     """Compile (or load from cache) the codec kernels on a tiny sequence so that timings
-    measure coding only; says so on stderr if that takes a noticeable time."""
+    measure coding only."""
     import meshseq_format as msq
+
     from .demo import demo_sequence
 
-    notice = threading.Timer(3.0, lambda: print(
-        f"{PROG}: compiling the codec kernels (first run only, cached afterwards) ...",
-        file=sys.stderr, flush=True))
-    notice.daemon = True
-    notice.start()
-    try:
+    with _stage("loading the codec kernels"):
         tiny = demo_sequence(frames=4, resolution=6)
         warm = dataclasses.replace(options, keyframe_interval=min(options.keyframe_interval, 2))
         msq.decode(msq.encode(tiny, warm))
-    finally:
-        notice.cancel()
 
 
 # ---------------------------------------------------------------- input and output
@@ -125,7 +156,7 @@ def _stream_format(path: str):
 
 def _source_options(args: argparse.Namespace) -> dict:
     """The input options given (``meshseq_converters.load`` keywords)."""
-    return {key: value for key in ("base", "animation", "node", "space")
+    return {key: value for key in ("base", "animation", "node", "space", "prim")
             if (value := getattr(args, key, None)) is not None}
 
 
@@ -210,6 +241,8 @@ def _input_parent() -> argparse.ArgumentParser:
     group.add_argument("--space", choices=("world", "local"),
                        help="glTF: world positions as a renderer shows them, or the mesh's local space "
                             "(default: world)")
+    group.add_argument("--prim", metavar="PATH",
+                       help="USD: read only the meshes under this prim (default: the default prim)")
     return parent
 
 
@@ -224,14 +257,16 @@ def _options(args: argparse.Namespace) -> EncodeOptions:
 def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
     """Encode and decode in memory; sizes, distortion and timings."""
     import meshseq_format as msq
+    from meshseq_format.metrics import bpvf, kg_error, max_error, rms_error, snr_db
 
     _warm_up(options)
     with _progress("encoding", "frame") as progress:
         start = time.perf_counter()
         data = msq.encode(seq, options, progress)
         encode_s = time.perf_counter() - start
-    start = time.perf_counter()
-    decoded = msq.decode(data)
+    with _stage("decoding"):
+        start = time.perf_counter()
+        decoded = msq.decode(data)
     decode_s = time.perf_counter() - start
     step = msq.inspect(data)["step"]
     T, V, F = seq.n_frames, seq.n_vertices, seq.n_faces
@@ -299,24 +334,45 @@ def _print_table(r: dict) -> None:
 # ---------------------------------------------------------------- commands
 
 def _cmd_encode(args: argparse.Namespace) -> int:
+    import meshseq_format as msq
     import meshseq_converters
+    from meshseq_converters import gltf_extension
+    from meshseq_format.metrics import bpvf
 
     options = _options(args)
     _check_output(args.input, args.output)
-    if args.gltf_fallback and not args.gltf_extension:
-        raise InvalidOptionsError("--gltf-fallback applies with --gltf-extension only")
-    if args.gltf_extension and not args.output.lower().endswith(".glb"):
-        raise InvalidOptionsError(f"--gltf-extension writes a .glb file, not {args.output}")
-    seq = _load(args.input, args.fps, **_source_options(args))
-    with _progress("encoding", "frame") as progress:
-        if args.gltf_extension:
-            meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
-                                    fallback=args.gltf_fallback, progress=progress)
-        else:
-            meshseq_converters.save(seq, args.output, format="msq", options=options, progress=progress)
+    output = args.output.lower()
+    if not output.endswith((".msq", ".glb")):
+        raise InvalidOptionsError(f"{args.output}: encode writes a .msq stream, or a .msq.glb / .glb carrying "
+                                  f"one under {gltf_extension.EXTENSION}")
+    in_gltf = output.endswith(".glb")
+    if args.gltf_fallback and not in_gltf:
+        raise InvalidOptionsError("--gltf-fallback applies to a .glb output only")
+    source = _source_options(args)
+    _check_exists(args.input)
+    if in_gltf and os.path.isfile(args.input) and meshseq_converters.detect(args.input).name == "gltf":
+        scene_options = [f"--{key}" for key in ("animation", "node", "space") if key in source]
+        if scene_options:
+            raise InvalidOptionsError(f"{' '.join(scene_options)}: a .glb output carries every animation of the "
+                                      f"whole scene, in each mesh node's own space")
+        with _progress("encoding", "frame") as progress:
+            data = gltf_extension.encode_asset(args.input, options, fps=args.fps, fallback=args.gltf_fallback,
+                                               progress=progress)
+        write_atomically(args.output, data)
+        info = msq.inspect(gltf_extension.stream(data, args.output))
+        frames, vertices, faces = info["frames"], info["vertices"], info["faces"]
+    else:
+        seq = _load(args.input, args.fps, **source)
+        with _progress("encoding", "frame") as progress:
+            if in_gltf:
+                meshseq_converters.save(seq, args.output, format="msq.glb", options=options,
+                                        fallback=args.gltf_fallback, progress=progress)
+            else:
+                meshseq_converters.save(seq, args.output, format="msq", options=options, progress=progress)
+        frames, vertices, faces = seq.n_frames, seq.n_vertices, seq.n_faces
     size = os.path.getsize(args.output)
-    print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, seq.n_vertices, seq.n_frames):.3f} bpvf "
-          f"({seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces, {options.bits} bits)")
+    print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, vertices, frames):.3f} bpvf "
+          f"({frames:,} frames x {vertices:,} vertices, {faces:,} faces, {options.bits} bits)")
     return 0
 
 
@@ -330,9 +386,10 @@ def _cmd_decode(args: argparse.Namespace) -> int:
         document, binary = gltf_extension.decode(Path(args.input).read_bytes(), args.input)
         pack = gltf.glb_bytes if args.output.lower().endswith(".glb") else gltf.gltf_bytes
         write_atomically(args.output, pack(document, binary))
-        print(f"wrote {args.output}: the plain morph-target glTF of {args.input}")
+        print(f"wrote {args.output}: the plain glTF of {args.input}")
         return 0
-    seq = spec.load(args.input)
+    with _stage("decoding"):
+        seq = spec.load(args.input)
     with _progress("writing", "frame") as progress:
         meshseq_converters.save(seq, args.output, progress=progress)
     print(f"wrote {args.output}: {seq.n_frames:,} frames x {seq.n_vertices:,} vertices, {seq.n_faces:,} faces")
@@ -516,6 +573,48 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _byte_amount(text: str) -> int:
+    units = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+    number, unit = text.rstrip("bBiI").upper()[:-1], text.rstrip("bBiI").upper()[-1:]
+    if unit.isdigit() or unit == ".":
+        number, unit = number + unit, ""
+    try:
+        value = float(number) * units[unit]
+    except (KeyError, ValueError):
+        value = 0
+    if not (math.isfinite(value) and value >= 1):
+        raise argparse.ArgumentTypeError(f"must be an amount of memory such as 8G, 512M or 1000000, got {text!r}")
+    return int(value)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from . import batch
+
+    if args.base is not None:
+        raise InvalidOptionsError("--base does not apply to a batch: each point cache takes the mesh beside it "
+                                  "with the same stem, or \"base\" in a manifest")
+    cluster = args.scheduler is not None or args.dask_local is not None
+    if cluster and (args.jobs is not None or args.memory is not None):
+        raise InvalidOptionsError("--jobs and --memory size the local process pool; Dask workers are sized "
+                                  "when they start")
+    options = batch.ConvertOptions(encode=_options(args), format=args.format, gltf_fallback=args.gltf_fallback,
+                                   fps=args.fps, animation=args.animation, node=args.node, space=args.space)
+    start = time.perf_counter()
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(batch.dask_client(args.scheduler, args.dask_local)) if cluster else None
+        progress = stack.enter_context(contextlib.closing(
+            batch.ProgressBar() if sys.stderr.isatty() else batch.ProgressLines(sys.stderr)))
+        records = batch.batch(args.sources, args.output, options, client, jobs=args.jobs, memory=args.memory,
+                              progress=progress)
+    totals = batch.summary(records, time.perf_counter() - start)
+    if args.json:
+        print(json.dumps({"summary": totals, "records": records}, indent=2))
+    else:
+        print(batch.table(records))
+        print(batch.summary_line(totals))
+    return 1 if totals["failed"] else 0
+
+
 def _cmd_conformance(args: argparse.Namespace) -> int:
     from meshseq_conformance.runner import run
 
@@ -541,15 +640,15 @@ def build_parser() -> argparse.ArgumentParser:
                "(a directory, or a pattern such as 'out/frame_####.obj')")
 
     p = sub.add_parser("encode", parents=[encode_opts, input_opts], help="compress a sequence into a .msq file",
-                       description=f"Compress a mesh sequence into a .msq file.  {inputs}.")
+                       description=f"Compress a mesh sequence into a .msq file, or into a .msq.glb / .glb "
+                                   f"carrying the stream under the MSQ_mesh_sequence_compression extension "
+                                   f"(from a glTF input: the whole asset, every animation).  {inputs}.")
     p.add_argument("input", metavar="INPUT", help="the sequence to compress")
-    p.add_argument("-o", "--output", required=True, metavar="OUT.msq", help="the stream to write (atomically)")
-    p.add_argument("--gltf-extension", action="store_true",
-                   help="write a .glb that carries the stream under the MSQ_mesh_sequence_compression "
-                        "extension, its frames exposed as morph targets")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.msq|OUT.msq.glb",
+                   help="the file to write (atomically); its suffix decides: .msq a raw stream, .glb the extension")
     p.add_argument("--gltf-fallback", action="store_true",
-                   help="with --gltf-extension: also keep the uncompressed morph targets, for loaders "
-                        "without the extension (then used, not required)")
+                   help="with a .glb output: also write the plain morph targets and weights animation, for "
+                        "loaders without the extension (then used, not required)")
     p.set_defaults(run=_cmd_encode)
 
     p = sub.add_parser("decode", help="expand a .msq file to an interchange format",
@@ -626,7 +725,39 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
     p.set_defaults(run=_cmd_view)
 
-    from meshseq_conformance.runner import add_arguments
+    p = sub.add_parser("batch", parents=[encode_opts, input_opts],
+                       help="convert a library of assets into an output folder, resumably, in parallel",
+                       description="Convert every asset SOURCES name into OUTDIR, mirroring their folders: glTF "
+                                   "files, .npz, OBJ sequences (a folder of .obj frames or a tar archive), point "
+                                   "caches with the mesh of the same stem beside them.  OUTDIR/meshseq-batch.jsonl "
+                                   "records each asset; a rerun converts only what changed, failed or is missing.  "
+                                   "Runs in a process pool sized to the cores and memory, or on Dask.  Exit "
+                                   "status 1 if any asset failed.  Input options apply to the assets whose "
+                                   "format takes them.")
+    p.add_argument("sources", nargs="+", metavar="SOURCE",
+                   help="a file, a folder (searched recursively), a glob pattern, or a .jsonl manifest: one "
+                        "JSON object per line, {\"input\": PATH, \"base\": MESH, \"output\": REL, OPTION: VALUE...}")
+    p.add_argument("-o", "--output", required=True, metavar="OUTDIR", help="the folder to write into (created)")
+    p.add_argument("--format", choices=("msq", "msq.glb"), default="msq",
+                   help="write .msq streams, or .msq.glb files carrying them under the glTF extension "
+                        "(default: %(default)s)")
+    p.add_argument("--gltf-fallback", action="store_true",
+                   help="with --format msq.glb: also keep the uncompressed morph targets")
+    p.add_argument("--jobs", type=_positive_int, metavar="N",
+                   help="processes converting at once (default: the usable cores; 1: in this process)")
+    p.add_argument("--memory", type=_byte_amount, metavar="BYTES",
+                   help="memory the assets converting at once may be expected to need, e.g. 8G (default: 80%% "
+                        "of what is available); a larger asset runs alone")
+    cluster = p.add_mutually_exclusive_group()
+    cluster.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                         help="run on this Dask scheduler's workers (the 'cluster' extra; paths must be the "
+                              "same on every worker)")
+    cluster.add_argument("--dask-local", type=_positive_int, metavar="N",
+                         help="run on a Dask LocalCluster of N one-thread worker processes")
+    p.add_argument("--json", action="store_true", help="print the summary and every record as JSON")
+    p.set_defaults(run=_cmd_batch)
+
+    from meshseq_conformance.arguments import add_arguments
 
     p = sub.add_parser("conformance", help="run the conformance suite against a decoder",
                        description="Decode every conformance case (conformance/manifest.json) with the built-in "
@@ -644,6 +775,7 @@ def _error(message: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Run the ``meshseq`` command with ``argv`` (default: ``sys.argv[1:]``); the exit status."""
     parser = build_parser()
+    kernels.on_compile(_say_compiling)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors

@@ -5,8 +5,11 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import struct
 import uuid
+from collections.abc import Callable
+from typing import BinaryIO
 
 from .errors import CorruptStreamError
 
@@ -120,16 +123,23 @@ class ByteReader:
             raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
 
 
-def write_atomically(path: str | os.PathLike, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same directory that
-    replaces the target only when complete and flushed to disk (a failure or a crash
-    leaves no partial file).  The
-    file gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600."""
+_STAGING_HEX = 12
+
+
+def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO], None]) -> None:
+    """Write ``data`` (bytes, or a function that writes to the open binary file) to
+    ``path`` through a temporary file in the same directory that replaces the target
+    only when complete and flushed to disk (a failure or a crash leaves no partial
+    file).  The file gets the usual permissions (umask), unlike a ``mkstemp`` file's
+    0600.  The project's one routine for writing a file."""
     directory, base = os.path.split(os.path.abspath(path))
-    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:12]}.tmp")
+    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
     try:
         with open(staging, "xb") as f:
-            f.write(data)
+            if callable(data):
+                data(f)
+            else:
+                f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(staging, path)
@@ -137,3 +147,13 @@ def write_atomically(path: str | os.PathLike, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(staging)
         raise
+
+
+def stale_staging_files(path: str | os.PathLike) -> list[str]:
+    """The temporary files that ``write_atomically(path, ...)`` calls killed before
+    they finished left beside ``path``."""
+    directory, base = os.path.split(os.path.abspath(path))
+    pattern = re.compile(rf"\.{re.escape(base)}\.[0-9a-f]{{{_STAGING_HEX}}}\.tmp")
+    with contextlib.suppress(FileNotFoundError):
+        return sorted(os.path.join(directory, name) for name in os.listdir(directory) if pattern.fullmatch(name))
+    return []

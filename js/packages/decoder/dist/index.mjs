@@ -212,7 +212,28 @@ var SUBMESH_KEYS = /* @__PURE__ */ new Set(["name", "mesh_name", "primitive", "v
 function isPlainObject(x) {
   return typeof x === "object" && x !== null && !Array.isArray(x);
 }
+var MAX_META_DEPTH = 64;
+function jsonDepth(bytes, start, end) {
+  let depth = 0, deepest = 0, inString = false;
+  for (let i = start; i < end; i++) {
+    const c = bytes[i];
+    if (inString) {
+      if (c === 92) i += 1;
+      else if (c === 34) inString = false;
+    } else if (c === 34) {
+      inString = true;
+    } else if (c === 91 || c === 123) {
+      deepest = Math.max(deepest, ++depth);
+    } else if (c === 93 || c === 125) {
+      depth -= 1;
+    }
+  }
+  return deepest;
+}
 function parseMeta(bytes, chunk, vertexCount, faceCount) {
+  if (jsonDepth(bytes, chunk.start, chunk.end) > MAX_META_DEPTH) {
+    throw new LimitExceededError(`META nests arrays and objects deeper than ${MAX_META_DEPTH}`);
+  }
   let json;
   try {
     json = JSON.parse(new TextDecoder("utf-8", { fatal: true, ignoreBOM: true }).decode(bytes.subarray(chunk.start, chunk.end)));
@@ -289,43 +310,49 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, referen
 }
 
 // src/rangecoder.ts
+var SIGN_BIT = 2147483648 | 0;
 function probabilities(size) {
   return new Uint16Array(size).fill(2048);
 }
 var RangeDecoder = class {
   /** `init()` on `bytes[start, end)`. */
   constructor(bytes, start, end, what) {
-    this.range = 4294967295;
+    this.range = -1;
+    // 0xFFFFFFFF
     this.code = 0;
     this.bytes = bytes;
     this.pos = start;
     this.end = end;
     this.what = what;
-    for (let i = 0; i < 4; i++) this.code = (this.code << 8 | this.byte()) >>> 0;
+    for (let i = 0; i < 4; i++) this.code = this.code << 8 | this.byte();
   }
   byte() {
     if (this.pos >= this.end) throw new CorruptStreamError(`${this.what}: range-coded data ends early`);
     return this.bytes[this.pos++];
   }
+  /** `normalise()`: while range < 2^24 (unsigned), shift in a byte. */
+  normalise() {
+    while (this.range >>> 0 < 16777216) {
+      this.range <<= 8;
+      this.code = this.code << 8 | this.byte();
+    }
+  }
   /** `decode_bit(p)` with `p = probs[i]`, updated in place. */
   bit(probs, i) {
     const p = probs[i];
-    const bound = (this.range >>> 12) * p;
+    const bound = Math.imul(this.range >>> 12, p);
     let bit;
-    if (this.code < bound) {
+    if ((this.code ^ SIGN_BIT) < (bound ^ SIGN_BIT)) {
       this.range = bound;
       probs[i] = p + (4096 - p >>> 5);
       bit = 0;
     } else {
-      this.code -= bound;
-      this.range -= bound;
+      this.code = this.code - bound | 0;
+      this.range = this.range - bound | 0;
       probs[i] = p - (p >>> 5);
       bit = 1;
     }
-    while (this.range < 16777216) {
-      this.range = this.range << 8 >>> 0;
-      this.code = (this.code << 8 | this.byte()) >>> 0;
-    }
+    if (this.range >>> 0 < 16777216) this.normalise();
     return bit;
   }
   /** `decode_direct(n)`: `n` equiprobable bits, most significant first.  The value is
@@ -335,15 +362,12 @@ var RangeDecoder = class {
     for (let i = 0; i < n; i++) {
       this.range >>>= 1;
       let b = 0;
-      if (this.code >= this.range) {
-        this.code -= this.range;
+      if ((this.code ^ SIGN_BIT) >= (this.range ^ SIGN_BIT)) {
+        this.code = this.code - this.range | 0;
         b = 1;
       }
       v = v * 2 + b;
-      while (this.range < 16777216) {
-        this.range = this.range << 8 >>> 0;
-        this.code = (this.code << 8 | this.byte()) >>> 0;
-      }
+      if (this.range < 16777216) this.normalise();
     }
     return v;
   }
@@ -801,11 +825,14 @@ function resolveWeights(topology, table2) {
   }
   return weights;
 }
+function cappedBitLength(x, cap, half) {
+  return x >= half ? cap : 32 - Math.clz32(x);
+}
 function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weightsFor, references) {
+  constructor(bytes, header, topology, weightBits, weights, references) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
     this.pIntra = probabilities(TABLE_SIZE);
@@ -814,7 +841,7 @@ var SegmentDecoder = class {
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
-    this.weightsFor = weightsFor;
+    this.weights = weights;
     this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
     this.history = [new Float64Array(n)];
     this.references = references;
@@ -836,18 +863,58 @@ var SegmentDecoder = class {
     } else {
       this.residuals(this.pInter, this.rPrev);
       this.inter(this.decoded - 1);
-      [this.e, this.ePrev] = [this.ePrev, this.e];
-      [this.r, this.rPrev] = [this.rPrev, this.r];
+      const e = this.e, r = this.r;
+      this.e = this.ePrev;
+      this.ePrev = e;
+      this.r = this.rPrev;
+      this.rPrev = r;
     }
     this.decoded += 1;
   }
-  /** 8.3 `decode_component`. */
-  component(P, m, sv, pv, sp, lean, pc) {
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+   * of the three axes are taken in one pass over N(j).  Floor divisions of the
+   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
+  residuals(P, prev) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x);
+        S1 += Math.abs(y);
+        S2 += Math.abs(z);
+        T0 += x;
+        T1 += y;
+        T2 += z;
+        U0 += prev[u];
+        U1 += prev[u + 1];
+        U2 += prev[u + 2];
+      }
+      const o = 3 * j;
+      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
+      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
+      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+    }
+  }
+  /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
+   * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+  contextual(P, k, S, T, U, p) {
     const rc = this.rc;
+    const absP = Math.abs(p);
+    const pb = cappedBitLength(absP, 4, 8);
+    const m = (k > 0 ? cappedBitLength(Math.floor(4 * S / k), 8, 128) : 9) * 5 + pb;
     if (rc.bit(P, ZERO + m) === 0) return 0;
-    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1);
+    const signT = sign(T), signP = sign(p);
+    const sv = k > 0 ? signT * cappedBitLength(Math.floor(2 * Math.abs(T) / k), 3, 4) : 0;
+    const pv = signP * Math.min(absP, 2);
+    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1);
     const s = 1 - 2 * neg;
-    const agree = s * lean + 1;
+    const agree = s * sign(signT + signP) + 1;
     const prefix = PREFIX + (m * 3 + agree) * 16;
     let n = 1;
     while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
@@ -856,7 +923,7 @@ var SegmentDecoder = class {
     }
     let mag = 1;
     if (n >= 2) {
-      const base = MANTISSA + (pc * 16 + Math.min(n - 2, 15)) * 3;
+      const base = MANTISSA + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
       const b1 = rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
@@ -866,35 +933,6 @@ var SegmentDecoder = class {
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
-  }
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
-  residuals(P, prev) {
-    const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const r = this.r;
-    for (let j = 0; j < vertexCount; j++) {
-      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let S = 0, T = 0, U = 0;
-        for (let i = from; i < to; i++) {
-          const u = 3 * neighbours[i] + axis;
-          const x = r[u];
-          S += x < 0 ? -x : x;
-          T += x;
-          U += prev[u];
-        }
-        const p = prev[3 * j + axis];
-        const absP = p < 0 ? -p : p;
-        let nb = 9, sv = 0;
-        const signT = sign(T);
-        if (k > 0) {
-          nb = Math.min(bitLength(floorDiv(4 * S, k)), 8);
-          sv = signT * Math.min(bitLength(floorDiv(2 * (T < 0 ? -T : T), k)), 3);
-        }
-        const pb = Math.min(bitLength(absP), 4);
-        const signP = sign(p);
-        r[3 * j + axis] = this.component(P, nb * 5 + pb, sv, signP * Math.min(absP, 2), sign(U), sign(signT + signP), Math.min(pb, 2));
-      }
-    }
   }
   /** Section 9. */
   intra() {
@@ -939,39 +977,58 @@ var SegmentDecoder = class {
     return Number(quotient);
   }
   /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
-   * the inter frame with index `i` in the header's mode lists. */
+   * the inter frame with index `i` in the header's mode lists; the three axes of a
+   * rank in one pass over N(j). */
   inter(i) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const weights = this.weightsFor();
+    const weights = this.weights;
     const mode = this.header.modes[i], kind = this.header.bases[i];
     const history = this.history;
-    const b = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const r = this.r, e = this.e, ePrev = this.ePrev, m = this.m;
+    const e = this.e, ePrev = this.ePrev, m = this.m;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let weighted = 0;
-        for (let i2 = from; i2 < to; i2++) weighted += weights[i2] * m[3 * neighbours[i2] + axis];
-        const mhat = k > 0 ? Math.floor((weighted + half) / shift) : 0;
-        let ehat = 0;
-        if (mode === 1) {
-          ehat = ePrev[3 * j + axis];
-        } else if (mode === 2 && k > 0) {
-          let sum = 0;
-          for (let i2 = from; i2 < to; i2++) sum += e[3 * neighbours[i2] + axis];
-          ehat = floorDiv(sum + Math.floor(k / 2), k);
-        }
-        const idx = 3 * j + axis;
-        e[idx] = ehat + r[idx];
-        m[idx] = mhat + e[idx];
-        const value = (older ? 2 * b[idx] - older[idx] : b[idx]) + m[idx];
-        checkGrid(value, j);
-        q[idx] = value;
+      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      for (let n = from; n < to; n++) {
+        const u = 3 * neighbours[n], w = weights[n];
+        w0 += w * m[u];
+        w1 += w * m[u + 1];
+        w2 += w * m[u + 2];
+        e0 += e[u];
+        e1 += e[u + 1];
+        e2 += e[u + 2];
       }
+      const o = 3 * j;
+      const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
+      let h0 = 0, h1 = 0, h2 = 0;
+      if (mode === 1) {
+        h0 = ePrev[o];
+        h1 = ePrev[o + 1];
+        h2 = ePrev[o + 2];
+      } else if (mode === 2 && k > 0) {
+        const round = Math.floor(k / 2);
+        h0 = floorDiv(e0 + round, k);
+        h1 = floorDiv(e1 + round, k);
+        h2 = floorDiv(e2 + round, k);
+      }
+      this.reconstruct(q, base, older, o, h0, mhat0, j);
+      this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
+      this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
     }
+  }
+  /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
+   * the reference frame or the extrapolation `2 base - older` (section 14.3). */
+  reconstruct(q, base, older, idx, ehat, mhat, j) {
+    const e = ehat + this.r[idx];
+    this.e[idx] = e;
+    const motion = mhat + e;
+    this.m[idx] = motion;
+    const value = (older ? 2 * base[idx] - older[idx] : base[idx]) + motion;
+    checkGrid(value, j);
+    q[idx] = value;
   }
 };
 
@@ -1016,62 +1073,113 @@ function contains(list, from, to, x) {
   }
   return lo < to && list[lo] === x;
 }
+function countingSort(items, key, size) {
+  const start = new Int32Array(size + 1);
+  for (let i = 0; i < items.length; i++) start[key[items[i]] + 1] += 1;
+  for (let k = 0; k < size; k++) start[k + 1] += start[k];
+  const out = new Int32Array(items.length);
+  for (let i = 0; i < items.length; i++) out[start[key[items[i]]]++] = items[i];
+  return out;
+}
+function sortTriples(raw, from, to) {
+  const before = (i, j) => raw[i] - raw[j] || raw[i + 1] - raw[j + 1] || raw[i + 2] - raw[j + 2];
+  if (to - from <= 16) {
+    for (let i = from + 1; i < to; i++) {
+      const x = raw[3 * i], y = raw[3 * i + 1], z = raw[3 * i + 2];
+      let k = i - 1;
+      for (; k >= from && (raw[3 * k] - x || raw[3 * k + 1] - y || raw[3 * k + 2] - z) > 0; k--) {
+        raw[3 * k + 3] = raw[3 * k];
+        raw[3 * k + 4] = raw[3 * k + 1];
+        raw[3 * k + 5] = raw[3 * k + 2];
+      }
+      raw[3 * k + 3] = x;
+      raw[3 * k + 4] = y;
+      raw[3 * k + 5] = z;
+    }
+    return;
+  }
+  const order = Array.from({ length: to - from }, (_, i) => 3 * (from + i)).sort(before);
+  const copy = order.flatMap((i) => [raw[i], raw[i + 1], raw[i + 2]]);
+  raw.set(copy, 3 * from);
+}
 function parallelograms(faceRanks, vertexCount) {
-  const proper = [];
-  for (let f = 0; f < faceRanks.length / 3; f++) {
+  let properCount = 0;
+  const proper = new Int32Array(faceRanks.length / 3);
+  for (let f = 0; f < proper.length; f++) {
     const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
-    if (x !== y && y !== z && x !== z) proper.push(f);
+    if (x !== y && y !== z && x !== z) proper[properCount++] = f;
   }
-  const edgeKeys = new Float64Array(3 * proper.length);
-  const edgeFace = new Int32Array(3 * proper.length);
-  const edgeThird = new Int32Array(3 * proper.length);
-  proper.forEach((f, i) => {
+  const n = 3 * properCount;
+  const lo = new Int32Array(n), hi = new Int32Array(n), third = new Int32Array(n), face = new Int32Array(n);
+  for (let i = 0; i < properCount; i++) {
+    const f = proper[i];
     for (let e = 0; e < 3; e++) {
-      const x = faceRanks[3 * f + e], y = faceRanks[3 * f + (e + 1) % 3], z = faceRanks[3 * f + (e + 2) % 3];
-      edgeKeys[3 * i + e] = Math.min(x, y) * vertexCount + Math.max(x, y);
-      edgeFace[3 * i + e] = f;
-      edgeThird[3 * i + e] = z;
+      const x = faceRanks[3 * f + e], y = faceRanks[3 * f + (e + 1) % 3];
+      lo[3 * i + e] = Math.min(x, y);
+      hi[3 * i + e] = Math.max(x, y);
+      third[3 * i + e] = faceRanks[3 * f + (e + 2) % 3];
+      face[3 * i + e] = f;
     }
-  });
-  const byKey = new Uint32Array(edgeKeys.length);
-  for (let i = 0; i < byKey.length; i++) byKey[i] = i;
-  byKey.sort((i, j) => edgeKeys[i] - edgeKeys[j]);
-  const sortedKeys = Float64Array.from(byKey, (i) => edgeKeys[i]);
-  const firstWithKey = (key) => {
-    let lo = 0, hi = sortedKeys.length;
-    while (lo < hi) {
-      const mid = lo + hi >>> 1;
-      if (sortedKeys[mid] < key) lo = mid + 1;
-      else hi = mid;
+  }
+  const identity = new Int32Array(n);
+  for (let i = 0; i < n; i++) identity[i] = i;
+  const sorted = countingSort(countingSort(identity, hi, vertexCount), lo, vertexCount);
+  const sideStart = new Int32Array(vertexCount + 1);
+  for (let i = 0; i < n; i++) sideStart[lo[i] + 1] += 1;
+  for (let v = 0; v < vertexCount; v++) sideStart[v + 1] += sideStart[v];
+  const firstSide = (a, b) => {
+    let l = sideStart[a], h = sideStart[a + 1];
+    while (l < h) {
+      const mid = l + h >>> 1;
+      if (hi[sorted[mid]] < b) l = mid + 1;
+      else h = mid;
     }
-    return lo;
+    return l;
   };
-  const perVertex = Array.from({ length: vertexCount }, () => []);
-  for (const f of proper) {
-    const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
-    const v = Math.max(x, y, z);
-    const a = Math.min(x, y, z);
-    const b = x + y + z - v - a;
-    const key = a * vertexCount + b;
-    for (let i = firstWithKey(key); i < sortedKeys.length && sortedKeys[i] === key; i++) {
-      const g = byKey[i];
-      if (edgeFace[g] !== f && edgeThird[g] < v) perVertex[v].push(a, b, edgeThird[g]);
+  const start = new Int32Array(vertexCount + 1);
+  let raw = new Int32Array(0);
+  const fill = new Int32Array(vertexCount);
+  for (let pass = 0; pass < 2; pass++) {
+    for (let i = 0; i < properCount; i++) {
+      const f = proper[i];
+      const x = faceRanks[3 * f], y = faceRanks[3 * f + 1], z = faceRanks[3 * f + 2];
+      const v = Math.max(x, y, z), a = Math.min(x, y, z), b = x + y + z - v - a;
+      const end = sideStart[a + 1];
+      for (let k = firstSide(a, b); k < end && hi[sorted[k]] === b; k++) {
+        const g = sorted[k];
+        if (face[g] === f || third[g] >= v) continue;
+        if (pass === 0) {
+          start[v + 1] += 1;
+        } else {
+          const at = 3 * fill[v]++;
+          raw[at] = a;
+          raw[at + 1] = b;
+          raw[at + 2] = third[g];
+        }
+      }
+    }
+    if (pass === 0) {
+      for (let v = 0; v < vertexCount; v++) start[v + 1] += start[v];
+      fill.set(start.subarray(0, vertexCount));
+      raw = new Int32Array(3 * start[vertexCount]);
     }
   }
-  const start = new Int32Array(vertexCount + 1);
-  const list = [];
+  let kept = 0;
   for (let v = 0; v < vertexCount; v++) {
-    start[v] = list.length / 3;
-    const c = perVertex[v];
-    const triples = Array.from({ length: c.length / 3 }, (_, i) => [c[3 * i], c[3 * i + 1], c[3 * i + 2]]);
-    triples.sort((p, q) => p[0] - q[0] || p[1] - q[1] || p[2] - q[2]);
-    triples.forEach((t, i) => {
-      const u = triples[i - 1];
-      if (i === 0 || u[0] !== t[0] || u[1] !== t[1] || u[2] !== t[2]) list.push(t[0], t[1], t[2]);
-    });
+    const from = start[v], to = start[v + 1];
+    start[v] = kept;
+    sortTriples(raw, from, to);
+    for (let i = from; i < to; i++) {
+      const t = 3 * i, u = t - 3;
+      if (i > from && raw[u] === raw[t] && raw[u + 1] === raw[t + 1] && raw[u + 2] === raw[t + 2]) continue;
+      raw[3 * kept] = raw[t];
+      raw[3 * kept + 1] = raw[t + 1];
+      raw[3 * kept + 2] = raw[t + 2];
+      kept += 1;
+    }
   }
-  start[vertexCount] = list.length / 3;
-  return { start, list: Int32Array.from(list) };
+  start[vertexCount] = kept;
+  return { start, list: raw.slice(0, 3 * kept) };
 }
 function deriveTopology(faces, order) {
   const vertexCount = order.length;
@@ -1124,7 +1232,6 @@ function checkLimits(header, streamLength, conn, segments) {
 }
 var StreamDecoder = class {
   constructor(bytes) {
-    this.weights = null;
     this.segment = null;
     this.segmentIndex = -1;
     const container = parseContainer(bytes);
@@ -1142,6 +1249,8 @@ var StreamDecoder = class {
     this.order = conn.order;
     this.topology = deriveTopology(conn.faces, conn.order);
     this.weightTable = parsePred(bytes, container.pred, header.vertexCount);
+    const hasInterFrames = header.frameCount > header.segmentStarts.length;
+    this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
     this.segmentChunks = container.segments;
@@ -1218,7 +1327,7 @@ var StreamDecoder = class {
         header,
         this.topology,
         this.weightTable.weightBits,
-        () => this.resolvedWeights(),
+        this.weights,
         this.references ?? 1
       );
       this.segmentIndex = s;
@@ -1231,10 +1340,6 @@ var StreamDecoder = class {
       throw error;
     }
     return segment.q;
-  }
-  resolvedWeights() {
-    this.weights ?? (this.weights = resolveWeights(this.topology, this.weightTable));
-    return this.weights;
   }
 };
 function openStream(bytes) {

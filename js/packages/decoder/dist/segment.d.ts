@@ -12,7 +12,7 @@ export declare class SegmentDecoder {
     /** Frames of the segment decoded so far (0 before the key frame). */
     decoded: number;
     private readonly topology;
-    private readonly weightsFor;
+    private readonly weights;
     private readonly weightShift;
     private readonly rc;
     private readonly pIntra;
@@ -22,21 +22,30 @@ export declare class SegmentDecoder {
     private e;
     private ePrev;
     private readonly m;
-    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weightsFor: () => Int32Array, references: number);
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number);
     /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
     get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */
     next(): void;
-    /** 8.3 `decode_component`. */
-    private component;
-    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2. */
+    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2.  The sums
+     * of the three axes are taken in one pass over N(j).  Floor divisions of the
+     * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+     * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+     * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
     private residuals;
+    /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
+     * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+    private contextual;
     /** Section 9. */
     private intra;
     private parallelogram;
     /** The same with BigInt, for more candidates than float64 sums hold exactly. */
     private parallelogramBig;
     /** Section 10, from the base of section 14.3 (the previous frame without TOOL), of
-     * the inter frame with index `i` in the header's mode lists. */
+     * the inter frame with index `i` in the header's mode lists; the three axes of a
+     * rank in one pass over N(j). */
     private inter;
+    /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
+     * the reference frame or the extrapolation `2 base - older` (section 14.3). */
+    private reconstruct;
 }

@@ -2,7 +2,7 @@
 
 import { ByteReader } from "./bytes.js";
 import type { Chunk } from "./container.js";
-import { CorruptStreamError } from "./errors.js";
+import { CorruptStreamError, LimitExceededError } from "./errors.js";
 
 const FLOAT32_MAX = 3.4028234663852886e38;
 export const MAX_VERTICES = 2 ** 26;
@@ -162,7 +162,33 @@ function isPlainObject(x: unknown): x is Record<string, unknown> {
   return typeof x === "object" && x !== null && !Array.isArray(x);
 }
 
+/** Arrays and objects may nest at most this deep in META (the top-level object is depth 1). */
+export const MAX_META_DEPTH = 64;
+
+/** The deepest nesting of `[` and `{` outside strings in JSON text `bytes[start, end)`.
+ * Works on the UTF-8 bytes: multi-byte sequences never contain ASCII bytes. */
+function jsonDepth(bytes: Uint8Array, start: number, end: number): number {
+  let depth = 0, deepest = 0, inString = false;
+  for (let i = start; i < end; i++) {
+    const c = bytes[i];
+    if (inString) {
+      if (c === 0x5c) i += 1; // backslash: the next byte is escaped
+      else if (c === 0x22) inString = false;
+    } else if (c === 0x22) {
+      inString = true;
+    } else if (c === 0x5b || c === 0x7b) {
+      deepest = Math.max(deepest, ++depth);
+    } else if (c === 0x5d || c === 0x7d) {
+      depth -= 1;
+    }
+  }
+  return deepest;
+}
+
 export function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta {
+  if (jsonDepth(bytes, chunk.start, chunk.end) > MAX_META_DEPTH) {
+    throw new LimitExceededError(`META nests arrays and objects deeper than ${MAX_META_DEPTH}`);
+  }
   let json: unknown;
   try {
     // ignoreBOM keeps a leading U+FEFF in the text, where JSON.parse refuses it.
