@@ -37,6 +37,9 @@ ABLATIONS = (
     ("Lagrange weights vs uniform (both with EVP)", "meshseq-lagrange", "meshseq-uniform"),
     ("weights=auto vs Lagrange", "meshseq", "meshseq-lagrange"),
     ("key frame every 30 frames vs none", "meshseq-key30", "meshseq"),
+    ("spec 1.1 tools vs the 1.0 encoder", "meshseq", "meshseq-1.0"),
+    ("reference frames vs none (1.1)", "meshseq", "meshseq-no-ref"),
+    ("motion extrapolation vs none (1.1)", "meshseq", "meshseq-no-extrap"),
 )
 STYLE = {"meshseq": dict(color="black", linewidth=2.2, marker="o", zorder=5)}
 
@@ -200,7 +203,8 @@ def markdown(results: list[dict], bits: int) -> str:
              "interpolated (between bit depths) at that SNR; a baseline whose SNR at those bits is lower "
              "than meshseq's (gltfpack quantises base positions and morph deltas separately) also gets "
              "its ratio at equal SNR.  Speeds are wall time on a shared 2-core machine (other jobs "
-             "running: load average about 7), so they are rough.  Peak memory is Python-tracked (tracemalloc: Python objects and numpy "
+             "running: load average about 7), so they are rough.  Peak memory is Python-tracked "
+             "(tracemalloc: Python objects and numpy "
              "arrays, not DracoPy's native buffers, arrays made inside numba kernels or a child process "
              "(meshopt, gltfpack)); empty where not measured.", "",
              "## Headline", "",
