@@ -146,7 +146,10 @@ def _gltf_text(data: bytes, rng: random.Random) -> bytes:
         return _bytes(data, rng)
     if rng.random() < 0.1:
         return _bytes(data, rng)
-    return json.dumps(_json_mutation(document, rng)).encode()
+    try:
+        return json.dumps(_json_mutation(document, rng)).encode()
+    except RecursionError:   # nested past what json.dumps can write: cut it instead
+        return _bytes(data, rng)
 
 
 def _glb(data: bytes, rng: random.Random) -> bytes:
@@ -161,7 +164,10 @@ def _glb(data: bytes, rng: random.Random) -> bytes:
             document = json.loads(text)
         except (ValueError, RecursionError):
             return _bytes(data, rng)
-        text = json.dumps(_json_mutation(document, rng)).encode()
+        try:
+            text = json.dumps(_json_mutation(document, rng)).encode()
+        except RecursionError:   # nested past what json.dumps can write: cut it instead
+            return _bytes(data, rng)
         text += b" " * (-len(text) % 4)
     else:
         rest = _bytes(rest, rng) if rest else rest
@@ -190,7 +196,7 @@ def _npz(data: bytes, rng: random.Random) -> bytes:
     try:
         with zipfile.ZipFile(io.BytesIO(data)) as archive:
             members = {name: archive.read(name) for name in archive.namelist()}
-    except (zipfile.BadZipFile, ValueError, OSError, EOFError):
+    except (zipfile.BadZipFile, ValueError, OSError, EOFError, NotImplementedError):
         return _bytes(data, rng)
     if not members or rng.random() < 0.2:
         return _bytes(data, rng)
