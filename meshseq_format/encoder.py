@@ -238,6 +238,9 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
     grid = Grid.for_frame(seq.positions[0], options.bits)
+    if not grid.within_float32():
+        raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
+                            "decoders accept (spec section 3.1); scale the sequence down")
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:

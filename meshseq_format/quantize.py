@@ -16,6 +16,7 @@ from .errors import EncodingError
 from .kernels import njit
 
 COORD_LIMIT = 1 << 30
+FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,11 @@ class Grid:
         extent = float((frame0.astype(np.float64).max(axis=0) - lo).max())
         step = extent / ((1 << bits) - 1) if extent > 0 else 1.0
         return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
+
+    def within_float32(self) -> bool:
+        """Whether every coordinate of the grid dequantises within the float32 range:
+        max|origin| + 2^30 step <= FLOAT32_MAX, in binary64 (spec section 3.1)."""
+        return max(abs(v) for v in self.origin) + COORD_LIMIT * self.step <= FLOAT32_MAX
 
     def quantize(self, positions: np.ndarray, frame: int = 0) -> np.ndarray:
         """Nearest grid coordinates (int64) of the float positions (V, 3) of frame ``frame``

@@ -21,7 +21,7 @@ from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError, LimitExceededError
 from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
 from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
-from .quantize import COORD_LIMIT, Grid
+from .quantize import Grid
 from .temporal import FrameMode, read_frame_modes, write_frame_modes
 from .topology import MAX_NEIGHBOURS
 
@@ -30,7 +30,6 @@ MAX_EXPANSION = 4096
 #: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
-FLOAT32_MAX = float(np.finfo(np.float32).max)
 KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
@@ -85,7 +84,7 @@ def read_head(payload: memoryview) -> Header:
     step = r.f64()
     if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
         raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
-    if max(abs(v) for v in origin) + COORD_LIMIT * step > FLOAT32_MAX:
+    if not Grid(origin, step, bits).within_float32():
         raise CorruptStreamError("HEAD chunk: the grid reaches beyond the float32 range")
     time_mode = r.u8()
     fps, times = DEFAULT_FPS, None

@@ -210,7 +210,8 @@ def test_viewer_plays_msq_glb_exactly(served, encoded, tmp_path, sample):
     for (mode, frames), result in zip(cases, results, strict=True):
         assert (result["state"]["frames"], result["state"]["vertices"]) == (seq.n_frames, seq.n_vertices)
         for k, frame in zip(frames, result["frames"], strict=True):
-            np.testing.assert_array_equal(played_positions(frame), seq.positions[k], err_msg=f"{sample} frame {k} ({mode})")
+            np.testing.assert_array_equal(played_positions(frame), seq.positions[k],
+                                          err_msg=f"{sample} frame {k} ({mode})")
             check_screenshot(frame, seq.positions[k], seq.faces)
             if sample in TEXTURED:
                 assert textured(frame["screenshot"]), f"{frame['screenshot']}: no texture colours on the mesh"

@@ -377,3 +377,16 @@ def test_auto_weights_pick_the_cheapest_candidate():
     seq = wave_sequence(frames=10, seed=6)
     sizes = {w: len(ms.encode(seq, ms.EncodeOptions(weights=w))) for w in ("auto", "lagrange", "fitted", "uniform")}
     assert sizes["auto"] <= min(sizes["lagrange"], sizes["fitted"], sizes["uniform"]) * 1.02
+
+
+def test_encoder_refuses_a_grid_that_decoders_refuse():
+    """Coordinates near the float32 limit: max|origin| + 2^30 step would pass FLT_MAX,
+    which spec section 3.1 makes a corrupt HEAD, so the encoder says so instead of
+    writing a stream nobody decodes; just inside the bound, the stream decodes."""
+    faces = np.array([[0, 1, 2]])
+    huge = np.array([[[-3.0e38, 0, 0], [3.0e38, 0, 0], [0, 1, 0]]], dtype=np.float32)
+    with pytest.raises(ms.EncodingError, match="float32 limit"):
+        ms.encode(ms.MeshSequence(huge, faces), ms.EncodeOptions(bits=12))
+    fits = np.array([[[-1.0e30, 0, 0], [1.0e30, 0, 0], [0, 1, 0]]], dtype=np.float32)
+    decoded = ms.decode(ms.encode(ms.MeshSequence(fits, faces), ms.EncodeOptions(bits=12)))
+    assert np.isfinite(decoded.positions).all()

@@ -61,7 +61,8 @@ def plain_contents(path: Path) -> dict:
             if channel["target"]["path"] != "weights":
                 continue
             sampler = animation["samplers"][channel["sampler"]]
-            channels.append((raw["nodes"][channel["target"]["node"]].get("name"), sampler.get("interpolation", "LINEAR"),
+            channels.append((raw["nodes"][channel["target"]["node"]].get("name"),
+                             sampler.get("interpolation", "LINEAR"),
                              document.accessor(sampler["input"]), document.accessor(sampler["output"])))
         animations.append((animation.get("name"), len(animation["channels"]), channels))
     return {"primitives": primitives, "animations": animations}
