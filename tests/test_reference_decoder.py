@@ -1,6 +1,6 @@
 """The spec-literal reference decoder (conformance/reference) against meshseq_format.
 
-The reference decoder is written from spec/meshseq-1.0.md alone and shares no code
+The reference decoder is written from spec/meshseq.md alone and shares no code
 with meshseq_format; here meshseq_format only produces streams and the values to
 compare with.  For every stream the two must give the same faces, the same integer
 grid coordinates and the same float32 positions.

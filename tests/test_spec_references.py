@@ -8,7 +8,7 @@ import re
 
 from .conftest import PROJECT_ROOT
 
-SPEC = PROJECT_ROOT / "spec" / "meshseq-1.0.md"
+SPEC = PROJECT_ROOT / "spec" / "meshseq.md"
 NUMBER = r"\d+(?:\.\d+)*"
 CITATION = re.compile(rf"\b[Ss]ections? ({NUMBER}(?:(?:, | and | or | to ){NUMBER})*)")
 OTHER_SPECS = re.compile(r"(glTF|GLB|KHR|ECMA|RFC|IEEE|USD)[^\n]{0,24}\Z")

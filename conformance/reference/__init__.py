@@ -1,4 +1,4 @@
-"""A reference decoder for meshseq 1.0, written from ``spec/meshseq-1.0.md`` alone.
+"""A reference decoder for meshseq 1.0, written from ``spec/meshseq.md`` alone.
 
 Plain Python on integers, one function per process of the spec (the section is named
 in each docstring), no code shared with ``meshseq_format``.  Slow by design.

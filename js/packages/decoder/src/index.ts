@@ -1,4 +1,4 @@
-// @meshseq/decoder: a decoder of meshseq 1.0 streams, written from spec/meshseq-1.0.md.
+// @meshseq/decoder: a decoder of meshseq 1.0 streams, written from spec/meshseq.md.
 export { decode, openStream, StreamDecoder } from "./decoder.js";
 export type { Decoded, DecodeOptions } from "./decoder.js";
 export type { Header, Meta, Submesh } from "./chunks.js";

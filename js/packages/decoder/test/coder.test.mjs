@@ -1,5 +1,5 @@
 // Unit tests of CRC-32, the varints, the range decoder and the container against
-// bytes worked out by hand from spec/meshseq-1.0.md (sections 1, 2 and 7).
+// bytes worked out by hand from spec/meshseq.md (sections 1, 2 and 7).
 import assert from "node:assert/strict";
 import { test } from "node:test";
 import {
