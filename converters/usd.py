@@ -45,8 +45,9 @@ from pathlib import Path
 
 import numpy as np
 
-from meshseq_format.errors import InputFormatError, InvalidOptionsError, UnavailableError
-from meshseq_format.model import MAX_FRAMES, MeshSequence, Progress, SubMesh
+from meshseq_format.errors import InputFormatError, InvalidOptionsError, LimitExceededError, UnavailableError
+from meshseq_format.limits import DEFAULT_LIMITS, Limits
+from meshseq_format.model import MeshSequence, Progress, SubMesh
 
 from .registry import FormatSpec, register
 
@@ -69,7 +70,8 @@ def _require_pxr() -> None:
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None = None,
-         progress: Progress | None = None) -> MeshSequence:
+         progress: Progress | None = None, limits: Limits | None = None,
+         resource_root: str | os.PathLike | None = None) -> MeshSequence:
     """Read the meshes of a USD stage (see the module docstring for what is read and
     how frames are sampled).
 
@@ -77,6 +79,11 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
     prim: path of the prim whose meshes are read (default: the default prim, else the
         whole stage).
     progress: ``progress(done, total)`` after each frame.
+    limits: the resource policy (``meshseq_format.limits``): the layers' bytes and the
+        sequence's frames x vertices are checked before USD opens or we allocate.
+    resource_root: the folder the layers may come from (default: the file's own); every
+        sublayer, reference and payload is resolved first and must be a regular file
+        inside it, so that an untrusted file cannot make USD read the rest of the machine.
     """
     _require_pxr()
     from pxr import Tf, Usd, UsdGeom
@@ -89,6 +96,8 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
     if source.lower().endswith(ALEMBIC_SUFFIX) and not Usd.Stage.IsSupportedFile(source):
         raise UnavailableError(f"{source}: this usd-core build has no Alembic plugin (usdAbc); "
                                f"convert the file to .usd with a USD build that has one")
+    limits = limits or DEFAULT_LIMITS
+    _confine_layers(source, os.fspath(resource_root) if resource_root is not None else None, limits)
     try:
         stage = Usd.Stage.Open(source, Usd.Stage.LoadAll)
     except Tf.ErrorException as err:
@@ -98,7 +107,7 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
     root = _root(stage, prim, source)
     meshes = _meshes(root, source)
     skinning = _skinning(stage, meshes)
-    codes = _time_codes(stage, meshes, skinning, fps, source)
+    codes = _time_codes(stage, meshes, skinning, fps, source, limits.max_frames)
     first = Usd.TimeCode(codes[0])
     meshes = [mesh for mesh in meshes if mesh.ComputeVisibility(first) != UsdGeom.Tokens.invisible]
     if not meshes:
@@ -109,6 +118,7 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
 
     topology = [_triangles(mesh, codes[0], source) for mesh in meshes]
     counts = [n for n, _ in topology]
+    limits.check_sequence(len(codes), sum(counts), source, faces=sum(len(tri) for _, tri in topology))
     positions = np.empty((len(codes), sum(counts), 3), dtype=np.float32)
     for t, code in enumerate(codes):
         time = Usd.TimeCode(code)
@@ -134,8 +144,49 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
                         name=Path(source).stem, submeshes=tuple(submeshes))
 
 
+def _confine_layers(source: str, resource_root: str | None, limits: Limits) -> None:
+    """Walk the layer stack before USD composes it: every sublayer, reference and
+    payload, resolved against the layer that names it, must be a regular file inside
+    ``resource_root`` (default: the folder of ``source``); their sizes together are
+    bounded by ``limits.max_input_bytes``.  A ``.usdz`` package counts as one file."""
+    from pxr import Sdf, Tf
+
+    root = os.path.realpath(resource_root if resource_root is not None else os.path.dirname(os.path.abspath(source)))
+    pending, seen, total = [os.path.abspath(source)], set(), 0
+    while pending:
+        named = pending.pop()
+        path = os.path.realpath(named)
+        if path in seen:
+            continue
+        seen.add(path)
+        if os.path.commonpath([root, path]) != root:
+            raise InputFormatError(f"{source}: the layer {named} lies outside {root}; refused "
+                                   f"(resource_root= trusts a wider tree)")
+        if not os.path.isfile(path):
+            raise InputFormatError(f"{source}: the layer {named} is not a regular file")
+        total += os.path.getsize(path)
+        limits.check_input(total, source)
+        if path.lower().endswith(".usdz"):
+            continue
+        try:
+            layer = Sdf.Layer.FindOrOpen(path)
+        except Tf.ErrorException as err:
+            raise InputFormatError(f"{source}: cannot open {_layer_name(named, source)} as USD "
+                                   f"({_first_line(err)})") from None
+        if layer is None:
+            raise InputFormatError(f"{source}: cannot open {_layer_name(named, source)} as USD")
+        pending.extend(layer.ComputeAbsolutePath(dependency)
+                       for dependency in layer.GetCompositionAssetDependencies() if dependency)
+
+
+def _layer_name(named: str, source: str) -> str:
+    return "it" if os.path.abspath(named) == os.path.abspath(source) else f"the layer {named}"
+
+
 def _first_line(err: Exception) -> str:
-    return str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    """USD's message without its C++ location: the part after `` : '`` of the first line."""
+    line = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+    return line.split(" : '", 1)[-1].rstrip("'")
 
 
 def _root(stage, prim: str | None, source: str):
@@ -197,7 +248,8 @@ def _skinning(stage, meshes: list) -> dict:
     return found
 
 
-def _time_codes(stage, meshes: list, skinning: dict, fps: float | None, source: str) -> list[float]:
+def _time_codes(stage, meshes: list, skinning: dict, fps: float | None, source: str,
+                max_frames: int) -> list[float]:
     """The time codes of the frames."""
     if stage.HasAuthoredTimeCodeRange():
         start, end = stage.GetStartTimeCode(), stage.GetEndTimeCode()
@@ -215,9 +267,9 @@ def _time_codes(stage, meshes: list, skinning: dict, fps: float | None, source: 
         tcps = stage.GetTimeCodesPerSecond()
         count = math.floor((end - start) / tcps * fps + 1e-9) + 1
         step = tcps / fps
-    if count > MAX_FRAMES:
-        raise InputFormatError(f"{source}: sampling [{start}, {end}] gives {count} frames, more than "
-                               f"the limit of {MAX_FRAMES}")
+    if count > max_frames:
+        raise LimitExceededError(f"{source}: sampling [{start}, {end}] gives {count:,} frames, more than "
+                                 f"the limit of {max_frames:,}")
     return [start + i * step for i in range(count)]
 
 
@@ -409,4 +461,5 @@ def _sniff(file: BinaryIO) -> bool:
     return file.read(8).startswith(_SIGNATURES)
 
 
-FORMAT = register(FormatSpec("usd", SUFFIXES, load=load, save=save, sniff=_sniff, load_options=("prim",)))
+FORMAT = register(FormatSpec("usd", SUFFIXES, load=load, save=save, sniff=_sniff,
+                             load_options=("prim", "limits", "resource_root")))

@@ -233,7 +233,7 @@ def test_time_range_comes_from_samples_when_the_stage_has_none(tmp_path):
 
 
 @pytest.mark.parametrize("case, error, words", [
-    ("not-usd", InputFormatError, "cannot open as USD"),
+    ("not-usd", InputFormatError, r"bad.usda: cannot open it as USD \(.*Expected \)"),
     ("no-mesh", InputFormatError, "no visible mesh under"),
     ("bad-prim", InvalidOptionsError, "absolute prim path"),
     ("missing-prim", InputFormatError, "no prim at /Nope"),
@@ -428,3 +428,61 @@ def test_usdskel_blend_shapes_are_applied_before_skinning(tmp_path):
         expected = base.copy()
         expected[1] += [0, 2 * weight, 0]
         np.testing.assert_allclose(seq.positions[t], expected, atol=1e-6)
+
+
+def test_layers_outside_the_assets_folder_are_refused_before_usd_reads_them(tmp_path):
+    """A sublayer or reference that resolves outside the file's folder (``..``, an
+    absolute path, a symlink) is refused before the stage is composed; inside the
+    folder, or with ``resource_root`` trusting a wider tree, it is read."""
+    outside = tmp_path / "secret.usda"
+    stage = _stage(outside)
+    _mesh(stage, "/Tri", TRIANGLE)
+    stage.Save()
+    asset = tmp_path / "asset"
+    asset.mkdir()
+    for name, reference in (("dotdot.usda", "../secret.usda"), ("absolute.usda", str(outside))):
+        stage = _stage(asset / name)
+        stage.GetRootLayer().subLayerPaths.append(reference)
+        stage.Save()
+        with pytest.raises(InputFormatError, match="lies outside"):
+            usd.load(asset / name)
+    (asset / "link.usda").symlink_to(outside)
+    stage = _stage(asset / "linked.usda")
+    prim = stage.DefinePrim("/Ref")
+    prim.GetReferences().AddReference("./link.usda", "/Tri")
+    stage.Save()
+    with pytest.raises(InputFormatError, match="lies outside"):
+        usd.load(asset / "linked.usda")
+
+    trusted = usd.load(asset / "dotdot.usda", resource_root=tmp_path)
+    np.testing.assert_array_equal(trusted.positions[0], TRIANGLE)
+    inside = asset / "part.usda"
+    stage = _stage(inside)
+    _mesh(stage, "/Tri", TRIANGLE)
+    stage.Save()
+    stage = _stage(asset / "whole.usda")
+    stage.GetRootLayer().subLayerPaths.append("part.usda")
+    stage.Save()
+    assert usd.load(asset / "whole.usda").n_vertices == 3
+
+
+def test_limits_are_checked_before_allocating(tmp_path):
+    import dataclasses
+
+    from meshseq_format.errors import LimitExceededError
+    from meshseq_format.limits import DEFAULT_LIMITS
+
+    path = tmp_path / "long.usda"
+    stage = _stage(path, 0, 1e9)
+    _mesh(stage, "/Tri", TRIANGLE)
+    stage.Save()
+    with pytest.raises(LimitExceededError, match="frames, more than the limit"):
+        usd.load(path)
+    small = dataclasses.replace(DEFAULT_LIMITS, max_sequence_bytes=100)
+    stage = _stage(tmp_path / "ok.usda", 0, 10)
+    _mesh(stage, "/Tri", TRIANGLE)
+    stage.Save()
+    with pytest.raises(LimitExceededError, match="Limits.max_sequence_bytes"):
+        usd.load(tmp_path / "ok.usda", limits=small)
+    with pytest.raises(LimitExceededError, match="of input"):
+        usd.load(tmp_path / "ok.usda", limits=dataclasses.replace(DEFAULT_LIMITS, max_input_bytes=10))
