@@ -459,7 +459,7 @@ def run_case(case: Case, workdir: Path, address_space: int = ADDRESS_SPACE) -> R
                                 stdout=stdout, stderr=stderr, preexec_fn=limit)
         timer = threading.Timer(KILL_SECONDS, proc.kill)
         timer.start()
-        _pid, status, usage = os.wait4(proc.pid, 0)    # the child's own peak RSS
+        _pid, status, usage = os.wait4(proc.pid, 0)
         timer.cancel()
     proc.returncode = os.waitstatus_to_exitcode(status)
     seconds = time.perf_counter() - started
@@ -468,8 +468,11 @@ def run_case(case: Case, workdir: Path, address_space: int = ADDRESS_SPACE) -> R
     outside = tuple(sorted({p for p in opened if not p.startswith(allowed)}))
     if case.check is not None and proc.returncode == 0:
         case.check(out)
+    # The child's own peak RSS is the VmHWM it wrote as it exited: its ru_maxrss also counts
+    # the parent's RSS at the fork (Linux carries it over exec), hundreds of MiB under pytest.
+    peak_kb = int(peak.read_text()) if (peak := workdir / "peak-kb").exists() else usage.ru_maxrss
     return Result(case, proc.returncode, (workdir / "stdout").read_text("utf-8", "replace"),
-                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, usage.ru_maxrss / 1024, outside)
+                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, peak_kb / 1024, outside)
 
 
 def _child(argv: list[str]) -> int:
@@ -490,6 +493,10 @@ def _child(argv: list[str]) -> int:
     finally:
         with open(log_path, "w") as log:
             log.write("\n".join(p for p in opened if p != log_path))
+        with open("/proc/self/status") as status:
+            peak_kb = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
+        with open(os.path.join(root, "peak-kb"), "w") as peak:
+            peak.write(peak_kb)
 
 
 def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
