@@ -104,17 +104,17 @@ def load(path: str | os.PathLike, *, fps: float | None = None, prim: str | None 
         raise InputFormatError(f"{source}: cannot open as USD ({_first_line(err)})") from None
     if stage is None:
         raise InputFormatError(f"{source}: cannot open as USD")
+    tcps = stage.GetTimeCodesPerSecond()
+    if not (math.isfinite(tcps) and tcps > 0):
+        raise InputFormatError(f"{source}: timeCodesPerSecond must be positive, got {tcps}")
     root = _root(stage, prim, source)
     meshes = _meshes(root, source)
     skinning = _skinning(stage, meshes)
-    codes = _time_codes(stage, meshes, skinning, fps, source, limits.max_frames)
+    codes = _time_codes(stage, meshes, skinning, tcps, fps, source, limits.max_frames)
     first = Usd.TimeCode(codes[0])
     meshes = [mesh for mesh in meshes if mesh.ComputeVisibility(first) != UsdGeom.Tokens.invisible]
     if not meshes:
         raise InputFormatError(f"{source}: no visible mesh under {root.GetPath()}")
-    tcps = stage.GetTimeCodesPerSecond()
-    if not (math.isfinite(tcps) and tcps > 0):
-        raise InputFormatError(f"{source}: timeCodesPerSecond must be positive, got {tcps}")
 
     topology = [_triangles(mesh, codes[0], source) for mesh in meshes]
     counts = [n for n, _ in topology]
@@ -248,7 +248,7 @@ def _skinning(stage, meshes: list) -> dict:
     return found
 
 
-def _time_codes(stage, meshes: list, skinning: dict, fps: float | None, source: str,
+def _time_codes(stage, meshes: list, skinning: dict, tcps: float, fps: float | None, source: str,
                 max_frames: int) -> list[float]:
     """The time codes of the frames."""
     if stage.HasAuthoredTimeCodeRange():
@@ -264,7 +264,6 @@ def _time_codes(stage, meshes: list, skinning: dict, fps: float | None, source: 
         count = math.floor(end - start + 1e-9) + 1
         step = 1.0
     else:
-        tcps = stage.GetTimeCodesPerSecond()
         count = math.floor((end - start) / tcps * fps + 1e-9) + 1
         step = tcps / fps
     if count > max_frames:

@@ -486,3 +486,13 @@ def test_limits_are_checked_before_allocating(tmp_path):
         usd.load(tmp_path / "ok.usda", limits=small)
     with pytest.raises(LimitExceededError, match="of input"):
         usd.load(tmp_path / "ok.usda", limits=dataclasses.replace(DEFAULT_LIMITS, max_input_bytes=10))
+
+
+def test_a_zero_time_code_rate_is_refused_before_sampling(tmp_path):
+    path = tmp_path / "rate.usda"
+    stage = _stage(path, 0, 2, tcps=0.0)
+    _mesh(stage, "/Tri", TRIANGLE)
+    stage.Save()
+    for fps in (None, 24):
+        with pytest.raises(InputFormatError, match="timeCodesPerSecond must be positive"):
+            usd.load(path, fps=fps)
