@@ -27,6 +27,7 @@ from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals
+from .rotation import FIRST_STAGE_NAMES, RingRotations
 from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
@@ -101,7 +102,7 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        for ctype in (b"TOOL", b"META"):
+        for ctype in (b"TOOL", b"ROTN", b"META"):
             if len(by_type.get(ctype, [])) > 1:
                 raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
@@ -119,6 +120,13 @@ class StreamDecoder:
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
+        #: Whether the stream holds ROTN: its frames may use the rotation first stage (spec 15).
+        self.rotation = b"ROTN" in by_type
+        if self.rotation:
+            if self.references is None:
+                raise CorruptStreamError("stream holds a ROTN chunk but no TOOL chunk")
+            if len(self._source.payload(by_type[b"ROTN"][0])):
+                raise CorruptStreamError("ROTN chunk: payload must be empty")
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -203,7 +211,7 @@ class StreamDecoder:
         """The reader positioned at a segment's range-coded data, and its frame modes."""
         start, stop = self._segment_bounds(index)
         return syntax.read_segment(self._source.payload(self._segments[index]), index, start, stop,
-                                   self.header.n_frames, self.references)
+                                   self.header.n_frames, self.references, self.rotation)
 
     def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
@@ -239,8 +247,9 @@ class StreamDecoder:
                 if t > seg_start:
                     mode = modes[t - seg_start - 1]
                     residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
+                    rotations = RingRotations(history[1], history[0], topo) if mode.first_stage else None
                     q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history),
-                                                       errors, topo, self._w_flat)
+                                                       errors, topo, self._w_flat, rotations, mode.first_stage)
                     history = [q_rank, *history[:(self.references or 1) - 1]]
                     prev_r = residuals
                 if t >= start:
@@ -300,10 +309,12 @@ def inspect(data: bytes) -> dict:
     h = decoder.header
     modes = {name: 0 for name in MODE_NAMES}
     bases = {name: 0 for name in BASE_NAMES}
+    first_stages = {name: 0 for name in FIRST_STAGE_NAMES}
     for i in range(len(decoder.segment_starts)):
         for mode in decoder.segment_modes(i):
             modes[MODE_NAMES[mode.error_mode]] += 1
             bases[BASE_NAMES[mode.base]] += 1
+            first_stages[FIRST_STAGE_NAMES[mode.first_stage]] += 1
     return {
         "version": f"{decoder.version[0]}.{decoder.version[1]}",
         "frames": h.n_frames, "vertices": h.n_vertices, "faces": h.n_faces,
@@ -314,7 +325,7 @@ def inspect(data: bytes) -> dict:
         "submeshes": [sub.__dict__ for sub in decoder.submeshes],
         "chunks": [{"type": e.type.decode("ascii", "replace"), "offset": e.offset, "length": e.length,
                     "required": e.required} for e in decoder.chunks],
-        "modes": modes, "bases": bases, "references": decoder.references,
+        "modes": modes, "bases": bases, "first_stages": first_stages, "references": decoder.references,
     }
 
 

@@ -19,7 +19,7 @@ from . import container, syntax
 from .bytesio import write_atomically
 from .connectivity import canonical_faces
 from .connectivity_encoder import encode_connectivity
-from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
+from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage,
                     spatial_error_prediction)
 from .intra import intra_residuals
 from .errors import EncodingError
@@ -27,6 +27,7 @@ from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
+from .rotation import ADAPTIVE, LINEAR, ROTATION, RingRotations
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
 from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
@@ -123,44 +124,47 @@ def _rough_bits(residuals: np.ndarray) -> int:
     return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
 
 
-def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
-                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(error vectors, residuals) of a frame coded with ``mode``."""
-    motion = frame - base_frame(mode, history)
-    errors = motion - first_stage(motion, topo, w_flat)
-    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
-
-
 def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
                        topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
-                       prev_r: np.ndarray) -> FrameMode:
-    """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
-    the few that a cheap first ranking keeps."""
+                       prev_r: np.ndarray) -> tuple[FrameMode, np.ndarray, np.ndarray]:
+    """The (base, error mode, first stage) of frame t whose residuals the coder prices
+    cheapest, among the few that a cheap first ranking keeps; with its error vectors
+    and residuals."""
     candidates = []
-    for base in _candidate_bases(q_rank, start, t, options):
-        motion = q_rank[t] - base_frame(base, history)
-        errors = motion - first_stage(motion, topo, w_flat)
+
+    def add(base: FrameMode, errors: np.ndarray, first_stage_kind: int = LINEAR) -> None:
         for mode in _error_modes(options, errors, prev_errors, t == start + 1):
-            if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
-                continue  # to save time, the cost choice tries spatial prediction on the previous frame only
+            plain_prediction = base.base == PREVIOUS and first_stage_kind == LINEAR
+            if mode == MODE_SPATIAL and not plain_prediction and options.error_prediction == "cost":
+                continue  # to save time, the cost choice tries spatial prediction on the 1.0 prediction only
             residuals = errors - (prev_errors if mode == MODE_TEMPORAL else
                                   spatial_error_prediction(errors, topo) if mode == MODE_SPATIAL else 0)
-            candidates.append((FrameMode(mode, base.base, base.distance), residuals))
+            candidates.append((FrameMode(mode, base.base, base.distance, first_stage_kind), errors, residuals))
+
+    for base in _candidate_bases(q_rank, start, t, options):
+        motion = q_rank[t] - base_frame(base, history)
+        linear_mhat = first_stage(motion, topo, w_flat)
+        add(base, motion - linear_mhat)
+        if base.base == PREVIOUS and options.rotation and t - start >= 2:
+            rotations = RingRotations(history[1], history[0], topo)
+            for kind in (ROTATION, ADAPTIVE):
+                add(base, motion - rotations.motion_prediction(kind, q_rank[t], linear_mhat, topo), kind)
     if len(candidates) == 1:
-        return candidates[0][0]
-    # The previous frame's candidates (1.0's choice) are always priced, so a frame never
-    # costs more than 1.0's greedy choice; of the others at most the best two by a cheap
-    # ranking.
-    previous = [c for c in candidates if c[0].base == PREVIOUS]
-    bar = min((_rough_bits(r) for _m, r in previous), default=None)
-    ranked = sorted(((_rough_bits(r), k) for k, (m, r) in enumerate(candidates) if m.base != PREVIOUS))
-    # A 1.1 base is priced only when the cheap ranking puts it ahead of the previous frame.
-    candidates = previous + [candidates[k] for rough, k in ranked[:PRICED_TOOL_CANDIDATES]
-                             if bar is None or rough < bar]
+        return candidates[0]
+    # The previous frame's linear candidates (1.0's choice) are always priced, so a frame
+    # never costs more than 1.0's greedy choice; of the others at most the best two by a
+    # cheap ranking.
+    plain = [c for c in candidates if c[0].base == PREVIOUS and c[0].first_stage == LINEAR]
+    bar = min((_rough_bits(r) for *_c, r in plain), default=None)
+    ranked = sorted((_rough_bits(c[2]), k) for k, c in enumerate(candidates)
+                    if c[0].base != PREVIOUS or c[0].first_stage != LINEAR)
+    # A tool is priced only when the cheap ranking puts it ahead of the plain candidates.
+    candidates = plain + [candidates[k] for rough, k in ranked[:PRICED_TOOL_CANDIDATES]
+                          if bar is None or rough < bar]
     if len(candidates) == 1:
-        return candidates[0][0]
-    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
-    return candidates[int(np.argmin(costs))][0]
+        return candidates[0]
+    costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for *_c, r in candidates]
+    return candidates[int(np.argmin(costs))]
 
 
 def _policies(options: EncodeOptions) -> list[EncodeOptions]:
@@ -170,9 +174,9 @@ def _policies(options: EncodeOptions) -> list[EncodeOptions]:
     with the 1.1 tools on, the same greedy choice without error prediction, without the
     tools, and without both, are tried too.  With the tools off the 1.0 encoder's one
     policy remains (its streams stay as they were)."""
-    if options.references == 1 and not options.extrapolation:
+    if options.references == 1 and not options.extrapolation and not options.rotation:
         return [options]
-    plain = replace(options, references=1, extrapolation=False)
+    plain = replace(options, references=1, extrapolation=False, rotation=False)
     policies = [options, plain]
     if options.error_prediction == "cost":
         policies += [replace(options, error_prediction="none"), replace(plain, error_prediction="none")]
@@ -181,13 +185,22 @@ def _policies(options: EncodeOptions) -> list[EncodeOptions]:
 
 #: Bytes a TOOL chunk adds to a stream: its table entry and its one-byte payload.
 TOOL_CHUNK_BYTES = container.ENTRY_SIZE + 1
+#: Bytes an (empty) ROTN chunk adds: its table entry.
+ROTN_CHUNK_BYTES = container.ENTRY_SIZE
+
+
+def _uses_tools(mode: FrameMode) -> bool:
+    """Whether a frame needs the TOOL chunk's syntax (a 1.1 base or a 1.2 first stage)."""
+    return mode.base != PREVIOUS or mode.first_stage != LINEAR
 
 
 def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
     """What a segment's coding adds to the stream: the range-coded bytes, the distance
-    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk."""
+    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk (and ROTN
+    for the rotation first stage)."""
     distances = sum(m.base == REFERENCE for m in modes)
-    return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
+    return (len(coded) + distances + (TOOL_CHUNK_BYTES if any(_uses_tools(m) for m in modes) else 0)
+            + (ROTN_CHUNK_BYTES if any(m.first_stage for m in modes) else 0))
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
@@ -223,8 +236,8 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
     prev_errors, prev_r = zeros, zeros
     for t in range(start + 1, stop):
         history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
-        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
-        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
+        mode, errors, residuals = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model,
+                                                     prev_errors, prev_r)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         prev_errors, prev_r = errors, residuals
@@ -272,19 +285,23 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     for i, start in enumerate(starts):
         stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
         segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
-    # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
-    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
+    # TOOL (and minor version 1) only when a frame needs it, ROTN (minor version 2) only
+    # when a frame turns: otherwise a 1.0 stream.
+    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if _uses_tools(m)), default=0)
+    turns = any(m.first_stage for *_range, _coded, modes in segments for m in modes)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
               (b"CONN", container.FLAG_REQUIRED, conn_payload),
               (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
               (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
     if depth:
         chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
+    if turns:
+        chunks.append((b"ROTN", container.FLAG_REQUIRED, b""))
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
     for start, stop, coded, modes in segments:
         chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
-    return container.pack(chunks, (1, 1) if depth else (1, 0))
+    return container.pack(chunks, (1, 2) if turns else (1, 1) if depth else (1, 0))
 
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,

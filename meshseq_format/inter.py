@@ -27,6 +27,7 @@ import numpy as np
 from .errors import CorruptStreamError
 from .kernels import njit
 from .quantize import COORD_LIMIT
+from .rotation import ADAPTIVE, LINEAR, RingRotations, rotation_motion, uses_rotation
 from .topology import MAX_NEIGHBOURS, Topology
 
 WEIGHT_BITS = 12
@@ -127,13 +128,26 @@ def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topolo
 
 
 @njit(cache=True)
-def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit):
-    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1."""
+def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, kind, turned, available,
+                 q, e, limit):
+    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1.
+    ``kind`` is the frame's first stage (spec 15; LINEAR for 1.0 and 1.1 frames), with
+    ``turned`` and ``available`` its ring rotations (unused for LINEAR)."""
     n = residuals.shape[0]
     motion = np.empty((n, 3), dtype=np.int64)
+    linear_miss = np.zeros(n, dtype=np.int64)
+    rotation_miss = np.zeros(n, dtype=np.int64)
+    linear = np.empty(3, dtype=np.int64)
+    rotated = np.empty(3, dtype=np.int64)
     for j in range(n):
         for axis in range(3):
-            mhat = _weighted_prediction(motion, j, axis, nbr_indptr, nbr_indices, w_flat)
+            linear[axis] = _weighted_prediction(motion, j, axis, nbr_indptr, nbr_indices, w_flat)
+        rotate = uses_rotation(j, kind, available, linear_miss, rotation_miss, nbr_indptr, nbr_indices)
+        if kind != LINEAR and available[j]:
+            for axis in range(3):
+                rotated[axis] = rotation_motion(j, axis, q, q_prev, turned, nbr_indptr, nbr_indices)
+        for axis in range(3):
+            mhat = rotated[axis] if rotate else linear[axis]
             if mode == MODE_TEMPORAL:
                 ehat = e_prev[j, axis]
             elif mode == MODE_SPATIAL:
@@ -147,17 +161,31 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
             e[j, axis] = err
             motion[j, axis] = mhat + err
             q[j, axis] = value
+        if kind == ADAPTIVE:
+            lin = np.int64(0)
+            rot = np.int64(0)
+            for axis in range(3):
+                lin += abs(motion[j, axis] - linear[axis])
+                rot += abs(motion[j, axis] - rotated[axis])
+            linear_miss[j] = lin
+            rotation_miss[j] = rot if available[j] else lin
     return -1
 
 
 def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
-                      topo: Topology, w_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                      topo: Topology, w_flat: np.ndarray,
+                      rotations: RingRotations | None = None, kind: int = LINEAR) -> tuple[np.ndarray, np.ndarray]:
     """(q, e) of an inter frame from its residuals, its base (the previous frame's q, or
-    a spec 1.1 base) and the previous frame's e."""
+    a spec 1.1 base) and the previous frame's e; a 1.2 rotation first stage ``kind``
+    takes the ring ``rotations`` of the two frames before it."""
     q = np.empty_like(base)
     e = np.empty_like(base)
-    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
-                       COORD_LIMIT)
+    if kind == LINEAR:
+        turned, available = np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.bool_)
+    else:
+        turned, available = rotations.turned, rotations.available
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind, turned,
+                       available, q, e, COORD_LIMIT)
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
     return q, e

@@ -28,7 +28,9 @@ class EncodeOptions:
         (spec 1.1 reference frames; 1: only the previous frame).
     extrapolation: let an inter frame take as base the linear extrapolation of the two
         frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
-        stream is a 1.0 stream.
+        stream is a 1.0 stream (unless ``rotation``).
+    rotation: let an inter frame predict its vertices with the rotation-aware first stage
+        (spec 1.2 section 15), wherever it codes in fewer bits.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -41,6 +43,7 @@ class EncodeOptions:
     weights: str = "auto"
     references: int = 64
     extrapolation: bool = True
+    rotation: bool = True
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
@@ -58,6 +61,8 @@ class EncodeOptions:
             raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
         if not isinstance(self.extrapolation, bool):
             raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
+        if not isinstance(self.rotation, bool):
+            raise InvalidOptionsError(f"rotation must be True or False, got {self.rotation!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

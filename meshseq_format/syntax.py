@@ -4,7 +4,8 @@ read (and checked) by the decoder.
 Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
 first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
 frame uses a temporal prediction tool) how far back a frame's base may lie
-(``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
+(``temporal``); ROTN (1.2, empty, only when a frame uses the rotation first stage)
+(``rotation``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
 """
@@ -30,7 +31,7 @@ MAX_EXPANSION = 4096
 #: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"ROTN", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
@@ -227,13 +228,13 @@ def write_segment(start: int, stop: int, modes: list[FrameMode], coded: bytes, w
 
 
 def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int,
-                 references: int | None) -> tuple[ByteReader, list[FrameMode]]:
+                 references: int | None, rotation: bool = False) -> tuple[ByteReader, list[FrameMode]]:
     """The reader positioned at a SEGM payload's range-coded data, and its frame modes,
     after checking its frame range against FIDX (``start``..``stop``); ``references`` is
-    the TOOL chunk's R, or None without one."""
+    the TOOL chunk's R, or None without one; ``rotation``: the stream holds ROTN."""
     r = ByteReader(payload, f"SEGM chunk {index}")
     if r.varuint(n_frames, "segment start") != start:
         raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
     if r.varuint(n_frames, "segment length") != stop - start:
         raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}")
+    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}", rotation)

@@ -6,7 +6,8 @@ extrapolation ``2 q(t-1) - q(t-2)`` (EXTRAPOLATION).  The stream's TOOL chunk st
 R, the most frames back a base may lie; each SEGM then lists per inter frame a mode
 byte (error mode in bits 0-1, base kind in bits 2-3) and, for REFERENCE, a distance byte.
 Without a TOOL chunk every frame's base is the previous frame and the mode bytes are
-those of 1.0.
+those of 1.0.  A 1.2 stream that also holds a ROTN chunk uses bits 4-5 of each mode byte
+for the frame's first stage (spec section 15, ``rotation``).
 """
 
 from __future__ import annotations
@@ -21,22 +22,24 @@ from .errors import CorruptStreamError
 PREVIOUS, REFERENCE, EXTRAPOLATION = 0, 1, 2
 BASE_NAMES = ("previous", "reference", "extrapolation")
 MIN_REFERENCES, MAX_REFERENCES = 2, 255
-_ERROR_MODE_MASK, _BASE_SHIFT, _BASE_MASK = 0x03, 2, 0x0C
+_ERROR_MODE_MASK, _BASE_SHIFT, _BASE_MASK, _STAGE_SHIFT, _STAGE_MASK = 0x03, 2, 0x0C, 4, 0x30
 
 
 @dataclass(frozen=True)
 class FrameMode:
-    """How one inter frame is predicted: error-prediction mode, base kind and, for a
-    REFERENCE base, how many frames back the base lies (1 for PREVIOUS)."""
+    """How one inter frame is predicted: error-prediction mode, base kind, for a
+    REFERENCE base how many frames back the base lies (1 for PREVIOUS), and the first
+    stage (``rotation.LINEAR``, ``ROTATION`` or ``ADAPTIVE``; spec 1.2)."""
 
     error_mode: int
     base: int = PREVIOUS
     distance: int = 1
+    first_stage: int = 0
 
     @property
     def depth(self) -> int:
         """How many earlier frames of the segment the base needs."""
-        return 2 if self.base == EXTRAPOLATION else self.distance
+        return 2 if self.base == EXTRAPOLATION or self.first_stage else self.distance
 
 
 def write_tool(references: int) -> bytes:
@@ -61,14 +64,16 @@ def write_frame_modes(w: ByteWriter, modes: list[FrameMode], with_tools: bool) -
         if not with_tools:
             w.u8(mode.error_mode)
             continue
-        w.u8(mode.error_mode | mode.base << _BASE_SHIFT)
+        w.u8(mode.error_mode | mode.base << _BASE_SHIFT | mode.first_stage << _STAGE_SHIFT)
         if mode.base == REFERENCE:
             w.u8(mode.distance)
 
 
-def read_frame_modes(r: ByteReader, count: int, references: int | None, where: str) -> list[FrameMode]:
+def read_frame_modes(r: ByteReader, count: int, references: int | None, where: str,
+                     rotation: bool = False) -> list[FrameMode]:
     """The modes of a segment's ``count`` inter frames; ``references`` is R, or None
-    without a TOOL chunk (then the 1.0 syntax: one error-mode byte per frame)."""
+    without a TOOL chunk (then the 1.0 syntax: one error-mode byte per frame);
+    ``rotation``: the stream holds ROTN, so bits 4-5 give the first stage (spec 15)."""
     if references is None:
         modes = bytes(r.take(count))
         if any(m > 2 for m in modes):
@@ -78,8 +83,11 @@ def read_frame_modes(r: ByteReader, count: int, references: int | None, where: s
     for i in range(1, count + 1):
         byte = r.u8()
         error_mode, base = byte & _ERROR_MODE_MASK, (byte & _BASE_MASK) >> _BASE_SHIFT
-        if byte >> 4 or error_mode == 3 or base == 3:
+        stage = (byte & _STAGE_MASK) >> _STAGE_SHIFT if rotation else 0
+        if byte >> (6 if rotation else 4) or error_mode == 3 or base == 3 or stage == 3:
             raise CorruptStreamError(f"{where}: frame {i} has an unknown mode byte {byte:#04x}")
+        if stage and (base != PREVIOUS or i < 2):
+            raise CorruptStreamError(f"{where}: frame {i} turns by a rotation it has no two earlier frames for")
         distance = 1
         if base == REFERENCE:
             distance = r.u8()
@@ -87,7 +95,7 @@ def read_frame_modes(r: ByteReader, count: int, references: int | None, where: s
                 raise CorruptStreamError(f"{where}: frame {i} refers {distance} frames back")
         elif base == EXTRAPOLATION and i < 2:
             raise CorruptStreamError(f"{where}: frame {i} extrapolates from frames before its segment")
-        out.append(FrameMode(error_mode, base, distance))
+        out.append(FrameMode(error_mode, base, distance, stage))
     return out
 
 

@@ -13,6 +13,8 @@ order).  For rank j:
 - parallelogram candidates: for each face whose highest-ranked vertex is j with other
   vertices a, b, and each other face on edge {a, b} whose third vertex c ranks below j:
   the triple (a, b, c) with a < b, each distinct triple once.
+- ``ring`` (spec 1.2, section 15): all mesh neighbours of j, earlier and later, ascending;
+  only the ``MAX_RING`` highest ranks when there are more.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from .arrays import unique, unique_rows
 from .kernels import njit
 
 MAX_NEIGHBOURS = 8
+#: The ring of a rank (spec 15) holds at most this many of its neighbours, the highest ranks.
+MAX_RING = 8
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,6 +42,8 @@ class Topology:
     pattern_mask: np.ndarray   # (V,) int64
     par_indptr: np.ndarray     # (V+1,) int64
     par_abc: np.ndarray        # (n, 3) int64 ranks (a, b, c): prediction a + b - c
+    ring_indptr: np.ndarray    # (V+1,) int64: the ring of each rank (spec 15), a CSR like nbr
+    ring_indices: np.ndarray   # all mesh neighbours, ascending; the MAX_RING highest of them
 
 
 def _rank_edges(faces_rank: np.ndarray) -> np.ndarray:
@@ -205,5 +211,10 @@ def build_topology(faces: np.ndarray, order: np.ndarray) -> Topology:
     par_indptr = np.zeros(n + 1, dtype=np.int64)
     np.add.at(par_indptr, triples[:, 0] + 1, 1)
     par_indptr = np.cumsum(par_indptr)
+    ring_size = np.minimum(np.diff(adj_indptr), MAX_RING)
+    ring_indptr = np.zeros(n + 1, dtype=np.int64)
+    ring_indptr[1:] = np.cumsum(ring_size)
+    ring_indices = adj_indices[np.repeat(adj_indptr[1:] - ring_size, ring_size)
+                               + np.arange(int(ring_indptr[-1])) - np.repeat(ring_indptr[:-1], ring_size)]
     return Topology(n, nbr_indptr, nbr_indices, pattern_k, pattern_mask, par_indptr,
-                    np.ascontiguousarray(triples[:, 1:]))
+                    np.ascontiguousarray(triples[:, 1:]), ring_indptr, np.ascontiguousarray(ring_indices))
