@@ -29,7 +29,7 @@ from unittest import mock
 import numpy as np
 
 import meshseq_format as ms
-from meshseq_format import container, encoder
+from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
 from meshseq_format.temporal import EXTRAPOLATION, PREVIOUS, REFERENCE, FrameMode
@@ -112,11 +112,10 @@ SCRIPTED_MODES = (0, 1, 2, 2, 1, 0, 2, 1)
 
 
 def scripted_modes_stream(seq: ms.MeshSequence, modes: tuple[int, ...]) -> bytes:
-    """Encode ``seq`` with the encoder's per-frame mode choice replaced by ``modes``
-    (the spec leaves the choice to the encoder, section 10)."""
-    script = iter(modes)
-    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(next(script))):
-        return encode(seq)
+    """Encode ``seq`` (1.0 syntax) with each inter frame's error-prediction mode taken
+    from ``modes`` instead of the encoder's choice (the spec leaves it to the encoder,
+    section 10)."""
+    return ms.encode(seq, ms.EncodeOptions(**SPEC_1_0_OPTIONS), frame_modes=[FrameMode(m) for m in modes])
 
 
 #: The frame modes of the "tools-scripted" case: (error mode, base kind, distance) per
@@ -127,11 +126,8 @@ SCRIPTED_TOOLS = ((0, PREVIOUS, 1), (1, REFERENCE, 2), (2, EXTRAPOLATION, 2), (0
 
 
 def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int], ...], **options) -> bytes:
-    """Encode ``seq`` (1.1 tools on) with each inter frame's mode taken from ``modes``."""
-    script = iter(modes)
-    with mock.patch.object(encoder, "_choose_frame_mode", lambda *args: FrameMode(*next(script))), \
-            mock.patch.object(encoder, "_policies", lambda options: [options]):
-        return ms.encode(seq, ms.EncodeOptions(**options))
+    """Encode ``seq`` with each inter frame's mode taken from ``modes``."""
+    return ms.encode(seq, ms.EncodeOptions(**options), frame_modes=[FrameMode(*m) for m in modes])
 
 
 def cycle_sequence(vertices, faces, period: int, repeats: int) -> ms.MeshSequence:

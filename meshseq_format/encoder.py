@@ -10,7 +10,7 @@ inverts.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -22,13 +22,14 @@ from .connectivity_encoder import encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
                     spatial_error_prediction)
 from .intra import intra_residuals
-from .errors import EncodingError
+from .errors import EncodingError, InvalidOptionsError
 from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
-from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
+from .temporal import (EXTRAPOLATION, MAX_REFERENCES, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame,
+                       write_tool)
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
@@ -191,9 +192,13 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+                    options: EncodeOptions, progress: Callable[[], None],
+                    forced: Sequence[FrameMode] | None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
-    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
+    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes,
+    or with the ``forced`` frame modes."""
+    if forced is not None:
+        return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress, forced)
     policies = _policies(options)
     if len(policies) > 1:
         trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
@@ -210,9 +215,10 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
 
 
 def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                   options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+                   options: EncodeOptions, progress: Callable[[], None],
+                   forced: Sequence[FrameMode] | None = None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
-    picks.  Returns the range-coded bytes and the modes."""
+    picks (or the ``forced`` one).  Returns the range-coded bytes and the modes."""
     enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
     model = ResidualModel()
     zeros = np.zeros_like(q_rank[0])
@@ -221,9 +227,11 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
     progress()
     modes = []
     prev_errors, prev_r = zeros, zeros
+    depth = max(options.references, 2, *(m.depth for m in forced or ()))
     for t in range(start + 1, stop):
-        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
-        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        history = [q_rank[t - d] for d in range(1, min(t - start, depth) + 1)]
+        mode = (forced[t - start - 1] if forced is not None else
+                _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r))
         errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
@@ -232,11 +240,41 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
     return enc.finish(), modes
 
 
-def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
-    """Compress a mesh sequence into a meshseq 1.0 stream."""
+def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_frames: int) -> None:
+    """InvalidOptionsError unless ``frame_modes`` gives every inter frame a mode that a
+    decoder accepts at its place (spec sections 10 and 14.2)."""
+    n_inter = n_frames - len(starts)
+    if len(frame_modes) != n_inter:
+        raise InvalidOptionsError(f"frame_modes has {len(frame_modes)} modes for the {n_inter} inter frames")
+    modes = iter(frame_modes)
+    for start, stop in zip(starts, [*starts[1:], n_frames], strict=True):
+        for t in range(start + 1, stop):
+            i, mode = t - start, next(modes)   # the frame is inter frame i of its segment
+            if not isinstance(mode, FrameMode) or mode.error_mode not in (MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL):
+                raise InvalidOptionsError(f"frame {t}: {mode!r} is not a FrameMode with error mode 0, 1 or 2")
+            fits = {PREVIOUS: mode.distance == 1, EXTRAPOLATION: i >= 2,
+                    REFERENCE: 2 <= mode.distance <= min(i, MAX_REFERENCES)}.get(mode.base, False)
+            if not fits:
+                raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
+
+
+def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None, *,
+           frame_modes: Sequence[FrameMode] | None = None) -> bytes:
+    """Compress a mesh sequence into a meshseq stream (1.0 syntax unless a frame uses a
+    1.1 tool).
+
+    ``frame_modes`` replaces the encoder's per-frame choice (section 10 leaves it to the
+    encoder): one ``temporal.FrameMode`` (error mode, base, distance) per inter frame in
+    frame order, each one a decoder accepts at its place in its segment
+    (InvalidOptionsError otherwise).  It is for conformance streams and experiments; the
+    command line does not offer it.
+    """
     options = options or EncodeOptions()
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    if frame_modes is not None:
+        _check_frame_modes(frame_modes, starts, seq.n_frames)
     grid = Grid.for_frame(seq.positions[0], options.bits)
     if not grid.within_float32():
         raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
@@ -260,7 +298,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     w_flat = table.per_neighbour(topo)
     header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
                            options.keyframe_interval)
-    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     done = [0]
 
     def tick() -> None:
@@ -271,7 +308,8 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     segments = []
     for i, start in enumerate(starts):
         stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+        forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
+        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick, forced)))
     # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
     depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),

@@ -14,6 +14,7 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.decoder import StreamDecoder
+from meshseq_format.temporal import EXTRAPOLATION, REFERENCE, FrameMode
 
 from .conftest import PROJECT_ROOT, shared_path
 from .helpers import canonical_faces
@@ -109,6 +110,31 @@ def test_cost_choice_is_never_worse_than_any_fixed_mode():
     sizes = {m: len(ms.encode(seq, ms.EncodeOptions(bits=16, error_prediction=m)))
              for m in ("none", "temporal", "spatial", "cost")}
     assert sizes["cost"] <= min(sizes["none"], sizes["temporal"], sizes["spatial"]) * 1.01
+
+
+def test_forced_frame_modes_are_written_as_given_and_decode():
+    seq = wave_sequence(frames=12)
+    # key frames 0, 5, 10: inter frames 1-4, 6-9, 11
+    forced = [FrameMode(1), FrameMode(2, EXTRAPOLATION), FrameMode(0, REFERENCE, 3), FrameMode(1, REFERENCE, 2),
+              FrameMode(2), FrameMode(0, REFERENCE, 2), FrameMode(1, EXTRAPOLATION), FrameMode(0), FrameMode(2)]
+    data = ms.encode(seq, ms.EncodeOptions(keyframe_interval=5), frame_modes=forced)
+    assert_on_grid(seq, ms.decode(data), data)
+    with StreamDecoder(data) as decoder:
+        written = [m for s in range(3) for m in decoder.segment_modes(s)]
+    assert [(m.error_mode, m.base) + ((m.distance,) if m.base == REFERENCE else ()) for m in written] == \
+        [(m.error_mode, m.base) + ((m.distance,) if m.base == REFERENCE else ()) for m in forced]
+
+
+@pytest.mark.parametrize("forced", [
+    [FrameMode(0)] * 4,                                           # five inter frames
+    [FrameMode(0), FrameMode(0, REFERENCE, 3)] + [FrameMode(0)] * 3,   # 3 back from inter frame 2
+    [FrameMode(0, EXTRAPOLATION)] + [FrameMode(0)] * 4,               # extrapolation needs two frames back
+    [FrameMode(3)] + [FrameMode(0)] * 4,                              # no error mode 3
+    [0] * 5,                                                     # not FrameModes
+])
+def test_frame_modes_a_decoder_would_refuse_are_refused(forced):
+    with pytest.raises(ms.InvalidOptionsError):
+        ms.encode(wave_sequence(frames=6), frame_modes=forced)
 
 
 def test_frames_leaving_the_first_frames_box_still_code_exactly():
