@@ -73,8 +73,8 @@ def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | 
 
     fps: frame rate of the result (OBJ carries no timing; default 30).
     progress: called as ``progress(done, total)`` after each frame; for archives
-        ``total`` is an estimate (from how much of the archive has been read) until
-        the final call, which is exact.
+        ``total`` is None (the frames are counted as the archive is read) until the
+        last call, ``(T, T)``.
     limits: the resource policy (``meshseq_format.limits``): the bytes read (for an
         archive: every member's expanded size, checked from its header before it is
         inflated), the members and the frames x vertices.
@@ -89,7 +89,7 @@ def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | 
     frames: dict[str, _Frame] = {}     # by member name: a later member of the same name replaces it
     links: dict[str, str] = {}         # symbolic links, resolved when the archive has been read
     reference: _Frame | None = None
-    reported = (0, 0)
+    reported: tuple[int, int | None] = (0, 0)
     for key, label, data, total in found:
         frames.pop(key, None)
         links.pop(key, None)
@@ -111,8 +111,7 @@ def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | 
                 frame.release_text()
             frames[key] = frame
             limits.check_sequence(len(frames) + len(links), len(frame.vertices), source)
-        count = len(frames) + len(links)
-        reported = (count, max(total, count))
+        reported = (len(frames) + len(links), total)
         if progress is not None:
             progress(*reported)
     for key in links:
@@ -252,8 +251,9 @@ def _follow(links: dict[str, str], key: str, source: str) -> str:
     return target
 
 
-def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int]]:
-    """(sort key, label for messages, file bytes or link, estimated frame count) per frame."""
+def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int | None]]:
+    """(sort key, label for messages, file bytes or link, frame count or None if not
+    known yet) per frame."""
     if os.path.isdir(source):
         # a frame name that is not a regular file (a FIFO, a device) is refused when read, not skipped
         files = [(entry.name, entry.path) for entry in os.scandir(source)
@@ -290,16 +290,15 @@ def _read_files(files: list[tuple[str, str]], limits: Limits) -> Iterator[tuple[
         yield key, file, data, len(files)
 
 
-def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int]]:
+def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, None]]:
     """Frames of a tar archive, read strictly in stream order (seeking back in a
     compressed archive would decompress it again).  Each member's header is checked
     before its data is inflated: the archive's expanded size (skipped members included)
     and its member count are bounded by ``limits``.  Links between members are kept as
-    ``_Link``; a link to a path outside the archive is refused."""
-    count = 0
+    ``_Link``; a link to a path outside the archive is refused.  The frame count is not
+    known until the end (None)."""
     try:
         with open_regular_file(archive) as raw:
-            size = max(os.fstat(raw.fileno()).st_size, 1)
             with tarfile.open(fileobj=raw, mode="r|*") as tar:
                 for index, member in enumerate(tar):
                     label = f"{archive} (member {member.name})"
@@ -316,9 +315,7 @@ def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, b
                         data = handle.read(member.size) if handle is not None else b""
                     else:
                         continue
-                    count += 1
-                    estimate = round(count * size / max(raw.tell(), 1))
-                    yield name, label, data, estimate
+                    yield name, label, data, None
     except (tarfile.TarError, lzma.LZMAError, zlib.error, EOFError, OSError) as err:
         raise InputFormatError(f"{archive}: cannot read the archive ({err})") from err
 

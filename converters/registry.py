@@ -110,8 +110,8 @@ def load(path: str | os.PathLike | Sequence[str | os.PathLike], *, fps: float | 
 
     fps: frame rate of the result; for formats that carry one it replaces the file's.
     progress: ``progress(done, total)`` is called as frames are read; where the count
-        is not known in advance (compressed archives) ``total`` is an estimate that
-        may change from call to call, and the last call is ``(T, T)``.
+        is not known in advance (archives) ``total`` is None until the last call,
+        which is ``(T, T)``.
     options: the format's own keywords (e.g. glTF ``animation``, ``node``, ``space``,
         ``resource_root``; a point cache's ``base`` mesh); None values count as not given.
         Every built-in reader takes ``limits``, the resource policy it obeys

@@ -107,13 +107,15 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
     bar: list = []
 
-    def update(done: int, total: int) -> None:
+    def update(done: int, total: int | None) -> None:
         if not bar:
             bar.append(tqdm(total=total, desc=desc, unit=unit, delay=STAGE_NOTICE_S, leave=False,
                             file=sys.stderr, dynamic_ncols=True))
-        if total != bar[0].total:
+        if total != bar[0].total:      # None (still counting) until the count is known
             bar[0].total = total
         bar[0].update(done - bar[0].n)
+        if done == total:              # the end is drawn, not only the last redraw before it
+            bar[0].refresh()
 
     try:
         yield update

@@ -19,8 +19,10 @@ MAX_FRAMES = 1 << 24
 #: Frames per second of a sequence (and a stream, a file) that says nothing about time.
 DEFAULT_FPS = 30.0
 
-Progress = Callable[[int, int], None]
-"""The progress protocol: ``progress(done, total)`` after each unit of work (frames)."""
+Progress = Callable[[int, "int | None"], None]
+"""The progress protocol: ``progress(done, total)`` after each unit of work (frames);
+``total`` is None while it is not known (a compressed archive being read), and the
+last call is ``(T, T)``."""
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,10 @@ compared with what the library reads directly and with the original frames."""
 
 from __future__ import annotations
 
+import io
 import math
+import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,7 +17,7 @@ import meshseq_converters
 from meshseq.cli import main
 
 from .test_cli import small_sequence
-from .test_converters_obj_npz import same_bits
+from .test_converters_obj_npz import four_hundred_frame_archive, same_bits
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -109,3 +112,26 @@ def test_help_documents_the_input_options(command, capsys):
     assert out.startswith(f"usage: meshseq {command}")
     for option in ("--fps", "--base", "--animation", "--node", "--space"):
         assert option in out
+
+
+class _Terminal(io.StringIO):
+    """Stands in for stderr on a terminal: keeps everything the progress bar draws."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_reading_bar_shows_no_wrong_total_and_ends_at_the_frame_count(tmp_path, capsys, monkeypatch):
+    import meshseq.cli
+
+    archive = four_hundred_frame_archive(tmp_path / "clip.tar.xz")
+    monkeypatch.setattr(meshseq.cli, "STAGE_NOTICE_S", 0.0)    # draw the bar at once
+    terminal = _Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    assert main(["convert", str(archive), str(tmp_path / "clip.npz")]) == 0
+    drawn = [line for line in re.split(r"[\r\n]", terminal.getvalue()) if line.startswith("reading")]
+    counts = [re.search(r"(\d+)(?:/(\d+))? *frame|(\d+)/(\d+)", line) for line in drawn]
+    assert drawn and all(counts)
+    totals = {m.group(4) for m in counts if m.group(4)}
+    assert totals == {"400"}, drawn          # no estimate ever shown, only the real count
+    assert re.search(r"\b400/400\b", drawn[-1]), drawn[-1]

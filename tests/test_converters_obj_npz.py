@@ -164,6 +164,20 @@ def test_archives_sorted_after_stream_order_reading(tmp_path, suffix, mode):
     assert [done for done, _ in calls][:4] == [1, 2, 3, 4] and calls[-1] == (4, 4)
 
 
+def four_hundred_frame_archive(path: Path) -> Path:
+    """An xz tar of 400 OBJ frames (read in one pass: the count is known only at the end)."""
+    return make_archive(path, "w:xz", [(f"clip/f_{n:03d}.obj", frame_text(n)) for n in range(400)])
+
+
+def test_archive_progress_counts_frames_with_an_unknown_total_and_ends_at_the_count(tmp_path):
+    calls: list[tuple[int, int | None]] = []
+    seq = meshseq_converters.load(four_hundred_frame_archive(tmp_path / "clip.tar.xz"),
+                                  progress=lambda done, total: calls.append((done, total)))
+    assert seq.n_frames == 400
+    assert [done for done, _ in calls] == [*range(1, 401), 400]
+    assert {total for _, total in calls[:-1]} == {None} and calls[-1] == (400, 400)
+
+
 def test_frame_with_other_vertex_count_is_named(tmp_path):
     write(tmp_path / "s" / "f1.obj", frame_text(1))
     write(tmp_path / "s" / "f2.obj", frame_text(2) + "v 0 0 0\n")
