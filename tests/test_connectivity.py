@@ -3,7 +3,10 @@
 Truth comes from outside the codec: faces are compared through a canonical set written
 here from the spec's definition, small payloads are rebuilt symbol by symbol from the
 spec text, and traversal facts (one dummy per boundary loop, MERGE count = genus, one
-start per component) follow from topology.
+start per component) follow from topology.  What a payload holds (its traversal's
+operations, its fallback faces) is read with the spec-literal reference decoder
+(``meshseq_conformance.reference``, which shares no code with the library); the library
+is used through ``encode_connectivity`` / ``decode_connectivity`` only.
 """
 
 from __future__ import annotations
@@ -17,11 +20,13 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from meshseq_conformance.reference import connectivity as reference
+from meshseq_conformance.reference.rangecoder import RangeDecoder
 from meshseq_format import connectivity, connectivity_encoder
 from meshseq_format.connectivity import Connectivity, decode_connectivity
 from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.errors import CorruptStreamError, LimitExceededError, StreamError
-from meshseq_format.rangecoder import D_POS, BitDecoder, BitEncoder, new_probs
+from meshseq_format.rangecoder import BitEncoder, new_probs
 
 from .helpers import canonical_faces
 
@@ -108,28 +113,61 @@ def earlier_neighbour_misses(faces: np.ndarray, order: np.ndarray) -> int:
     return int(np.count_nonzero(lowest_other[used] > used))
 
 
+class TracingTraversal(reference.Traversal):
+    """The reference decoder's traversal (spec section 5.4), noting its operations:
+    ("start", valences), ("add", valence), ("dummy", valence), ("split",), ("merge",)."""
+
+    def __init__(self, payload: bytes, n_vertices: int, n_faces: int) -> None:
+        super().__init__(RangeDecoder(payload[1:]), reference.Tables(), n_vertices, n_faces)
+        self.events: list[tuple] = []
+        self.valences: list[int] = []    # read since the last operation
+
+    def VALENCE(self) -> int:
+        valence = super().VALENCE()
+        self.valences.append(valence)
+        if len(self.valences) == 3:      # only a component's first face reads three in a row
+            self.events.append(("start", tuple(self.valences)))
+            self.valences = []
+        return valence
+
+    def INSERT(self, x: int, valence: int) -> None:
+        self.events.append(("add" if x >= 0 else "dummy", valence))
+        self.valences = []
+        super().INSERT(x, valence)
+
+    def SPLIT(self, offset: int, free_a: int) -> None:
+        self.events.append(("split",))
+        super().SPLIT(offset, free_a)
+
+    def MERGE(self, depth: int, offset: int, free_a: int) -> None:
+        self.events.append(("merge",))
+        super().MERGE(depth, offset, free_a)
+
+
 @pytest.fixture
 def trace():
-    """Decodes a payload's traversal and returns the decoder's operations: ("start", valences),
-    ("add", valence), ("dummy", valence), ("split",), ("merge",)."""
-    names = {connectivity.OP_ADD: "add", connectivity.OP_DUMMY: "dummy",
-             connectivity.OP_SPLIT: "split", connectivity.OP_MERGE: "merge"}
+    """Decodes a payload (the library must accept it) and returns the traversal's operations."""
 
     def decode_events(payload: bytes, n_vertices: int, n_faces: int) -> list[tuple]:
         decode_connectivity(payload, n_vertices, n_faces)
-        _, _, symbols = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
-                                                       n_vertices, n_faces)
-        events = []
-        for kind, _, a, b, c in symbols.tolist():
-            if kind == connectivity.START:
-                events.append(("start", (a, b, c)))
-            elif kind in (connectivity.OP_ADD, connectivity.OP_DUMMY):
-                events.append((names[kind], a))
-            else:
-                events.append((names[kind],))
-        return events
+        traversal = TracingTraversal(payload, n_vertices, n_faces)
+        traversal.run()
+        return traversal.events
 
     return decode_events
+
+
+def fallback_faces(faces, n_vertices: int, keep: bool = False) -> list[tuple[int, int, int]]:
+    """The faces that ``encode_connectivity`` sends to the fallback list (spec section 5.6),
+    canonically rotated, in input indices: read from its payload by the reference decoder."""
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    payload = encode_connectivity(faces, n_vertices, keep)[0]
+    traversal = reference.Traversal(RangeDecoder(payload[1:]), reference.Tables(), n_vertices, len(faces))
+    traversal.run()
+    proper = [f for f in traversal.faces if min(f) >= 0]
+    order = reference.read_permutation(traversal, bool(payload[0] & reference.PERMUTATION_DELTA))
+    ranks = reference.read_fallback(traversal, len(faces) - len(proper))
+    return reference.canonical_faces([(order[a], order[b], order[c]) for a, b, c in ranks])
 
 
 def count(events: list[tuple], kind: str) -> int:
@@ -282,17 +320,14 @@ def test_fin_on_a_sphere():
     faces = np.asarray(s.faces, dtype=np.int64)
     a, b = faces[0, :2]
     faces = np.concatenate([faces, [[a, b, len(s.vertices)]]])
-    canonical = np.array(canonical_faces(faces))
-    keep = connectivity_encoder._fast_path(canonical, len(s.vertices) + 1)
-    dropped = {tuple(f) for f in canonical[~keep].tolist()}
+    dropped = fallback_faces(faces, len(s.vertices) + 1)
     assert len(dropped) == 3 and all({int(a), int(b)} <= set(f) for f in dropped)
     round_trip(faces, len(s.vertices) + 1)
 
 
 def test_bow_tie_keeps_the_larger_fan(trace):
     faces = [[0, 1, 2], [0, 2, 3], [0, 4, 5]]        # vertex 0: a 2-face fan and a 1-face fan
-    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 6)
-    assert keep.tolist() == [True, True, False]
+    assert fallback_faces(faces, 6) == [(0, 4, 5)]
     payload, got = round_trip(faces, 6)
     assert count(trace(payload, 6, 3), "start") == 1
     assert got.order.tolist() == [0, 1, 2, 3, 4, 5]
@@ -300,16 +335,14 @@ def test_bow_tie_keeps_the_larger_fan(trace):
 
 def test_inconsistent_orientation():
     faces = [[0, 1, 2], [0, 1, 3], [2, 1, 4]]        # edge 0->1 used twice in the same direction
-    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 5)
-    assert keep.tolist() == [True, False, True]
+    assert fallback_faces(faces, 5) == [(0, 1, 3)]
     round_trip(faces, 5)
     round_trip(faces, 5, keep=True)
 
 
 def test_degenerate_and_duplicate_faces():
     faces = [[0, 1, 2], [1, 2, 0], [0, 1, 2], [0, 0, 1], [3, 3, 3], [2, 1, 1], [0, 2, 3], [0, 3, 1], [1, 3, 2]]
-    keep = connectivity_encoder._fast_path(np.array(canonical_faces(faces)), 4)
-    assert keep.sum() == 4                           # one copy of the tetrahedron's faces
+    assert len(fallback_faces(faces, 4)) == 5        # all but one copy of the tetrahedron's faces
     for k in (False, True):
         round_trip(faces, 4, keep=k)
 
@@ -406,14 +439,12 @@ def test_damaged_payloads_raise_stream_errors():
         assert got.faces.shape == (f, 3) and sorted(got.order.tolist()) == list(range(n))
 
 
-def test_decoder_reads_back_the_encoders_symbols():
+def test_the_spec_text_reads_the_encoders_payloads_as_the_library_does():
     for faces, n in (genus_plate(2), grid(4, 4, holes={(1, 1)}), (np.array(TETRA), 4)):
-        payload, _ = encode_connectivity(faces, n, False)
-        canonical, _ = connectivity.canonical_faces(faces)
-        written = connectivity_encoder._traverse(canonical, n, connectivity._walk_budget(n, len(faces)))[0]
-        _, _, read = connectivity._decode_traversal(BitDecoder(payload[1:]), connectivity._new_probs(),
-                                                    n, len(faces))
-        assert len(written) and np.array_equal(read, written)
+        for keep in (False, True):
+            payload, expected = encode_connectivity(faces, n, keep)
+            ref_faces, ref_order = reference.decode_connectivity(payload, n, len(faces))
+            assert ref_order == expected.order.tolist() and ref_faces == [tuple(f) for f in expected.faces.tolist()]
 
 
 def test_decoder_grows_its_traversal_room(monkeypatch):
@@ -471,9 +502,9 @@ def test_samba(shared):
     assert np.array_equal(got.order, expected.order) and np.array_equal(got.faces, expected.faces)
     assert [tuple(f) for f in got.faces.tolist()] == canonical_faces(faces)
     assert earlier_neighbour_misses(faces, got.order) == 1
-    dec = BitDecoder(payload[1:])
-    connectivity._decode_traversal(dec, connectivity._new_probs(), n, len(faces))
-    traversal_bits = 8 * (1 + int(dec.state[D_POS]) - 4)
+    traversal = reference.Traversal(RangeDecoder(payload[1:]), reference.Tables(), n, len(faces))
+    traversal.run()
+    traversal_bits = 8 * (1 + traversal.rc.pos - 4)
     print(f"\nsamba connectivity: {8 * len(payload) / n:.2f} bits/vertex in all, "
           f"~{traversal_bits / n:.2f} without the permutation; encode {t1 - t0:.2f} s, decode {t2 - t1:.2f} s")
     assert 8 * len(payload) / n < 12
