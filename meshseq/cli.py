@@ -272,7 +272,9 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1 the stream is a 1.0 stream")
+                            "(spec 1.1); with --references 1 and --no-rotation the stream is a 1.0 stream")
+    group.add_argument("--no-rotation", dest="rotation", action="store_false",
+                       help="never predict a frame's vertices with the rotation-aware first stage (spec 1.2)")
     return parent
 
 
@@ -534,7 +536,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
     for title, counts in (("error-vector modes (inter frames)", info.get("modes") or {}),
                           ("bases (inter frames; spec 1.1 TOOL: "
-                           f"R = {info.get('references') or 'none'})", info.get("bases") or {})):
+                           f"R = {info.get('references') or 'none'})", info.get("bases") or {}),
+                          ("first stages (inter frames; spec 1.2 ROTN)", info.get("first_stages") or {})):
         total = sum(counts.values())
         print(f"\n{title}")
         if not total:

@@ -197,6 +197,8 @@ def _policies(options: EncodeOptions) -> list[EncodeOptions]:
         return [options]
     plain = replace(options, references=1, extrapolation=False, rotation=False)
     policies = [options, plain]
+    if options.rotation:
+        policies.append(replace(options, rotation=False))  # the 1.1 tools without the 1.2 one
     if options.error_prediction == "cost":
         policies += [replace(options, error_prediction="none"), replace(plain, error_prediction="none")]
     return policies

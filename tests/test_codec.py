@@ -213,9 +213,9 @@ def test_sub_meshes_and_name_travel():
 
 GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
 #: The 1.0 golden: the encoder with the 1.1 tools off writes 1.0 streams.
-GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False)
+GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False, rotation=False)
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
-GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none")
+GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", rotation=False)
 
 
 def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:

@@ -13,7 +13,7 @@ from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
 
 from .test_codec import assert_on_grid, wave_sequence
 
-TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False)
+TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False, rotation=False)
 
 
 def looping_sequence(period: int = 6, repeats: int = 3) -> ms.MeshSequence:
@@ -50,7 +50,7 @@ def test_extrapolation_is_chosen_for_constant_velocities_and_decodes_on_the_grid
     data = ms.encode(seq, ms.EncodeOptions(references=1, error_prediction="none"))
     assert EXTRAPOLATION in bases_used(data)
     assert_on_grid(seq, ms.decode(data), data)
-    assert len(data) < len(ms.encode(seq, ms.EncodeOptions(references=1, extrapolation=False,
+    assert len(data) < len(ms.encode(seq, ms.EncodeOptions(references=1, extrapolation=False, rotation=False,
                                                           error_prediction="none")))
 
 
@@ -102,7 +102,7 @@ def test_cli_tool_options_choose_between_1_1_and_1_0_streams(tmp_path, capsys):
     source = tmp_path / "loop.npz"
     np.savez(source, positions=seq.positions, faces=seq.faces)
     versions = {}
-    for name, flags in (("tools", []), ("plain", ["--references", "1", "--no-extrapolation"])):
+    for name, flags in (("tools", []), ("plain", ["--references", "1", "--no-extrapolation", "--no-rotation"])):
         out = tmp_path / f"{name}.msq"
         assert main(["encode", str(source), "-o", str(out), *flags]) == 0
         versions[name] = ms.inspect(out.read_bytes())["version"]

@@ -8,7 +8,7 @@ import zlib
 from .errors import ReferenceDecodeError, corrupt
 
 MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
-KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM")
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "ROTN", "META", "SEGM")
 
 
 class Reader:
@@ -330,16 +330,17 @@ def read_tool(payload: bytes) -> int:
     return R
 
 
-def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
-    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None): SEGM; returns
-    ``(modes, coded)``, each mode an ``(error_mode, base_kind, distance)`` triple."""
+def read_segm(payload: bytes, first: int, count: int, R, rotn: bool = False) -> tuple:
+    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None; 15.1 with ROTN):
+    SEGM; returns ``(modes, coded)``, each mode an ``(error_mode, base_kind, distance,
+    first_stage)`` tuple."""
     rd = Reader(payload, "SEGM")
     if rd.varuint() != first:
         raise corrupt("SEGM first_frame differs from FIDX")
     if rd.varuint() != count:
         raise corrupt("SEGM frame_count differs from FIDX")
     if R is None:
-        modes = [(m, 0, 1) for m in rd.take(count - 1)]
+        modes = [(m, 0, 1, 0) for m in rd.take(count - 1)]
         if any(m[0] > 2 for m in modes):
             raise corrupt("error-prediction mode out of range")
         return modes, rd.data[rd.pos:]
@@ -348,8 +349,11 @@ def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
         byte = rd.u8()
         error_mode = byte & 3
         kind = (byte >> 2) & 3
-        if byte >> 4 != 0 or error_mode == 3 or kind == 3:
+        stage = (byte >> 4) & 3 if rotn else 0
+        if byte >> (6 if rotn else 4) != 0 or error_mode == 3 or kind == 3 or stage == 3:
             raise corrupt("frame mode byte out of range")
+        if stage != 0 and (kind != 0 or i < 2):
+            raise corrupt("rotation first stage without a previous-frame base and two earlier frames")
         distance = 1
         if kind == 1:
             distance = rd.u8()
@@ -357,5 +361,5 @@ def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
                 raise corrupt("reference distance out of range")
         if kind == 2 and i < 2:
             raise corrupt("extrapolation in the segment's first inter frame")
-        modes.append((error_mode, kind, distance))
+        modes.append((error_mode, kind, distance, stage))
     return modes, rd.data[rd.pos:]

@@ -8,6 +8,7 @@ from .container import (check_chunk_set, parse_container, read_fidx, read_head, 
 from .errors import ReferenceDecodeError, corrupt
 from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
 from .rangecoder import RangeDecoder
+from .rotation import turned_offsets
 
 
 def dequantise(q: tuple, origin: tuple, step: float) -> tuple:
@@ -87,13 +88,16 @@ def decode(data: bytes) -> dict:
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     R = read_tool(chunks["TOOL"]) if "TOOL" in chunks else None
+    rotn = "ROTN" in chunks
+    if rotn and (R is None or len(chunks["ROTN"]) != 0):
+        raise corrupt("ROTN without TOOL, or ROTN with a payload")
     origin, step = head["origin"], head["step"]
     grid_frames, float_frames = [], []
     zero = [(0, 0, 0)] * V
     for s, payload in enumerate(segms):
         first = firsts[s]
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
-        modes, coded = read_segm(payload, first, count, R)
+        modes, coded = read_segm(payload, first, count, R, rotn)
         rc = RangeDecoder(coded)
         tables = new_tables()
         r = residuals(rc, tables, INTRA, zero, topo)
@@ -104,8 +108,9 @@ def decode(data: bytes) -> dict:
         Q = [q]
         for i in range(1, count):
             r = residuals(rc, tables, INTER, r_prev, topo)
-            error_mode, kind, distance = modes[i - 1]
-            q, e = inter(r, error_mode, base(kind, distance, Q), e_prev, topo, P, weights)
+            error_mode, kind, distance, stage = modes[i - 1]
+            T = turned_offsets(Q[1], Q[0], topo.ring, topo.N) if stage else None
+            q, e = inter(r, error_mode, base(kind, distance, Q), e_prev, topo, P, weights, stage, T)
             for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
                 out.append(frame)
             Q = [q] + Q[:(R or 1) - 1]

@@ -34,6 +34,8 @@ class Topology:
         for j in range(V):
             E = sorted(u for u in adj[j] if u < j)
             self.N.append(E[-8:] if len(E) > 8 else E)
+        # Section 15.1 (1.2): the ring, all neighbours ascending, at most the 8 largest.
+        self.ring = [sorted(adj[j])[-8:] for j in range(V)]
         # Pattern key.
         self.key = []
         for j in range(V):
@@ -161,13 +163,16 @@ def intra(r: list, topo: Topology) -> list:
     return q
 
 
-def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, weights: dict) -> tuple:
+def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, weights: dict,
+          stage: int = 0, T: list = None) -> tuple:
     """Section 10: reconstruct an inter frame from its base ``b`` (the previous frame,
-    or section 14.3's base); returns ``(q, e)``."""
+    or section 14.3's base); returns ``(q, e)``.  ``stage`` and ``T``: section 15's first
+    stage and turned offsets."""
     V = len(r)
     m = []
     e = []
     q = []
+    miss_lin, miss_rot = [], []
     for j in range(V):
         N = topo.N[j]
         K = len(N)
@@ -176,11 +181,19 @@ def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, wei
             if W is None:
                 raise corrupt("no PRED entry for a vertex's pattern key")
         mj, ej, qj = [], [], []
+        lin = [(sum(W[k] * m[N[k]][axis] for k in range(K)) + (1 << (P - 1))) >> P if K > 0 else 0
+               for axis in range(3)]
+        avail = stage != 0 and T[j] is not None
+        rot = [(sum(q[u][axis] for u in N) + T[j][axis] + K // 2) // K - b[j][axis] for axis in range(3)] \
+            if avail else None
+        if stage == 1:
+            use = avail
+        elif stage == 2:
+            use = avail and sum(miss_rot[u] for u in N) < sum(miss_lin[u] for u in N)
+        else:
+            use = False
         for axis in range(3):
-            if K > 0:
-                mhat = (sum(W[k] * m[N[k]][axis] for k in range(K)) + (1 << (P - 1))) >> P
-            else:
-                mhat = 0
+            mhat = rot[axis] if use else lin[axis]
             if mode == 1:
                 ehat = e_prev[j][axis]
             elif mode == 2 and K > 0:
@@ -195,6 +208,8 @@ def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, wei
         m.append(tuple(mj))
         e.append(tuple(ej))
         q.append(tuple(qj))
+        miss_lin.append(sum(abs(mj[a] - lin[a]) for a in range(3)))
+        miss_rot.append(sum(abs(mj[a] - rot[a]) for a in range(3)) if avail else miss_lin[-1])
     return q, e
 
 

@@ -70,9 +70,12 @@ export interface SegmentHeader {
     /** How many frames back each inter frame's base lies (1 for BASE_PREVIOUS and
      * BASE_EXTRAPOLATION, whose base 2 Q_1 - Q_2 starts from the previous frame). */
     distances: Uint8Array;
+    /** The first stage of each inter frame (15.1: 0 linear, 1 rotation, 2 adaptive). */
+    stages: Uint8Array;
     /** Where the range-coded string starts in the stream. */
     codedStart: number;
     codedEnd: number;
 }
-/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
-export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number, references: number | null): SegmentHeader;
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes);
+ * `rotation`: the stream holds ROTN (bits 4-5 of each mode byte, section 15.1). */
+export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number, references: number | null, rotation?: boolean): SegmentHeader;

@@ -15,6 +15,8 @@ export declare class StreamDecoder {
     private readonly weightTable;
     /** TOOL's R (section 14.1), or null for a stream without TOOL. */
     readonly references: number | null;
+    /** Whether the stream holds ROTN (section 15.1): mode bits 4-5 give the first stage. */
+    readonly rotation: boolean;
     /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
     private readonly weights;
     private segment;

@@ -124,7 +124,7 @@ function parseHead(bytes, chunk, major, minor) {
   const vertexCount = inRange(r.varuint(), 1, MAX_VERTICES, "HEAD n_vertices");
   const faceCount = inRange(r.varuint(), 0, MAX_FACES, "HEAD n_faces");
   const frameCount = inRange(r.varuint(), 1, MAX_FRAMES, "HEAD n_frames");
-  const bits = inRange(r.u8(), 6, 16, "HEAD bits");
+  const bits2 = inRange(r.u8(), 6, 16, "HEAD bits");
   const origin = [r.f64(), r.f64(), r.f64()];
   if (!origin.every(Number.isFinite)) throw new CorruptStreamError("HEAD origin is not finite");
   const step = r.f64();
@@ -157,7 +157,7 @@ function parseHead(bytes, chunk, major, minor) {
     vertexCount,
     faceCount,
     frameCount,
-    bits,
+    bits: bits2,
     origin,
     step,
     fps,
@@ -278,9 +278,10 @@ function parseTool(bytes, chunk) {
   endsHere(r, "TOOL");
   return references;
 }
+var BASE_PREVIOUS = 0;
 var BASE_REFERENCE = 1;
 var BASE_EXTRAPOLATION = 2;
-function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references) {
+function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references, rotation = false) {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
@@ -288,16 +289,23 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, referen
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
   const bases = new Uint8Array(frameCount - 1);
   const distances = new Uint8Array(frameCount - 1).fill(1);
+  const stages = new Uint8Array(frameCount - 1);
   if (references === null) {
     const modes2 = r.take(frameCount - 1);
     for (const mode of modes2) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-    return { firstFrame, frameCount, modes: modes2, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+    return { firstFrame, frameCount, modes: modes2, bases, distances, stages, codedStart: r.pos, codedEnd: chunk.end };
   }
   const modes = new Uint8Array(frameCount - 1);
   for (let i = 1; i < frameCount; i++) {
     const byte = r.u8();
-    const mode = byte & 3, base = byte >> 2 & 3;
-    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    const mode = byte & 3, base = byte >> 2 & 3, stage = rotation ? byte >> 4 & 3 : 0;
+    if (byte >> (rotation ? 6 : 4) !== 0 || mode === 3 || base === 3 || stage === 3) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    }
+    if (stage !== 0 && (base !== BASE_PREVIOUS || i < 2)) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: a rotation first stage needs the previous frame as base and two decoded frames`);
+    }
+    stages[i - 1] = stage;
     modes[i - 1] = mode;
     bases[i - 1] = base;
     if (base === BASE_REFERENCE) {
@@ -306,7 +314,7 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, referen
       throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
     }
   }
-  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  return { firstFrame, frameCount, modes, bases, distances, stages, codedStart: r.pos, codedEnd: chunk.end };
 }
 
 // src/rangecoder.ts
@@ -747,7 +755,7 @@ var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
 var MAX_CHUNKS = 2 ** 20;
 var TABLE_ENTRY_BYTES = 28;
 var REQUIRED = 1;
-var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "ROTN", "META", "SEGM"]);
 function parseContainer(bytes) {
   if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
   for (let i = 0; i < MAGIC.length; i++) {
@@ -780,7 +788,7 @@ function parseContainer(bytes) {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], ROTN: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -788,7 +796,7 @@ function parseContainer(bytes) {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  for (const type of ["TOOL", "META"]) {
+  for (const type of ["TOOL", "ROTN", "META"]) {
     if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
   }
   return {
@@ -799,9 +807,126 @@ function parseContainer(bytes) {
     pred: known.PRED[0],
     fidx: known.FIDX[0],
     tool: known.TOOL[0] ?? null,
+    rotn: known.ROTN[0] ?? null,
     meta: known.META[0] ?? null,
     segments: known.SEGM
   };
+}
+
+// src/rotation.ts
+var STAGE_LINEAR = 0;
+var STAGE_ROTATION = 1;
+var STAGE_ADAPTIVE = 2;
+var FRAME_BITS = 14;
+function bits(x) {
+  let n = 0;
+  while (x >= 1) {
+    x = Math.floor(x / 2);
+    n++;
+  }
+  return n;
+}
+function isqrt(n) {
+  let s = Math.floor(Math.sqrt(n));
+  while (s * s > n) s--;
+  while ((s + 1) * (s + 1) <= n) s++;
+  return s;
+}
+function rdiv(a, b) {
+  return floorDiv(2 * a + b, 2 * b);
+}
+function normalise(v, o) {
+  const big = Math.max(Math.abs(v[o]), Math.abs(v[o + 1]), Math.abs(v[o + 2]));
+  if (big === 0) return false;
+  const s = bits(big) - FRAME_BITS;
+  for (let a = 0; a < 3; a++) v[o + a] = s > 0 ? Math.floor(v[o + a] / 2 ** s) : v[o + a] * 2 ** -s;
+  return true;
+}
+function cross(a, ao, b, bo, out, oo) {
+  const x = a[ao + 1] * b[bo + 2] - a[ao + 2] * b[bo + 1];
+  const y = a[ao + 2] * b[bo] - a[ao] * b[bo + 2];
+  const z = a[ao] * b[bo + 1] - a[ao + 1] * b[bo];
+  out[oo] = x;
+  out[oo + 1] = y;
+  out[oo + 2] = z;
+}
+function difference(p, u, v, out, o) {
+  for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
+}
+function frame(p, um, un, uk, f) {
+  const b = new Float64Array(3);
+  difference(p, un, um, f, 0);
+  difference(p, uk, um, b, 0);
+  if (!normalise(f, 0) || !normalise(b, 0)) return false;
+  cross(f, 0, b, 0, f, 6);
+  if (!normalise(f, 6)) return false;
+  cross(f, 6, f, 0, f, 3);
+  if (!normalise(f, 3)) return false;
+  for (let i = 0; i < 3; i++) {
+    const o = 3 * i;
+    f[9 + i] = isqrt(f[o] * f[o] + f[o + 1] * f[o + 1] + f[o + 2] * f[o + 2]);
+  }
+  return true;
+}
+function turnedOffsets(q2, q1, topology, turned, available) {
+  const { ringStart, ring, neighbourStart, neighbours, vertexCount } = topology;
+  const x = new Float64Array(3), b = new Float64Array(3), c = new Float64Array(3);
+  const fa = new Float64Array(12), fb = new Float64Array(12);
+  for (let j = 0; j < vertexCount; j++) {
+    available[j] = 0;
+    const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
+    const rFrom = ringStart[j], rk = ringStart[j + 1] - rFrom;
+    if (k === 0 || rk < 3) continue;
+    let best = 0, bm = -1, bn = -1;
+    for (let m = 0; m < rk; m++) {
+      const um2 = 3 * ring[rFrom + m];
+      for (let n = m + 1; n < rk; n++) {
+        const un2 = 3 * ring[rFrom + n];
+        const d = Math.abs(q2[un2] - q2[um2]) + Math.abs(q2[un2 + 1] - q2[um2 + 1]) + Math.abs(q2[un2 + 2] - q2[um2 + 2]);
+        if (d > best) {
+          best = d;
+          bm = m;
+          bn = n;
+        }
+      }
+    }
+    if (bm < 0) continue;
+    const um = ring[rFrom + bm], un = ring[rFrom + bn];
+    difference(q2, un, um, x, 0);
+    normalise(x, 0);
+    best = 0;
+    let bk = -1;
+    for (let i = 0; i < rk; i++) {
+      if (i === bm || i === bn) continue;
+      difference(q2, ring[rFrom + i], um, b, 0);
+      if (!normalise(b, 0)) continue;
+      cross(x, 0, b, 0, c, 0);
+      const d = Math.abs(c[0]) + Math.abs(c[1]) + Math.abs(c[2]);
+      if (d > best) {
+        best = d;
+        bk = i;
+      }
+    }
+    if (bk < 0) continue;
+    const uk = ring[rFrom + bk];
+    if (!frame(q2, um, un, uk, fa) || !frame(q1, um, un, uk, fb)) continue;
+    available[j] = 1;
+    const o = 3 * j;
+    let d0 = k * q1[o], d1 = k * q1[o + 1], d2 = k * q1[o + 2];
+    for (let p = from; p < from + k; p++) {
+      const u = 3 * neighbours[p];
+      d0 -= q1[u];
+      d1 -= q1[u + 1];
+      d2 -= q1[u + 2];
+    }
+    turned[o] = 0;
+    turned[o + 1] = 0;
+    turned[o + 2] = 0;
+    for (let i = 0; i < 3; i++) {
+      const s = rdiv(d0 * fa[3 * i] + d1 * fa[3 * i + 1] + d2 * fa[3 * i + 2], fa[9 + i]);
+      for (let a = 0; a < 3; a++) turned[o + a] += rdiv(s * fb[3 * i + a], fb[9 + i]);
+    }
+  }
 }
 
 // src/segment.ts
@@ -850,6 +975,11 @@ var SegmentDecoder = class {
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
+    const rotating = header.stages.some((stage) => stage !== STAGE_LINEAR);
+    this.turned = new Float64Array(rotating ? n : 0);
+    this.available = new Uint8Array(rotating ? topology.vertexCount : 0);
+    this.missLin = new Float64Array(rotating ? topology.vertexCount : 0);
+    this.missRot = new Float64Array(rotating ? topology.vertexCount : 0);
   }
   /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
   get q() {
@@ -986,8 +1116,10 @@ var SegmentDecoder = class {
   inter(i) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weights;
-    const mode = this.header.modes[i], kind = this.header.bases[i];
+    const mode = this.header.modes[i], kind = this.header.bases[i], stage = this.header.stages[i];
     const history = this.history;
+    const turned = this.turned, available = this.available, missLin = this.missLin, missRot = this.missRot;
+    if (stage !== STAGE_LINEAR) turnedOffsets(history[1], history[0], this.topology, turned, available);
     const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
     history.unshift(q);
@@ -997,6 +1129,17 @@ var SegmentDecoder = class {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
       let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
+      if (stage !== STAGE_LINEAR) {
+        for (let n = from; n < to; n++) {
+          const u = neighbours[n];
+          c0 += q[3 * u];
+          c1 += q[3 * u + 1];
+          c2 += q[3 * u + 2];
+          lin += missLin[u];
+          rot += missRot[u];
+        }
+      }
       for (let n = from; n < to; n++) {
         const u = 3 * neighbours[n], w = weights[n];
         const x = r[u], y = r[u + 1], z = r[u + 2];
@@ -1020,7 +1163,20 @@ var SegmentDecoder = class {
       r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
       r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
       r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
-      const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
+      const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
+      let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;
+      const rotates = stage !== STAGE_LINEAR && available[j] === 1;
+      if (rotates) {
+        const round = Math.floor(k / 2);
+        r0 = floorDiv(c0 + turned[o] + round, k) - base[o];
+        r1 = floorDiv(c1 + turned[o + 1] + round, k) - base[o + 1];
+        r2 = floorDiv(c2 + turned[o + 2] + round, k) - base[o + 2];
+        if (stage === STAGE_ROTATION || rot < lin) {
+          mhat0 = r0;
+          mhat1 = r1;
+          mhat2 = r2;
+        }
+      }
       let h0 = 0, h1 = 0, h2 = 0;
       if (mode === 1) {
         h0 = ePrev[o];
@@ -1035,6 +1191,10 @@ var SegmentDecoder = class {
       this.reconstruct(q, base, older, o, h0, mhat0, j);
       this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
       this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
+      if (stage === STAGE_ADAPTIVE) {
+        missLin[j] = Math.abs(m[o] - l0) + Math.abs(m[o + 1] - l1) + Math.abs(m[o + 2] - l2);
+        missRot[j] = rotates ? Math.abs(m[o] - r0) + Math.abs(m[o + 1] - r1) + Math.abs(m[o + 2] - r2) : missLin[j];
+      }
     }
   }
   /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
@@ -1052,6 +1212,26 @@ var SegmentDecoder = class {
 
 // src/topology.ts
 var MAX_NEIGHBOURS = 8;
+var MAX_RING = 8;
+function rings(lower, vertexCount) {
+  const higher = new Int32Array(vertexCount + 1);
+  for (let n = 0; n < lower.list.length; n++) higher[lower.list[n] + 1] += 1;
+  for (let j = 0; j < vertexCount; j++) higher[j + 1] += higher[j];
+  const fill = higher.slice(0, vertexCount);
+  const up = new Int32Array(lower.list.length);
+  for (let j = 0; j < vertexCount; j++) {
+    for (let n = lower.start[j]; n < lower.start[j + 1]; n++) up[fill[lower.list[n]]++] = j;
+  }
+  const start = new Int32Array(vertexCount + 1);
+  const list = [];
+  for (let j = 0; j < vertexCount; j++) {
+    start[j] = list.length;
+    const all = [...lower.list.subarray(lower.start[j], lower.start[j + 1]), ...up.subarray(higher[j], higher[j + 1])];
+    for (let i = Math.max(0, all.length - MAX_RING); i < all.length; i++) list.push(all[i]);
+  }
+  start[vertexCount] = list.length;
+  return { start, list: Int32Array.from(list) };
+}
 function lowerNeighbours(faceRanks, vertexCount) {
   const counts = new Int32Array(vertexCount + 1);
   const sides = (visit) => {
@@ -1236,13 +1416,16 @@ function deriveTopology(faces, order) {
   }
   neighbourStart[vertexCount] = neighbours.length;
   const p = parallelograms(faceRanks, vertexCount);
+  const ring = rings(lower, vertexCount);
   return {
     vertexCount,
     neighbourStart,
     neighbours: Int32Array.from(neighbours),
     keys,
     candidateStart: p.start,
-    candidates: p.list
+    candidates: p.list,
+    ringStart: ring.start,
+    ring: ring.list
   };
 }
 
@@ -1282,6 +1465,10 @@ var StreamDecoder = class {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    this.rotation = container.rotn !== null;
+    if (container.rotn && (this.references === null || container.rotn.end !== container.rotn.start)) {
+      throw new CorruptStreamError("ROTN needs a TOOL chunk and an empty payload (section 15.1)");
+    }
     this.segmentChunks = container.segments;
   }
   get vertexCount() {
@@ -1350,7 +1537,15 @@ var StreamDecoder = class {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      const header = parseSegmentHeader(
+        this.bytes,
+        this.segmentChunks[s],
+        first,
+        frames,
+        s,
+        this.references,
+        this.rotation
+      );
       this.segment = new SegmentDecoder(
         this.bytes,
         header,

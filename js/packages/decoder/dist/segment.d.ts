@@ -22,6 +22,11 @@ export declare class SegmentDecoder {
     private e;
     private ePrev;
     private readonly m;
+    /** Section 15: turned offsets, availability and the adaptive choice's errors. */
+    private readonly turned;
+    private readonly available;
+    private readonly missLin;
+    private readonly missRot;
     constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number);
     /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
     get q(): Float64Array;

@@ -10,6 +10,11 @@ export interface Topology {
      * at `candidateStart[j] .. candidateStart[j + 1]` of `candidates` (3 entries each). */
     candidateStart: Int32Array;
     candidates: Int32Array;
+    /** The ring of rank j (section 15.1): all its neighbours, ascending, at most the
+     * MAX_RING largest: `ring[ringStart[j] .. ringStart[j + 1]]`. */
+    ringStart: Int32Array;
+    ring: Int32Array;
 }
+export declare const MAX_RING = 8;
 /** Section 6 from the faces (vertex indices) and `order` (rank -> index). */
 export declare function deriveTopology(faces: Uint32Array, order: Int32Array): Topology;

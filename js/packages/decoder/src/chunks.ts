@@ -247,14 +247,17 @@ export interface SegmentHeader {
   /** How many frames back each inter frame's base lies (1 for BASE_PREVIOUS and
    * BASE_EXTRAPOLATION, whose base 2 Q_1 - Q_2 starts from the previous frame). */
   distances: Uint8Array;
+  /** The first stage of each inter frame (15.1: 0 linear, 1 rotation, 2 adaptive). */
+  stages: Uint8Array;
   /** Where the range-coded string starts in the stream. */
   codedStart: number;
   codedEnd: number;
 }
 
-/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes);
+ * `rotation`: the stream holds ROTN (bits 4-5 of each mode byte, section 15.1). */
 export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number,
-  references: number | null): SegmentHeader {
+  references: number | null, rotation = false): SegmentHeader {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
@@ -262,16 +265,23 @@ export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: 
   if (count !== frameCount) throw new CorruptStreamError(`SEGM ${index} frame_count ${count}, FIDX says ${frameCount}`);
   const bases = new Uint8Array(frameCount - 1);
   const distances = new Uint8Array(frameCount - 1).fill(1);
+  const stages = new Uint8Array(frameCount - 1);
   if (references === null) {
     const modes = r.take(frameCount - 1);
     for (const mode of modes) if (mode > 2) throw new CorruptStreamError(`SEGM ${index} error-prediction mode ${mode}`);
-    return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+    return { firstFrame, frameCount, modes, bases, distances, stages, codedStart: r.pos, codedEnd: chunk.end };
   }
   const modes = new Uint8Array(frameCount - 1);
   for (let i = 1; i < frameCount; i++) {
     const byte = r.u8();
-    const mode = byte & 3, base = (byte >> 2) & 3;
-    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    const mode = byte & 3, base = (byte >> 2) & 3, stage = rotation ? (byte >> 4) & 3 : 0;
+    if (byte >> (rotation ? 6 : 4) !== 0 || mode === 3 || base === 3 || stage === 3) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    }
+    if (stage !== 0 && (base !== BASE_PREVIOUS || i < 2)) {
+      throw new CorruptStreamError(`SEGM ${index} frame ${i}: a rotation first stage needs the previous frame as base and two decoded frames`);
+    }
+    stages[i - 1] = stage;
     modes[i - 1] = mode;
     bases[i - 1] = base;
     if (base === BASE_REFERENCE) {
@@ -280,5 +290,5 @@ export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: 
       throw new CorruptStreamError(`SEGM ${index} frame ${i}: extrapolation needs two decoded frames`);
     }
   }
-  return { firstFrame, frameCount, modes, bases, distances, codedStart: r.pos, codedEnd: chunk.end };
+  return { firstFrame, frameCount, modes, bases, distances, stages, codedStart: r.pos, codedEnd: chunk.end };
 }

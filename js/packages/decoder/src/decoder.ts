@@ -39,6 +39,8 @@ export class StreamDecoder {
   private readonly weightTable: WeightTable;
   /** TOOL's R (section 14.1), or null for a stream without TOOL. */
   readonly references: number | null;
+  /** Whether the stream holds ROTN (section 15.1): mode bits 4-5 give the first stage. */
+  readonly rotation: boolean;
   /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
   private readonly weights: Int32Array;
   private segment: SegmentDecoder | null = null;
@@ -66,6 +68,10 @@ export class StreamDecoder {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    this.rotation = container.rotn !== null;
+    if (container.rotn && (this.references === null || container.rotn.end !== container.rotn.start)) {
+      throw new CorruptStreamError("ROTN needs a TOOL chunk and an empty payload (section 15.1)");
+    }
     this.segmentChunks = container.segments;
   }
 
@@ -131,7 +137,8 @@ export class StreamDecoder {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references,
+        this.rotation);
       this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, this.weights,
         this.references ?? 1);
       this.segmentIndex = s;

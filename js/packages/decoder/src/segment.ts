@@ -5,6 +5,7 @@ import { BASE_EXTRAPOLATION, type SegmentHeader, type WeightTable } from "./chun
 import { CorruptStreamError } from "./errors.js";
 import { floorDiv, sign } from "./exact.js";
 import { probabilities, RangeDecoder } from "./rangecoder.js";
+import { STAGE_ADAPTIVE, STAGE_LINEAR, STAGE_ROTATION, turnedOffsets } from "./rotation.js";
 import type { Topology } from "./topology.js";
 
 const TABLE_SIZE = 2699;
@@ -61,6 +62,11 @@ export class SegmentDecoder {
   private e: Float64Array;
   private ePrev: Float64Array;
   private readonly m: Float64Array;
+  /** Section 15: turned offsets, availability and the adaptive choice's errors. */
+  private readonly turned: Float64Array;
+  private readonly available: Uint8Array;
+  private readonly missLin: Float64Array;
+  private readonly missRot: Float64Array;
 
   constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array,
     references: number) {
@@ -77,6 +83,11 @@ export class SegmentDecoder {
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
+    const rotating = header.stages.some((stage) => stage !== STAGE_LINEAR);
+    this.turned = new Float64Array(rotating ? n : 0);
+    this.available = new Uint8Array(rotating ? topology.vertexCount : 0);
+    this.missLin = new Float64Array(rotating ? topology.vertexCount : 0);
+    this.missRot = new Float64Array(rotating ? topology.vertexCount : 0);
   }
 
   /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
@@ -214,8 +225,11 @@ export class SegmentDecoder {
   private inter(i: number): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const weights = this.weights;
-    const mode = this.header.modes[i], kind = this.header.bases[i];
+    const mode = this.header.modes[i], kind = this.header.bases[i], stage = this.header.stages[i];
     const history = this.history;
+    // Section 15.3: the ring rotations from the two previous frames, before a buffer is reused.
+    const turned = this.turned, available = this.available, missLin = this.missLin, missRot = this.missRot;
+    if (stage !== STAGE_LINEAR) turnedOffsets(history[1], history[0], this.topology, turned, available);
     const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     // The new frame reuses the buffer of the frame that drops out of the last R (every
     // index is read from the base before it is written, so that buffer may be the base).
@@ -227,6 +241,14 @@ export class SegmentDecoder {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
       let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
+      if (stage !== STAGE_LINEAR) {
+        for (let n = from; n < to; n++) {
+          const u = neighbours[n];
+          c0 += q[3 * u]; c1 += q[3 * u + 1]; c2 += q[3 * u + 2];
+          lin += missLin[u]; rot += missRot[u];
+        }
+      }
       for (let n = from; n < to; n++) {
         const u = 3 * neighbours[n], w = weights[n];
         const x = r[u], y = r[u + 1], z = r[u + 2];
@@ -241,7 +263,16 @@ export class SegmentDecoder {
       r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
       r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
       // mhat = (sum + 2^(P-1)) >> P: division by a power of two is exact, then floor.
-      const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
+      const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
+      let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;
+      const rotates = stage !== STAGE_LINEAR && available[j] === 1;
+      if (rotates) {
+        const round = Math.floor(k / 2);
+        r0 = floorDiv(c0 + turned[o] + round, k) - base[o];
+        r1 = floorDiv(c1 + turned[o + 1] + round, k) - base[o + 1];
+        r2 = floorDiv(c2 + turned[o + 2] + round, k) - base[o + 2];
+        if (stage === STAGE_ROTATION || rot < lin) { mhat0 = r0; mhat1 = r1; mhat2 = r2; }
+      }
       let h0 = 0, h1 = 0, h2 = 0;
       if (mode === 1) {
         h0 = ePrev[o]; h1 = ePrev[o + 1]; h2 = ePrev[o + 2];
@@ -252,6 +283,10 @@ export class SegmentDecoder {
       this.reconstruct(q, base, older, o, h0, mhat0, j);
       this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
       this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
+      if (stage === STAGE_ADAPTIVE) {
+        missLin[j] = Math.abs(m[o] - l0) + Math.abs(m[o + 1] - l1) + Math.abs(m[o + 2] - l2);
+        missRot[j] = rotates ? Math.abs(m[o] - r0) + Math.abs(m[o + 1] - r1) + Math.abs(m[o + 2] - r2) : missLin[j];
+      }
     }
   }
 

@@ -16,6 +16,34 @@ export interface Topology {
    * at `candidateStart[j] .. candidateStart[j + 1]` of `candidates` (3 entries each). */
   candidateStart: Int32Array;
   candidates: Int32Array;
+  /** The ring of rank j (section 15.1): all its neighbours, ascending, at most the
+   * MAX_RING largest: `ring[ringStart[j] .. ringStart[j + 1]]`. */
+  ringStart: Int32Array;
+  ring: Int32Array;
+}
+
+export const MAX_RING = 8;
+
+/** Section 15.1: every rank's ring, from the lower neighbour lists E(j). */
+function rings(lower: { start: Int32Array; list: Int32Array }, vertexCount: number): { start: Int32Array; list: Int32Array } {
+  const higher = new Int32Array(vertexCount + 1);
+  for (let n = 0; n < lower.list.length; n++) higher[lower.list[n] + 1] += 1;
+  for (let j = 0; j < vertexCount; j++) higher[j + 1] += higher[j];
+  const fill = higher.slice(0, vertexCount);
+  const up = new Int32Array(lower.list.length);
+  // Ranks j ascending, so each list of higher neighbours is filled in ascending order.
+  for (let j = 0; j < vertexCount; j++) {
+    for (let n = lower.start[j]; n < lower.start[j + 1]; n++) up[fill[lower.list[n]]++] = j;
+  }
+  const start = new Int32Array(vertexCount + 1);
+  const list: number[] = [];
+  for (let j = 0; j < vertexCount; j++) {
+    start[j] = list.length;
+    const all = [...lower.list.subarray(lower.start[j], lower.start[j + 1]), ...up.subarray(higher[j], higher[j + 1])];
+    for (let i = Math.max(0, all.length - MAX_RING); i < all.length; i++) list.push(all[i]);
+  }
+  start[vertexCount] = list.length;
+  return { start, list: Int32Array.from(list) };
 }
 
 /** Sorted, de-duplicated lists of the lower-ranked edge neighbours E(j) of every rank. */
@@ -211,8 +239,9 @@ export function deriveTopology(faces: Uint32Array, order: Int32Array): Topology 
   }
   neighbourStart[vertexCount] = neighbours.length;
   const p = parallelograms(faceRanks, vertexCount);
+  const ring = rings(lower, vertexCount);
   return {
     vertexCount, neighbourStart, neighbours: Int32Array.from(neighbours), keys,
-    candidateStart: p.start, candidates: p.list,
+    candidateStart: p.start, candidates: p.list, ringStart: ring.start, ring: ring.list,
   };
 }

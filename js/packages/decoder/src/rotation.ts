@@ -1,0 +1,117 @@
+// Section 15 (1.2): the rotation-aware first stage's ring rotations, exact on float64
+// integers (every value stays below 2^53: section 15.4).
+
+import { floorDiv } from "./exact.js";
+import type { Topology } from "./topology.js";
+
+export const STAGE_LINEAR = 0, STAGE_ROTATION = 1, STAGE_ADAPTIVE = 2;
+const FRAME_BITS = 14;
+
+function bits(x: number): number {
+  let n = 0;
+  while (x >= 1) { x = Math.floor(x / 2); n++; }
+  return n;
+}
+
+/** The largest s with s * s <= n. */
+function isqrt(n: number): number {
+  let s = Math.floor(Math.sqrt(n));
+  while (s * s > n) s--;
+  while ((s + 1) * (s + 1) <= n) s++;
+  return s;
+}
+
+function rdiv(a: number, b: number): number {
+  return floorDiv(2 * a + b, 2 * b);
+}
+
+/** v (3 entries at `o`) times a power of two so that its largest |component| has
+ * FRAME_BITS bits; false if v is zero. */
+function normalise(v: Float64Array, o: number): boolean {
+  const big = Math.max(Math.abs(v[o]), Math.abs(v[o + 1]), Math.abs(v[o + 2]));
+  if (big === 0) return false;
+  const s = bits(big) - FRAME_BITS;
+  for (let a = 0; a < 3; a++) v[o + a] = s > 0 ? Math.floor(v[o + a] / 2 ** s) : v[o + a] * 2 ** -s;
+  return true;
+}
+
+function cross(a: Float64Array, ao: number, b: Float64Array, bo: number, out: Float64Array, oo: number): void {
+  const x = a[ao + 1] * b[bo + 2] - a[ao + 2] * b[bo + 1];
+  const y = a[ao + 2] * b[bo] - a[ao] * b[bo + 2];
+  const z = a[ao] * b[bo + 1] - a[ao + 1] * b[bo];
+  out[oo] = x; out[oo + 1] = y; out[oo + 2] = z;
+}
+
+function difference(p: Float64Array, u: number, v: number, out: Float64Array, o: number): void {
+  for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
+}
+
+/** Rows x, y, z (entries 0..8 of `f`) and their lengths (9..11) in frame `p`. */
+function frame(p: Float64Array, um: number, un: number, uk: number, f: Float64Array): boolean {
+  const b = new Float64Array(3);
+  difference(p, un, um, f, 0);
+  difference(p, uk, um, b, 0);
+  if (!normalise(f, 0) || !normalise(b, 0)) return false;
+  cross(f, 0, b, 0, f, 6);
+  if (!normalise(f, 6)) return false;
+  cross(f, 6, f, 0, f, 3);
+  if (!normalise(f, 3)) return false;
+  for (let i = 0; i < 3; i++) {
+    const o = 3 * i;
+    f[9 + i] = isqrt(f[o] * f[o] + f[o + 1] * f[o + 1] + f[o + 2] * f[o + 2]);
+  }
+  return true;
+}
+
+/** Section 15.3: for each rank j, `turned[3j..3j+2]` = T(j) and `available[j] = 1`
+ * where ROTATION is available, from the two previous frames `q2`, `q1`. */
+export function turnedOffsets(q2: Float64Array, q1: Float64Array, topology: Topology,
+  turned: Float64Array, available: Uint8Array): void {
+  const { ringStart, ring, neighbourStart, neighbours, vertexCount } = topology;
+  const x = new Float64Array(3), b = new Float64Array(3), c = new Float64Array(3);
+  const fa = new Float64Array(12), fb = new Float64Array(12);
+  for (let j = 0; j < vertexCount; j++) {
+    available[j] = 0;
+    const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
+    const rFrom = ringStart[j], rk = ringStart[j + 1] - rFrom;
+    if (k === 0 || rk < 3) continue;
+    let best = 0, bm = -1, bn = -1;
+    for (let m = 0; m < rk; m++) {
+      const um = 3 * ring[rFrom + m];
+      for (let n = m + 1; n < rk; n++) {
+        const un = 3 * ring[rFrom + n];
+        const d = Math.abs(q2[un] - q2[um]) + Math.abs(q2[un + 1] - q2[um + 1]) + Math.abs(q2[un + 2] - q2[um + 2]);
+        if (d > best) { best = d; bm = m; bn = n; }
+      }
+    }
+    if (bm < 0) continue;
+    const um = ring[rFrom + bm], un = ring[rFrom + bn];
+    difference(q2, un, um, x, 0);
+    normalise(x, 0);
+    best = 0;
+    let bk = -1;
+    for (let i = 0; i < rk; i++) {
+      if (i === bm || i === bn) continue;
+      difference(q2, ring[rFrom + i], um, b, 0);
+      if (!normalise(b, 0)) continue;
+      cross(x, 0, b, 0, c, 0);
+      const d = Math.abs(c[0]) + Math.abs(c[1]) + Math.abs(c[2]);
+      if (d > best) { best = d; bk = i; }
+    }
+    if (bk < 0) continue;
+    const uk = ring[rFrom + bk];
+    if (!frame(q2, um, un, uk, fa) || !frame(q1, um, un, uk, fb)) continue;
+    available[j] = 1;
+    const o = 3 * j;
+    let d0 = k * q1[o], d1 = k * q1[o + 1], d2 = k * q1[o + 2];
+    for (let p = from; p < from + k; p++) {
+      const u = 3 * neighbours[p];
+      d0 -= q1[u]; d1 -= q1[u + 1]; d2 -= q1[u + 2];
+    }
+    turned[o] = 0; turned[o + 1] = 0; turned[o + 2] = 0;
+    for (let i = 0; i < 3; i++) {
+      const s = rdiv(d0 * fa[3 * i] + d1 * fa[3 * i + 1] + d2 * fa[3 * i + 2], fa[9 + i]);
+      for (let a = 0; a < 3; a++) turned[o + a] += rdiv(s * fb[3 * i + a], fb[9 + i]);
+    }
+  }
+}
