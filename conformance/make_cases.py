@@ -32,6 +32,7 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
+from meshseq_format.rotation import ADAPTIVE, LINEAR, ROTATION
 from meshseq_format.temporal import EXTRAPOLATION, PREVIOUS, REFERENCE, FrameMode
 
 from . import reference
@@ -130,6 +131,34 @@ def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int
     return ms.encode(seq, ms.EncodeOptions(**options), frame_modes=[FrameMode(*m) for m in modes])
 
 
+#: The frame modes of the "rotation-scripted" case: (error mode, base kind, distance,
+#: first stage) per inter frame: both rotation first stages with every error mode, and
+#: the linear one between them (also with a reference base).
+SCRIPTED_ROTATION = ((0, PREVIOUS, 1, LINEAR), (0, PREVIOUS, 1, ROTATION), (1, PREVIOUS, 1, ROTATION),
+                     (2, PREVIOUS, 1, ROTATION), (0, PREVIOUS, 1, ADAPTIVE), (1, PREVIOUS, 1, ADAPTIVE),
+                     (2, PREVIOUS, 1, ADAPTIVE), (1, REFERENCE, 3, LINEAR), (1, PREVIOUS, 1, ROTATION),
+                     (2, PREVIOUS, 1, ADAPTIVE), (0, PREVIOUS, 1, ROTATION))
+
+
+def turning_sequence(vertices, faces, frames: int, degrees: float = 6.0, flat_frames: int = 0) -> ms.MeshSequence:
+    """``vertices`` turning about a tilted axis by ``degrees`` per frame, with the wobble
+    of ``animate``; the first ``flat_frames`` frames squashed onto a line (every ring
+    degenerate there, so the rotation first stage falls back to the linear one)."""
+    wobble = animate(np.asarray(vertices), frames, 1) - np.asarray(vertices, dtype=np.float32)[None] / 8
+    centred = np.asarray(vertices, dtype=np.float64) / 8 - np.asarray(vertices, dtype=np.float64).mean(0) / 8
+    axis = np.array([1.0, 2.0, 3.0]) / np.sqrt(14.0)
+    out = []
+    for t in range(frames):
+        a = np.deg2rad(degrees * t)
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        turn = np.eye(3) + np.sin(a) * k + (1 - np.cos(a)) * k @ k
+        frame = centred @ turn.T + wobble[t] / 4
+        if t < flat_frames:
+            frame = np.stack([frame[:, 0], 0 * frame[:, 0], 0 * frame[:, 0]], axis=1)
+        out.append(frame)
+    return ms.MeshSequence(np.array(out, dtype=np.float32), faces, fps=25)
+
+
 def cycle_sequence(vertices, faces, period: int, repeats: int) -> ms.MeshSequence:
     """A ``period``-frame motion played ``repeats`` times: reference frames find the repeats."""
     clip = animate(np.asarray(vertices), period, 2)
@@ -159,7 +188,7 @@ def several_components() -> tuple[np.ndarray, np.ndarray]:
 
 
 #: Encoder options that keep to the 1.0 syntax (no section 14 tool).
-SPEC_1_0_OPTIONS = {"references": 1, "extrapolation": False}
+SPEC_1_0_OPTIONS = {"references": 1, "extrapolation": False, "rotation": False}
 
 
 def encode(seq: ms.MeshSequence, **options) -> bytes:
@@ -565,6 +594,23 @@ def positive_cases() -> dict[str, dict]:
         "The 1.1 encoder golden (tests/golden): the 1.0 golden's grid, 10 frames repeating a 4-frame "
         "motion, key frame every 7, reference frames and extrapolation.",
         frozen=GOLDEN_1_1, spec_version="1.1")
+    torus_v, torus_f = torus_mesh(12, 6)
+    rotation_seq = turning_sequence(torus_v, torus_f, 12)
+    add("rotation-scripted", scripted_tools_stream(rotation_seq, SCRIPTED_ROTATION, bits=12), "core",
+        ["14.2", "15", "15.1", "15.2", "15.3"],
+        "A 12x6 torus turning 6 degrees a frame, 12 frames: the ROTATION and ADAPTIVE first stages with every "
+        "error mode, LINEAR frames between them (scripted).", spec_version="1.2")
+    add("rotation-fallback", scripted_tools_stream(turning_sequence(grid_v, grid_f, 6, flat_frames=3),
+                                                   [(1, PREVIOUS, 1, LINEAR)] + [(0, PREVIOUS, 1, ROTATION)] * 4),
+        "core", ["15.2", "15.3"],
+        "A 5x5 grid turning, its first 3 frames squashed onto a line: ROTATION frames whose rings are all "
+        "degenerate (frame 2), partly (frame 3), and not (frame 4); corners have rings of 2 points.",
+        spec_version="1.2")
+    add("rotation-encoder-keyframes", encode(turning_sequence(torus_v, torus_f, 16, 8.0), references=4,
+                                             extrapolation=True, rotation=True, keyframe_interval=8, bits=12),
+        "core", ["3.4", "15", "15.3"],
+        "The torus turning 8 degrees a frame, key frame every 8: the encoder's own choice of first stages.",
+        spec_version="1.2")
     head = payload_of(base, b"HEAD")
     add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
         "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
@@ -790,7 +836,45 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     tools_case("tools-without-tool-chunk", no_tool, "corrupt", ["3.6", "14.2"],
                "The tools-scripted stream without its TOOL chunk: the mode bytes read as 1.0 ones are out "
                "of range.")
+    rotation_negative_cases(positive["rotation-scripted"]["stream"], add, cases)
     return cases
+
+
+def rotation_negative_cases(rotating: bytes, add, cases: dict[str, dict]) -> None:
+    """Section 15.1's rules, on the rotation-scripted stream."""
+    chunks = chunks_of(rotating)
+    rotn = [c for c in chunks if c[0] == b"ROTN"][0]
+
+    def rotation_case(name, data, error, features, description):
+        add(name, data, error, features, description)
+        cases[name]["spec_version"] = "1.2"
+
+    at = chunks.index(rotn)
+    rotation_case("rotn-two", container.pack(chunks[:at] + [rotn] + chunks[at:], version=(1, 2)), "corrupt",
+                  ["15.1"], "Two ROTN chunks.")
+    rotation_case("rotn-payload", replace_chunk(rotating, b"ROTN", b"\x00", version=(1, 2)), "corrupt", ["15.1"],
+                  "A ROTN chunk with a one-byte payload.")
+    rotation_case("rotn-without-tool", container.pack([c for c in chunks if c[0] != b"TOOL"], version=(1, 2)),
+                  "corrupt", ["15.1"], "The rotation-scripted stream without its TOOL chunk.")
+    segm = payload_of(rotating, b"SEGM")
+    # frame_modes after first_frame and frame_count: 0x00 | 0x10 | 0x11 | 0x12 | 0x20 | 0x21 | 0x22 | 0x05 0x03 ...
+    modes_at = 2
+    assert segm[modes_at:modes_at + 8] == bytes([0x00, 0x10, 0x11, 0x12, 0x20, 0x21, 0x22, 0x05]), segm[:10].hex()
+
+    def segm_with(pos: int, new: bytes) -> bytes:
+        return replace_chunk(rotating, b"SEGM", segm[:pos] + new + segm[pos + 1:], version=(1, 2))
+
+    rotation_case("segm-first-stage-3", segm_with(modes_at + 1, b"\x30"), "corrupt", ["15.1"],
+                  "A frame mode byte with first stage 3.")
+    rotation_case("segm-first-stage-bit-6", segm_with(modes_at + 1, b"\x50"), "corrupt", ["15.1"],
+                  "A frame mode byte with bit 6 set in a stream with ROTN.")
+    rotation_case("segm-first-stage-first-inter-frame", segm_with(modes_at, b"\x10"), "corrupt", ["15.1"],
+                  "The ROTATION first stage in the segment's first inter frame (one frame decoded).")
+    rotation_case("segm-first-stage-with-extrapolation", segm_with(modes_at + 1, b"\x18"), "corrupt", ["15.1"],
+                  "The ROTATION first stage on an extrapolation base.")
+    no_rotn = container.pack([c for c in chunks if c[0] != b"ROTN"], version=(1, 2))
+    rotation_case("rotation-without-rotn-chunk", no_rotn, "corrupt", ["14.2", "15.1"],
+                  "The rotation-scripted stream without ROTN: its mode bytes with bits 4-5 set are out of range.")
 
 
 #: Negative cases of rules that 1.1 added (spec 13.1): 1.0 decoders accepted these streams.
@@ -922,6 +1006,8 @@ SECTIONS = {
     "9": "Intra frames", "10": "Inter frames", "11": "Decoding process", "12": "Limits and errors",
     "13": "Versioning", "14": "Temporal prediction tools", "14.1": "TOOL", "14.2": "SEGM with TOOL",
     "14.3": "Inter frames with a base", "14.4": "Decoding process with TOOL",
+    "15": "Rotation-aware first stage", "15.1": "ROTN and the first stage of a frame", "15.2": "Integer frames",
+    "15.3": "Turned offsets and the prediction",
 }
 
 #: What each positive case claims, checked on the elements the reference decoder counted.
@@ -983,6 +1069,12 @@ CLAIMS = {
     "tools-unused": lambda e: e["references"] == 255,
     "golden-grid6x6-bits10-key3-1.1": lambda e: e["segments"] == 2 and e["bases"].get("reference", 0) > 0
     and e["bases"].get("extrapolation", 0) > 0,
+    "rotation-scripted": lambda e: e["first_stages"] == {"linear": 2, "rotation": 5, "adaptive": 4}
+    and e["turned"]["available"] > 0 and e["turned"]["adaptive_turns"] > 0 and e["turned"]["adaptive_keeps"] > 0,
+    "rotation-fallback": lambda e: e["first_stages"] == {"linear": 1, "rotation": 4}
+    and e["turned"]["frames_without_any"] >= 1 and e["turned"]["unavailable"] > 0 and e["turned"]["available"] > 0,
+    "rotation-encoder-keyframes": lambda e: e["segments"] == 2 and e["version"] == "1.2"
+    and e["first_stages"].get("linear", 0) < 14,
 }
 
 
@@ -1011,13 +1103,46 @@ def probe(data: bytes) -> dict:
         counts["components"] += ref == -1
         return new_real0(self, ref)
 
+    turned = Counter()
+    turned0, inter0 = ref_decoder.turned_offsets, ref_geom.inter
+
+    def turned_offsets(Q2, Q1, ring, N):
+        out = turned0(Q2, Q1, ring, N)
+        turned["available"] += sum(t is not None for t in out)
+        turned["unavailable"] += sum(t is None for t in out)
+        turned["frames_without_any"] += all(t is None for t in out)
+        return out
+
+    def inter(r, mode, b, e_prev, topo, P, weights, stage=0, T=None):
+        q, e = inter0(r, mode, b, e_prev, topo, P, weights, stage, T)
+        if stage == ADAPTIVE:  # section 15.3's choice, recounted from the decoded frame
+            m = [tuple(q[j][a] - b[j][a] for a in range(3)) for j in range(len(q))]
+            miss_l, miss_r = [], []
+            for j, N in enumerate(topo.N):
+                K = len(N)
+                W = weights.get(topo.key[j]) if K else None
+                lin = [(sum(W[k] * m[N[k]][a] for k in range(K)) + (1 << (P - 1))) >> P if K else 0 for a in range(3)]
+                miss_l.append(sum(abs(m[j][a] - lin[a]) for a in range(3)))
+                if T[j] is None:
+                    miss_r.append(miss_l[-1])
+                    continue
+                rot = [(sum(q[u][a] for u in N) + T[j][a] + K // 2) // K - b[j][a] for a in range(3)]
+                miss_r.append(sum(abs(m[j][a] - rot[a]) for a in range(3)))
+                turns = sum(miss_r[u] for u in N) < sum(miss_l[u] for u in N)
+                turned["adaptive_turns" if turns else "adaptive_keeps"] += 1
+        return q, e
+
     with mock.patch.object(ref_conn.Traversal, "OP", op), mock.patch.object(ref_conn, "read_fallback", read_fallback), \
             mock.patch.object(ref_geom, "decode_component", component), \
-            mock.patch.object(ref_conn.Traversal, "NEW_REAL", new_real):
+            mock.patch.object(ref_conn.Traversal, "NEW_REAL", new_real), \
+            mock.patch.object(ref_decoder, "turned_offsets", turned_offsets), \
+            mock.patch.object(ref_decoder, "inter", inter):
         result = reference.decode(data)
     info = ms.inspect(data)
     conn_flags = payload_of(data, b"CONN")[0]
-    return {
+    rotation = {"first_stages": {k: v for k, v in info["first_stages"].items() if v},
+                "turned": dict(turned)} if any(c["type"] == "ROTN" for c in info["chunks"]) else {}
+    return {**rotation,
         "operations": {k: ops[k] for k in ("ADD", "DUMMY", "SPLIT", "MERGE") if ops[k]},
         "components": counts["components"],
         "fallback_faces": counts["fallback"],
@@ -1048,6 +1173,7 @@ def sections_read(e: dict) -> set[str]:
     read |= {"10"} if e["frames"] > e["segments"] else set()
     read |= {"13"} if e["version"] != "1.0" else set()
     read |= {"14", "14.1", "14.2", "14.3", "14.4"} if "TOOL" in e["chunks"] else set()
+    read |= {"15", "15.1", "15.2", "15.3"} if "ROTN" in e["chunks"] else set()
     return read
 
 
