@@ -216,6 +216,8 @@ GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
 GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False, rotation=False)
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
 GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", rotation=False)
+GOLDEN_1_2 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-turning.1.2.msq"
+GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10)
 
 
 def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:
@@ -253,6 +255,29 @@ def golden_input_1_1() -> ms.MeshSequence:
     return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden 1.1")
 
 
+def golden_input_1_2() -> ms.MeshSequence:
+    """The 1.2 golden's input: the grid, bumped as in the 1.0 golden, turning about z by
+    half a turn over 11 frames (so the rotation first stage pays); coordinates rounded
+    to 1/64 (exact in float32)."""
+    x, y, faces = _grid6x6()
+    frames = []
+    for t in range(12):
+        angle = np.pi * t / 11
+        cx, cy = x * 10 - 25, y * 10 - 25
+        z = ((x * 7 + y * 3) % 11) - 5
+        turned = np.stack([np.cos(angle) * cx - np.sin(angle) * cy, np.sin(angle) * cx + np.cos(angle) * cy, z], 1)
+        frames.append(np.round(turned * 8))
+    return ms.MeshSequence(np.array(frames, dtype=np.float32) / 64, np.array(faces), fps=25, name="golden 1.2")
+
+
+def _quantised_independently(seq: ms.MeshSequence, bits: int) -> np.ndarray:
+    """The grid of the spec's quantisation formula (section 4), computed without the codec."""
+    p = seq.positions.astype(np.float64)
+    origin = p[0].min(axis=0)
+    step = (p[0].max(axis=0) - origin).max() / (2 ** bits - 1)
+    return np.floor((p - origin) / step + 0.5).astype(np.int64)
+
+
 def test_golden_stream_decodes_to_the_independently_quantised_grid():
     """The stream written by the 1.0 encoder, kept forever: its grid is the spec's formula."""
     seq = golden_input()
@@ -270,6 +295,16 @@ def test_encoder_still_writes_the_golden_stream_byte_for_byte():
         "with `python -m tests.make_golden`")
     assert ms.encode(golden_input_1_1(), GOLDEN_1_1_OPTIONS) == GOLDEN_1_1.read_bytes(), (
         "the 1.1 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+    assert ms.encode(golden_input_1_2(), GOLDEN_1_2_OPTIONS) == GOLDEN_1_2.read_bytes(), (
+        "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+
+
+def test_golden_1_2_stream_turns_and_decodes_to_the_independently_quantised_grid():
+    decoder = StreamDecoder(GOLDEN_1_2.read_bytes())
+    assert decoder.version == (1, 2) and decoder.rotation
+    stages = {m.first_stage for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
+    assert stages - {0}
+    assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), _quantised_independently(golden_input_1_2(), 10))
 
 
 def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
