@@ -53,7 +53,7 @@ _TRIANGLE_MODES = (4, 5, 6)
 # Extensions whose objects point into accessors or bufferViews that this module would
 # renumber without knowing it.
 _UNREPACKABLE = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
-_NORMAL_CHUNK = 1 << 20  # corner-frames per block of the normal computation
+_NORMAL_CHUNK = 1 << 18  # corner-frames per block of the normal computation (about 60 bytes each at the peak)
 
 
 @dataclass(frozen=True)
