@@ -6,8 +6,10 @@ whose address space is capped (RLIMIT_AS, default 1 GiB).  The child records, wi
 audit hook, every file it opens under the case's root.  A case passes when the command
 prints exactly one line ``meshseq: error: ...`` matching the case's pattern and exits 1
 (or, for inputs that are valid, succeeds with the expected result), opened nothing
-outside ``asset/`` and the output folder, and finished within the time bound.  The
-table gives each case's peak memory (the child's maximum RSS) and time.
+outside ``asset/`` and the output folder, and used at most ``SECONDS`` of CPU time.  The
+table gives each case's peak memory (the child's maximum RSS), its CPU time (user + system,
+as the child measured itself when it ended: what a quiet machine would take) and its wall
+time (which on a shared machine also counts the waits for a core).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CLI_MODULE = "meshseq.cli"
 SECRET = b"SECRET-0123456789-do-not-read"
 ADDRESS_SPACE = 1 << 30
+#: The bound on each case's CPU time (user + system).
 SECONDS = 10.0
 #: A case still running after this is killed (a hang).
 KILL_SECONDS = 120.0
@@ -410,11 +413,13 @@ class Result:
     stdout: str
     stderr: str
     seconds: float
+    cpu_seconds: float
     peak_rss_mb: float
     opened_outside: tuple[str, ...]
 
-    def problems(self, seconds: float = SECONDS) -> list[str]:
-        """What is wrong with the outcome (empty: the case passed); over ``seconds`` too."""
+    def problems(self, wall_seconds: float | None = None) -> list[str]:
+        """What is wrong with the outcome (empty: the case passed): more than ``SECONDS``
+        of CPU time is; with ``wall_seconds``, a longer wall time is too."""
         found = []
         # besides the error, only the command's stage notices ("meshseq: reading ...")
         lines = [line for line in self.stderr.splitlines() if not re.fullmatch(r"meshseq: [\w ]+ \.\.\.", line)]
@@ -434,8 +439,10 @@ class Result:
             found.append(f"opened outside the asset: {', '.join(self.opened_outside)}")
         if SECRET.decode() in self.stdout + self.stderr:
             found.append("the secret shows in the output")
-        if self.seconds > seconds:
-            found.append(f"{self.seconds:.1f} s")
+        if self.cpu_seconds > SECONDS:
+            found.append(f"{self.cpu_seconds:.1f} s of CPU time")
+        if wall_seconds is not None and self.seconds > wall_seconds:
+            found.append(f"{self.seconds:.1f} s wall time")
         return found
 
 
@@ -470,13 +477,18 @@ def run_case(case: Case, workdir: Path, address_space: int = ADDRESS_SPACE) -> R
         case.check(out)
     # The child's own peak RSS is the VmHWM it wrote as it exited: its ru_maxrss also counts
     # the parent's RSS at the fork (Linux carries it over exec), hundreds of MiB under pytest.
-    peak_kb = int(peak.read_text()) if (peak := workdir / "peak-kb").exists() else usage.ru_maxrss
+    # A child killed before it could write them: wait4's figures.
+    own = workdir / "usage.json"
+    measured = json.loads(own.read_text()) if own.exists() else {
+        "peak_kb": usage.ru_maxrss, "cpu_seconds": usage.ru_utime + usage.ru_stime}
     return Result(case, proc.returncode, (workdir / "stdout").read_text("utf-8", "replace"),
-                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, peak_kb / 1024, outside)
+                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, measured["cpu_seconds"],
+                  measured["peak_kb"] / 1024, outside)
 
 
 def _child(argv: list[str]) -> int:
-    """Run the command line with an audit hook recording the files opened under the root."""
+    """Run the command line with an audit hook recording the files opened under the root;
+    at the end, write the process's peak RSS and CPU time to ``usage.json`` there."""
     root, log_path = os.environ["MESHSEQ_AUDIT_ROOT"], os.environ["MESHSEQ_AUDIT_LOG"]
     opened: list[str] = []
 
@@ -494,9 +506,10 @@ def _child(argv: list[str]) -> int:
         with open(log_path, "w") as log:
             log.write("\n".join(p for p in opened if p != log_path))
         with open("/proc/self/status") as status:
-            peak_kb = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
-        with open(os.path.join(root, "peak-kb"), "w") as peak:
-            peak.write(peak_kb)
+            peak_kb = int(next(line.split()[1] for line in status if line.startswith("VmHWM:")))
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        with open(os.path.join(root, "usage.json"), "w") as own:
+            json.dump({"peak_kb": peak_kb, "cpu_seconds": usage.ru_utime + usage.ru_stime}, own)
 
 
 def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
@@ -583,7 +596,7 @@ def main(argv: list[str] | None = None) -> int:
     chosen = [c for c in CASES if not args.case or c.name in args.case]
     failed = 0
     with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
-        print(f"{'case':<20} {'reader':<12} {'exit':>4} {'peak MiB':>9} {'seconds':>8}  outcome")
+        print(f"{'case':<20} {'reader':<12} {'exit':>4} {'peak MiB':>9} {'CPU s':>6} {'wall s':>7}  outcome")
         for case in chosen:
             result = run_case(case, Path(tmp) / case.name)
             problems = result.problems()
@@ -591,9 +604,10 @@ def main(argv: list[str] | None = None) -> int:
             shown = result.stdout if result.status == 0 else result.stderr
             line = shown.strip().splitlines()[-1] if shown.strip() else ""
             print(f"{case.name:<20} {case.reader:<12} {result.status:>4} {result.peak_rss_mb:>9.0f} "
-                  f"{result.seconds:>8.2f}  {'FAIL ' + '; '.join(problems) if problems else line[:110]}")
+                  f"{result.cpu_seconds:>6.2f} {result.seconds:>7.2f}  "
+                  f"{'FAIL ' + '; '.join(problems) if problems else line[:110]}")
     print(f"{len(chosen) - failed} of {len(chosen)} cases as expected (address space {ADDRESS_SPACE >> 20} MiB, "
-          f"bound {SECONDS:g} s each)")
+          f"bound {SECONDS:g} s of CPU time each)")
     return 1 if failed else 0
 
 

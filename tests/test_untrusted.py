@@ -26,8 +26,8 @@ from meshseq_format.limits import DEFAULT_LIMITS, Limits
 
 #: Peak RSS of a refused case: the interpreter with numpy and numba imported is ~120 MiB.
 PEAK_MIB = 400
-#: A hang guard only (a shared machine can be slow); python -m bench.hostile holds each
-#: case to 10 s and prints the times.
+#: Wall time, a hang guard only (a shared machine can be slow); each case's CPU time is held
+#: to hostile.SECONDS (python -m bench.hostile prints both).
 HANG_SECONDS = 60
 
 
