@@ -512,12 +512,19 @@ def _child(argv: list[str]) -> int:
             json.dump({"peak_kb": peak_kb, "cpu_seconds": usage.ru_utime + usage.ru_stime}, own)
 
 
-def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
-    """Decode a stream to an OBJ directory and ``kill -9`` the command at a random moment,
-    ``runs`` times; after each, the directory must be absent or complete (every frame,
-    reading back to the stream's decoded sequence).  Then one uninterrupted run must
-    clean the stale staging the kills left and write the directory.  The outcome of each
-    run, as text lines."""
+def kill_experiment(workdir: Path, runs: int, seed: int = 1, populated: bool = False) -> list[str]:
+    """Decode a stream to OBJ frames and ``kill -9`` the command at a random moment,
+    ``runs`` times; the outcome of each run, as text lines.
+
+    Without ``populated`` the target is a new directory, which after each kill must be
+    absent or complete (every frame, reading back to the stream's decoded sequence); then
+    one uninterrupted run must clean the stale staging the kills left.  With it the
+    target is a pattern (``--force``) in a folder holding another file and the frames of
+    an earlier, shorter write, which after each kill must read back as the old frames
+    or the new ones, or else hold a committed journal that the reader refuses and that
+    the next write into the folder (``recover_staging``) completes; every other run
+    is killed just after its journal appears (the moves' window), the rest at a moment
+    drawn over the whole write."""
     import random
 
     import meshseq_format as ms
@@ -525,16 +532,29 @@ def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
 
     rng = random.Random(seed)
     stream = workdir / "a.msq"
-    stream.write_bytes(ms.encode(demo_sequence(frames=60, resolution=48)))
+    # many small frames: moving them in takes about a quarter of the write
+    stream.write_bytes(ms.encode(demo_sequence(frames=2000, resolution=4)))
     expected = ms.decode(stream.read_bytes())
-    command = [sys.executable, "-m", "meshseq", "decode", str(stream), "-o"]
+    old = demo_sequence(frames=7, resolution=4)
+    command = [sys.executable, "-m", "meshseq", "decode", str(stream), "--force", "-o"]
     writing = _staged_run(command + [str(workdir / "timing")], workdir, None)
     lines = [f"an uninterrupted decode writes its frames for {writing:.2f} s after its staging appears"]
     for run in range(runs):
-        target = workdir / f"frames-{run}"
-        delay = rng.uniform(-0.1, 1.1) * writing        # from before the staging appears to after the rename
-        _staged_run(command + [str(target)], workdir, delay)
-        lines.append(f"kill -9 {delay:+.2f} s after the staging appeared: {_directory_state(target, expected)}")
+        if populated:
+            folder = workdir / f"folder-{run}"
+            target, watched = folder / "f_####.obj", folder
+            _populate(folder, old)
+        else:
+            target = watched = workdir / f"frames-{run}"
+        at_journal = populated and run % 2 == 0
+        delay = rng.uniform(0, 0.1) if at_journal else rng.uniform(-0.1, 1.1) * writing
+        _staged_run(command + [str(target)], watched if populated else workdir, delay, at_journal)
+        moment = f"{delay * 1000:.1f} ms after its journal appeared" if at_journal else \
+            f"{delay:+.2f} s after the staging appeared"
+        state = _folder_state(folder, expected, old) if populated else _directory_state(target, expected)
+        lines.append(f"kill -9 {moment}: {state}")
+    if populated:
+        return lines
     target = workdir / "frames-0"
     staging_before = [p.name for p in workdir.iterdir() if ".meshseq-staging-" in p.name]
     if target.exists():
@@ -547,15 +567,30 @@ def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
     return lines
 
 
-def _staged_run(command: list[str], workdir: Path, kill_after: float | None) -> float:
-    """Run ``command``; once a staging directory appears in ``workdir``, wait
-    ``kill_after`` seconds and ``kill -9`` it (None: let it finish).  The seconds from
-    the staging's appearance to the end."""
-    before = {p.name for p in workdir.iterdir()}
+def _populate(folder: Path, old) -> None:
+    """A folder with a note and ``old``'s frames as ``f_0000.obj`` ..."""
+    import meshseq_converters
+
+    folder.mkdir()
+    (folder / "notes.txt").write_text("not a frame")
+    meshseq_converters.save(old, str(folder / "f_####.obj"))
+
+
+def _staged_run(command: list[str], watched: Path, kill_after: float | None, at_journal: bool = False) -> float:
+    """Run ``command``; once a staging directory appears in ``watched`` (with
+    ``at_journal``: once it holds its journal), wait ``kill_after`` seconds and
+    ``kill -9`` it (None: let it finish).  The seconds from then to the end."""
+    from meshseq_format.bytesio import JOURNAL, STAGING_MARK
+
+    before = {p.name for p in watched.iterdir()}
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    while proc.poll() is None and not any(".meshseq-staging-" in p.name and p.name not in before
-                                          for p in workdir.iterdir()):
-        time.sleep(0.005)
+
+    def seen() -> bool:
+        staging = [p for p in watched.iterdir() if STAGING_MARK in p.name and p.name not in before]
+        return any((p / JOURNAL).exists() for p in staging) if at_journal else bool(staging)
+
+    while proc.poll() is None and not seen():
+        time.sleep(0.001 if at_journal else 0.005)
     appeared = time.perf_counter()
     if kill_after is not None:
         time.sleep(max(kill_after, 0.0))
@@ -574,12 +609,40 @@ def _directory_state(target: Path, expected) -> str:
     return "complete" if same else f"PARTIAL ({seq.n_frames} of {expected.n_frames} frames)"
 
 
+def _folder_state(folder: Path, expected, old) -> str:
+    """"old", "complete" or "journal refused, completed by the next write" (or what is wrong)."""
+    import meshseq_converters
+    from meshseq_format.bytesio import recover_staging, unfinished_writes
+    from meshseq_format.errors import InputFormatError
+
+    def frames() -> str:
+        if (folder / "notes.txt").read_text() != "not a frame":
+            return "PARTIAL (the other file changed)"
+        seq = meshseq_converters.load(str(folder / "f_*.obj"))
+        for name, want in (("old", old), ("complete", expected)):
+            if seq.n_frames == want.n_frames and np.array_equal(seq.positions, want.positions):
+                return name
+        return f"PARTIAL ({seq.n_frames} frames, neither the old {old.n_frames} nor the new {expected.n_frames})"
+
+    if not unfinished_writes(folder):
+        return frames()
+    try:
+        meshseq_converters.load(str(folder / "f_*.obj"))
+        return "PARTIAL (a journal is pending and the reader read the folder)"
+    except InputFormatError:
+        pass
+    recover_staging(folder)
+    after = frames()
+    return "journal refused, completed by the next write" if after == "complete" else f"{after} after recovery"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.hostile", description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", action="append", help="run only this case (repeatable)")
     parser.add_argument("--workdir", default=None, help="where to build the cases (default: a temporary folder)")
     parser.add_argument("--kill", type=int, default=0, metavar="N",
-                        help="instead: kill -9 an OBJ directory decode at N random moments (see kill_experiment)")
+                        help="instead: kill -9 an OBJ decode at N random moments, into a new directory and then "
+                             "into a populated folder (see kill_experiment)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args, rest = parser.parse_known_args(argv)
     if args.child:
@@ -587,11 +650,16 @@ def main(argv: list[str] | None = None) -> int:
     import tempfile
 
     if args.kill:
-        with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
-            lines = kill_experiment(Path(tmp), args.kill)
-        print("\n".join(lines))
-        bad = [line for line in lines[1:] if "PARTIAL" in line]
-        print(f"{args.kill - len(bad)} of {args.kill} kills left the directory absent or complete")
+        bad = 0
+        for populated, good in ((False, "absent or complete"),
+                                (True, "old, complete, or refused until the next write completed it")):
+            with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
+                lines = kill_experiment(Path(tmp), args.kill, populated=populated)
+            print("\n".join(lines))
+            failed = sum("PARTIAL" in line for line in lines[1:])
+            where = "a populated folder" if populated else "a new directory"
+            print(f"{where}: {args.kill - failed} of {args.kill} kills left the frames {good}")
+            bad += failed
         return 1 if bad else 0
     chosen = [c for c in CASES if not args.case or c.name in args.case]
     failed = 0

@@ -33,22 +33,19 @@ complete (a new or empty directory appears whole, by one rename; see ``save``).
 
 from __future__ import annotations
 
-import contextlib
 import glob
 import lzma
 import os
 import posixpath
 import re
-import shutil
 import tarfile
-import uuid
 import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from meshseq_format.bytesio import open_regular_file, read_file
+from meshseq_format.bytesio import open_regular_file, read_file, unfinished_writes, write_files_atomically
 from meshseq_format.errors import InputFormatError, InvalidSequenceError, quoted
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
 from meshseq_format.model import DEFAULT_FPS, MeshSequence, Progress
@@ -141,12 +138,11 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, overwrite: bool = False,
         refusing; those of them the sequence does not rewrite are removed once every
         new frame is written, so that the target reads back as ``seq``.
 
-    The frames are written into a staging directory beside the target.  A new or empty
-    target directory (also a pattern's) is that staging directory renamed into place,
-    so it appears complete or not at all, even under ``kill -9``.  Into a directory that
-    holds files, the frames are moved in after all are written (and taken out again on
-    a failure or a signal).  Staging left by a killed run is recognisable
-    (``.NAME.meshseq-staging-PID-HEX``) and removed by the next save there.
+    The frames are written by ``meshseq_format.bytesio.write_files_atomically``: a new
+    or empty target directory (also a pattern's) appears complete or not at all, even
+    under ``kill -9``; into a directory that holds other files the frames are moved by a
+    journal once all are written, which the next write there completes if a kill
+    interrupted it (and until then ``load`` refuses the directory).
     """
     target = os.fspath(path)
     directory, names, existing = _output_names(target, seq.n_frames)
@@ -156,61 +152,14 @@ def save(seq: MeshSequence, path: str | os.PathLike, *, overwrite: bool = False,
                                f"told to (overwrite=True, meshseq --force)")
     faces_text = (("f %d %d %d\n" * seq.n_faces) % tuple((seq.faces + 1).ravel().tolist())).encode("ascii")
     vertex_format = "v %.9g %.9g %.9g\n" * seq.n_vertices
-    absolute = os.path.abspath(directory)
-    whole = not os.path.isdir(absolute) or not os.listdir(absolute)
-    parent = os.path.dirname(absolute) if whole else absolute
-    os.makedirs(parent, exist_ok=True)
-    _remove_stale_staging(parent)
-    staging = os.path.join(parent, f".{os.path.basename(absolute)}{STAGING_MARK}{os.getpid()}-"
-                                   f"{uuid.uuid4().hex[:12]}")
-    moved: list[str] = []
-    try:
-        os.mkdir(staging)   # inside: a signal right after it must still clean up
+
+    def frames() -> Iterator[tuple[str, bytes]]:
         for t, name in enumerate(names):
-            with open(os.path.join(staging, name), "wb") as f:
-                f.write((vertex_format % tuple(seq.positions[t].ravel().tolist())).encode("ascii"))
-                f.write(faces_text)
+            yield name, (vertex_format % tuple(seq.positions[t].ravel().tolist())).encode("ascii") + faces_text
             if progress is not None:
                 progress(t + 1, seq.n_frames)
-        if whole:
-            os.replace(staging, absolute)    # one rename: onto nothing, or onto an empty directory
-            return
-        for name in set(existing) - set(names):
-            os.unlink(os.path.join(absolute, name))
-        for name in names:
-            os.replace(os.path.join(staging, name), os.path.join(absolute, name))
-            moved.append(os.path.join(absolute, name))
-        os.rmdir(staging)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        for file in moved:
-            with contextlib.suppress(OSError):
-                os.unlink(file)
-        raise
 
-
-#: Marks a staging directory of ``save``: ``.NAME`` + this + ``PID-HEX``.
-STAGING_MARK = ".meshseq-staging-"
-_STAGING = re.compile(r"\..*" + re.escape(STAGING_MARK) + r"(\d+)-[0-9a-f]{12}")
-
-
-def _remove_stale_staging(parent: str) -> None:
-    """Remove the staging directories in ``parent`` whose process no longer runs (a
-    ``kill -9`` of an earlier save)."""
-    for entry in os.scandir(parent):
-        match = _STAGING.fullmatch(entry.name)
-        if match and entry.is_dir(follow_symlinks=False) and not _running(int(match.group(1))):
-            shutil.rmtree(entry.path, ignore_errors=True)
-
-
-def _running(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    write_files_atomically(directory, frames(), remove=existing)
 
 
 def is_directory_target(path: str) -> bool:
@@ -254,6 +203,8 @@ def _follow(links: dict[str, str], key: str, source: str) -> str:
 
 def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes | _Link, int]]:
     """(sort key, label for messages, file bytes or link, estimated frame count) per frame."""
+    if not os.path.isfile(source):
+        _refuse_unfinished_writes(source if os.path.isdir(source) else os.path.dirname(source), source)
     if os.path.isdir(source):
         # a frame name that is not a regular file (a FIFO, a device) is refused when read, not skipped
         files = [(entry.name, entry.path) for entry in os.scandir(source)
@@ -271,8 +222,20 @@ def _frame_files(source: str, limits: Limits) -> Iterator[tuple[str, str, bytes 
     yield from _read_files(files, limits)
 
 
+def _refuse_unfinished_writes(folder: str, source: str) -> None:
+    """Refuse frames in a folder that a killed write left half-moved (its journal's moves
+    not all done: ``meshseq_format.bytesio.unfinished_writes``)."""
+    unfinished = unfinished_writes(folder or ".")
+    if unfinished:
+        raise InputFormatError(f"{source}: a write into this folder stopped half-way, its frames partly moved in "
+                               f"({os.path.basename(unfinished[0])} holds the rest); the next meshseq output into "
+                               f"the folder completes it")
+
+
 def _listed_files(paths: list[str], limits: Limits) -> Iterator[tuple[str, str, bytes, int]]:
     """The frames of a list of ``.obj`` files, keyed so that they keep the list's order."""
+    for folder in sorted({os.path.dirname(p) for p in paths}):
+        _refuse_unfinished_writes(folder, paths[0])
     for path in paths:
         if not (os.path.isfile(path) and _is_frame_name(os.path.basename(path))):
             raise InputFormatError(f"{path}: several inputs are the frames of one OBJ sequence, and this is "

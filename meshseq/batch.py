@@ -54,7 +54,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from meshseq_format.bytesio import stale_staging_files, write_atomically
+from meshseq_format.bytesio import write_atomically
 from meshseq_format.errors import InputFormatError, InvalidOptionsError, MeshseqError
 from meshseq_format.model import DEFAULT_FPS
 from meshseq_format.options import EncodeOptions
@@ -811,9 +811,6 @@ def batch(sources: Sequence[str | os.PathLike], outdir: str | os.PathLike,
                 results[asset.path] = {**manifest.records[asset.path], "skipped": True}
             else:
                 todo.append(asset)
-                for stale in stale_staging_files(os.path.join(outdir, asset.output)):
-                    with contextlib.suppress(OSError):
-                        os.unlink(stale)
         if progress is not None:
             progress.planned(len(assets), len(results))
 

@@ -1,16 +1,19 @@
-"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions"),
-and atomic file writes."""
+"""Little-endian fields and LEB128 varints, with bounds-checked reading (spec "Conventions");
+regular-file reads; atomic writes of a file or of several files into a directory (staging,
+a journal, recovery after a kill)."""
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import json
 import os
 import re
+import shutil
 import stat
 import struct
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Iterable
 from typing import BinaryIO
 
 from .errors import CorruptStreamError, InputFormatError, LimitExceededError
@@ -107,7 +110,19 @@ class ByteReader:
             raise CorruptStreamError(f"{self.what}: {self.remaining} unexpected trailing bytes")
 
 
+# ---------------------------------------------------------------- atomic writes
+
+#: Every staging name (a file or a directory): ``.NAME`` + this + ``PID-HEX`` (+ ``.tmp`` for a file).
+STAGING_MARK = ".meshseq-staging-"
 _STAGING_HEX = 12
+_STAGING = re.compile(r"\..*" + re.escape(STAGING_MARK) + rf"(\d+)-[0-9a-f]{{{_STAGING_HEX}}}(\.tmp)?")
+#: In a staging directory, the list of its moves: it exists once every file is staged (the commit).
+JOURNAL = "journal.json"
+
+
+def _staging_name(target: str | os.PathLike, suffix: str = "") -> str:
+    base = os.path.basename(os.path.abspath(target))
+    return f".{base}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:_STAGING_HEX]}{suffix}"
 
 
 def check_replaceable(path: str | os.PathLike) -> None:
@@ -128,8 +143,7 @@ def check_replaceable(path: str | os.PathLike) -> None:
 def probe_writable(directory: str | os.PathLike, target: str | os.PathLike) -> None:
     """Check, by creating and removing an empty file, that ``directory`` takes new files;
     the error (an ``OSError``) names ``target``, the path the caller asked for."""
-    name = os.path.basename(os.path.abspath(target))
-    probe = os.path.join(directory, f".{name}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
+    probe = os.path.join(directory, _staging_name(target, ".tmp"))
     try:
         os.close(os.open(probe, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o600))
     except OSError as err:
@@ -139,15 +153,17 @@ def probe_writable(directory: str | os.PathLike, target: str | os.PathLike) -> N
 
 def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO], None]) -> None:
     """Write ``data`` (bytes, or a function that writes to the open binary file) to
-    ``path`` through a temporary file in the same directory that replaces the target
+    ``path`` through a staging file in the same directory that replaces the target
     only when complete and flushed to disk (a failure, Ctrl-C or a crash leaves no
-    partial file; a ``kill -9`` at most a hidden ``.NAME.<hex>.tmp``, see
-    ``stale_staging_files``).  Only a regular file is replaced (``check_replaceable``);
-    errors name ``path``.  The file gets the usual permissions (umask), unlike a
-    ``mkstemp`` file's 0600.  The project's one routine for writing a file."""
+    partial file; a ``kill -9`` at most a hidden ``.NAME.meshseq-staging-PID-HEX.tmp``,
+    which the next write into the directory removes: ``recover_staging``).  Only a
+    regular file is replaced (``check_replaceable``); errors name ``path``.  The file
+    gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600.  The
+    project's one routine for writing a file (``write_files_atomically`` for several)."""
     check_replaceable(path)
-    directory, base = os.path.split(os.path.abspath(path))
-    staging = os.path.join(directory, f".{base}.{uuid.uuid4().hex[:_STAGING_HEX]}.tmp")
+    directory = os.path.dirname(os.path.abspath(path))
+    recover_staging(directory)
+    staging = os.path.join(directory, _staging_name(path, ".tmp"))
     try:
         try:
             f = open(staging, "xb")
@@ -165,6 +181,129 @@ def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO],
         with contextlib.suppress(OSError):
             os.unlink(staging)
         raise
+
+
+def write_files_atomically(directory: str | os.PathLike, files: Iterable[tuple[str, bytes]],
+                           remove: Collection[str] = ()) -> None:
+    """Write ``files`` (``(name, bytes)`` pairs, consumed one at a time) into ``directory``
+    and delete the files named in ``remove``, so that the directory shows all of it or
+    none of it.  The files are written into a staging directory first.  A new or empty
+    ``directory`` is that staging directory renamed into place: it appears complete or
+    not at all, even under ``kill -9``.  Into a directory that holds other files, the
+    staged files are moved once all are written, by a journal: the staging directory's
+    ``journal.json``, written atomically, commits the moves.  A kill before the commit
+    leaves staging that the next write removes; a kill after it, a journal that the
+    next write into the directory carries out (``recover_staging``), and until then
+    ``unfinished_writes`` names it, so that readers refuse the half-moved directory."""
+    directory = os.path.abspath(directory)
+    whole = not os.path.isdir(directory) or not os.listdir(directory)
+    home = os.path.dirname(directory) if whole else directory
+    os.makedirs(home, exist_ok=True)
+    recover_staging(home)
+    staging = os.path.join(home, _staging_name(directory))
+    committed = False
+    try:
+        os.mkdir(staging)   # inside: a signal right after it must still clean up
+        names = []
+        for name, data in files:
+            if os.path.basename(name) != name or name in ("", ".", "..", JOURNAL):
+                raise ValueError(f"not a plain file name: {name!r}")
+            with open(os.path.join(staging, name), "wb") as f:
+                f.write(data)
+            names.append(name)
+        if whole:
+            os.replace(staging, directory)    # one rename: onto nothing, or onto an empty directory
+            return
+        write_atomically(os.path.join(staging, JOURNAL),
+                         json.dumps({"move": names, "remove": sorted(set(remove) - set(names))}).encode())
+        committed = True
+        _carry_out(staging)
+    except BaseException:
+        if committed:    # the moves are decided: finish them, or leave the journal to the next write
+            with contextlib.suppress(OSError, ValueError):
+                _carry_out(staging)
+        else:
+            shutil.rmtree(staging, ignore_errors=True)
+        raise
+
+
+def _journal(staging: str) -> dict | None:
+    """The moves that the staging directory's journal commits (None: no journal, or one
+    that is not ``write_files_atomically``'s)."""
+    try:
+        with open(os.path.join(staging, JOURNAL), "rb") as f:
+            plan = json.load(f)
+    except (OSError, ValueError):
+        return None
+    names = plan.get("move", []) + plan.get("remove", []) if isinstance(plan, dict) else None
+    if not isinstance(names, list) or not all(isinstance(n, str) and n == os.path.basename(n)
+                                              and n not in ("", ".", "..") for n in names):
+        return None
+    return plan
+
+
+def _carry_out(staging: str) -> None:
+    """Carry out the committed journal of ``staging`` in the directory around it (again,
+    after a kill: every step can be repeated) and remove the staging directory."""
+    plan = _journal(staging)
+    if plan is None:
+        raise ValueError(f"{staging}: no journal")
+    directory = os.path.dirname(staging)
+    for name in plan["remove"]:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(os.path.join(directory, name))
+    for name in plan["move"]:
+        if os.path.lexists(os.path.join(staging, name)):
+            os.replace(os.path.join(staging, name), os.path.join(directory, name))
+    os.unlink(os.path.join(staging, JOURNAL))
+    os.rmdir(staging)
+
+
+def _stale_staging(directory: str | os.PathLike) -> list[os.DirEntry]:
+    """The staging in ``directory`` of writers that no longer run (on this machine)."""
+    try:
+        entries = list(os.scandir(directory))
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    return [entry for entry in entries
+            if (match := _STAGING.fullmatch(entry.name)) and not _running(int(match.group(1)))]
+
+
+def recover_staging(directory: str | os.PathLike) -> None:
+    """Clean up after the writers that a ``kill -9`` or a crash stopped in ``directory``:
+    their staging files are removed, their staging directories too unless a journal
+    committed their moves, which are then carried out (rolled forward).  Staging of a
+    writer still running is left alone.  Every write calls it for its directory."""
+    for entry in _stale_staging(directory):
+        if not entry.is_dir(follow_symlinks=False):
+            with contextlib.suppress(OSError):
+                os.unlink(entry.path)
+        elif _journal(entry.path) is not None:
+            _carry_out(entry.path)
+        else:
+            shutil.rmtree(entry.path, ignore_errors=True)
+
+
+def unfinished_writes(directory: str | os.PathLike) -> list[str]:
+    """The staging directories in ``directory`` whose committed moves into it are not
+    done yet (a writer doing them now, or one killed meanwhile): until they are, the
+    directory holds some of the new files and some of the old."""
+    try:
+        entries = list(os.scandir(directory))
+    except (FileNotFoundError, NotADirectoryError):
+        return []
+    return sorted(entry.path for entry in entries if _STAGING.fullmatch(entry.name)
+                  and entry.is_dir(follow_symlinks=False) and _journal(entry.path) is not None)
+
+
+def _running(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def open_regular_file(path: str | os.PathLike, what: str | None = None) -> BinaryIO:
@@ -203,11 +342,3 @@ def read_file(path: str | os.PathLike, max_bytes: int, what: str | None = None, 
     if len(data) > max_bytes:
         raise LimitExceededError(f"{label}: more than the limit of {max_bytes:,} bytes (it grew while read)")
     return data
-def stale_staging_files(path: str | os.PathLike) -> list[str]:
-    """The temporary files that ``write_atomically(path, ...)`` calls killed before
-    they finished left beside ``path``."""
-    directory, base = os.path.split(os.path.abspath(path))
-    pattern = re.compile(rf"\.{re.escape(base)}\.[0-9a-f]{{{_STAGING_HEX}}}\.tmp")
-    with contextlib.suppress(FileNotFoundError):
-        return sorted(os.path.join(directory, name) for name in os.listdir(directory) if pattern.fullmatch(name))
-    return []

@@ -22,6 +22,7 @@ import meshseq_format as ms
 from bench import hostile
 from meshseq.demo import demo_sequence
 from meshseq_conformance import make_cases
+from meshseq_format import bytesio
 from meshseq_format.limits import DEFAULT_LIMITS, Limits
 
 #: Peak RSS of a refused case: the interpreter with numpy and numba imported is ~120 MiB.
@@ -250,6 +251,140 @@ def test_a_new_or_empty_obj_directory_appears_by_one_rename(tmp_path, monkeypatc
     (tmp_path / "busy" / "notes.txt").write_text("x")
     converters.save(seq, tmp_path / "busy")
     assert sorted(os.listdir(tmp_path / "busy")) == ["frame_0000.obj", "frame_0001.obj", "frame_0002.obj", "notes.txt"]
+
+
+# ---------------------------------------------------------------- staging, journals, recovery
+
+_KILL_AFTER_MOVES = """
+import os, signal, sys
+import meshseq_converters
+from meshseq.demo import demo_sequence
+moves, real = [0], os.replace
+def replace(src, dst):
+    if os.path.basename(dst) == "journal.json":
+        return real(src, dst)
+    if moves[0] == int(sys.argv[2]):
+        os.kill(os.getpid(), signal.SIGKILL)
+    moves[0] += 1
+    real(src, dst)
+os.replace = replace
+meshseq_converters.save(demo_sequence(frames=12, resolution=6), sys.argv[1], overwrite=True)
+"""
+
+
+def _dead_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def _populated(folder):
+    """A folder with a note and 15 frames of an earlier write, and the sequence of 12 frames
+    that ``_KILL_AFTER_MOVES`` writes there over them."""
+    folder.mkdir()
+    (folder / "notes.txt").write_text("keep")
+    converters.save(demo_sequence(frames=15, resolution=6), folder / "f_####.obj")
+    return demo_sequence(frames=12, resolution=6)
+
+
+@pytest.mark.parametrize("moves", [0, 5, 11])
+def test_a_kill_during_the_moves_into_a_populated_folder_is_completed_by_the_next_write(tmp_path, moves):
+    """kill -9 after ``moves`` of the 12 frames were moved in (over the old frames 0-11;
+    the old 12-14 were removed first): the reader refuses the folder, naming the journal;
+    the next write into the folder, whatever it writes, rolls the moves forward."""
+    folder = tmp_path / "out"
+    new = _populated(folder)
+    converters.save(demo_sequence(frames=2, resolution=3), tmp_path / "in.npz")
+    proc = subprocess.run([sys.executable, "-c", _KILL_AFTER_MOVES, str(folder / "f_####.obj"), str(moves)],
+                          capture_output=True)
+    assert proc.returncode == -signal.SIGKILL
+    assert len(bytesio.unfinished_writes(folder)) == 1
+    with pytest.raises(ms.InputFormatError, match="stopped half-way.*meshseq-staging-.*next meshseq output"):
+        converters.load(str(folder / "f_*.obj"))
+    out = subprocess.run([sys.executable, "-m", "meshseq", "convert", str(folder / "f_*.obj"), str(tmp_path / "x.npz")],
+                         capture_output=True, text=True)
+    assert out.returncode == 1 and "stopped half-way" in out.stderr.splitlines()[-1]
+    assert not (tmp_path / "x.npz").exists()
+    subprocess.run([sys.executable, "-m", "meshseq", "convert", str(tmp_path / "in.npz"), str(folder / "x.npz")],
+                   check=True, capture_output=True)   # any output into the folder completes the moves
+    (folder / "x.npz").unlink()
+    assert bytesio.unfinished_writes(folder) == []
+    assert sorted(p.name for p in folder.iterdir()) == [f"f_{t:04d}.obj" for t in range(12)] + ["notes.txt"]
+    np.testing.assert_array_equal(converters.load(str(folder / "f_*.obj")).positions, new.positions)
+    assert (folder / "notes.txt").read_text() == "keep"
+
+
+def test_a_kill_before_the_journal_leaves_the_old_frames(tmp_path):
+    """Killed while staging (its journal not written): the folder is as before, and the
+    next write removes the staging."""
+    folder = tmp_path / "out"
+    _populated(folder)
+    old = converters.load(str(folder / "f_*.obj"))
+    stale = folder / f".f_####.obj{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
+    stale.mkdir()
+    (stale / "f_0000.obj").write_bytes(hostile.OBJ_FRAME)
+    np.testing.assert_array_equal(converters.load(str(folder / "f_*.obj")).positions, old.positions)
+    converters.save(demo_sequence(frames=2, resolution=3), folder / "other.npz")
+    assert not stale.exists()
+    np.testing.assert_array_equal(converters.load(str(folder / "f_*.obj")).positions, old.positions)
+
+
+@pytest.mark.parametrize("command", [
+    ["encode", "{src}", "-o", "{dir}/a.msq"],
+    ["convert", "{src}", "{dir}/a.npz"],
+    ["decode", "{msq}", "-o", "{dir}/a.pc2"],
+    ["decode", "{msq}", "-o", "{dir}/frames/"],
+    ["preview", "{src}", "-o", "{dir}/a.png"],
+], ids=["encode", "convert", "decode", "decode-obj", "preview"])
+def test_every_writing_command_removes_stale_staging_beside_its_target(tmp_path, command):
+    """What a kill -9 of any writer leaves (a staging file or folder of a process that is
+    gone) goes at the next write into that folder; a running writer's staging stays."""
+    src, msq, folder = tmp_path / "in.npz", tmp_path / "in.msq", tmp_path / "out"
+    converters.save(demo_sequence(frames=3, resolution=6), src)
+    msq.write_bytes(ms.encode(converters.load(src)))
+    folder.mkdir()
+    dead, alive = _dead_pid(), os.getpid()
+    stale = [folder / f".a.msq{bytesio.STAGING_MARK}{dead}-00000000000a.tmp",
+             folder / f".b.glb{bytesio.STAGING_MARK}{dead}-00000000000b.tmp",
+             folder / f".frames{bytesio.STAGING_MARK}{dead}-00000000000c"]
+    live = folder / f".c.npz{bytesio.STAGING_MARK}{alive}-00000000000d.tmp"
+    for path in stale[:2] + [live]:
+        path.write_bytes(b"partial")
+    stale[2].mkdir()
+    (stale[2] / "frame_0000.obj").write_bytes(b"partial")
+    argv = [a.format(src=src, msq=msq, dir=folder) for a in command]
+    subprocess.run([sys.executable, "-m", "meshseq", *argv], check=True, capture_output=True, timeout=300)
+    assert not any(p.exists() for p in stale) and live.exists()
+
+
+def test_staging_names_are_recognised_and_nothing_else(tmp_path):
+    dead = _dead_pid()
+    kept = ["notes.txt", f"x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp",      # not hidden
+            f".x{bytesio.STAGING_MARK}{dead}-0123456789a.tmp",                  # 11 hex digits
+            f".x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp.bak", f".x.{dead}.tmp"]
+    for name in kept + [f".x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp"]:
+        (tmp_path / name).write_bytes(b"")
+    bytesio.recover_staging(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
+
+
+def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path):
+    folder = tmp_path / "out"
+    folder.mkdir()
+    (tmp_path / "victim.txt").write_text("keep")
+    staging = folder / f".f{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
+    staging.mkdir()
+    (staging / bytesio.JOURNAL).write_text(json.dumps({"move": [], "remove": ["../victim.txt"]}))
+    bytesio.recover_staging(folder)
+    assert (tmp_path / "victim.txt").read_text() == "keep" and bytesio.unfinished_writes(folder) == []
+    assert not staging.exists()   # not a journal of ours: staging that nothing will finish
+
+
+def test_kill_9_at_random_moments_of_a_write_into_a_populated_folder(tmp_path):
+    """bench.hostile's experiment (20 kills in the report), shortened: old, complete, or a
+    journal the reader refuses and the next write completes; never a mix."""
+    lines = hostile.kill_experiment(tmp_path, 4, seed=3, populated=True)
+    assert not [line for line in lines[1:] if "PARTIAL" in line], lines
 
 
 def test_the_readers_fuzzer_finds_only_library_errors():
