@@ -256,6 +256,20 @@ def _tar_skipped_member(asset: Path, out: Path) -> list[str]:
     return ["convert", str(asset / "a.tar.xz"), str(out / "a.npz")]
 
 
+def _tar_endless_skip(asset: Path, out: Path) -> list[str]:
+    """A 1 KB tar whose one header, a GNU sparse member that is not a frame, announces
+    2^80 bytes (base-256 size): Python's tarfile skips it by reading that many bytes in
+    10 KiB blocks, past the end of the file (for ever)."""
+    info = tarfile.TarInfo("notes.txt")
+    info.type = tarfile.GNUTYPE_SPARSE
+    header = bytearray(info.tobuf(format=tarfile.GNU_FORMAT)[:512])
+    header[124:136] = b"\x80" + (1 << 80).to_bytes(11, "big")
+    header[148:156] = b" " * 8
+    header[148:156] = f"{sum(header):06o}\0 ".encode()
+    (asset / "a.tar").write_bytes(bytes(header) + bytes(512))
+    return ["convert", str(asset / "a.tar"), str(out / "a.npz")]
+
+
 def _tar_links(asset: Path, out: Path) -> list[str]:
     """Two frames, a hard link and a symbolic link to them: four frames, as on disk."""
     with tarfile.open(asset / "a.tar", "w") as tar:
@@ -381,6 +395,8 @@ CASES = [
     Case("tar-sparse", "OBJ tar", "GNU sparse tar of a 10 GiB hole", _tar_sparse, r"more than 1,024 MiB of input"),
     Case("tar-skipped-member", "OBJ tar", "10 GiB non-frame member", _tar_skipped_member,
          r"more than 1,024 MiB of input"),
+    Case("tar-endless-skip", "OBJ tar", "1 KB tar announcing a 2^80-byte member", _tar_endless_skip,
+         r"ends inside a member or header"),
     Case("tar-links", "OBJ tar", "hard link and symlink members", _tar_links, None, _check_links),
     Case("tar-duplicate", "OBJ tar", "a member appended twice", _tar_duplicate, None, _check_duplicate),
     Case("tar-escape", "OBJ tar", "symlink member to ../secret.obj", _tar_escape, r"outside the archive"),

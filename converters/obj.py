@@ -41,6 +41,7 @@ import re
 import tarfile
 import zlib
 from collections.abc import Iterator, Sequence
+from typing import BinaryIO
 from dataclasses import dataclass
 
 import numpy as np
@@ -262,7 +263,7 @@ def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, b
     known until the end (None)."""
     try:
         with open_regular_file(archive) as raw:
-            with tarfile.open(fileobj=raw, mode="r|*") as tar:
+            with tarfile.open(fileobj=_EndGuard(raw), mode="r|*") as tar:
                 for index, member in enumerate(tar):
                     label = f"{archive} (member {member.name})"
                     limits.check_members(index + 1, archive)
@@ -281,6 +282,28 @@ def _archive_members(archive: str, limits: Limits) -> Iterator[tuple[str, str, b
                     yield name, label, data, None
     except (tarfile.TarError, lzma.LZMAError, zlib.error, EOFError, OSError) as err:
         raise InputFormatError(f"{archive}: cannot read the archive ({err})") from err
+
+
+class _EndGuard:
+    """The archive's file for tarfile's stream mode, refusing (``EOFError``) to be read on
+    and on past its end: tarfile skips a member (or an extended header) by reading its
+    declared size in 10 KiB blocks whether or not any bytes are left, so a 1 KB file whose
+    header announces 8 GiB (or 2^63 bytes, in base 256) would take seconds (or forever).
+    A well-formed archive is never read past its end."""
+
+    _EMPTY_READS = 8
+
+    def __init__(self, file: BinaryIO) -> None:
+        self._file = file
+        self._empty_reads = 0
+
+    def read(self, size: int = -1) -> bytes:
+        data = self._file.read(size)
+        if not data and size:
+            self._empty_reads += 1
+            if self._empty_reads > self._EMPTY_READS:
+                raise EOFError("it ends inside a member or header that its header says is longer")
+        return data
 
 
 def _link_target(member: tarfile.TarInfo, name: str, label: str) -> str:
