@@ -93,6 +93,16 @@ def encode_asset(path: str | os.PathLike, options: EncodeOptions | None = None, 
         without the extension (the extension is then used, not required).
     interpolation: of the weights tracks that select the frames, "LINEAR" or "STEP".
     """
+    return encode_asset_and_sequence(path, options, fps=fps, fallback=fallback, interpolation=interpolation,
+                                     progress=progress)[0]
+
+
+def encode_asset_and_sequence(path: str | os.PathLike, options: EncodeOptions | None = None, *,
+                              fps: float | None = None, fallback: bool = False, interpolation: str = "LINEAR",
+                              progress: Progress | None = None) -> tuple[bytes, MeshSequence]:
+    """``encode_asset``'s file and the sequence its stream encodes (every animation's
+    sampled frames, one after the other, before quantisation): what the decoded stream
+    is measured against."""
     _check_interpolation(interpolation)
     source = os.fspath(path)
     asset = gltf.read_asset(source, fps=fps, space="local")
@@ -112,7 +122,7 @@ def encode_asset(path: str | os.PathLike, options: EncodeOptions | None = None, 
         ranges = [Range(part.n_frames, i, animations[i].get("name"), float(part.frame_times()[0]))
                   for i, part in enumerate(parts)]
     placement = [(i, instances[k][0], instances[k][2]) for i, k in enumerate(covered)]
-    return _write(document, buffers, seq, placement, ranges, options, fallback, interpolation, progress)
+    return _write(document, buffers, seq, placement, ranges, options, fallback, interpolation, progress), seq
 
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, *, fallback: bool = False,

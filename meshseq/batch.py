@@ -50,7 +50,7 @@ import resource
 import sys
 import tarfile
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -89,9 +89,10 @@ class ConvertOptions:
     rate and the readers' keywords (``inputs``: name -> value, see
     :func:`input_option_names`), each given to the assets whose format takes it.
 
-    format: "msq" (a stream) or "msq.glb" (a ``.glb`` carrying the stream of the
-        sequence under the MSQ_mesh_sequence_compression extension); gltf_fallback
-        keeps its uncompressed morph targets too.
+    format: "msq" (a stream) or "msq.glb" (a ``.glb`` carrying the stream under the
+        MSQ_mesh_sequence_compression extension: a glTF source's whole asset, as
+        ``gltf_extension.encode_asset`` writes it, else the sequence read);
+        gltf_fallback keeps its uncompressed morph targets too.
     """
 
     encode: EncodeOptions = field(default_factory=EncodeOptions)
@@ -571,14 +572,20 @@ def _encode(asset: Asset, outdir: str) -> dict[str, Any]:
     takes = set(meshseq_converters.detect(asset.path).load_options)
     if asset.base is not None:  # a point cache hands its readers' options on to its base mesh's reader
         takes &= {"base", *meshseq_converters.detect(asset.base).load_options}
-    given = {**dict(options.inputs), "base": asset.base}
-    seq = meshseq_converters.load(asset.path, fps=options.fps,
-                                  **{k: v for k, v in given.items() if k in takes and v is not None})
-    if options.format == "msq.glb":
-        data = gltf_extension.encode(seq, options.encode, fallback=options.gltf_fallback)
-        stream = gltf_extension.stream(data, asset.output)
+    given = {k: v for k, v in {**dict(options.inputs), "base": asset.base}.items() if k in takes and v is not None}
+    if options.format == "msq.glb" and meshseq_converters.detect(asset.path).name == "gltf":
+        if given:
+            raise InvalidOptionsError(f"{', '.join(sorted(given))}: a .msq.glb from a glTF asset carries every "
+                                      f"animation of the whole scene, in each mesh node's own space")
+        data, seq = gltf_extension.encode_asset_and_sequence(asset.path, options.encode, fps=options.fps,
+                                                             fallback=options.gltf_fallback)
     else:
-        data = stream = msq.encode(seq, options.encode)
+        seq = meshseq_converters.load(asset.path, fps=options.fps, **given)
+        if options.format == "msq.glb":
+            data = gltf_extension.encode(seq, options.encode, fallback=options.gltf_fallback)
+        else:
+            data = msq.encode(seq, options.encode)
+    stream = gltf_extension.stream(data, asset.output) if options.format == "msq.glb" else data
     decoded = msq.decode(stream)
     target = os.path.join(outdir, asset.output)
     os.makedirs(os.path.dirname(target), exist_ok=True)
@@ -707,13 +714,38 @@ def _admit(pending: list[Asset], running: list[Asset], estimates: dict[str, int]
     return chosen
 
 
+@contextlib.contextmanager
+def _spawnable_main() -> Iterator[None]:
+    """While it lasts, a main module whose ``__file__`` is no file (a script read from
+    stdin has ``"<stdin>"``) has none: a spawned worker runs the main module's file
+    again, and could not (each would die).  The workers need nothing of it: they run
+    this module's ``convert_asset``."""
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if path is None or os.path.isfile(path):
+        yield
+        return
+    del main.__file__
+    try:
+        yield
+    finally:
+        main.__file__ = path
+
+
 def run_pool(assets: list[Asset], outdir: str, done: Callable[[dict], None], *, workers: int,
              memory: int) -> None:
     """Convert ``assets`` in at most ``workers`` processes at once, largest first,
     starting one only while the memory estimates of those running stay within
     ``memory`` (an asset larger than that runs alone).  When a worker process dies,
     the assets that were running are tried again, each alone; one whose worker dies
-    under it twice, the second time alone, is recorded as ``WorkerDied``."""
+    under it twice, the second time alone, is recorded as ``WorkerDied``.  Workers
+    are spawned: a script that calls this (or ``batch``) needs the
+    ``if __name__ == "__main__":`` guard, or each worker runs it again."""
+    with _spawnable_main():
+        _run_pool(assets, outdir, done, workers, memory)
+
+
+def _run_pool(assets: list[Asset], outdir: str, done: Callable[[dict], None], workers: int, memory: int) -> None:
     estimates = {a.output: estimate_memory(a) for a in assets}
     pending = sorted(assets, key=lambda a: -estimates[a.output])
     deaths: dict[str, int] = {}

@@ -234,6 +234,46 @@ def test_batch_msq_glb_format(library, tmp_path):
     assert record["output"] == "wave.msq.glb" and record["options"]["gltf_fallback"] is True
 
 
+def test_batch_msq_glb_of_a_gltf_asset_is_the_whole_asset(shared, tmp_path):
+    """A glTF source becomes the file ``meshseq encode X.glb -o X.msq.glb`` writes
+    (gltf_extension.encode_asset): material, texture and image kept, the record's
+    figures those of its stream against the asset's sampled deformation."""
+    source = shared("gltf/CesiumMan/CesiumMan.glb")
+    options = mb.ConvertOptions(encode=msq.EncodeOptions(bits=10), format="msq.glb")
+    (record,) = mb.batch([source], tmp_path, options, jobs=1)
+    assert record["status"] == "ok", record.get("error")
+    data = (tmp_path / record["output"]).read_bytes()
+    assert data == converters.gltf_extension.encode_asset(source, msq.EncodeOptions(bits=10))
+    document, _binary = converters.gltf.parse_container(data, "output")
+    original, _ = converters.gltf.parse_container(source.read_bytes(), "source")
+    for kind in ("materials", "textures", "images"):
+        assert len(document[kind]) == len(original[kind]) == 1
+    stream = converters.gltf_extension.stream(data)
+    assert (record["frames"], record["vertices"]) == (msq.inspect(stream)["frames"], msq.inspect(stream)["vertices"])
+    assert 0 < record["max_error"] <= 0.5 * record["step"] * np.sqrt(3) * (1 + 1e-6)
+
+
+def test_batch_msq_glb_of_a_gltf_asset_refuses_scene_options(library, tmp_path):
+    options = mb.ConvertOptions(format="msq.glb", inputs={"animation": "0"})
+    (record,) = mb.batch([library / "clips" / "wave.glb"], tmp_path, options, jobs=1)
+    assert record["status"] == "error" and record["error"]["kind"] == "InvalidOptionsError"
+    assert record["error"]["message"].startswith("animation: a .msq.glb from a glTF asset carries every animation")
+
+
+def test_batch_from_a_script_read_on_stdin(library, tmp_path):
+    """``python - < script``: the spawned workers do not try to run "<stdin>" again
+    (each died before, every asset recorded as WorkerDied)."""
+    script = (f"from meshseq.batch import batch\n"
+              f"records = batch([{str(library / 'clips')!r}], {str(tmp_path / 'out')!r}, jobs=2)\n"
+              f"print(sorted(r['status'] for r in records))\n")
+    done = subprocess.run([sys.executable, "-"], input=script, capture_output=True, text=True, cwd=tmp_path,
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "['ok', 'ok']"
+    for record in _manifest(tmp_path / "out"):
+        _check_output(record, tmp_path / "out")
+
+
 def _bad_files(folder: Path) -> None:
     """A truncated .glb, an OBJ archive whose second frame has fewer vertices, and an
     xz archive whose data after the magic bytes is garbage."""
