@@ -6,8 +6,10 @@ whose address space is capped (RLIMIT_AS, default 1 GiB).  The child records, wi
 audit hook, every file it opens under the case's root.  A case passes when the command
 prints exactly one line ``meshseq: error: ...`` matching the case's pattern and exits 1
 (or, for inputs that are valid, succeeds with the expected result), opened nothing
-outside ``asset/`` and the output folder, and finished within the time bound.  The
-table gives each case's peak memory (the child's maximum RSS) and time.
+outside ``asset/`` and the output folder, and used at most ``SECONDS`` of CPU time.  The
+table gives each case's peak memory (the child's maximum RSS), its CPU time (user + system,
+as the child measured itself when it ended: what a quiet machine would take) and its wall
+time (which on a shared machine also counts the waits for a core).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ ROOT = Path(__file__).resolve().parent.parent
 CLI_MODULE = "meshseq.cli"
 SECRET = b"SECRET-0123456789-do-not-read"
 ADDRESS_SPACE = 1 << 30
+#: The bound on each case's CPU time (user + system).
 SECONDS = 10.0
 #: A case still running after this is killed (a hang).
 KILL_SECONDS = 120.0
@@ -253,6 +256,20 @@ def _tar_skipped_member(asset: Path, out: Path) -> list[str]:
     return ["convert", str(asset / "a.tar.xz"), str(out / "a.npz")]
 
 
+def _tar_endless_skip(asset: Path, out: Path) -> list[str]:
+    """A 1 KB tar whose one header, a GNU sparse member that is not a frame, announces
+    2^80 bytes (base-256 size): Python's tarfile skips it by reading that many bytes in
+    10 KiB blocks, past the end of the file (for ever)."""
+    info = tarfile.TarInfo("notes.txt")
+    info.type = tarfile.GNUTYPE_SPARSE
+    header = bytearray(info.tobuf(format=tarfile.GNU_FORMAT)[:512])
+    header[124:136] = b"\x80" + (1 << 80).to_bytes(11, "big")
+    header[148:156] = b" " * 8
+    header[148:156] = f"{sum(header):06o}\0 ".encode()
+    (asset / "a.tar").write_bytes(bytes(header) + bytes(512))
+    return ["convert", str(asset / "a.tar"), str(out / "a.npz")]
+
+
 def _tar_links(asset: Path, out: Path) -> list[str]:
     """Two frames, a hard link and a symbolic link to them: four frames, as on disk."""
     with tarfile.open(asset / "a.tar", "w") as tar:
@@ -378,6 +395,8 @@ CASES = [
     Case("tar-sparse", "OBJ tar", "GNU sparse tar of a 10 GiB hole", _tar_sparse, r"more than 1,024 MiB of input"),
     Case("tar-skipped-member", "OBJ tar", "10 GiB non-frame member", _tar_skipped_member,
          r"more than 1,024 MiB of input"),
+    Case("tar-endless-skip", "OBJ tar", "1 KB tar announcing a 2^80-byte member", _tar_endless_skip,
+         r"ends inside a member or header"),
     Case("tar-links", "OBJ tar", "hard link and symlink members", _tar_links, None, _check_links),
     Case("tar-duplicate", "OBJ tar", "a member appended twice", _tar_duplicate, None, _check_duplicate),
     Case("tar-escape", "OBJ tar", "symlink member to ../secret.obj", _tar_escape, r"outside the archive"),
@@ -410,11 +429,13 @@ class Result:
     stdout: str
     stderr: str
     seconds: float
+    cpu_seconds: float
     peak_rss_mb: float
     opened_outside: tuple[str, ...]
 
-    def problems(self, seconds: float = SECONDS) -> list[str]:
-        """What is wrong with the outcome (empty: the case passed); over ``seconds`` too."""
+    def problems(self, wall_seconds: float | None = None) -> list[str]:
+        """What is wrong with the outcome (empty: the case passed): more than ``SECONDS``
+        of CPU time is; with ``wall_seconds``, a longer wall time is too."""
         found = []
         # besides the error, only the command's stage notices ("meshseq: reading ...")
         lines = [line for line in self.stderr.splitlines() if not re.fullmatch(r"meshseq: [\w ]+ \.\.\.", line)]
@@ -434,8 +455,10 @@ class Result:
             found.append(f"opened outside the asset: {', '.join(self.opened_outside)}")
         if SECRET.decode() in self.stdout + self.stderr:
             found.append("the secret shows in the output")
-        if self.seconds > seconds:
-            found.append(f"{self.seconds:.1f} s")
+        if self.cpu_seconds > SECONDS:
+            found.append(f"{self.cpu_seconds:.1f} s of CPU time")
+        if wall_seconds is not None and self.seconds > wall_seconds:
+            found.append(f"{self.seconds:.1f} s wall time")
         return found
 
 
@@ -470,13 +493,18 @@ def run_case(case: Case, workdir: Path, address_space: int = ADDRESS_SPACE) -> R
         case.check(out)
     # The child's own peak RSS is the VmHWM it wrote as it exited: its ru_maxrss also counts
     # the parent's RSS at the fork (Linux carries it over exec), hundreds of MiB under pytest.
-    peak_kb = int(peak.read_text()) if (peak := workdir / "peak-kb").exists() else usage.ru_maxrss
+    # A child killed before it could write them: wait4's figures.
+    own = workdir / "usage.json"
+    measured = json.loads(own.read_text()) if own.exists() else {
+        "peak_kb": usage.ru_maxrss, "cpu_seconds": usage.ru_utime + usage.ru_stime}
     return Result(case, proc.returncode, (workdir / "stdout").read_text("utf-8", "replace"),
-                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, peak_kb / 1024, outside)
+                  (workdir / "stderr").read_text("utf-8", "replace"), seconds, measured["cpu_seconds"],
+                  measured["peak_kb"] / 1024, outside)
 
 
 def _child(argv: list[str]) -> int:
-    """Run the command line with an audit hook recording the files opened under the root."""
+    """Run the command line with an audit hook recording the files opened under the root;
+    at the end, write the process's peak RSS and CPU time to ``usage.json`` there."""
     root, log_path = os.environ["MESHSEQ_AUDIT_ROOT"], os.environ["MESHSEQ_AUDIT_LOG"]
     opened: list[str] = []
 
@@ -494,17 +522,25 @@ def _child(argv: list[str]) -> int:
         with open(log_path, "w") as log:
             log.write("\n".join(p for p in opened if p != log_path))
         with open("/proc/self/status") as status:
-            peak_kb = next(line.split()[1] for line in status if line.startswith("VmHWM:"))
-        with open(os.path.join(root, "peak-kb"), "w") as peak:
-            peak.write(peak_kb)
+            peak_kb = int(next(line.split()[1] for line in status if line.startswith("VmHWM:")))
+        usage = resource.getrusage(resource.RUSAGE_SELF)
+        with open(os.path.join(root, "usage.json"), "w") as own:
+            json.dump({"peak_kb": peak_kb, "cpu_seconds": usage.ru_utime + usage.ru_stime}, own)
 
 
-def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
-    """Decode a stream to an OBJ directory and ``kill -9`` the command at a random moment,
-    ``runs`` times; after each, the directory must be absent or complete (every frame,
-    reading back to the stream's decoded sequence).  Then one uninterrupted run must
-    clean the stale staging the kills left and write the directory.  The outcome of each
-    run, as text lines."""
+def kill_experiment(workdir: Path, runs: int, seed: int = 1, populated: bool = False) -> list[str]:
+    """Decode a stream to OBJ frames and ``kill -9`` the command at a random moment,
+    ``runs`` times; the outcome of each run, as text lines.
+
+    Without ``populated`` the target is a new directory, which after each kill must be
+    absent or complete (every frame, reading back to the stream's decoded sequence); then
+    one uninterrupted run must clean the stale staging the kills left.  With it the
+    target is a pattern (``--force``) in a folder holding another file and the frames of
+    an earlier, shorter write, which after each kill must read back as the old frames
+    or the new ones, or else hold a committed journal that the reader refuses and that
+    the next write into the folder (``recover_staging``) completes; every other run
+    is killed just after its journal appears (the moves' window), the rest at a moment
+    drawn over the whole write."""
     import random
 
     import meshseq_format as ms
@@ -512,16 +548,29 @@ def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
 
     rng = random.Random(seed)
     stream = workdir / "a.msq"
-    stream.write_bytes(ms.encode(demo_sequence(frames=60, resolution=48)))
+    # many small frames: moving them in takes about a quarter of the write
+    stream.write_bytes(ms.encode(demo_sequence(frames=2000, resolution=4)))
     expected = ms.decode(stream.read_bytes())
-    command = [sys.executable, "-m", "meshseq", "decode", str(stream), "-o"]
+    old = demo_sequence(frames=7, resolution=4)
+    command = [sys.executable, "-m", "meshseq", "decode", str(stream), "--force", "-o"]
     writing = _staged_run(command + [str(workdir / "timing")], workdir, None)
     lines = [f"an uninterrupted decode writes its frames for {writing:.2f} s after its staging appears"]
     for run in range(runs):
-        target = workdir / f"frames-{run}"
-        delay = rng.uniform(-0.1, 1.1) * writing        # from before the staging appears to after the rename
-        _staged_run(command + [str(target)], workdir, delay)
-        lines.append(f"kill -9 {delay:+.2f} s after the staging appeared: {_directory_state(target, expected)}")
+        if populated:
+            folder = workdir / f"folder-{run}"
+            target, watched = folder / "f_####.obj", folder
+            _populate(folder, old)
+        else:
+            target = watched = workdir / f"frames-{run}"
+        at_journal = populated and run % 2 == 0
+        delay = rng.uniform(0, 0.1) if at_journal else rng.uniform(-0.1, 1.1) * writing
+        _staged_run(command + [str(target)], watched if populated else workdir, delay, at_journal)
+        moment = f"{delay * 1000:.1f} ms after its journal appeared" if at_journal else \
+            f"{delay:+.2f} s after the staging appeared"
+        state = _folder_state(folder, expected, old) if populated else _directory_state(target, expected)
+        lines.append(f"kill -9 {moment}: {state}")
+    if populated:
+        return lines
     target = workdir / "frames-0"
     staging_before = [p.name for p in workdir.iterdir() if ".meshseq-staging-" in p.name]
     if target.exists():
@@ -534,15 +583,30 @@ def kill_experiment(workdir: Path, runs: int, seed: int = 1) -> list[str]:
     return lines
 
 
-def _staged_run(command: list[str], workdir: Path, kill_after: float | None) -> float:
-    """Run ``command``; once a staging directory appears in ``workdir``, wait
-    ``kill_after`` seconds and ``kill -9`` it (None: let it finish).  The seconds from
-    the staging's appearance to the end."""
-    before = {p.name for p in workdir.iterdir()}
+def _populate(folder: Path, old) -> None:
+    """A folder with a note and ``old``'s frames as ``f_0000.obj`` ..."""
+    import meshseq_converters
+
+    folder.mkdir()
+    (folder / "notes.txt").write_text("not a frame")
+    meshseq_converters.save(old, str(folder / "f_####.obj"))
+
+
+def _staged_run(command: list[str], watched: Path, kill_after: float | None, at_journal: bool = False) -> float:
+    """Run ``command``; once a staging directory appears in ``watched`` (with
+    ``at_journal``: once it holds its journal), wait ``kill_after`` seconds and
+    ``kill -9`` it (None: let it finish).  The seconds from then to the end."""
+    from meshseq_format.bytesio import JOURNAL, STAGING_MARK
+
+    before = {p.name for p in watched.iterdir()}
     proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    while proc.poll() is None and not any(".meshseq-staging-" in p.name and p.name not in before
-                                          for p in workdir.iterdir()):
-        time.sleep(0.005)
+
+    def seen() -> bool:
+        staging = [p for p in watched.iterdir() if STAGING_MARK in p.name and p.name not in before]
+        return any((p / JOURNAL).exists() for p in staging) if at_journal else bool(staging)
+
+    while proc.poll() is None and not seen():
+        time.sleep(0.001 if at_journal else 0.005)
     appeared = time.perf_counter()
     if kill_after is not None:
         time.sleep(max(kill_after, 0.0))
@@ -561,12 +625,40 @@ def _directory_state(target: Path, expected) -> str:
     return "complete" if same else f"PARTIAL ({seq.n_frames} of {expected.n_frames} frames)"
 
 
+def _folder_state(folder: Path, expected, old) -> str:
+    """"old", "complete" or "journal refused, completed by the next write" (or what is wrong)."""
+    import meshseq_converters
+    from meshseq_format.bytesio import recover_staging, unfinished_writes
+    from meshseq_format.errors import InputFormatError
+
+    def frames() -> str:
+        if (folder / "notes.txt").read_text() != "not a frame":
+            return "PARTIAL (the other file changed)"
+        seq = meshseq_converters.load(str(folder / "f_*.obj"))
+        for name, want in (("old", old), ("complete", expected)):
+            if seq.n_frames == want.n_frames and np.array_equal(seq.positions, want.positions):
+                return name
+        return f"PARTIAL ({seq.n_frames} frames, neither the old {old.n_frames} nor the new {expected.n_frames})"
+
+    if not unfinished_writes(folder):
+        return frames()
+    try:
+        meshseq_converters.load(str(folder / "f_*.obj"))
+        return "PARTIAL (a journal is pending and the reader read the folder)"
+    except InputFormatError:
+        pass
+    recover_staging(folder)
+    after = frames()
+    return "journal refused, completed by the next write" if after == "complete" else f"{after} after recovery"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m bench.hostile", description=__doc__.split("\n\n")[0])
     parser.add_argument("--case", action="append", help="run only this case (repeatable)")
     parser.add_argument("--workdir", default=None, help="where to build the cases (default: a temporary folder)")
     parser.add_argument("--kill", type=int, default=0, metavar="N",
-                        help="instead: kill -9 an OBJ directory decode at N random moments (see kill_experiment)")
+                        help="instead: kill -9 an OBJ decode at N random moments, into a new directory and then "
+                             "into a populated folder (see kill_experiment)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args, rest = parser.parse_known_args(argv)
     if args.child:
@@ -574,16 +666,21 @@ def main(argv: list[str] | None = None) -> int:
     import tempfile
 
     if args.kill:
-        with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
-            lines = kill_experiment(Path(tmp), args.kill)
-        print("\n".join(lines))
-        bad = [line for line in lines[1:] if "PARTIAL" in line]
-        print(f"{args.kill - len(bad)} of {args.kill} kills left the directory absent or complete")
+        bad = 0
+        for populated, good in ((False, "absent or complete"),
+                                (True, "old, complete, or refused until the next write completed it")):
+            with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
+                lines = kill_experiment(Path(tmp), args.kill, populated=populated)
+            print("\n".join(lines))
+            failed = sum("PARTIAL" in line for line in lines[1:])
+            where = "a populated folder" if populated else "a new directory"
+            print(f"{where}: {args.kill - failed} of {args.kill} kills left the frames {good}")
+            bad += failed
         return 1 if bad else 0
     chosen = [c for c in CASES if not args.case or c.name in args.case]
     failed = 0
     with tempfile.TemporaryDirectory(dir=args.workdir) as tmp:
-        print(f"{'case':<20} {'reader':<12} {'exit':>4} {'peak MiB':>9} {'seconds':>8}  outcome")
+        print(f"{'case':<20} {'reader':<12} {'exit':>4} {'peak MiB':>9} {'CPU s':>6} {'wall s':>7}  outcome")
         for case in chosen:
             result = run_case(case, Path(tmp) / case.name)
             problems = result.problems()
@@ -591,9 +688,10 @@ def main(argv: list[str] | None = None) -> int:
             shown = result.stdout if result.status == 0 else result.stderr
             line = shown.strip().splitlines()[-1] if shown.strip() else ""
             print(f"{case.name:<20} {case.reader:<12} {result.status:>4} {result.peak_rss_mb:>9.0f} "
-                  f"{result.seconds:>8.2f}  {'FAIL ' + '; '.join(problems) if problems else line[:110]}")
+                  f"{result.cpu_seconds:>6.2f} {result.seconds:>7.2f}  "
+                  f"{'FAIL ' + '; '.join(problems) if problems else line[:110]}")
     print(f"{len(chosen) - failed} of {len(chosen)} cases as expected (address space {ADDRESS_SPACE >> 20} MiB, "
-          f"bound {SECONDS:g} s each)")
+          f"bound {SECONDS:g} s of CPU time each)")
     return 1 if failed else 0
 
 
