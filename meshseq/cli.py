@@ -32,7 +32,7 @@ from .entry import interrupted, raise_on_signals
 from meshseq_format import kernels
 from meshseq_format.bytesio import check_replaceable, probe_writable, write_atomically
 from meshseq_format.errors import InvalidOptionsError, MeshseqError
-from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+from meshseq_format.options import DEFAULT_BITS, ERROR_MODES, WEIGHT_MODES, EncodeOptions
 
 if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
     from meshseq_format.model import MeshSequence, Progress
@@ -251,7 +251,12 @@ def _encode_parent() -> argparse.ArgumentParser:
     parent = _Parser(add_help=False)
     group = parent.add_argument_group("encoder options")
     group.add_argument("--bits", type=int, default=DEFAULTS.bits, metavar="N",
-                       help="quantisation bits spanning frame 0's largest extent, 6..16 (default: %(default)s)")
+                       help=f"quantisation bits spanning frame 0's largest extent, 6..16 (default: {DEFAULT_BITS} "
+                            "unless --max-error is given)")
+    group.add_argument("--max-error", type=float, default=DEFAULTS.max_error, metavar="E",
+                       help="lossy: a tolerance in model units instead of --bits; every decoded coordinate lies "
+                            "within E of the input, the encoder choosing the grid and the cheapest residuals "
+                            "that keep it so")
     group.add_argument("--keyframe-interval", type=int, default=DEFAULTS.keyframe_interval, metavar="K",
                        help="an intra-coded key frame every K frames for seeking; 0 = frame 0 only "
                             "(default: %(default)s)")
@@ -331,14 +336,15 @@ def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
         start = time.perf_counter()
         decoded = msq.decode(data)
     decode_s = time.perf_counter() - start
-    step = msq.inspect(data)["step"]
+    info = msq.inspect(data)
     T, V, F = seq.n_frames, seq.n_vertices, seq.n_faces
     raw = 12 * V * T + 12 * F
     result = {
         "name": seq.name,
         "frames": T, "vertices": V, "faces": F,
-        "bits": options.bits,
-        "step": step,
+        "bits": info["bits"],
+        "step": info["step"],
+        "tolerance": options.max_error,
         "error_prediction": options.error_prediction,
         "weights": options.weights,
         "keyframe_interval": options.keyframe_interval,
@@ -378,8 +384,9 @@ def _print_table(r: dict) -> None:
     title = f"{r['name'] or 'sequence'}: {r['frames']:,} frames x {r['vertices']:,} vertices, {r['faces']:,} faces"
     kg = r["kg_error"]
     rows = [
-        ("bits", f"{r['bits']}   (step {r['step']:.4g}; error prediction: {r['error_prediction']}, "
-                 f"weights: {r['weights']})"),
+        ("bits", f"{r['bits']}   (step {r['step']:.4g}; "
+                 + ("" if r["tolerance"] is None else f"tolerance {r['tolerance']:.4g}; ")
+                 + f"error prediction: {r['error_prediction']}, weights: {r['weights']})"),
         ("bytes", f"{r['bytes']:,}   (raw float32 {r['raw_bytes']:,} bytes: {r['ratio']:.1f}x smaller)"),
         ("bpvf", f"{r['bpvf']:.3f}   bits per vertex per frame"),
         ("snr_db", f"{r['snr_db']:.2f} dB"),
@@ -438,7 +445,9 @@ def _cmd_encode(args: argparse.Namespace) -> int:
         frames, vertices, faces = seq.n_frames, seq.n_vertices, seq.n_faces
     size = os.path.getsize(args.output)
     print(f"wrote {args.output}: {size:,} bytes, {bpvf(size, vertices, frames):.3f} bpvf "
-          f"({frames:,} frames x {vertices:,} vertices, {faces:,} faces, {options.bits} bits)")
+          f"({frames:,} frames x {vertices:,} vertices, {faces:,} faces, "
+          + (f"{options.bits or DEFAULT_BITS} bits)" if options.max_error is None else
+             f"max error {options.max_error:.4g})"))
     return 0
 
 

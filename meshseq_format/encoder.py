@@ -1,10 +1,13 @@
 """The encoder of whole streams (informative): a ``MeshSequence`` in, a stream out.
 
 Everything here is the encoder's choice within what the spec allows: the grid (from
-frame 0's box), the weight table (``weight_search``), the segment layout (key-frame
-interval) and each inter frame's error-prediction mode (by coded cost, the paper's
-correlation thresholds, or fixed).  The stages it codes with are the ones the decoder
-inverts.
+frame 0's box and the bits, or from a tolerance), the weight table (``weight_search``),
+the segment layout (key-frame interval), each inter frame's error-prediction mode and
+base (by coded cost, the paper's correlation thresholds, or fixed) and, with a
+tolerance, each residual.  The encoder runs the decoder's reconstruction kernels in
+closed loop (``intra_encode``, ``inter_encode``): every prediction is made from decoded
+values, and each residual is the one of least magnitude that keeps the coordinate
+within the tolerance (lossless: the one that reproduces the nearest grid value).
 """
 
 from __future__ import annotations
@@ -19,12 +22,11 @@ from . import container, syntax
 from .bytesio import write_atomically
 from .connectivity import canonical_faces
 from .connectivity_encoder import encode_connectivity
-from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
-                    spatial_error_prediction)
-from .intra import intra_residuals
 from .errors import EncodingError
+from .inter import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WeightTable, first_stage, inter_encode
+from .intra import intra_encode
 from .model import MeshSequence, Progress, SubMesh
-from .options import EncodeOptions
+from .options import DEFAULT_BITS, EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
@@ -68,15 +70,35 @@ def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t
     return MODE_NONE
 
 
-def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarray, first_inter: bool) -> list[int]:
-    """The error-prediction modes the encoder may pick for one frame and base."""
+def _error_modes(options: EncodeOptions, motion: np.ndarray, topo: Topology, w_flat: np.ndarray,
+                 previous: np.ndarray, first_inter: bool) -> list[int]:
+    """The error-prediction modes the encoder may pick for one frame and base (``motion``:
+    the frame's nearest grid values minus the base)."""
     if options.error_prediction in FIXED_MODES:
         return [FIXED_MODES[options.error_prediction]]
     if first_inter:
         return [MODE_NONE]
     if options.error_prediction == "thresholds":
-        return [threshold_mode(errors, previous, *options.thresholds)]
+        return [threshold_mode(motion - first_stage(motion, topo, w_flat), previous, *options.thresholds)]
     return [MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL]
+
+
+class _Targets:
+    """What the encoder codes, in rank order: ``q`` (T, V, 3), every frame's nearest grid
+    coordinates (for the weights and the cheap rankings), and ``bounds(t)``, the (lo, hi)
+    frame t's reconstruction may take per component: q itself when lossless, the
+    coordinates within ``max_error`` of the input otherwise."""
+
+    def __init__(self, seq: MeshSequence, grid: Grid, order: np.ndarray, max_error: float | None) -> None:
+        self.q = np.empty(seq.positions.shape, dtype=np.int64)
+        for t, frame in enumerate(seq.positions):
+            self.q[t] = grid.quantize(frame[order], t)
+        self._seq, self._grid, self._order, self._max_error = seq, grid, order, max_error
+
+    def bounds(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        if self._max_error is None:
+            return self.q[t], self.q[t]
+        return self._grid.tolerance_bounds(self._seq.positions[t][self._order], self._max_error, t)
 
 
 #: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
@@ -123,28 +145,19 @@ def _rough_bits(residuals: np.ndarray) -> int:
     return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
 
 
-def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
-                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(error vectors, residuals) of a frame coded with ``mode``."""
-    motion = frame - base_frame(mode, history)
-    errors = motion - first_stage(motion, topo, w_flat)
-    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
-
-
-def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
+def _choose_frame_mode(options: EncodeOptions, targets: _Targets, start: int, t: int, history: list[np.ndarray],
                        topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
                        prev_r: np.ndarray) -> FrameMode:
     """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
-    the few that a cheap first ranking keeps."""
+    the few that a cheap first ranking keeps; ``history`` holds the decoded frames."""
     candidates = []
-    for base in _candidate_bases(q_rank, start, t, options):
-        motion = q_rank[t] - base_frame(base, history)
-        errors = motion - first_stage(motion, topo, w_flat)
-        for mode in _error_modes(options, errors, prev_errors, t == start + 1):
+    lo, hi = targets.bounds(t)
+    for base in _candidate_bases(targets.q, start, t, options):
+        base_q = base_frame(base, history)
+        for mode in _error_modes(options, targets.q[t] - base_q, topo, w_flat, prev_errors, t == start + 1):
             if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
                 continue  # to save time, the cost choice tries spatial prediction on the previous frame only
-            residuals = errors - (prev_errors if mode == MODE_TEMPORAL else
-                                  spatial_error_prediction(errors, topo) if mode == MODE_SPATIAL else 0)
+            residuals = inter_encode(lo, hi, mode, base_q, prev_errors, topo, w_flat)[0]
             candidates.append((FrameMode(mode, base.base, base.distance), residuals))
     if len(candidates) == 1:
         return candidates[0][0]
@@ -190,15 +203,16 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
     return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
 
 
-def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+def _encode_segment(targets: _Targets, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
                     options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
     ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
     policies = _policies(options)
     if len(policies) > 1:
-        trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
+        trial_frames = POLICY_TRIAL_FRAMES if targets.q.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES \
+            else stop
         trial_stop = min(stop, start + 1 + trial_frames)
-        trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
+        trials = [_encode_greedy(targets, start, trial_stop, topo, w_flat, policy, lambda: None)
                   for policy in policies]
         best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
         if trial_stop == stop:
@@ -206,30 +220,74 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
                 progress()
             return trials[best]
         options = policies[best]
-    return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress)
+    return _encode_greedy(targets, start, stop, topo, w_flat, options, progress)
 
 
-def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
+def _encode_greedy(targets: _Targets, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
     picks.  Returns the range-coded bytes and the modes."""
-    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
+    enc = BitEncoder(capacity_decisions=8 * 3 * targets.q.shape[1])
     model = ResidualModel()
-    zeros = np.zeros_like(q_rank[0])
-    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
-                     topo.nbr_indices, zeros)
+    zeros = np.zeros_like(targets.q[0])
+    residuals, q = intra_encode(*targets.bounds(start), topo)
+    encode_residuals(enc, model, INTRA, residuals, topo.nbr_indptr, topo.nbr_indices, zeros)
     progress()
     modes = []
+    history = [q]  # the decoded frames of the segment, newest first, as many as a base may need
     prev_errors, prev_r = zeros, zeros
     for t in range(start + 1, stop):
-        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
-        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
-        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
+        mode = _choose_frame_mode(options, targets, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        residuals, q, errors = inter_encode(*targets.bounds(t), mode.error_mode, base_frame(mode, history),
+                                            prev_errors, topo, w_flat)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
+        history = [q, *history[:max(options.references, 2) - 1]]
         prev_errors, prev_r = errors, residuals
         progress()
     return enc.finish(), modes
+
+
+def _on_grid(grid: Grid, seq: MeshSequence, order: np.ndarray, topo: Topology,
+             options: EncodeOptions) -> tuple[Grid, _Targets, WeightTable]:
+    """The grid, the targets on it and the weights chosen for them."""
+    if not grid.within_float32():
+        raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
+                            "decoders accept (spec section 3.1); scale the sequence down"
+                            + ("" if options.max_error is None else " or use a smaller --max-error"))
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    targets = _Targets(seq, grid, order, options.max_error)
+    return grid, targets, choose_weights(targets.q, topo, options.weights)
+
+
+#: The step ratios a tolerance's grid trial compares (``Grid.for_tolerance``): a wider
+#: tolerance interval (in steps) gives the dead zone more room but makes every nonzero
+#: residual larger; the best ratio rises as the tolerance grows against the motion
+#: (bench/tolerance.py).  Ratio 1 is the plain grid of step 2 E.
+TOLERANCE_STEP_RATIOS = (1.0, 1.25, 1.5, 2.0, 3.0)
+
+
+def _tolerance_grid(seq: MeshSequence, order: np.ndarray, topo: Topology, options: EncodeOptions,
+                    first_stop: int) -> tuple[Grid, _Targets, WeightTable]:
+    """The grid of the step ratio that codes the first segment's first frames (as many
+    as the policy trial's) in the fewest bytes, with the targets and weights on it."""
+    trial_frames = POLICY_TRIAL_FRAMES if seq.n_vertices * first_stop > WHOLE_TRIAL_VERTEX_FRAMES else first_stop
+    trial_stop = min(first_stop, 1 + trial_frames)
+    best, best_bytes, failure = None, None, None
+    for ratio in TOLERANCE_STEP_RATIOS:
+        try:
+            chosen = _on_grid(Grid.for_tolerance(seq.positions[0], options.max_error, ratio), seq, order, topo,
+                              options)
+            size = _trial_bytes(*_encode_greedy(chosen[1], 0, trial_stop, topo, chosen[2].per_neighbour(topo),
+                                                options, lambda: None))
+        except EncodingError as exc:  # e.g. no float32 within E on this grid: the next ratios may have one
+            failure = failure or exc
+            continue
+        if best is None or size < best_bytes:
+            best, best_bytes = chosen, size
+    if best is None:
+        raise failure
+    return best
 
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
@@ -237,10 +295,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     options = options or EncodeOptions()
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
-    grid = Grid.for_frame(seq.positions[0], options.bits)
-    if not grid.within_float32():
-        raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
-                            "decoders accept (spec section 3.1); scale the sequence down")
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:
@@ -252,15 +306,16 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if parallelogram_work(connectivity.faces) > parallelogram_budget(seq.n_vertices, seq.n_faces):
         raise EncodingError("too many faces share edges: decoders refuse the stream (spec section 12)")
     topo = build_topology(connectivity.faces, connectivity.order)
-    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
-    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
-    for t, frame in enumerate(seq.positions):
-        q_rank[t] = grid.quantize(frame[connectivity.order], t)
-    table = choose_weights(q_rank, topo, options.weights)
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    if options.max_error is None:
+        grid, targets, table = _on_grid(Grid.for_frame(seq.positions[0], options.bits or DEFAULT_BITS), seq,
+                                        connectivity.order, topo, options)
+    else:
+        grid, targets, table = _tolerance_grid(seq, connectivity.order, topo, options,
+                                               starts[1] if len(starts) > 1 else seq.n_frames)
     w_flat = table.per_neighbour(topo)
     header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
                            options.keyframe_interval)
-    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     done = [0]
 
     def tick() -> None:
@@ -271,7 +326,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     segments = []
     for i, start in enumerate(starts):
         stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+        segments.append((start, stop, *_encode_segment(targets, start, stop, topo, w_flat, options, tick)))
     # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
     depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),

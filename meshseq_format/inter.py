@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CorruptStreamError
+from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
-from .quantize import COORD_LIMIT
+from .quantize import COORD_LIMIT, chosen_residual
 from .topology import MAX_NEIGHBOURS, Topology
 
 WEIGHT_BITS = 12
@@ -127,9 +127,12 @@ def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topolo
 
 
 @njit(cache=True)
-def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit):
-    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1."""
+def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit, lo, hi):
+    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1.
+    With lo, hi empty the residuals are given (decoding); else the encoder's closed loop
+    writes into residuals the ``chosen_residual`` landing each coordinate in lo..hi."""
     n = residuals.shape[0]
+    choose = lo.shape[0] > 0
     motion = np.empty((n, 3), dtype=np.int64)
     for j in range(n):
         for axis in range(3):
@@ -140,6 +143,8 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
                 ehat = _rounded_mean(e, j, axis, nbr_indptr, nbr_indices)
             else:
                 ehat = np.int64(0)
+            if choose:
+                residuals[j, axis] = chosen_residual(q_prev[j, axis] + mhat + ehat, lo[j, axis], hi[j, axis])
             err = ehat + residuals[j, axis]
             value = q_prev[j, axis] + mhat + err
             if value > limit or value < -limit:
@@ -156,8 +161,24 @@ def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev
     a spec 1.1 base) and the previous frame's e."""
     q = np.empty_like(base)
     e = np.empty_like(base)
+    none = np.zeros((0, 3), dtype=np.int64)
     bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
-                       COORD_LIMIT)
+                       COORD_LIMIT, none, none)
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
     return q, e
+
+
+def inter_encode(lo: np.ndarray, hi: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
+                 topo: Topology, w_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(residuals, q, e) of an inter frame whose rank-ordered grid coordinates may be
+    anything within lo..hi (V, 3) int64 (lo = hi: lossless): the decoder's reconstruction
+    from the decoded base and e_prev, choosing each residual as it goes."""
+    residuals = np.empty_like(lo)
+    q = np.empty_like(lo)
+    e = np.empty_like(lo)
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
+                       COORD_LIMIT, lo, hi)
+    if bad >= 0:
+        raise EncodingError(f"inter frame: vertex rank {bad} lies outside the coordinate limit")
+    return residuals, q, e

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 from .errors import InvalidOptionsError
 
+MIN_BITS, DEFAULT_BITS, MAX_BITS = 6, 12, 16
 ERROR_MODES = ("cost", "thresholds", "none", "temporal", "spatial")
 WEIGHT_MODES = ("auto", "lagrange", "fitted", "uniform")
 
@@ -15,7 +18,13 @@ class EncodeOptions:
     """How to encode a sequence.  Only the encoder reads these; the stream records
     everything the decoder needs.
 
-    bits: N_s, quantisation bits spanning frame 0's largest extent (6..16).
+    bits: N_s, quantisation bits spanning frame 0's largest extent (6..16); None (the
+        default): ``DEFAULT_BITS`` (12), unless ``max_error`` is given.
+    max_error: a tolerance E > 0 in model units instead of bits (lossy on the grid): the
+        grid step is 2 E / ratio, the ratio (1 .. 3) that codes the first frames in
+        the fewest bytes, and the encoder picks, in closed loop, residuals whose every
+        decoded coordinate (x, y, z each) lies within E of the input.  Exclusive with
+        ``bits``.  None (the default): every coordinate is the nearest grid value.
     keyframe_interval: an intra-coded key frame every K frames (0: only frame 0).
     error_prediction: how each inter frame's error-vector mode is chosen:
         "cost" (the mode that costs fewest bits), "thresholds" (the paper's rule with
@@ -34,7 +43,8 @@ class EncodeOptions:
         same orientation), which costs fewer bits.
     """
 
-    bits: int = 12
+    bits: int | None = None
+    max_error: float | None = None
     keyframe_interval: int = 0
     error_prediction: str = "cost"
     thresholds: tuple[float, float] = (0.3, 0.7)
@@ -44,8 +54,15 @@ class EncodeOptions:
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
-        if not isinstance(self.bits, int) or not 6 <= self.bits <= 16:
-            raise InvalidOptionsError(f"bits must be an integer from 6 to 16, got {self.bits!r}")
+        if self.bits is not None and (not isinstance(self.bits, int) or not MIN_BITS <= self.bits <= MAX_BITS):
+            raise InvalidOptionsError(f"bits must be an integer from {MIN_BITS} to {MAX_BITS}, got {self.bits!r}")
+        if self.max_error is not None:
+            if isinstance(self.max_error, bool) or not isinstance(self.max_error, numbers.Real) or \
+                    not math.isfinite(self.max_error) or self.max_error <= 0:
+                raise InvalidOptionsError(f"max_error must be a finite number above 0, got {self.max_error!r}")
+            object.__setattr__(self, "max_error", float(self.max_error))  # frozen
+            if self.bits is not None:
+                raise InvalidOptionsError("give bits or max_error, not both: max_error picks the grid")
         if not isinstance(self.keyframe_interval, int) or self.keyframe_interval < 0:
             raise InvalidOptionsError(
                 f"keyframe_interval must be a non-negative integer, got {self.keyframe_interval!r}")

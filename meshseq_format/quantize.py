@@ -4,6 +4,12 @@ The grid is fixed by frame 0: ``origin`` is its per-axis minimum and ``step`` sp
 largest extent with ``2**bits - 1`` steps.  Later frames may leave frame 0's box; their
 grid coordinates only have to stay within ``COORD_LIMIT``.  Dequantisation, the one
 floating-point operation of decoding, is ``float32(origin + q * step)`` in binary64.
+
+For a tolerance instead of bits (``EncodeOptions.max_error`` E), the encoder's grid
+has step ``2 E / ratio`` (the encoder tries a few ratios above 1) and each coordinate
+may reconstruct to any grid value whose dequantised float32 lies within E of the
+input: ``tolerance_bounds`` gives that interval, ``chosen_residual`` the residual the
+encoder's closed loop picks in it.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ import numpy as np
 
 from .errors import EncodingError
 from .kernels import njit
+from .options import MAX_BITS, MIN_BITS
 
 COORD_LIMIT = 1 << 30
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -34,6 +41,18 @@ class Grid:
         step = extent / ((1 << bits) - 1) if extent > 0 else 1.0
         return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
 
+    @classmethod
+    def for_tolerance(cls, frame0: np.ndarray, max_error: float, ratio: float) -> Grid:
+        """The grid of a tolerance E: origin frame 0's minimum, step 2 E / ratio (so the
+        interval of grid values within E of a coordinate spans about ``ratio`` steps);
+        ``bits`` (informative in the stream) is the N_s whose grid is at least that fine,
+        within 6..16."""
+        lo = frame0.astype(np.float64).min(axis=0)
+        extent = float((frame0.astype(np.float64).max(axis=0) - lo).max())
+        step = 2.0 * max_error / ratio
+        bits = int(np.clip(np.ceil(np.log2(extent / step + 1.0)), MIN_BITS, MAX_BITS))
+        return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
+
     def within_float32(self) -> bool:
         """Whether every coordinate of the grid dequantises within the float32 range:
         max|origin| + 2^30 step <= FLOAT32_MAX, in binary64 (spec section 3.1)."""
@@ -46,8 +65,29 @@ class Grid:
         if np.abs(scaled).max(initial=0.0) >= COORD_LIMIT:
             raise EncodingError(
                 f"frame {frame} moves more than {COORD_LIMIT} quantisation steps from frame 0's box; "
-                f"use fewer --bits")
+                f"use fewer --bits or a larger --max-error")
         return np.floor(scaled + 0.5).astype(np.int64)
+
+    def tolerance_bounds(self, positions: np.ndarray, max_error: float,
+                         frame: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) int64 like ``positions``: the grid coordinates whose dequantised float32
+        lies within ``max_error`` of each input coordinate are exactly lo..hi (dequantisation
+        is monotone, so checking both ends suffices).  EncodingError if an interval is empty
+        (a tolerance below the float32 resolution of the coordinates)."""
+        x = positions.astype(np.float64)
+        origin = np.asarray(self.origin)
+        self.quantize(positions, frame)  # the coordinate limit, with its message
+        lo = np.ceil((x - max_error - origin) / self.step).astype(np.int64)
+        hi = np.floor((x + max_error - origin) / self.step).astype(np.int64)
+        # The float32 rounding of the decoded value may take an end just outside E.
+        for _ in range(2):
+            lo += np.abs(self.dequantize(lo) - x) > max_error
+            hi -= np.abs(self.dequantize(hi) - x) > max_error
+        if np.any(lo > hi) or np.any(np.abs(self.dequantize(lo) - x) > max_error) or \
+                np.any(np.abs(self.dequantize(hi) - x) > max_error):
+            raise EncodingError(f"frame {frame}: no float32 value of the grid lies within max_error "
+                                f"{max_error!r} of a coordinate; use a larger --max-error")
+        return lo, hi
 
     def dequantize(self, q: np.ndarray) -> np.ndarray:
         """float32 positions of grid coordinates, by the formula the spec fixes."""
@@ -66,3 +106,15 @@ def _dequantize_scatter(q_rank, order, origin, step, out):
         v = order[j]
         for axis in range(3):
             out[v, axis] = np.float32(origin[axis] + np.float64(q_rank[j, axis]) * step)
+
+
+@njit(cache=True, inline="always")
+def chosen_residual(prediction, lo, hi):
+    """The residual the encoder's closed loop codes for a coordinate that may reconstruct
+    anywhere in lo..hi: 0 when the prediction is within (the dead zone), else the one of
+    least magnitude, landing on the nearer end (lo = hi: the lossless residual)."""
+    if prediction < lo:
+        return lo - prediction
+    if prediction > hi:
+        return hi - prediction
+    return np.int64(0)

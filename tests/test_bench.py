@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from bench import rd
+from bench import rd, tolerance
 from bench.baselines import deltas, draco, elp, gltfpack, meshopt, pca
 from meshseq.demo import demo_sequence
 from meshseq_format.model import MeshSequence
@@ -182,3 +182,20 @@ def test_weights_study_of_a_translation(seq):
     assert result["sampled_frames"] == 3
     for mode in weights.MODES:
         assert result["modes"][mode]["mse"] == pytest.approx(62 / (3 * seq.n_vertices))
+
+
+def test_tolerance_study_keeps_its_tolerance_and_compares_at_equal_errors(seq):
+    """bench/tolerance.py: every tolerance point within its E (the study checks it too,
+    here recomputed), the same-worst-error point coded at half the grid's step."""
+    result = tolerance.study(seq, [8, 10], [7, 9, 11])
+    for row in result["tolerance"]:
+        assert 0 < row["worst"] <= row["max_error"] == result["extent"] * 2.0 ** -row["k"]
+        assert 1 <= row["ratio"] <= 3 + 1e-9
+    for comparison, lossless in zip(result["comparisons"], result["lossless"], strict=True):
+        assert comparison["tolerance_at_same_worst"]["max_error"] == lossless["step"] / 2
+
+
+def test_tolerance_interpolates_bpvf_in_log_kg():
+    curve = [{"kg_error": 1.0, "bpvf": 2.0}, {"kg_error": 0.25, "bpvf": 4.0}]
+    assert tolerance.at_kg(curve, 0.5) == pytest.approx(3.0)
+    assert tolerance.at_kg(curve, 2.0) is None
