@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CorruptStreamError
+from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
-from .quantize import COORD_LIMIT
+from .quantize import COORD_LIMIT, chosen_residual
 from .rotation import ADAPTIVE, LINEAR, RingRotations, rotation_motion, uses_rotation
 from .topology import MAX_NEIGHBOURS, Topology
 
@@ -129,11 +129,14 @@ def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topolo
 
 @njit(cache=True)
 def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, kind, turned, available,
-                 q, e, limit):
+                 q, e, limit, lo, hi):
     """Decode one inter frame rank by rank; returns the first rank out of limits, or -1.
     ``kind`` is the frame's first stage (spec 15; LINEAR for 1.0 and 1.1 frames), with
-    ``turned`` and ``available`` its ring rotations (unused for LINEAR)."""
+    ``turned`` and ``available`` its ring rotations (unused for LINEAR).  With lo, hi
+    empty the residuals are given (decoding); else the encoder's closed loop writes into
+    residuals the ``chosen_residual`` landing each coordinate in lo..hi."""
     n = residuals.shape[0]
+    choose = lo.shape[0] > 0
     motion = np.empty((n, 3), dtype=np.int64)
     linear_miss = np.zeros(n, dtype=np.int64)
     rotation_miss = np.zeros(n, dtype=np.int64)
@@ -154,6 +157,8 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
                 ehat = _rounded_mean(e, j, axis, nbr_indptr, nbr_indices)
             else:
                 ehat = np.int64(0)
+            if choose:
+                residuals[j, axis] = chosen_residual(q_prev[j, axis] + mhat + ehat, lo[j, axis], hi[j, axis])
             err = ehat + residuals[j, axis]
             value = q_prev[j, axis] + mhat + err
             if value > limit or value < -limit:
@@ -172,6 +177,13 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
     return -1
 
 
+def _rotation_inputs(rotations: RingRotations | None, kind: int) -> tuple[np.ndarray, np.ndarray]:
+    """(turned, available) for ``_reconstruct``: empty for the LINEAR first stage."""
+    if kind == LINEAR:
+        return np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.bool_)
+    return rotations.turned, rotations.available
+
+
 def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
                       topo: Topology, w_flat: np.ndarray,
                       rotations: RingRotations | None = None, kind: int = LINEAR) -> tuple[np.ndarray, np.ndarray]:
@@ -180,12 +192,26 @@ def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev
     takes the ring ``rotations`` of the two frames before it."""
     q = np.empty_like(base)
     e = np.empty_like(base)
-    if kind == LINEAR:
-        turned, available = np.zeros((0, 3), dtype=np.int64), np.zeros(0, dtype=np.bool_)
-    else:
-        turned, available = rotations.turned, rotations.available
-    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind, turned,
-                       available, q, e, COORD_LIMIT)
+    none = np.zeros((0, 3), dtype=np.int64)
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind,
+                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, none, none)
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
     return q, e
+
+
+def inter_encode(lo: np.ndarray, hi: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
+                 topo: Topology, w_flat: np.ndarray, rotations: RingRotations | None = None,
+                 kind: int = LINEAR) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(residuals, q, e) of an inter frame whose rank-ordered grid coordinates may be
+    anything within lo..hi (V, 3) int64 (lo = hi: lossless): the decoder's reconstruction
+    from the decoded base and e_prev (and, for a 1.2 first stage ``kind``, the ring
+    ``rotations``), choosing each residual as it goes."""
+    residuals = np.empty_like(lo)
+    q = np.empty_like(lo)
+    e = np.empty_like(lo)
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind,
+                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, lo, hi)
+    if bad >= 0:
+        raise EncodingError(f"inter frame: vertex rank {bad} lies outside the coordinate limit")
+    return residuals, q, e

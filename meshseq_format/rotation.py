@@ -212,43 +212,12 @@ def uses_rotation(j, kind, available, linear_miss, rotation_miss, nbr_indptr, nb
     return rot < lin
 
 
-@njit(cache=True)
-def _first_stage_kind(q_cur, q1, turned, available, kind, nbr_indptr, nbr_indices, linear_mhat, mhat):
-    """Encoder side: mhat of every rank with a known current frame, as the decoder forms it."""
-    n = q_cur.shape[0]
-    linear_miss = np.zeros(n, np.int64)
-    rotation_miss = np.zeros(n, np.int64)
-    for j in range(n):
-        rotated = uses_rotation(j, kind, available, linear_miss, rotation_miss, nbr_indptr, nbr_indices)
-        lin = np.int64(0)
-        rot = np.int64(0)
-        for a in range(3):
-            m = q_cur[j, a] - q1[j, a]
-            lin += abs(m - linear_mhat[j, a])
-            if available[j]:
-                r = rotation_motion(j, a, q_cur, q1, turned, nbr_indptr, nbr_indices)
-                rot += abs(m - r)
-                mhat[j, a] = r if rotated else linear_mhat[j, a]
-            else:
-                mhat[j, a] = linear_mhat[j, a]
-        linear_miss[j] = lin
-        rotation_miss[j] = rot if available[j] else lin
-
-
 class RingRotations:
     """The turned offsets of one frame pair (q2 -> q1): what the ROTATION and ADAPTIVE
     first stages of the next frame need, computed before it is decoded."""
 
     def __init__(self, q2: np.ndarray, q1: np.ndarray, topo: Topology) -> None:
-        self.q1 = q1
         self.turned = np.zeros_like(q1)
         self.available = np.zeros(len(q1), dtype=np.bool_)
         _turned_offsets(q2, q1, topo.ring_indptr, topo.ring_indices, topo.nbr_indptr, topo.nbr_indices,
                         self.turned, self.available)
-
-    def motion_prediction(self, kind: int, frame: np.ndarray, linear_mhat: np.ndarray, topo: Topology) -> np.ndarray:
-        """Encoder side: mhat (V, 3) of ``frame`` under first stage ``kind``."""
-        mhat = np.empty_like(frame)
-        _first_stage_kind(frame, self.q1, self.turned, self.available, kind, topo.nbr_indptr, topo.nbr_indices,
-                          linear_mhat, mhat)
-        return mhat
