@@ -8,8 +8,9 @@ Positions are integer grid coordinates in coding (rank) order.  The prediction o
 - else, if it has K >= 1 earlier neighbours: ``floor((sum of q[u] + K // 2) / K)``;
 - else, if j > 0: ``q[j - 1]``; for j = 0: (0, 0, 0).
 
-The residual is ``q[j] - prediction``.  The encoder knows every q, so it computes all
-residuals at once; the decoder reconstructs rank by rank.
+The residual is ``q[j] - prediction``.  One kernel computes the prediction for both
+sides: the encoder, which knows every q, applies it to each rank; the decoder
+reconstructs rank by rank.
 """
 
 from __future__ import annotations
@@ -22,31 +23,13 @@ from .quantize import COORD_LIMIT
 from .topology import Topology
 
 
-def _segment_sums(values: np.ndarray, indptr: np.ndarray) -> np.ndarray:
-    """Per-row sums of ``values`` (rows given by a CSR ``indptr``), zero for empty rows."""
-    cumulative = np.zeros((len(values) + 1, values.shape[1]), dtype=np.int64)
-    np.cumsum(values, axis=0, out=cumulative[1:])
-    return cumulative[indptr[1:]] - cumulative[indptr[:-1]]
-
-
-def intra_residuals(q: np.ndarray, topo: Topology) -> np.ndarray:
-    """Residuals of one frame's rank-ordered grid positions ``q`` (V, 3) int64."""
-    n_par = np.diff(topo.par_indptr)[:, None]
-    abc = topo.par_abc
-    par_sum = _segment_sums(q[abc[:, 0]] + q[abc[:, 1]] - q[abc[:, 2]], topo.par_indptr)
-    k = np.diff(topo.nbr_indptr)[:, None]
-    nbr_sum = _segment_sums(q[topo.nbr_indices], topo.nbr_indptr)
-    previous = np.concatenate([np.zeros((1, 3), dtype=np.int64), q[:-1]])
-    prediction = np.where(n_par > 0, (par_sum + n_par // 2) // np.maximum(n_par, 1),
-                          np.where(k > 0, (nbr_sum + k // 2) // np.maximum(k, 1), previous))
-    return q - prediction
-
-
 @njit(cache=True)
-def _reconstruct(residuals, par_indptr, par_abc, nbr_indptr, nbr_indices, q, limit):
-    """Fills q rank by rank; returns the first rank whose coordinate leaves the limit, or -1."""
-    n = residuals.shape[0]
-    for j in range(n):
+def _intra_pass(q, residuals, decode, par_indptr, par_abc, nbr_indptr, nbr_indices, limit):
+    """The prediction of every rank, in rank order, from the ranks before it: the one
+    implementation for both sides.  Encoding (``decode`` False) fills ``residuals`` from
+    a known ``q``; decoding fills ``q`` from ``residuals`` and returns the first rank
+    whose coordinate leaves ``limit`` (or -1)."""
+    for j in range(q.shape[0]):
         n_par = par_indptr[j + 1] - par_indptr[j]
         k = nbr_indptr[j + 1] - nbr_indptr[j]
         for axis in range(3):
@@ -54,28 +37,39 @@ def _reconstruct(residuals, par_indptr, par_abc, nbr_indptr, nbr_indices, q, lim
                 s = 0
                 for p in range(par_indptr[j], par_indptr[j + 1]):
                     s += q[par_abc[p, 0], axis] + q[par_abc[p, 1], axis] - q[par_abc[p, 2], axis]
-                pred = (s + n_par // 2) // n_par
+                prediction = (s + n_par // 2) // n_par
             elif k > 0:
                 s = 0
                 for p in range(nbr_indptr[j], nbr_indptr[j + 1]):
                     s += q[nbr_indices[p], axis]
-                pred = (s + k // 2) // k
+                prediction = (s + k // 2) // k
             elif j > 0:
-                pred = q[j - 1, axis]
+                prediction = q[j - 1, axis]
             else:
-                pred = 0
-            value = pred + residuals[j, axis]
-            if value > limit or value < -limit:
-                return j
-            q[j, axis] = value
+                prediction = 0
+            if decode:
+                value = prediction + residuals[j, axis]
+                if value > limit or value < -limit:
+                    return j
+                q[j, axis] = value
+            else:
+                residuals[j, axis] = q[j, axis] - prediction
     return -1
+
+
+def intra_residuals(q: np.ndarray, topo: Topology) -> np.ndarray:
+    """Residuals of one frame's rank-ordered grid positions ``q`` (V, 3) int64 (encoder side)."""
+    residuals = np.empty_like(q, dtype=np.int64)
+    _intra_pass(q.astype(np.int64, copy=False), residuals, False, topo.par_indptr, topo.par_abc, topo.nbr_indptr,
+                topo.nbr_indices, COORD_LIMIT)
+    return residuals
 
 
 def intra_reconstruct(residuals: np.ndarray, topo: Topology) -> np.ndarray:
     """Rank-ordered grid positions (V, 3) int64 from a key frame's residuals."""
     q = np.zeros_like(residuals, dtype=np.int64)
-    bad = _reconstruct(residuals.astype(np.int64), topo.par_indptr, topo.par_abc, topo.nbr_indptr,
-                       topo.nbr_indices, q, COORD_LIMIT)
+    bad = _intra_pass(q, residuals.astype(np.int64, copy=False), True, topo.par_indptr, topo.par_abc,
+                      topo.nbr_indptr, topo.nbr_indices, COORD_LIMIT)
     if bad >= 0:
         raise CorruptStreamError(f"key frame: vertex rank {bad} decodes outside the coordinate limit")
     return q
