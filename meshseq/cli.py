@@ -1,5 +1,5 @@
 """The ``meshseq`` command line: encode, decode, convert, batch, info, eval, demo, preview,
-view and conformance.
+view, conformance and cache.
 
 Every failure the library reports on purpose (``MeshseqError``), an operating-system
 error, running out of memory or nesting too deep becomes one line ``meshseq: error: ...``
@@ -695,6 +695,21 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
         raise InvalidOptionsError(str(exc)) from None
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    root = kernels.cache_root()
+    if args.clear:
+        print(f"removed {root} ({kernels.clear_cache():,} bytes)")
+    else:
+        folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        print(f"{root}: {len(folders)} folder(s)" + "".join(
+            f"\n  {p.name:<24} {sum(f.stat().st_size for f in p.rglob('*') if f.is_file()):>12,} bytes"
+            f"{'  (this version)' if p == kernels.cache_dir() else ''}" for p in folders))
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        print(f"NUMBA_CACHE_DIR is set: this environment caches kernels in {os.environ['NUMBA_CACHE_DIR']}, "
+              f"which {PROG} leaves alone")
+    return 0
+
+
 # ---------------------------------------------------------------- parser and entry point
 
 def build_parser() -> argparse.ArgumentParser:
@@ -843,6 +858,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "table; exit status 1 if any case fails.")
     add_arguments(p)
     p.set_defaults(run=_cmd_conformance)
+
+    p = sub.add_parser("cache", help="show or clear the compiled-kernel cache",
+                       description=f"The numba kernels are compiled on first use and cached per user in "
+                                   f"{kernels.cache_root()}, one folder per {PROG} version (other versions' "
+                                   f"folders stay, and pip uninstall leaves them).  Lists the folders and "
+                                   f"their sizes.")
+    p.add_argument("--clear", action="store_true", help="remove the whole cache (every version's kernels)")
+    p.set_defaults(run=_cmd_cache)
     return parser
 
 

@@ -7,32 +7,39 @@ for it.  The first call imports numba and turns every kernel declared so far int
 numba dispatcher, also where modules hold them as globals (kernels call kernels).
 
 The compiled code is cached (``cache=True``) under ``cache_dir()``: ``$NUMBA_CACHE_DIR``
-if set, else ``meshseq/numba`` in the per-user cache directory (``$XDG_CACHE_HOME``,
-``~/.cache``, ``~/Library/Caches`` or ``%LOCALAPPDATA%``), never beside the installed
-sources: a ``__pycache__`` left in ``site-packages/meshseq_format`` by numba is not in
-pip's record of the package, outlives ``pip uninstall`` and turns the folder into a
-namespace package that shadows a later editable install.  numba keeps each source
-folder's entries apart, so installs in several environments do not mix.
+if set, else ``meshseq/numba/<package version>`` in the per-user cache directory
+(``$XDG_CACHE_HOME``, ``~/.cache``, ``~/Library/Caches`` or ``%LOCALAPPDATA%``), never
+beside the installed sources: a ``__pycache__`` left in ``site-packages/meshseq_format``
+by numba is not in pip's record of the package, outlives ``pip uninstall`` and turns the
+folder into a namespace package that shadows a later editable install.  numba itself
+falls back to that ``__pycache__`` when the cache directory cannot be written, so then
+the kernels are cached in a private temporary directory for the run instead.  numba
+keeps each source folder's entries apart, so installs in several environments do not
+mix; the caches of every version stay until ``clear_cache()`` (``meshseq cache
+--clear``) removes them.
 """
 
 from __future__ import annotations
 
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-__all__ = ["njit", "cache_dir", "on_compile"]
+from . import __version__
+
+__all__ = ["njit", "cache_root", "cache_dir", "clear_cache", "on_compile"]
 
 _KERNELS: list[_Kernel] = []
 _compile_listeners: list[Callable[[], None]] = []
 _numba_njit: Callable | None = None
 
 
-def cache_dir() -> Path:
-    """Where the compiled kernels are cached."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return Path(os.environ["NUMBA_CACHE_DIR"])
+def cache_root() -> Path:
+    """The per-user folder of meshseq's kernel caches, one sub-folder per package version."""
     if os.environ.get("XDG_CACHE_HOME"):
         base = Path(os.environ["XDG_CACHE_HOME"])
     elif sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
@@ -42,6 +49,39 @@ def cache_dir() -> Path:
     else:
         base = Path.home() / ".cache"
     return base / "meshseq" / "numba"
+
+
+def cache_dir() -> Path:
+    """Where this version's compiled kernels are cached (``$NUMBA_CACHE_DIR`` if set)."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return Path(os.environ["NUMBA_CACHE_DIR"])
+    return cache_root() / __version__
+
+
+def clear_cache() -> int:
+    """Remove ``cache_root()`` (the caches of every version); the bytes freed.  A
+    ``$NUMBA_CACHE_DIR`` chosen by the user is not touched."""
+    root = cache_root()
+    if not root.is_dir():
+        return 0
+    freed = sum(p.stat().st_size for p in root.rglob("*") if p.is_file() and not p.is_symlink())
+    shutil.rmtree(root)
+    return freed
+
+
+def _writable_cache_dir() -> Path:
+    """``cache_dir()`` if it can be created and written, else a private temporary
+    directory removed at exit (numba's own fallback is the ``__pycache__`` beside the
+    sources)."""
+    path = cache_dir()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+        return path
+    except OSError:
+        private = tempfile.mkdtemp(prefix="meshseq-numba-")
+        atexit.register(shutil.rmtree, private, ignore_errors=True)
+        return Path(private)
 
 
 def on_compile(callback: Callable[[], None]) -> None:
@@ -104,7 +144,7 @@ def _import_numba() -> None:
     if _numba_njit is not None:
         return
     already = "numba" in sys.modules
-    os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir()))
+    os.environ["NUMBA_CACHE_DIR"] = str(_writable_cache_dir())
     import numba
     from numba.core import config, event
 

@@ -1,6 +1,7 @@
 """The numba kernels (``meshseq_format.kernels``): numba is imported on the first kernel
-call only, and the compiled code is cached in the per-user directory, never beside the
-sources (where it once shadowed an editable install)."""
+call only, and the compiled code is cached in the per-user directory, one folder per
+package version, never beside the sources (where it once shadowed an editable install),
+also when that directory cannot be written; ``meshseq cache --clear`` removes it."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from meshseq_format import kernels
+from meshseq.cli import main
+from meshseq_format import __version__, kernels
 
 from .conftest import PROJECT_ROOT
 
@@ -58,7 +60,7 @@ def test_kernels_compile_once_into_the_per_user_cache(tmp_path):
     cold = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
     # out[order] = origin + q * step
     assert cold["out"] == [[2.0, 4.0, 6.0], [1.0, 2.0, 3.0]]
-    assert cold["compiled"] and Path(cold["cache"]) == tmp_path / "meshseq" / "numba"
+    assert cold["compiled"] and Path(cold["cache"]) == tmp_path / "meshseq" / "numba" / __version__
     assert any(p.name.startswith("quantize._dequantize_scatter") for p in (tmp_path / "meshseq").rglob("*.nbi"))
     assert {p for p in package.rglob("*") if p.suffix in (".nbi", ".nbc")} == before
     warm = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
@@ -70,4 +72,36 @@ def test_numba_cache_dir_is_honoured(tmp_path, monkeypatch):
     assert kernels.cache_dir() == tmp_path / "mine"
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert kernels.cache_dir() == tmp_path / "meshseq" / "numba"
+    assert kernels.cache_dir() == tmp_path / "meshseq" / "numba" / __version__
+
+
+def package_caches() -> set[Path]:
+    return {p for p in (PROJECT_ROOT / "meshseq_format").rglob("*") if p.suffix in (".nbi", ".nbc")}
+
+
+def test_an_unwritable_cache_directory_never_puts_the_cache_beside_the_sources(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("the cache directory cannot be made below a file (also for root)")
+    before = package_caches()
+    run = run_python(KERNEL, XDG_CACHE_HOME=str(blocker))
+    assert run["out"] == [[2.0, 4.0, 6.0], [1.0, 2.0, 3.0]] and run["compiled"]
+    assert Path(run["cache"]).name.startswith("meshseq-numba-") and not Path(run["cache"]).exists()  # gone at exit
+    assert package_caches() == before
+
+
+def test_cache_command_lists_and_clears_every_version_but_not_numba_cache_dir(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    mine = tmp_path / "mine"
+    (mine / "kept.nbi").parent.mkdir()
+    (mine / "kept.nbi").write_bytes(b"x")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(mine))
+    root = tmp_path / "cache" / "meshseq" / "numba"
+    for version, size in (("0.0.9", 300), (__version__, 20)):
+        (root / version / "meshseq_format_0123").mkdir(parents=True)
+        (root / version / "meshseq_format_0123" / "k.nbc").write_bytes(b"\0" * size)
+    assert main(["cache"]) == 0
+    listed = capsys.readouterr().out
+    assert f"{root}: 2 folder(s)" in listed and "0.0.9" in listed and "300 bytes" in listed and str(mine) in listed
+    assert main(["cache", "--clear"]) == 0
+    assert f"removed {root} (320 bytes)" in capsys.readouterr().out
+    assert not root.exists() and (mine / "kept.nbi").exists()
