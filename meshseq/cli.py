@@ -739,14 +739,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gltf-fallback", action="store_true",
                    help="with a .glb output: also write the plain morph targets and weights animation, for "
                         "loaders without the extension (then used, not required)")
-    p.set_defaults(run=_cmd_encode)
+    p.set_defaults(run=_cmd_encode, kernels=True)
 
     p = sub.add_parser("decode", parents=[output_opts], help="expand a .msq file to an interchange format",
                        description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
                                    f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
     p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
-    p.set_defaults(run=_cmd_decode)
+    p.set_defaults(run=_cmd_decode, kernels=True)
 
     p = sub.add_parser("convert", parents=[input_opts, output_opts],
                        help="convert between interchange formats (no coding)",
@@ -771,7 +771,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    f"(paper eq. 17), KG error, max/RMS error and timings.  {inputs}.")
     p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("evaluate"))
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(run=_cmd_eval)
+    p.set_defaults(run=_cmd_eval, kernels=True)
 
     p = sub.add_parser("demo", parents=[encode_opts, output_opts],
                        help="evaluate the codec on a built-in animated mesh",
@@ -783,7 +783,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vertices around the tentacle; 3R rings along it (default: %(default)s, 7,489 vertices)")
     p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(run=_cmd_demo)
+    p.set_defaults(run=_cmd_demo, kernels=True)
 
     p = sub.add_parser("preview", parents=[encode_opts, input_opts, output_opts],
                        help="draw frames to a PNG or an animated GIF",
@@ -848,7 +848,7 @@ def build_parser() -> argparse.ArgumentParser:
     cluster.add_argument("--dask-local", type=_positive_int, metavar="N",
                          help="run on a Dask LocalCluster of N one-thread worker processes")
     p.add_argument("--json", action="store_true", help="print the summary and every record as JSON")
-    p.set_defaults(run=_cmd_batch)
+    p.set_defaults(run=_cmd_batch, kernels=True)
 
     from meshseq_conformance.arguments import add_arguments
 
@@ -900,6 +900,8 @@ def _run(argv: list[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if getattr(args, "kernels", False) and not kernels.is_cached():
+        _say_compiling()    # at once, before the command's imports: a first run says why it is slow
     try:
         return args.run(args)
     except InvalidOptionsError as exc:

@@ -31,7 +31,7 @@ from pathlib import Path
 
 from . import __version__
 
-__all__ = ["njit", "cache_root", "cache_dir", "clear_cache", "on_compile"]
+__all__ = ["njit", "cache_root", "cache_dir", "is_cached", "clear_cache", "on_compile"]
 
 _KERNELS: list[_Kernel] = []
 _compile_listeners: list[Callable[[], None]] = []
@@ -56,6 +56,15 @@ def cache_dir() -> Path:
     if os.environ.get("NUMBA_CACHE_DIR"):
         return Path(os.environ["NUMBA_CACHE_DIR"])
     return cache_root() / __version__
+
+
+def is_cached() -> bool:
+    """Whether ``cache_dir()`` holds compiled kernels (after an install or an upgrade it
+    holds none: the first run compiles them)."""
+    try:
+        return next(cache_dir().rglob("*.nbi"), None) is not None
+    except OSError:
+        return False
 
 
 def clear_cache() -> int:

@@ -105,3 +105,30 @@ def test_cache_command_lists_and_clears_every_version_but_not_numba_cache_dir(tm
     assert main(["cache", "--clear"]) == 0
     assert f"removed {root} (320 bytes)" in capsys.readouterr().out
     assert not root.exists() and (mine / "kept.nbi").exists()
+
+
+def test_a_first_run_says_so_before_importing_numpy_and_numba(tmp_path):
+    """The order of the child's stderr shows it: ``-X importtime`` writes a line as each
+    module finishes importing, and the notice comes before any numpy or numba line."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for t in range(3):
+        (frames / f"f{t}.obj").write_text(f"v 0 0 {t}\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    environment["XDG_CACHE_HOME"] = str(tmp_path / "empty-cache")
+    child = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "meshseq", "encode", str(frames), "-o",
+                              str(tmp_path / "x.msq")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, env=environment, cwd=PROJECT_ROOT)
+    lines = []
+    try:
+        for line in child.stderr:
+            lines.append(line)
+            if line.startswith("import time:") and line.rstrip().endswith(("| numba", "| numpy")):
+                break
+    finally:
+        child.kill()
+        child.wait()
+    notice = [i for i, line in enumerate(lines) if line.startswith("meshseq: compiling the codec kernels")]
+    heavy = [i for i, line in enumerate(lines) if line.startswith("import time:") and ("numpy" in line or
+                                                                                     "numba" in line)]
+    assert notice and heavy and notice[0] < heavy[0], lines[-5:]
