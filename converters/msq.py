@@ -3,30 +3,17 @@ registry: recognised by its magic bytes or its suffix."""
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import os
-from collections.abc import Iterator
 from typing import BinaryIO
 
 from meshseq_format import container, decoder, encoder
-from meshseq_format.errors import StreamError
+from meshseq_format.errors import errors_named
 from meshseq_format.limits import Limits
 from meshseq_format.model import MeshSequence, Progress
 from meshseq_format.options import EncodeOptions
 
 from .registry import FormatSpec, register
-
-
-@contextlib.contextmanager
-def errors_named(source: str) -> Iterator[None]:
-    """Prefix a ``StreamError`` raised inside with ``source`` (once)."""
-    try:
-        yield
-    except StreamError as exc:
-        if str(exc).startswith(source):
-            raise
-        raise type(exc)(f"{source}: {exc}") from exc
 
 
 def load(path: str | os.PathLike, *, fps: float | None = None, progress: Progress | None = None,

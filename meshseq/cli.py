@@ -151,15 +151,19 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
+def _check_stream_path(path: str) -> None:
+    _check_exists(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
+
+
 def _stream_format(path: str):
     """The registry format of a stream input (``.msq``, or a ``.glb`` carrying one, also
     a glTF whose extension cannot be seen, to say what is wrong with it); any other input
     is read as a ``.msq`` stream, which says what is wrong with it."""
     import meshseq_converters
 
-    _check_exists(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
+    _check_stream_path(path)
     spec = meshseq_converters.detect(path) if os.path.isfile(path) else None
     if spec is not None and spec.name in STREAM_FORMATS:
         return spec
@@ -484,11 +488,15 @@ def _chunk_type(value) -> str:
 
 def _cmd_info(args: argparse.Namespace) -> int:
     import meshseq_format as msq
-    from meshseq_converters import gltf_extension
-    from meshseq_converters.msq import errors_named
+    from meshseq_format.container import MAGIC
+    from meshseq_format.errors import errors_named
 
-    compressed = _stream_format(args.input).name == "msq.glb"
+    _check_stream_path(args.input)
     data = Path(args.input).read_bytes()
+    # A .msq stream is described without the converters (and numpy), so that info starts quickly.
+    compressed = not data.startswith(MAGIC) and _stream_format(args.input).name == "msq.glb"
+    if compressed:
+        from meshseq_converters import gltf_extension
     with errors_named(args.input):
         stream = gltf_extension.stream(data, args.input) if compressed else data
         info = msq.inspect(stream)

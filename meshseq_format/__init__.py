@@ -22,7 +22,7 @@ SPEC_VERSION = "1.1"
 _LAZY = {
     "MeshSequence": "model", "SubMesh": "model", "EncodeOptions": "options",
     "encode": "encoder", "write": "encoder",
-    "decode": "decoder", "iter_frames": "decoder", "read": "decoder", "inspect": "decoder", "StreamDecoder": "decoder",
+    "decode": "decoder", "iter_frames": "decoder", "read": "decoder", "inspect": "stream", "StreamDecoder": "decoder",
 }
 
 __all__ = [

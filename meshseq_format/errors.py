@@ -4,6 +4,11 @@ Every failure the library reports on purpose is a ``MeshseqError``; callers (and
 command line) catch that one class.  The subclasses say what kind of problem it was.
 """
 
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+
 
 def quoted(text: str, limit: int = 120) -> str:
     """``text`` from an input file, for a message: quoted with control characters escaped
@@ -54,3 +59,14 @@ class EncodingError(MeshseqError):
 class UnavailableError(MeshseqError):
     """An optional dependency or facility is missing: matplotlib for pictures, open3d
     or a display for the interactive viewer."""
+
+
+@contextlib.contextmanager
+def errors_named(source: str) -> Iterator[None]:
+    """Prefix a ``StreamError`` raised inside with ``source`` (once)."""
+    try:
+        yield
+    except StreamError as exc:
+        if str(exc).startswith(source):
+            raise
+        raise type(exc)(f"{source}: {exc}") from exc

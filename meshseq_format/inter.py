@@ -27,15 +27,13 @@ import numpy as np
 from .errors import CorruptStreamError
 from .kernels import njit
 from .quantize import COORD_LIMIT
+from .temporal import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL  # noqa: F401  (defined with the modes)
 from .topology import MAX_NEIGHBOURS, Topology
 
 WEIGHT_BITS = 12
 WEIGHT_ONE = 1 << WEIGHT_BITS
 WEIGHT_LIMIT = (1 << 15) - 1
 MASK_BITS = MAX_NEIGHBOURS * (MAX_NEIGHBOURS - 1) // 2
-
-MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
-MODE_NAMES = ("none", "temporal", "spatial")
 
 
 @dataclass(frozen=True, eq=False)

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .errors import InvalidSequenceError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 MAX_VERTICES = 1 << 26
 MAX_FACES = 1 << 27
@@ -57,6 +59,8 @@ class MeshSequence:
     submeshes: tuple[SubMesh, ...] = field(default_factory=tuple)
 
     def __post_init__(self) -> None:
+        import numpy as np   # here, not above: the model's limits and records load without numpy (meshseq info)
+
         positions = np.asarray(self.positions)
         faces = np.asarray(self.faces)
         if positions.ndim != 3 or positions.shape[2] != 3:
@@ -126,6 +130,8 @@ class MeshSequence:
 
     def frame_times(self) -> np.ndarray:
         """Time of each frame in seconds."""
+        import numpy as np
+
         if self.times is not None:
             return self.times
         return np.arange(self.n_frames, dtype=np.float64) / self.fps

@@ -7,23 +7,31 @@ frame uses a temporal prediction tool) how far back a frame's base may lie
 (``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
+
+Everything but PRED (and explicit frame times) is read without numpy, so that a
+stream's description (``stream.inspect``, ``meshseq info``) costs no numpy import.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
-
-import numpy as np
+from itertools import accumulate
+from typing import TYPE_CHECKING
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError, LimitExceededError
-from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
-from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
+from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, SubMesh
 from .quantize import Grid
 from .temporal import FrameMode, read_frame_modes, write_frame_modes
-from .topology import MAX_NEIGHBOURS
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .inter import WeightTable
+    from .model import MeshSequence
 
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
 MAX_EXPANSION = 4096
@@ -34,7 +42,10 @@ KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_JSON_OPEN, _JSON_CLOSE = np.array([ord("["), ord("{")]), np.array([ord("]"), ord("}")])
+_JSON_STEPS = [0] * 256
+_JSON_STEPS[ord("[")] = _JSON_STEPS[ord("{")] = 1
+_JSON_STEPS[ord("]")] = _JSON_STEPS[ord("}")] = -1
+_JSON_NOT_BRACKETS = bytes(c for c in range(256) if not _JSON_STEPS[c])
 _SUBMESH_REQUIRED = frozenset({"name", "vertex_start", "vertex_count", "face_start", "face_count"})
 _SUBMESH_FIELDS = _SUBMESH_REQUIRED | {"mesh_name", "primitive"}
 
@@ -82,7 +93,7 @@ def read_head(payload: memoryview) -> Header:
         raise CorruptStreamError(f"HEAD chunk: quantisation bits {bits} outside 6..16")
     origin = (r.f64(), r.f64(), r.f64())
     step = r.f64()
-    if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
+    if not all(map(math.isfinite, origin)) or not (math.isfinite(step) and step > 0):
         raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
     if not Grid(origin, step, bits).within_float32():
         raise CorruptStreamError("HEAD chunk: the grid reaches beyond the float32 range")
@@ -90,9 +101,11 @@ def read_head(payload: memoryview) -> Header:
     fps, times = DEFAULT_FPS, None
     if time_mode == TIME_FPS:
         fps = r.f64()
-        if not (np.isfinite(fps) and fps > 0):
+        if not (math.isfinite(fps) and fps > 0):
             raise CorruptStreamError("HEAD chunk: fps must be positive")
     elif time_mode == TIME_EXPLICIT:
+        import numpy as np   # only here: the rest of a header reads without numpy
+
         times = np.frombuffer(r.take(8 * n_frames), dtype="<f8").astype(np.float64)
         if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
             raise CorruptStreamError("HEAD chunk: frame times must be finite and increasing")
@@ -105,6 +118,8 @@ def read_head(payload: memoryview) -> Header:
 
 
 def write_pred(table: WeightTable) -> bytes:
+    from .inter import MASK_BITS, WEIGHT_BITS   # the weights' module needs numpy: imported when PRED is
+
     w = ByteWriter()
     w.u8(WEIGHT_BITS)
     w.varuint(len(table.keys))
@@ -117,6 +132,11 @@ def write_pred(table: WeightTable) -> bytes:
 
 
 def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
+    import numpy as np   # PRED, read by the decoder only, is the one chunk that needs numpy
+
+    from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
+    from .topology import MAX_NEIGHBOURS
+
     r = ByteReader(payload, "PRED chunk")
     if r.u8() != WEIGHT_BITS:
         raise CorruptStreamError(f"PRED chunk: weight precision must be {WEIGHT_BITS} bits")
@@ -161,11 +181,8 @@ def write_meta(seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
 
 def _meta_depth(text: str) -> int:
     """Deepest nesting of arrays and objects in a JSON text (string contents skipped)."""
-    structure = _JSON_STRING.sub('""', text)
-    steps = np.zeros(len(structure) + 1, dtype=np.int64)
-    codes = np.frombuffer(structure.encode("utf-32-le"), dtype=np.uint32)
-    steps[1:] = np.isin(codes, _JSON_OPEN).astype(np.int64) - np.isin(codes, _JSON_CLOSE)
-    return int(np.cumsum(steps).max())
+    brackets = _JSON_STRING.sub('""', text).encode("utf-8").translate(None, _JSON_NOT_BRACKETS)
+    return max(accumulate(map(_JSON_STEPS.__getitem__, brackets), initial=0))
 
 
 def _meta_number(value) -> int:

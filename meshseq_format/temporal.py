@@ -12,12 +12,18 @@ those of 1.0.
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError
 
+if TYPE_CHECKING:
+    import numpy as np
+
+#: Error-prediction modes (spec section 10).
+MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
+MODE_NAMES = ("none", "temporal", "spatial")
+#: Base kinds (spec section 14).
 PREVIOUS, REFERENCE, EXTRAPOLATION = 0, 1, 2
 BASE_NAMES = ("previous", "reference", "extrapolation")
 MIN_REFERENCES, MAX_REFERENCES = 2, 255

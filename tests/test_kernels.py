@@ -48,6 +48,28 @@ def run_python(code: str, **env: str) -> dict:
     return json.loads(done.stdout)
 
 
+INFO = """
+import contextlib, io, json, sys
+from meshseq.cli import main
+with contextlib.redirect_stdout(io.StringIO()) as out:
+    code = main(["info", sys.argv[1]])
+loaded = {name: name in sys.modules for name in ("numpy", "numba", "meshseq_converters")}
+print(json.dumps({"code": code, "out": out.getvalue(), "loaded": loaded}))
+"""
+
+
+def test_info_on_a_stream_imports_no_numpy_and_no_converters(tmp_path):
+    import meshseq_format as ms
+    from meshseq.demo import demo_sequence
+
+    ms.write(tmp_path / "x.msq", demo_sequence(frames=3, resolution=6))
+    done = subprocess.run([sys.executable, "-c", INFO, str(tmp_path / "x.msq")], capture_output=True, text=True,
+                          cwd=PROJECT_ROOT, timeout=600)
+    result = json.loads(done.stdout)
+    assert result["code"] == 0 and "frames     3 at 30 fps" in result["out"], done.stderr
+    assert result["loaded"] == {"numpy": False, "numba": False, "meshseq_converters": False}
+
+
 def test_importing_the_library_needs_no_numba_and_the_command_line_parser_no_numpy():
     loaded = run_python(IMPORTS)
     assert loaded["parser"] == {"numba": False, "scipy": False, "pygltflib": False, "numpy": False}
