@@ -543,18 +543,26 @@ def _get_op(state, data, probs, context):
 # --------------------------------------------------------------------------- decoder kernels
 
 @njit(cache=True)
+def _get_operands(state, data, probs, tables, out):
+    """One exp-Golomb operand per table into ``out``; 0, or the first one's error status."""
+    for k in range(len(tables)):
+        out[k] = _get_eg(state, data, probs, tables[k])
+        if out[k] < 0:
+            return out[k]
+    return 0
+
+
+@njit(cache=True)
 def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, capacity):
-    """Section 5.4 for at most ``capacity`` iterations: ``(status, faces, refs, symbols)``.
+    """Section 5.4 for at most ``capacity`` iterations: ``(status, faces, refs)``.
 
     ``faces`` are the emitted triangles (ranks, dummies as -1, -2, ...), ``refs`` the
-    permutation reference of each real vertex, ``symbols`` one row per iteration as the
-    encoder writes them: ``(START, 0, d0, d1, d2)``, ``(ADD or DUMMY, ctx, valence)``,
-    ``(SPLIT, ctx, offset, free_a)``, ``(MERGE, ctx, depth, offset, free_a)``."""
+    permutation reference of each real vertex."""
     t = _new_traversal(capacity, budget)
     slots, faces, _, _, st = t
     refs = np.empty(min(n_vertices, 3 * capacity), np.int64)
-    symbols = np.zeros((capacity, 5), np.int64)
-    n_refs = n_symbols = n_dummies = 0
+    operands = np.zeros(3, np.int64)   # three start valences; an operation's operands
+    n_refs = n_iterations = n_dummies = 0
     face_limit = 4 * n_faces
     context = 1
     status = 0
@@ -568,16 +576,14 @@ def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, ca
         if st[T_FACES] >= face_limit:
             status = E_FACES
             break
-        if n_symbols >= capacity:
+        if n_iterations >= capacity:
             status = E_CAPACITY
             break
-        row = symbols[n_symbols]
-        n_symbols += 1
-        row[0] = START
-        for k in range(2, 5):
-            row[k], context = _get_valence(state, data, probs, context)
-            if row[k] < 0:
-                status = row[k]
+        n_iterations += 1
+        for k in range(3):
+            operands[k], context = _get_valence(state, data, probs, context)
+            if operands[k] < 0:
+                status = operands[k]
                 break
         if status:
             break
@@ -590,7 +596,7 @@ def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, ca
         a = n_refs
         refs[a], refs[a + 1], refs[a + 2] = -1, a, a
         n_refs += 3
-        status = _start(t, a, a + 1, a + 2, row[2], row[3], row[4])
+        status = _start(t, a, a + 1, a + 2, operands[0], operands[1], operands[2])
         while status == 0 and st[T_LENGTH]:
             f = st[T_HEAD]
             ctx = 0 if slots[S_FREE, f] == 1 else 1
@@ -598,12 +604,10 @@ def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, ca
             if state[D_ERROR]:
                 status = E_OVERRUN
                 break
-            if n_symbols >= capacity:
+            if n_iterations >= capacity:
                 status = E_CAPACITY
                 break
-            row = symbols[n_symbols]
-            n_symbols += 1
-            row[0], row[1] = op, ctx
+            n_iterations += 1
             if op == OP_ADD:
                 if n_refs >= n_vertices:
                     status = E_VERTICES
@@ -618,48 +622,29 @@ def _decode_traversal_kernel(state, data, probs, n_vertices, n_faces, budget, ca
                 if valence < 0:
                     status = valence
                     break
-                row[2] = valence
                 status = _add(t, n_refs - 1, valence)
             elif op == OP_DUMMY:
                 n_dummies += 1
                 if n_dummies > n_faces:
                     status = E_DUMMIES
                     break
-                valence = _get_eg(state, data, probs, P_DUMMY)
-                if valence < 0:
-                    status = valence
+                status = _get_operands(state, data, probs, (P_DUMMY,), operands)
+                if status:
                     break
-                row[2] = valence + 3
-                status = _add(t, -n_dummies, valence + 3)
+                status = _add(t, -n_dummies, operands[0] + 3)
             elif op == OP_SPLIT:
-                offset = _get_eg(state, data, probs, P_OFFSET)
-                if offset < 0:
-                    status = offset
+                status = _get_operands(state, data, probs, (P_OFFSET, P_FREE_A), operands)
+                if status:
                     break
-                free_a = _get_eg(state, data, probs, P_FREE_A)
-                if free_a < 0:
-                    status = free_a
-                    break
-                row[2], row[3] = offset + 2, free_a
-                status = _split(t, offset + 2, free_a)
+                status = _split(t, operands[0] + 2, operands[1])
             else:
-                depth = _get_eg(state, data, probs, P_DEPTH)
-                if depth < 0:
-                    status = depth
+                status = _get_operands(state, data, probs, (P_DEPTH, P_OFFSET, P_FREE_A), operands)
+                if status:
                     break
-                offset = _get_eg(state, data, probs, P_OFFSET)
-                if offset < 0:
-                    status = offset
-                    break
-                free_a = _get_eg(state, data, probs, P_FREE_A)
-                if free_a < 0:
-                    status = free_a
-                    break
-                row[2], row[3], row[4] = depth, offset, free_a
-                status = _merge(t, depth, offset, free_a)
+                status = _merge(t, operands[0], operands[1], operands[2])
             if status == 0 and st[T_FACES] > face_limit:
                 status = E_FACES
-    return status, faces[:st[T_FACES]], refs[:n_refs], symbols[:n_symbols]
+    return status, faces[:st[T_FACES]], refs[:n_refs]
 
 
 @njit(cache=True)
@@ -746,9 +731,9 @@ def _initial_capacity(n_vertices: int, n_faces: int, n_bytes: int) -> int:
 
 
 def _decode_traversal(dec: BitDecoder, probs: np.ndarray, n_vertices: int,
-                      n_faces: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Section 5.4: the emitted faces (ranks; dummies -1, -2, ...), each real vertex's
-    permutation reference and the decoded symbol rows (see ``_decode_traversal_kernel``).
+                      n_faces: int) -> tuple[np.ndarray, np.ndarray]:
+    """Section 5.4: the emitted faces (ranks; dummies -1, -2, ...) and each real vertex's
+    permutation reference (see ``_decode_traversal_kernel``).
 
     A stream runs at most ``4 F + 1`` iterations; room for them is made step by step so
     that memory follows the stream rather than the face count it claims."""
@@ -757,7 +742,7 @@ def _decode_traversal(dec: BitDecoder, probs: np.ndarray, n_vertices: int,
     budget = _walk_budget(n_vertices, n_faces)
     state, initial_probs = dec.state.copy(), probs.copy()
     while True:
-        status, faces, refs, symbols = _decode_traversal_kernel(
+        status, faces, refs = _decode_traversal_kernel(
             dec.state, dec.data, probs, n_vertices, n_faces, budget, capacity)
         if status != E_CAPACITY or capacity == full:
             break
@@ -765,7 +750,7 @@ def _decode_traversal(dec: BitDecoder, probs: np.ndarray, n_vertices: int,
         dec.state[:] = state
         probs[:] = initial_probs
     _raise_for(status)
-    return faces, refs, symbols
+    return faces, refs
 
 
 def decode_connectivity(payload: bytes, n_vertices: int, n_faces: int) -> Connectivity:
@@ -780,7 +765,7 @@ def decode_connectivity(payload: bytes, n_vertices: int, n_faces: int) -> Connec
         raise CorruptStreamError(f"connectivity payload has invalid flags 0x{flags:02x}")
     dec = BitDecoder(payload[1:])
     probs = _new_probs()
-    emitted, refs, _ = _decode_traversal(dec, probs, n_vertices, n_faces)
+    emitted, refs = _decode_traversal(dec, probs, n_vertices, n_faces)
     tg = emitted[np.all(emitted >= 0, axis=1)]
     if len(tg) > n_faces:
         raise CorruptStreamError("connectivity traversal produces more faces than the mesh has")

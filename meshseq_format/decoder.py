@@ -17,12 +17,11 @@ from typing import BinaryIO
 
 import numpy as np
 
-from . import syntax
 from .bytesio import read_file
 from .connectivity import Connectivity, decode_connectivity
 from .errors import InvalidOptionsError, LimitExceededError
 from .limits import DEFAULT_LIMITS, VERTEX_FRAME_BYTES, Limits
-from .inter import inter_reconstruct
+from .inter import WeightTable, inter_reconstruct
 from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
@@ -49,8 +48,10 @@ class StreamDecoder(StreamIndex):
     before anything is allocated for them.
     """
 
-    def _read_weights(self, payload: memoryview) -> None:
-        self.weights = syntax.read_pred(payload, self.header.n_vertices)
+    @cached_property
+    def weights(self) -> WeightTable:
+        """The first-stage weight table (PRED)."""
+        return WeightTable.from_lists(*self._weight_lists)
 
     def __enter__(self) -> StreamDecoder:   # (typed: the base's returns a StreamIndex)
         return self

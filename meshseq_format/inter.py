@@ -28,12 +28,8 @@ from .errors import CorruptStreamError
 from .kernels import njit
 from .quantize import COORD_LIMIT
 from .temporal import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL  # noqa: F401  (defined with the modes)
-from .topology import MAX_NEIGHBOURS, Topology
-
-WEIGHT_BITS = 12
-WEIGHT_ONE = 1 << WEIGHT_BITS
-WEIGHT_LIMIT = (1 << 15) - 1
-MASK_BITS = MAX_NEIGHBOURS * (MAX_NEIGHBOURS - 1) // 2
+from .patterns import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WEIGHT_ONE  # noqa: F401  (the weights' facts)
+from .topology import Topology
 
 
 @dataclass(frozen=True, eq=False)
@@ -45,6 +41,11 @@ class WeightTable:
 
     keys: np.ndarray
     weights: tuple[np.ndarray, ...]
+
+    @classmethod
+    def from_lists(cls, keys: list[int], weights: list[list[int]]) -> WeightTable:
+        """The table of PRED's lists (``syntax.read_pred``)."""
+        return cls(np.array(keys, dtype=np.int64), tuple(np.array(w, dtype=np.int64) for w in weights))
 
     def per_neighbour(self, topo: Topology) -> np.ndarray:
         """Weights aligned with ``topo.nbr_indices``; CorruptStreamError if a key is missing."""

@@ -95,7 +95,7 @@ class StreamIndex:
         if h.n_faces > syntax.MAX_EXPANSION * (len(self._conn_payload) + 64):
             raise LimitExceededError(
                 f"stream claims {h.n_faces} faces, more than its {len(self._conn_payload)}-byte CONN chunk can hold")
-        self._read_weights(self._source.payload(by_type[b"PRED"][0]))
+        self._weight_lists = syntax.read_pred(self._source.payload(by_type[b"PRED"][0]), h.n_vertices)
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
@@ -123,10 +123,6 @@ class StreamIndex:
 
     def __exit__(self, *exc_info) -> None:
         self.close()
-
-    def _read_weights(self, payload: memoryview) -> None:
-        """PRED, read in its place among the checks: a description needs only its
-        checksum (``StreamDecoder`` reads the table, with numpy)."""
 
     @property
     def chunks(self) -> list[container.TableEntry]:

@@ -8,8 +8,8 @@ frame uses a temporal prediction tool) how far back a frame's base may lie
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
 
-Everything but PRED (and explicit frame times) is read without numpy, so that a
-stream's description (``stream.inspect``, ``meshseq info``) costs no numpy import.
+Everything but explicit frame times is read without numpy, so that a stream's
+description (``stream.inspect``, ``meshseq info``) costs no numpy import.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError, LimitExceededError
 from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, SubMesh
+from .patterns import MASK_BITS, MAX_NEIGHBOURS, WEIGHT_BITS, WEIGHT_LIMIT
 from .quantize import Grid
 from .temporal import FrameMode, read_frame_modes, write_frame_modes
 
@@ -118,8 +119,6 @@ def read_head(payload: memoryview) -> Header:
 
 
 def write_pred(table: WeightTable) -> bytes:
-    from .inter import MASK_BITS, WEIGHT_BITS   # the weights' module needs numpy: imported when PRED is
-
     w = ByteWriter()
     w.u8(WEIGHT_BITS)
     w.varuint(len(table.keys))
@@ -131,12 +130,8 @@ def write_pred(table: WeightTable) -> bytes:
     return w.getvalue()
 
 
-def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
-    import numpy as np   # PRED, read by the decoder only, is the one chunk that needs numpy
-
-    from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
-    from .topology import MAX_NEIGHBOURS
-
+def read_pred(payload: memoryview, n_vertices: int) -> tuple[list[int], list[list[int]]]:
+    """The pattern keys and their weights (``inter.WeightTable.from_lists`` makes the table)."""
     r = ByteReader(payload, "PRED chunk")
     if r.u8() != WEIGHT_BITS:
         raise CorruptStreamError(f"PRED chunk: weight precision must be {WEIGHT_BITS} bits")
@@ -148,12 +143,11 @@ def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
             raise CorruptStreamError("PRED chunk: pattern with no neighbours")
         mask = r.varuint((1 << (k * (k - 1) // 2)) - 1, "pattern mask")
         keys.append((k << MASK_BITS) | mask)
-        weights.append(np.array([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)], dtype=np.int64))
+        weights.append([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)])
     r.expect_end()
-    keys_arr = np.array(keys, dtype=np.int64)
-    if np.any(np.diff(keys_arr) <= 0):
+    if any(b <= a for a, b in zip(keys, keys[1:])):
         raise CorruptStreamError("PRED chunk: pattern keys must be strictly increasing")
-    return WeightTable(keys_arr, tuple(weights))
+    return keys, weights
 
 
 def write_fidx(starts: list[int]) -> bytes:

@@ -23,8 +23,7 @@ import numpy as np
 
 from .arrays import unique, unique_rows
 from .kernels import njit
-
-MAX_NEIGHBOURS = 8
+from .patterns import MAX_NEIGHBOURS
 
 
 @dataclass(frozen=True, eq=False)

@@ -91,20 +91,23 @@ def test_inter_round_trip_each_mode(mode, weights):
         prev_e = errors
 
 
-def test_lagrange_weights_match_a_direct_constrained_least_squares_solve():
+#: (K, mask, the neighbour pairs the mask marks as sharing an edge): mask bit i is the
+#: i-th pair (m, n), m < n, in row order ((0, 1), (0, 2), ..., (1, 2), ...), worked by hand.
+MASKED_PAIRS = [(2, 1, [(0, 1)]), (3, 0b101, [(0, 1), (1, 2)]), (3, 0b111, [(0, 1), (0, 2), (1, 2)]),
+                (4, 0b100101, [(0, 1), (0, 3), (2, 3)]),
+                (5, 0b1010010011, [(0, 1), (0, 2), (1, 2), (2, 3), (3, 4)])]
+
+
+@pytest.mark.parametrize("k, mask, pairs", MASKED_PAIRS)
+def test_lagrange_weights_match_a_direct_constrained_least_squares_solve(k, mask, pairs):
     alpha, beta, gamma = 5.0, 2.5, 1.2
-    for k, mask in [(2, 1), (3, 0b101), (3, 0b111), (4, 0b100101), (5, 0b1010010011)]:
-        a = np.full((k, k), gamma)
-        bit = 0
-        for m in range(k):
-            for n in range(m + 1, k):
-                if (mask >> bit) & 1:
-                    a[m, n] = a[n, m] = beta
-                bit += 1
-        np.fill_diagonal(a, alpha)
-        solved = minimize(lambda w: w @ a @ w, np.full(k, 1.0 / k), method="SLSQP",
-                          constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}], tol=1e-14).x
-        assert np.allclose(lagrange_weights(k, mask, alpha, beta, gamma), solved, atol=1e-6)
+    a = np.full((k, k), gamma)
+    for m, n in pairs:
+        a[m, n] = a[n, m] = beta
+    np.fill_diagonal(a, alpha)
+    solved = minimize(lambda w: w @ a @ w, np.full(k, 1.0 / k), method="SLSQP",
+                      constraints=[{"type": "eq", "fun": lambda w: w.sum() - 1}], tol=1e-14).x
+    assert np.allclose(lagrange_weights(k, mask, alpha, beta, gamma), solved, atol=1e-6)
 
 
 def test_fixed_point_weights_sum_to_one():
