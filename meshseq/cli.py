@@ -40,6 +40,7 @@ if TYPE_CHECKING:       # the model needs numpy, which --help and argument error
 PROG = "meshseq"
 DEFAULTS = EncodeOptions()
 STREAM_FORMATS = ("msq", "msq.glb")   # registry formats that carry a .msq stream
+STREAM_SUFFIXES = (".msq", ".msq.glb")  # those formats' suffixes, known before the registry is imported
 
 
 class _Parser(argparse.ArgumentParser):
@@ -729,6 +730,13 @@ def _cmd_cache(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------- parser and entry point
 
+def _codes_streams(args: argparse.Namespace) -> bool:
+    """Whether a command's inputs or output name a stream (.msq, .msq.glb): its coding
+    kernels run (a plain .glb carrying a stream is found only when it is read)."""
+    names = [*args.input, getattr(args, "output", None) or ""]
+    return any(str(name).lower().endswith(STREAM_SUFFIXES) for name in names)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``meshseq`` command."""
     parser = _Parser(prog=PROG, description="Compress animated triangle meshes (fixed connectivity, "
@@ -771,7 +779,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    f"{inputs}.  {outputs}.")
     p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("read"))
     p.add_argument("output", metavar="OUTPUT", help="where to write it (atomically)")
-    p.set_defaults(run=_cmd_convert)
+    p.set_defaults(run=_cmd_convert, kernels=_codes_streams)
 
     p = sub.add_parser("info", help="show a .msq file's header, chunks and coding modes",
                        description="Show a .msq file's header, chunk table (sizes by type), bpvf and the "
@@ -824,7 +832,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="camera angle above the horizontal (default: %(default)s)")
     p.add_argument("--gif-fps", type=_positive_float, default=15.0, metavar="F",
                    help="GIF playback rate (default: %(default)s)")
-    p.set_defaults(run=_cmd_preview)
+    p.set_defaults(run=_cmd_preview, kernels=lambda args: args.error or _codes_streams(args))
 
     p = sub.add_parser("view", parents=[input_opts], help="play a sequence in an interactive 3D window",
                        description="Play a sequence (any input, or a .msq stream) in an open3d window.  Needs "
@@ -833,7 +841,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--play-fps", type=_positive_float, metavar="F",
                    help="playback rate (default: the sequence's frame rate)")
     p.add_argument("--once", action="store_true", help="play once instead of looping until the window closes")
-    p.set_defaults(run=_cmd_view)
+    p.set_defaults(run=_cmd_view, kernels=_codes_streams)
 
     p = sub.add_parser("batch", parents=[encode_opts, input_opts],
                        help="convert a library of assets into an output folder, resumably, in parallel",
@@ -917,7 +925,8 @@ def _run(argv: list[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    if getattr(args, "kernels", False) and not kernels.is_cached():
+    uses_kernels = getattr(args, "kernels", False)
+    if (uses_kernels(args) if callable(uses_kernels) else uses_kernels) and not kernels.is_cached():
         _say_compiling()    # at once, before the command's imports: a first run says why it is slow
     try:
         return args.run(args)

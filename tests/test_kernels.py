@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from meshseq.cli import main
 from meshseq_format import __version__, kernels
 
@@ -129,18 +131,25 @@ def test_cache_command_lists_and_clears_every_version_but_not_numba_cache_dir(tm
     assert not root.exists() and (mine / "kept.nbi").exists()
 
 
-def test_a_first_run_says_so_before_importing_numpy_and_numba(tmp_path):
+@pytest.mark.parametrize("command", [["encode", "{frames}", "-o", "{tmp}/x.msq"],
+                                     ["convert", "{tmp}/in.msq", "{tmp}/out.npz"]])
+def test_a_first_run_says_so_before_importing_numpy_and_numba(tmp_path, command):
     """The order of the child's stderr shows it: ``-X importtime`` writes a line as each
     module finishes importing, and the notice comes before any numpy or numba line."""
+    import meshseq_format as ms
+    from meshseq.demo import demo_sequence
+
     frames = tmp_path / "frames"
     frames.mkdir()
     for t in range(3):
         (frames / f"f{t}.obj").write_text(f"v 0 0 {t}\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    ms.write(tmp_path / "in.msq", demo_sequence(frames=2, resolution=6))
     environment = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     environment["XDG_CACHE_HOME"] = str(tmp_path / "empty-cache")
-    child = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "meshseq", "encode", str(frames), "-o",
-                              str(tmp_path / "x.msq")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                             text=True, env=environment, cwd=PROJECT_ROOT)
+    argv = [arg.format(frames=frames, tmp=tmp_path) for arg in command]
+    child = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "meshseq", *argv],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=environment,
+                             cwd=PROJECT_ROOT)
     lines = []
     try:
         for line in child.stderr:
