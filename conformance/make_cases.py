@@ -32,8 +32,7 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
-from meshseq_format.rotation import ADAPTIVE, LINEAR, ROTATION
-from meshseq_format.temporal import EXTRAPOLATION, PREVIOUS, REFERENCE, FrameMode
+from meshseq_format.temporal import ADAPTIVE, EXTRAPOLATION, LINEAR, PREVIOUS, REFERENCE, ROTATION, FrameMode
 
 from . import reference
 from .canonical import sha256

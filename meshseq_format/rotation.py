@@ -22,10 +22,9 @@ from __future__ import annotations
 import numpy as np
 
 from .kernels import njit
+from .temporal import ADAPTIVE, LINEAR, ROTATION  # noqa: F401  (defined with the frame modes)
 from .topology import Topology
 
-LINEAR, ROTATION, ADAPTIVE = 0, 1, 2
-FIRST_STAGE_NAMES = ("linear", "rotation", "adaptive")
 #: Bits of the largest component of each normalised frame vector.
 FRAME_BITS = 14
 

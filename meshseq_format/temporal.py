@@ -13,15 +13,24 @@ for the frame's first stage (spec section 15, ``rotation``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError
 
+if TYPE_CHECKING:
+    import numpy as np
+
+#: Error-prediction modes (spec section 10).
+MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
+MODE_NAMES = ("none", "temporal", "spatial")
+#: Base kinds (spec section 14).
 PREVIOUS, REFERENCE, EXTRAPOLATION = 0, 1, 2
 BASE_NAMES = ("previous", "reference", "extrapolation")
 MIN_REFERENCES, MAX_REFERENCES = 2, 255
+#: First stages (spec section 15, in frame mode bits 4-5 of a stream with ROTN).
+LINEAR, ROTATION, ADAPTIVE = 0, 1, 2
+FIRST_STAGE_NAMES = ("linear", "rotation", "adaptive")
 _ERROR_MODE_MASK, _BASE_SHIFT, _BASE_MASK, _STAGE_SHIFT, _STAGE_MASK = 0x03, 2, 0x0C, 4, 0x30
 
 
@@ -29,12 +38,12 @@ _ERROR_MODE_MASK, _BASE_SHIFT, _BASE_MASK, _STAGE_SHIFT, _STAGE_MASK = 0x03, 2, 
 class FrameMode:
     """How one inter frame is predicted: error-prediction mode, base kind, for a
     REFERENCE base how many frames back the base lies (1 for PREVIOUS), and the first
-    stage (``rotation.LINEAR``, ``ROTATION`` or ``ADAPTIVE``; spec 1.2)."""
+    stage (LINEAR, ROTATION or ADAPTIVE; spec 1.2)."""
 
     error_mode: int
     base: int = PREVIOUS
     distance: int = 1
-    first_stage: int = 0
+    first_stage: int = LINEAR
 
     @property
     def depth(self) -> int:

@@ -25,8 +25,8 @@ import numpy as np
 
 from .arrays import unique, unique_rows
 from .kernels import njit
+from .patterns import MAX_NEIGHBOURS
 
-MAX_NEIGHBOURS = 8
 #: The ring of a rank (spec 15) holds at most this many of its neighbours, the highest ranks.
 MAX_RING = 8
 
