@@ -271,23 +271,39 @@ def _on_grid(grid: Grid, seq: MeshSequence, order: np.ndarray, topo: Topology,
 #: The step ratios a tolerance's grid trial compares (``Grid.for_tolerance``): a wider
 #: tolerance interval (in steps) gives the dead zone more room but makes every nonzero
 #: residual larger; the best ratio rises as the tolerance grows against the motion
-#: (bench/tolerance.py).  Ratio 1 is the plain grid of step 2 E.
-TOLERANCE_STEP_RATIOS = (1.0, 1.25, 1.5, 2.0, 3.0)
+#: (bench/tolerance.py).  1.05 is about the plain grid of step 2 E (at exactly 1,
+#: rounding leaves some coordinate of a long sequence no grid value within E).
+TOLERANCE_STEP_RATIOS = (1.05, 1.25, 1.5, 2.0, 3.0)
+#: A long sequence's step ratios are compared on this many windows spread evenly over
+#: it, each coded as a segment of POLICY_TRIAL_FRAMES inter frames (the first frames
+#: alone mislead: at the 12-bit grid's worst error, samba's picked 1.5, which codes the
+#: whole 4 % larger than the plain grid).
+TOLERANCE_TRIAL_WINDOWS = 4
+
+
+def _tolerance_windows(n_vertices: int, n_frames: int, first_stop: int) -> list[tuple[int, int]]:
+    """(start, stop) of the frames the step ratio trial codes: the first segment if small
+    (as the policy trial), else TOLERANCE_TRIAL_WINDOWS evenly spread windows."""
+    if n_vertices * first_stop <= WHOLE_TRIAL_VERTEX_FRAMES:
+        return [(0, first_stop)]
+    length = min(n_frames, 1 + POLICY_TRIAL_FRAMES)
+    starts = np.unique(np.linspace(0, n_frames - length, TOLERANCE_TRIAL_WINDOWS).round().astype(int))
+    return [(int(start), int(start) + length) for start in starts]
 
 
 def _tolerance_grid(seq: MeshSequence, order: np.ndarray, topo: Topology, options: EncodeOptions,
                     first_stop: int) -> tuple[Grid, _Targets, WeightTable]:
-    """The grid of the step ratio that codes the first segment's first frames (as many
-    as the policy trial's) in the fewest bytes, with the targets and weights on it."""
-    trial_frames = POLICY_TRIAL_FRAMES if seq.n_vertices * first_stop > WHOLE_TRIAL_VERTEX_FRAMES else first_stop
-    trial_stop = min(first_stop, 1 + trial_frames)
+    """The grid of the step ratio that codes the trial windows (``_tolerance_windows``)
+    in the fewest bytes, with the targets and weights on it."""
+    windows = _tolerance_windows(seq.n_vertices, seq.n_frames, first_stop)
     best, best_bytes, failure = None, None, None
     for ratio in TOLERANCE_STEP_RATIOS:
         try:
             chosen = _on_grid(Grid.for_tolerance(seq.positions[0], options.max_error, ratio), seq, order, topo,
                               options)
-            size = _trial_bytes(*_encode_greedy(chosen[1], 0, trial_stop, topo, chosen[2].per_neighbour(topo),
-                                                options, lambda: None))
+            w_flat = chosen[2].per_neighbour(topo)
+            size = sum(_trial_bytes(*_encode_greedy(chosen[1], start, stop, topo, w_flat, options, lambda: None))
+                       for start, stop in windows)
         except EncodingError as exc:  # e.g. no float32 within E on this grid: the next ratios may have one
             failure = failure or exc
             continue

@@ -21,7 +21,7 @@ class EncodeOptions:
     bits: N_s, quantisation bits spanning frame 0's largest extent (6..16); None (the
         default): ``DEFAULT_BITS`` (12), unless ``max_error`` is given.
     max_error: a tolerance E > 0 in model units instead of bits (lossy on the grid): the
-        grid step is 2 E / ratio, the ratio (1 .. 3) that codes the first frames in
+        grid step is 2 E / ratio, the ratio (1.05 .. 3) that codes sample frames in
         the fewest bytes, and the encoder picks, in closed loop, residuals whose every
         decoded coordinate (x, y, z each) lies within E of the input.  Exclusive with
         ``bits``.  None (the default): every coordinate is the nearest grid value.
