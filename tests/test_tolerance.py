@@ -82,6 +82,16 @@ def test_every_mode_and_key_frames_stay_within_the_tolerance(error_prediction):
         assert used == {error_prediction}
 
 
+def test_repeated_poses_take_reference_frames_decoded_within_the_tolerance():
+    """A cycle of poses played three times: the 1.1 reference bases (decoded frames in
+    the closed loop) are chosen by cost as without a tolerance, and every coordinate
+    still decodes within E."""
+    cycle = _wave(frames=6, seed=7)
+    seq = ms.MeshSequence(np.concatenate([cycle.positions] * 3), cycle.faces)
+    data = _check_within(seq, EncodeOptions(max_error=0.01))
+    assert ms.inspect(data)["bases"]["reference"] >= 6
+
+
 def test_a_tolerance_costs_no_more_than_the_grid_of_the_same_worst_error():
     """With E at the lossless grid's worst error (half its step): on a moving sheet whose
     noise leaves the dead zone nothing, the tolerance's grid trial falls back to about
