@@ -1,5 +1,5 @@
 """The ``meshseq`` command line: encode, decode, convert, batch, info, eval, demo, preview,
-view and conformance.
+view, conformance and cache.
 
 Every failure the library reports on purpose (``MeshseqError``), an operating-system
 error, running out of memory or nesting too deep becomes one line ``meshseq: error: ...``
@@ -151,15 +151,19 @@ def _same_file(a: str, b: str) -> bool:
         return False
 
 
+def _check_stream_path(path: str) -> None:
+    _check_exists(path)
+    if os.path.isdir(path):
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
+
+
 def _stream_format(path: str):
     """The registry format of a stream input (``.msq``, or a ``.glb`` carrying one, also
     a glTF whose extension cannot be seen, to say what is wrong with it); any other input
     is read as a ``.msq`` stream, which says what is wrong with it."""
     import meshseq_converters
 
-    _check_exists(path)
-    if os.path.isdir(path):
-        raise IsADirectoryError(errno.EISDIR, "is a directory, not a .msq file", path)
+    _check_stream_path(path)
     spec = meshseq_converters.detect(path) if os.path.isfile(path) else None
     if spec is not None and spec.name in STREAM_FORMATS:
         return spec
@@ -493,11 +497,15 @@ def _chunk_type(value) -> str:
 
 def _cmd_info(args: argparse.Namespace) -> int:
     import meshseq_format as msq
-    from meshseq_converters import gltf_extension
-    from meshseq_converters.msq import errors_named
+    from meshseq_format.container import MAGIC
+    from meshseq_format.errors import errors_named
 
-    compressed = _stream_format(args.input).name == "msq.glb"
+    _check_stream_path(args.input)
     data = Path(args.input).read_bytes()
+    # A .msq stream is described without the converters (and numpy), so that info starts quickly.
+    compressed = not data.startswith(MAGIC) and _stream_format(args.input).name == "msq.glb"
+    if compressed:
+        from meshseq_converters import gltf_extension
     with errors_named(args.input):
         stream = gltf_extension.stream(data, args.input) if compressed else data
         info = msq.inspect(stream)
@@ -704,6 +712,21 @@ def _cmd_conformance(args: argparse.Namespace) -> int:
         raise InvalidOptionsError(str(exc)) from None
 
 
+def _cmd_cache(args: argparse.Namespace) -> int:
+    root = kernels.cache_root()
+    if args.clear:
+        print(f"removed {root} ({kernels.clear_cache():,} bytes)")
+    else:
+        folders = sorted(p for p in root.iterdir() if p.is_dir()) if root.is_dir() else []
+        print(f"{root}: {len(folders)} folder(s)" + "".join(
+            f"\n  {p.name:<24} {sum(f.stat().st_size for f in p.rglob('*') if f.is_file()):>12,} bytes"
+            f"{'  (this version)' if p == kernels.cache_dir() else ''}" for p in folders))
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        print(f"NUMBA_CACHE_DIR is set: this environment caches kernels in {os.environ['NUMBA_CACHE_DIR']}, "
+              f"which {PROG} leaves alone")
+    return 0
+
+
 # ---------------------------------------------------------------- parser and entry point
 
 def build_parser() -> argparse.ArgumentParser:
@@ -733,14 +756,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gltf-fallback", action="store_true",
                    help="with a .glb output: also write the plain morph targets and weights animation, for "
                         "loaders without the extension (then used, not required)")
-    p.set_defaults(run=_cmd_encode)
+    p.set_defaults(run=_cmd_encode, kernels=True)
 
     p = sub.add_parser("decode", parents=[output_opts], help="expand a .msq file to an interchange format",
                        description=f"Decode a .msq file, or a .glb using the MSQ_mesh_sequence_compression "
                                    f"extension (to .glb/.gltf: the plain morph-target glTF).  {outputs}.")
     p.add_argument("input", metavar="IN.msq", help="the stream (or extension .glb) to decode")
     p.add_argument("-o", "--output", required=True, metavar="OUTPUT", help="where to write the frames (atomically)")
-    p.set_defaults(run=_cmd_decode)
+    p.set_defaults(run=_cmd_decode, kernels=True)
 
     p = sub.add_parser("convert", parents=[input_opts, output_opts],
                        help="convert between interchange formats (no coding)",
@@ -765,7 +788,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    f"(paper eq. 17), KG error, max/RMS error and timings.  {inputs}.")
     p.add_argument("input", nargs="+", metavar="INPUT", help=several.format("evaluate"))
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(run=_cmd_eval)
+    p.set_defaults(run=_cmd_eval, kernels=True)
 
     p = sub.add_parser("demo", parents=[encode_opts, output_opts],
                        help="evaluate the codec on a built-in animated mesh",
@@ -777,7 +800,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="vertices around the tentacle; 3R rings along it (default: %(default)s, 7,489 vertices)")
     p.add_argument("-o", "--output", metavar="OUT.msq", help="also write the stream to this file")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(run=_cmd_demo)
+    p.set_defaults(run=_cmd_demo, kernels=True)
 
     p = sub.add_parser("preview", parents=[encode_opts, input_opts, output_opts],
                        help="draw frames to a PNG or an animated GIF",
@@ -842,7 +865,7 @@ def build_parser() -> argparse.ArgumentParser:
     cluster.add_argument("--dask-local", type=_positive_int, metavar="N",
                          help="run on a Dask LocalCluster of N one-thread worker processes")
     p.add_argument("--json", action="store_true", help="print the summary and every record as JSON")
-    p.set_defaults(run=_cmd_batch)
+    p.set_defaults(run=_cmd_batch, kernels=True)
 
     from meshseq_conformance.arguments import add_arguments
 
@@ -852,6 +875,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "table; exit status 1 if any case fails.")
     add_arguments(p)
     p.set_defaults(run=_cmd_conformance)
+
+    p = sub.add_parser("cache", help="show or clear the compiled-kernel cache",
+                       description=f"The numba kernels are compiled on first use and cached per user in "
+                                   f"{kernels.cache_root()}, one folder per {PROG} version (other versions' "
+                                   f"folders stay, and pip uninstall leaves them).  Lists the folders and "
+                                   f"their sizes.")
+    p.add_argument("--clear", action="store_true", help="remove the whole cache (every version's kernels)")
+    p.set_defaults(run=_cmd_cache)
     return parser
 
 
@@ -886,6 +917,8 @@ def _run(argv: list[str] | None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    if getattr(args, "kernels", False) and not kernels.is_cached():
+        _say_compiling()    # at once, before the command's imports: a first run says why it is slow
     try:
         return args.run(args)
     except InvalidOptionsError as exc:

@@ -22,7 +22,7 @@ from meshseq_conformance.reference import decode as ref_decode
 from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.errors import EncodingError, InvalidOptionsError
 from meshseq_format.inter import MODE_NAMES, first_stage, inter_encode, mode_residuals
-from meshseq_format.intra import intra_encode, intra_residuals
+from meshseq_format.intra import intra_encode, intra_reconstruct
 from meshseq_format.options import EncodeOptions
 from meshseq_format.quantize import Grid
 from meshseq_format.topology import build_topology
@@ -200,7 +200,8 @@ def test_tolerance_bounds_are_exactly_the_grid_values_within_e():
 
 def test_the_closed_loop_without_a_tolerance_is_the_open_loop_encoder():
     """lo = hi = q: the closed loop gives the lossless residuals that the open-loop
-    formulas (intra_residuals, first_stage, mode_residuals) give, and reconstructs q."""
+    formulas (first_stage, mode_residuals) give, and reconstructs q (the key frame's
+    residuals decode to q: intra prediction has one implementation, the kernel itself)."""
     seq = _wave(frames=2, seed=5)
     conn = encode_connectivity(seq.faces, seq.n_vertices, False)[1]
     topo = build_topology(conn.faces, conn.order)
@@ -208,7 +209,7 @@ def test_the_closed_loop_without_a_tolerance_is_the_open_loop_encoder():
     q = np.stack([grid.quantize(frame[conn.order]) for frame in seq.positions])
     w_flat = choose_weights(q, topo, "fitted").per_neighbour(topo)
     residuals, q0 = intra_encode(q[0], q[0], topo)
-    assert np.array_equal(q0, q[0]) and np.array_equal(residuals, intra_residuals(q[0], topo))
+    assert np.array_equal(q0, q[0]) and np.array_equal(intra_reconstruct(residuals, topo), q[0])
     motion = q[1] - q[0]
     errors = motion - first_stage(motion, topo, w_flat)
     previous = np.roll(errors, 1, axis=0)
