@@ -53,12 +53,14 @@ class Grid:
         """The grid of a tolerance E: origin frame 0's minimum, step 2 E / ratio (so the
         interval of grid values within E of a coordinate spans about ``ratio`` steps);
         ``bits`` (informative in the stream) is the N_s whose grid is at least that fine,
-        within 6..16."""
+        within 6..16.  A tolerance so large that this step would leave the float32 range
+        of section 3.1 gets the coarsest step within it instead (any finer grid keeps E)."""
         import numpy as np
 
         lo = frame0.astype(np.float64).min(axis=0)
         extent = float((frame0.astype(np.float64).max(axis=0) - lo).max())
-        step = 2.0 * max_error / ratio
+        largest = (FLOAT32_MAX - float(np.abs(lo).max())) / (2 * COORD_LIMIT)
+        step = min(2.0 * max_error / ratio, largest) if largest > 0 else 2.0 * max_error / ratio
         bits = int(np.clip(np.ceil(np.log2(extent / step + 1.0)), MIN_BITS, MAX_BITS))
         return cls((float(lo[0]), float(lo[1]), float(lo[2])), step, bits)
 

@@ -110,11 +110,13 @@ def test_a_tolerance_costs_no_more_than_the_grid_of_the_same_worst_error():
     assert len(_check_within(still, EncodeOptions(max_error=half_step))) < 0.6 * len(lossless)
 
 
-def test_a_tolerance_beyond_the_extent():
-    """E larger than the data: every vertex may collapse, and still lies within E."""
+@pytest.mark.parametrize("times", [10, 1e35])
+def test_a_tolerance_beyond_the_extent(times):
+    """E larger than the data: every vertex may collapse, and still lies within E (with
+    E near the float32 limit too: the grid then takes the coarsest step decoders accept)."""
     seq = _wave(n=6, frames=5)
     extent = float(np.ptp(seq.positions.astype(np.float64), axis=(0, 1)).max())
-    _check_within(seq, EncodeOptions(max_error=10 * extent))
+    _check_within(seq, EncodeOptions(max_error=times * extent))
 
 
 def test_a_static_sequence_codes_its_inter_frames_as_zeros():
