@@ -235,9 +235,9 @@ def _journal(staging: str) -> dict | None:
             plan = json.load(f)
     except (OSError, ValueError):
         return None
-    names = plan.get("move", []) + plan.get("remove", []) if isinstance(plan, dict) else None
-    if not isinstance(names, list) or not all(isinstance(n, str) and n == os.path.basename(n)
-                                              and n not in ("", ".", "..") for n in names):
+    lists = [plan.get("move"), plan.get("remove")] if isinstance(plan, dict) else [None]
+    if not all(isinstance(names, list) and all(isinstance(n, str) and n == os.path.basename(n)
+                                               and n not in ("", ".", "..") for n in names) for names in lists):
         return None
     return plan
 
@@ -279,7 +279,8 @@ def recover_staging(directory: str | os.PathLike) -> None:
             with contextlib.suppress(OSError):
                 os.unlink(entry.path)
         elif _journal(entry.path) is not None:
-            _carry_out(entry.path)
+            with contextlib.suppress(OSError):   # another writer finishing it now; else the journal stays
+                _carry_out(entry.path)
         else:
             shutil.rmtree(entry.path, ignore_errors=True)
 

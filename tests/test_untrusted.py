@@ -368,13 +368,15 @@ def test_staging_names_are_recognised_and_nothing_else(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
 
 
-def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path):
+@pytest.mark.parametrize("journal", [{"move": [], "remove": ["../victim.txt"]}, {"move": "ab", "remove": []},
+                                     {"move": ["/victim.txt"], "remove": []}, [], "x"])
+def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path, journal):
     folder = tmp_path / "out"
     folder.mkdir()
     (tmp_path / "victim.txt").write_text("keep")
     staging = folder / f".f{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
     staging.mkdir()
-    (staging / bytesio.JOURNAL).write_text(json.dumps({"move": [], "remove": ["../victim.txt"]}))
+    (staging / bytesio.JOURNAL).write_text(json.dumps(journal))
     bytesio.recover_staging(folder)
     assert (tmp_path / "victim.txt").read_text() == "keep" and bytesio.unfinished_writes(folder) == []
     assert not staging.exists()   # not a journal of ours: staging that nothing will finish
