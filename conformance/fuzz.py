@@ -9,8 +9,9 @@ with ``--start i --count 1 --save DIR``.
 The inputs run in a child process whose address space is capped (RLIMIT_AS: its size
 after warming up plus ``--memory-mb``); the parent kills and restarts it when an input
 takes longer than ``--hang-seconds``.  Reports the count of each outcome, the slowest
-input, the largest per-input allocation (tracemalloc; numpy's buffers included) and the
-child's peak RSS.  Exit status 1 on any exception not derived from ``MeshseqError``, a
+input, the largest per-input allocation (tracemalloc, numpy's buffers included; or with
+``--alloc-rss`` the input's peak RSS growth, measured at almost no cost) and the child's
+peak RSS.  Exit status 1 on any exception not derived from ``MeshseqError``, a
 hang, a crash, an input over ``--time-limit`` seconds or over ``--alloc-mb``.  With
 ``--differential`` each input also goes through the reference decoder, and a stream that
 one of them accepts and the other refuses (or decodes differently) is a finding too.
@@ -151,12 +152,36 @@ def _address_space() -> int:
         return int(f.read().split()[0]) * 4096
 
 
+class _PeakRss:
+    """An input's allocation as the growth of the process's peak RSS (Linux: VmHWM, reset
+    through ``/proc/self/clear_refs``) over its RSS when the input starts: the memory it
+    touched, page by page, without tracemalloc's cost on every Python object (six times
+    slower on the glTF reader's parsing).  Memory merely reserved is not counted (the
+    address-space cap bounds it); the worker runs with glibc's mmap threshold fixed
+    (``MALLOC_MMAP_THRESHOLD_``), so that freed large blocks go back to the system and
+    the next input's growth is measured from a true baseline."""
+
+    def start(self) -> None:
+        with open("/proc/self/clear_refs", "w") as f:
+            f.write("5")
+        self.base_kb = self._status("VmRSS")
+
+    def growth(self) -> int:
+        return max(0, self._status("VmHWM") - self.base_kb) * 1024
+
+    @staticmethod
+    def _status(field: str) -> int:
+        with open("/proc/self/status") as f:
+            return int(next(line.split()[1] for line in f if line.startswith(field + ":")))
+
+
 def worker(args: argparse.Namespace) -> None:
     """Decode inputs start..start+count-1, one JSON line each on stdout (allocation 0 for
-    every input with ``--no-alloc-trace``).  The library runs under ``Limits`` whose
-    budget is half of ``--alloc-mb``, so an allocation past the bound is a finding
-    against the library's own accounting."""
-    trace_alloc = not args.no_alloc_trace
+    every input with ``--no-alloc-trace``; peak RSS growth with ``--alloc-rss``).  The
+    library runs under ``Limits`` whose budget is half of ``--alloc-mb``, so an
+    allocation past the bound is a finding against the library's own accounting."""
+    trace_alloc = not args.no_alloc_trace and not args.alloc_rss
+    peak_rss = _PeakRss() if args.alloc_rss else None
     import resource
     import tempfile
 
@@ -198,10 +223,13 @@ def worker(args: argparse.Namespace) -> None:
         data = item if isinstance(item, bytes) else item[1]
         tracemalloc.reset_peak()
         base_bytes = tracemalloc.get_traced_memory()[0]
+        if peak_rss is not None:
+            peak_rss.start()
         t0 = time.perf_counter()
         outcome, detail = classify(item, run=run)
         seconds = time.perf_counter() - t0
-        alloc = tracemalloc.get_traced_memory()[1] - base_bytes if trace_alloc else 0
+        alloc = (tracemalloc.get_traced_memory()[1] - base_bytes if trace_alloc
+                 else peak_rss.growth() if peak_rss is not None else 0)
         if args.differential and outcome != "foreign":
             disagreement, both = differ(data)
             if disagreement:
@@ -221,7 +249,10 @@ def _spawn(args: argparse.Namespace, start: int, count: int) -> tuple[subprocess
     cmd += ["--differential"] if args.differential else []
     cmd += ["--spec-version", args.spec_version] if args.spec_version else []
     cmd += ["--no-alloc-trace"] if args.no_alloc_trace else []
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent)
+    cmd += ["--alloc-rss"] if args.alloc_rss else []
+    env = dict(os.environ, MALLOC_MMAP_THRESHOLD_=str(128 << 10)) if args.alloc_rss else None
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True, cwd=Path(__file__).resolve().parent.parent,
+                            env=env)
     lines: queue.Queue = queue.Queue()
 
     def pump() -> None:
@@ -307,7 +338,9 @@ def fuzz(args: argparse.Namespace) -> dict:
             "seconds": round(elapsed, 1),
             "outcomes": dict(sorted(counts.items())),
             "slowest": {"seconds": slowest[0], "index": slowest[1], "bytes": slowest[2]},
-            "largest_allocation": {"bytes": largest[0], "index": largest[1], "input_bytes": largest[2]},
+            "largest_allocation": {"bytes": largest[0], "index": largest[1], "input_bytes": largest[2],
+                                   "measure": "none" if args.no_alloc_trace else
+                                   "peak RSS growth" if args.alloc_rss else "tracemalloc"},
             "worker_peak_rss_mb": round(peak_rss_kb / 1024, 1),
             "limits": {"time_limit_s": args.time_limit, "alloc_mb": args.alloc_mb,
                        "address_space_mb_over_warm_worker": args.memory_mb, "hang_s": args.hang_seconds},
@@ -328,6 +361,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-alloc-trace", action="store_true",
                         help="do not measure per-input allocations (tracemalloc slows decoding about six times; "
                              "the address-space cap stays), e.g. for long differential runs")
+    parser.add_argument("--alloc-rss", action="store_true",
+                        help="measure each input's allocation as its peak RSS growth (Linux; memory touched, not "
+                             "merely reserved) instead of with tracemalloc: about as fast as --no-alloc-trace")
     parser.add_argument("--memory-mb", type=int, default=1024, metavar="MB",
                         help="address space the worker may add after warming up (RLIMIT_AS; default: %(default)s)")
     parser.add_argument("--differential", action="store_true",
@@ -358,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {outcome:<13} {n}")
         s, a = summary["slowest"], summary["largest_allocation"]
         print(f"slowest input: {s['seconds'] * 1000:.1f} ms (#{s['index']}, {s['bytes']} bytes)")
-        print(f"largest allocation: {a['bytes'] / (1 << 20):.2f} MiB (#{a['index']}, {a['input_bytes']} bytes)")
+        print(f"largest allocation ({a['measure']}): {a['bytes'] / (1 << 20):.2f} MiB (#{a['index']}, "
+              f"{a['input_bytes']} bytes)")
         print(f"worker peak RSS: {summary['worker_peak_rss_mb']} MiB")
         for n in summary["kind_differences"]:
             print(f"refused with different kinds #{n['index']}: {n['detail']}")

@@ -397,3 +397,23 @@ def test_the_readers_fuzzer_finds_only_library_errors():
     summary = json.loads(out.stdout)
     assert sum(summary["outcomes"].values()) == 300 and summary["findings"] == []
     assert summary["outcomes"].get("decoded", 0) > 0 and summary["outcomes"].get("InputFormatError", 0) > 0
+
+
+def test_the_fuzzers_peak_rss_measure():
+    """--alloc-rss: an input's peak RSS growth counts the pages it touched, from a fresh
+    baseline for each input (the peak is reset, freed blocks are not counted again)."""
+    from meshseq_conformance.fuzz import _PeakRss
+
+    measure = _PeakRss()
+    measure.start()
+    touched = np.ones(4 << 20)      # 32 MiB, written
+    del touched
+    assert measure.growth() >= 30 << 20   # less what the heap had free already
+    measure.start()
+    small = np.ones(1 << 10)
+    assert measure.growth() < 4 << 20
+    del small
+    out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--count", "30", "--seed", "5",
+                          "--time-limit", "60", "--json", "--alloc-rss"], capture_output=True, text=True, timeout=900)
+    summary = json.loads(out.stdout)
+    assert summary["largest_allocation"]["measure"] == "peak RSS growth" and summary["findings"] == []
