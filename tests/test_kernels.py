@@ -1,6 +1,7 @@
 """The numba kernels (``meshseq_format.kernels``): numba is imported on the first kernel
-call only, and the compiled code is cached in the per-user directory, never beside the
-sources (where it once shadowed an editable install)."""
+call only, and the compiled code is cached in the per-user directory, one folder per
+package version, never beside the sources (where it once shadowed an editable install),
+also when that directory cannot be written; ``meshseq cache --clear`` removes it."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from meshseq_format import kernels
+from meshseq.cli import main
+from meshseq_format import __version__, kernels
 
 from .conftest import PROJECT_ROOT
 
@@ -46,6 +48,28 @@ def run_python(code: str, **env: str) -> dict:
     return json.loads(done.stdout)
 
 
+INFO = """
+import contextlib, io, json, sys
+from meshseq.cli import main
+with contextlib.redirect_stdout(io.StringIO()) as out:
+    code = main(["info", sys.argv[1]])
+loaded = {name: name in sys.modules for name in ("numpy", "numba", "meshseq_converters")}
+print(json.dumps({"code": code, "out": out.getvalue(), "loaded": loaded}))
+"""
+
+
+def test_info_on_a_stream_imports_no_numpy_and_no_converters(tmp_path):
+    import meshseq_format as ms
+    from meshseq.demo import demo_sequence
+
+    ms.write(tmp_path / "x.msq", demo_sequence(frames=3, resolution=6))
+    done = subprocess.run([sys.executable, "-c", INFO, str(tmp_path / "x.msq")], capture_output=True, text=True,
+                          cwd=PROJECT_ROOT, timeout=600)
+    result = json.loads(done.stdout)
+    assert result["code"] == 0 and "frames     3 at 30 fps" in result["out"], done.stderr
+    assert result["loaded"] == {"numpy": False, "numba": False, "meshseq_converters": False}
+
+
 def test_importing_the_library_needs_no_numba_and_the_command_line_parser_no_numpy():
     loaded = run_python(IMPORTS)
     assert loaded["parser"] == {"numba": False, "scipy": False, "pygltflib": False, "numpy": False}
@@ -58,7 +82,7 @@ def test_kernels_compile_once_into_the_per_user_cache(tmp_path):
     cold = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
     # out[order] = origin + q * step
     assert cold["out"] == [[2.0, 4.0, 6.0], [1.0, 2.0, 3.0]]
-    assert cold["compiled"] and Path(cold["cache"]) == tmp_path / "meshseq" / "numba"
+    assert cold["compiled"] and Path(cold["cache"]) == tmp_path / "meshseq" / "numba" / __version__
     assert any(p.name.startswith("quantize._dequantize_scatter") for p in (tmp_path / "meshseq").rglob("*.nbi"))
     assert {p for p in package.rglob("*") if p.suffix in (".nbi", ".nbc")} == before
     warm = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
@@ -70,4 +94,63 @@ def test_numba_cache_dir_is_honoured(tmp_path, monkeypatch):
     assert kernels.cache_dir() == tmp_path / "mine"
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert kernels.cache_dir() == tmp_path / "meshseq" / "numba"
+    assert kernels.cache_dir() == tmp_path / "meshseq" / "numba" / __version__
+
+
+def package_caches() -> set[Path]:
+    return {p for p in (PROJECT_ROOT / "meshseq_format").rglob("*") if p.suffix in (".nbi", ".nbc")}
+
+
+def test_an_unwritable_cache_directory_never_puts_the_cache_beside_the_sources(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("the cache directory cannot be made below a file (also for root)")
+    before = package_caches()
+    run = run_python(KERNEL, XDG_CACHE_HOME=str(blocker))
+    assert run["out"] == [[2.0, 4.0, 6.0], [1.0, 2.0, 3.0]] and run["compiled"]
+    assert Path(run["cache"]).name.startswith("meshseq-numba-") and not Path(run["cache"]).exists()  # gone at exit
+    assert package_caches() == before
+
+
+def test_cache_command_lists_and_clears_every_version_but_not_numba_cache_dir(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    mine = tmp_path / "mine"
+    (mine / "kept.nbi").parent.mkdir()
+    (mine / "kept.nbi").write_bytes(b"x")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(mine))
+    root = tmp_path / "cache" / "meshseq" / "numba"
+    for version, size in (("0.0.9", 300), (__version__, 20)):
+        (root / version / "meshseq_format_0123").mkdir(parents=True)
+        (root / version / "meshseq_format_0123" / "k.nbc").write_bytes(b"\0" * size)
+    assert main(["cache"]) == 0
+    listed = capsys.readouterr().out
+    assert f"{root}: 2 folder(s)" in listed and "0.0.9" in listed and "300 bytes" in listed and str(mine) in listed
+    assert main(["cache", "--clear"]) == 0
+    assert f"removed {root} (320 bytes)" in capsys.readouterr().out
+    assert not root.exists() and (mine / "kept.nbi").exists()
+
+
+def test_a_first_run_says_so_before_importing_numpy_and_numba(tmp_path):
+    """The order of the child's stderr shows it: ``-X importtime`` writes a line as each
+    module finishes importing, and the notice comes before any numpy or numba line."""
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    for t in range(3):
+        (frames / f"f{t}.obj").write_text(f"v 0 0 {t}\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    environment = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    environment["XDG_CACHE_HOME"] = str(tmp_path / "empty-cache")
+    child = subprocess.Popen([sys.executable, "-X", "importtime", "-m", "meshseq", "encode", str(frames), "-o",
+                              str(tmp_path / "x.msq")], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True, env=environment, cwd=PROJECT_ROOT)
+    lines = []
+    try:
+        for line in child.stderr:
+            lines.append(line)
+            if line.startswith("import time:") and line.rstrip().endswith(("| numba", "| numpy")):
+                break
+    finally:
+        child.kill()
+        child.wait()
+    notice = [i for i, line in enumerate(lines) if line.startswith("meshseq: compiling the codec kernels")]
+    heavy = [i for i, line in enumerate(lines) if line.startswith("import time:") and ("numpy" in line or
+                                                                                     "numba" in line)]
+    assert notice and heavy and notice[0] < heavy[0], lines[-5:]
