@@ -7,7 +7,7 @@ for it.  The first call imports numba and turns every kernel declared so far int
 numba dispatcher, also where modules hold them as globals (kernels call kernels).
 
 The compiled code is cached (``cache=True``) under ``cache_dir()``: ``$NUMBA_CACHE_DIR``
-if set, else ``meshseq/numba/<package version>`` in the per-user cache directory
+if set, else ``meshseq/numba/<package version>-<digest>`` in the per-user cache directory
 (``$XDG_CACHE_HOME``, ``~/.cache``, ``~/Library/Caches`` or ``%LOCALAPPDATA%``), never
 beside the installed sources: a ``__pycache__`` left in ``site-packages/meshseq_format``
 by numba is not in pip's record of the package, outlives ``pip uninstall`` and turns the
@@ -17,11 +17,18 @@ the kernels are cached in a private temporary directory for the run instead.  nu
 keeps each source folder's entries apart, so installs in several environments do not
 mix; the caches of every version stay until ``clear_cache()`` (``meshseq cache
 --clear``) removes them.
+
+numba invalidates a kernel's cache entry when the kernel's own file changes, not when a
+kernel it calls or inlines from another module does.  The modules whose kernels others
+use (``SHARED_KERNEL_MODULES``; ``tests/test_kernels.py`` checks the list) are therefore
+part of the folder's name, as a digest of their sources: edit one in a checkout and the
+next run compiles afresh instead of running the old machine code.
 """
 
 from __future__ import annotations
 
 import atexit
+import hashlib
 import os
 import shutil
 import sys
@@ -33,13 +40,17 @@ from . import __version__
 
 __all__ = ["njit", "cache_root", "cache_dir", "is_cached", "clear_cache", "on_compile"]
 
+#: The modules whose kernels are called or inlined by kernels of other modules.
+SHARED_KERNEL_MODULES = ("connectivity", "quantize", "rangecoder")
+
 _KERNELS: list[_Kernel] = []
 _compile_listeners: list[Callable[[], None]] = []
 _numba_njit: Callable | None = None
 
 
 def cache_root() -> Path:
-    """The per-user folder of meshseq's kernel caches, one sub-folder per package version."""
+    """The per-user folder of meshseq's kernel caches, one sub-folder per package version
+    (and content of the shared kernels)."""
     if os.environ.get("XDG_CACHE_HOME"):
         base = Path(os.environ["XDG_CACHE_HOME"])
     elif sys.platform == "win32" and os.environ.get("LOCALAPPDATA"):
@@ -55,7 +66,15 @@ def cache_dir() -> Path:
     """Where this version's compiled kernels are cached (``$NUMBA_CACHE_DIR`` if set)."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return Path(os.environ["NUMBA_CACHE_DIR"])
-    return cache_root() / __version__
+    return cache_root() / f"{__version__}-{_shared_kernels_digest()}"
+
+
+def _shared_kernels_digest() -> str:
+    """12 hex digits of SHA-256 over the sources of ``SHARED_KERNEL_MODULES``."""
+    digest = hashlib.sha256()
+    for name in SHARED_KERNEL_MODULES:
+        digest.update((Path(__file__).parent / f"{name}.py").read_bytes())
+    return digest.hexdigest()[:12]
 
 
 def is_cached() -> bool:

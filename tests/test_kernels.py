@@ -5,6 +5,7 @@ also when that directory cannot be written; ``meshseq cache --clear`` removes it
 
 from __future__ import annotations
 
+import ast
 import json
 import os
 import subprocess
@@ -84,7 +85,8 @@ def test_kernels_compile_once_into_the_per_user_cache(tmp_path):
     cold = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
     # out[order] = origin + q * step
     assert cold["out"] == [[2.0, 4.0, 6.0], [1.0, 2.0, 3.0]]
-    assert cold["compiled"] and Path(cold["cache"]) == tmp_path / "meshseq" / "numba" / __version__
+    assert cold["compiled"] and Path(cold["cache"]).parent == tmp_path / "meshseq" / "numba"
+    assert Path(cold["cache"]).name.startswith(f"{__version__}-")
     assert any(p.name.startswith("quantize._dequantize_scatter") for p in (tmp_path / "meshseq").rglob("*.nbi"))
     assert {p for p in package.rglob("*") if p.suffix in (".nbi", ".nbc")} == before
     warm = run_python(KERNEL, XDG_CACHE_HOME=str(tmp_path))
@@ -96,7 +98,39 @@ def test_numba_cache_dir_is_honoured(tmp_path, monkeypatch):
     assert kernels.cache_dir() == tmp_path / "mine"
     monkeypatch.delenv("NUMBA_CACHE_DIR")
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
-    assert kernels.cache_dir() == tmp_path / "meshseq" / "numba" / __version__
+    assert kernels.cache_dir().parent == tmp_path / "meshseq" / "numba"
+    assert kernels.cache_dir().name.startswith(f"{__version__}-")
+
+
+def test_every_module_whose_kernels_others_use_is_in_the_cache_folders_name():
+    """numba does not see edits of a kernel that a kernel of another file calls or
+    inlines; those files' digest names the cache folder, so the list must be complete."""
+    package = PROJECT_ROOT / "meshseq_format"
+    defined = {}
+    for path in package.glob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.FunctionDef) and any("njit" in ast.unparse(d) for d in node.decorator_list):
+                defined.setdefault(path.stem, set()).add(node.name)
+    providers = set()
+    for path in package.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.level == 1 and node.module in defined:
+                if any(alias.name in defined[node.module] for alias in node.names):
+                    providers.add(node.module)
+    assert providers and providers <= set(kernels.SHARED_KERNEL_MODULES)
+
+
+def test_editing_a_shared_kernel_module_moves_the_cache(tmp_path, monkeypatch):
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    for name in kernels.SHARED_KERNEL_MODULES:
+        (tmp_path / f"{name}.py").write_bytes((PROJECT_ROOT / "meshseq_format" / f"{name}.py").read_bytes())
+    monkeypatch.setattr(kernels, "__file__", str(tmp_path / "kernels.py"))
+    before = kernels.cache_dir()
+    assert before == tmp_path / "cache" / "meshseq" / "numba" / before.name
+    with open(tmp_path / "quantize.py", "a") as source:
+        source.write("\n# an edit\n")
+    assert kernels.cache_dir() != before and kernels.cache_dir().parent == before.parent
 
 
 def package_caches() -> set[Path]:
