@@ -368,13 +368,15 @@ def test_staging_names_are_recognised_and_nothing_else(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
 
 
-def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path):
+@pytest.mark.parametrize("journal", [{"move": [], "remove": ["../victim.txt"]}, {"move": "ab", "remove": []},
+                                     {"move": ["/victim.txt"], "remove": []}, [], "x"])
+def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path, journal):
     folder = tmp_path / "out"
     folder.mkdir()
     (tmp_path / "victim.txt").write_text("keep")
     staging = folder / f".f{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
     staging.mkdir()
-    (staging / bytesio.JOURNAL).write_text(json.dumps({"move": [], "remove": ["../victim.txt"]}))
+    (staging / bytesio.JOURNAL).write_text(json.dumps(journal))
     bytesio.recover_staging(folder)
     assert (tmp_path / "victim.txt").read_text() == "keep" and bytesio.unfinished_writes(folder) == []
     assert not staging.exists()   # not a journal of ours: staging that nothing will finish
@@ -395,3 +397,23 @@ def test_the_readers_fuzzer_finds_only_library_errors():
     summary = json.loads(out.stdout)
     assert sum(summary["outcomes"].values()) == 300 and summary["findings"] == []
     assert summary["outcomes"].get("decoded", 0) > 0 and summary["outcomes"].get("InputFormatError", 0) > 0
+
+
+def test_the_fuzzers_peak_rss_measure():
+    """--alloc-rss: an input's peak RSS growth counts the pages it touched, from a fresh
+    baseline for each input (the peak is reset, freed blocks are not counted again)."""
+    from meshseq_conformance.fuzz import _PeakRss
+
+    measure = _PeakRss()
+    measure.start()
+    touched = np.ones(4 << 20)      # 32 MiB, written
+    del touched
+    assert measure.growth() >= 30 << 20   # less what the heap had free already
+    measure.start()
+    small = np.ones(1 << 10)
+    assert measure.growth() < 4 << 20
+    del small
+    out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--count", "30", "--seed", "5",
+                          "--time-limit", "60", "--json", "--alloc-rss"], capture_output=True, text=True, timeout=900)
+    summary = json.loads(out.stdout)
+    assert summary["largest_allocation"]["measure"] == "peak RSS growth" and summary["findings"] == []
