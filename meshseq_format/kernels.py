@@ -41,7 +41,7 @@ from . import __version__
 __all__ = ["njit", "cache_root", "cache_dir", "is_cached", "clear_cache", "on_compile"]
 
 #: The modules whose kernels are called or inlined by kernels of other modules.
-SHARED_KERNEL_MODULES = ("connectivity", "quantize", "rangecoder")
+SHARED_KERNEL_MODULES = ("connectivity", "quantize", "rangecoder", "rotation")
 
 _KERNELS: list[_Kernel] = []
 _compile_listeners: list[Callable[[], None]] = []
