@@ -273,6 +273,9 @@ def _encode_parent() -> argparse.ArgumentParser:
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
                             "(spec 1.1); with --references 1 the stream is a 1.0 stream")
+    group.add_argument("--no-low-rank", dest="low_rank", action="store_false",
+                       help="never predict a frame from a low-rank base of mean and basis shapes (spec 1.2; "
+                            "offered when a few shapes describe the sequence, kept only when smaller)")
     return parent
 
 

@@ -27,7 +27,8 @@ from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import INTER, INTRA, ResidualModel, decode_residuals
-from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
+from .shapes import Shapes, decode_shapes, read_shape_header
+from .temporal import BASE_NAMES, LOWRANK, FrameMode, base_frame, read_tool
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
 #: The decoder's working memory, bounded above (measured: samba, 9,971 vertices and
@@ -101,7 +102,7 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        for ctype in (b"TOOL", b"META"):
+        for ctype in (b"TOOL", b"SHAP", b"META"):
             if len(by_type.get(ctype, [])) > 1:
                 raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
@@ -119,6 +120,15 @@ class StreamDecoder:
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
+        #: The SHAP chunk's fields (spec 17.1), or None for a stream without one.
+        self.shape_header, self._shape_coded = None, b""
+        if b"SHAP" in by_type:
+            entry = by_type[b"SHAP"][0]
+            self.shape_header, self._shape_coded = read_shape_header(self._source.payload(entry), h.n_frames)
+            fields = self.shape_header.weights.shape[1] + 1
+            if h.n_vertices * fields > syntax.MAX_EXPANSION * (entry.length + 64):
+                raise LimitExceededError(f"SHAP chunk: {fields} shapes of {h.n_vertices} vertices cannot fit in "
+                                         f"{entry.length} bytes")
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -154,6 +164,8 @@ class StreamDecoder:
         frames a 1.1 stream keeps, 24 bytes per vertex each) and ``frames`` decoded frames."""
         h = self.header
         history = HISTORY_BYTES_PER_VERTEX * max((self.references or 1) - 1, 0) * h.n_vertices
+        if self.shape_header is not None:   # the mean and K shapes, int64 by rank
+            history += HISTORY_BYTES_PER_VERTEX * (self.shape_header.weights.shape[1] + 1) * h.n_vertices
         return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces + history
                 + 2 * self._source.size + VERTEX_FRAME_BYTES * frames * h.n_vertices)
 
@@ -183,6 +195,14 @@ class StreamDecoder:
         return build_topology(faces, self.connectivity.order)
 
     @cached_property
+    def shapes(self) -> Shapes | None:
+        """The SHAP chunk's mean and shapes (decoded on first use), or None."""
+        if self.shape_header is None:
+            return None
+        self._check_memory(0, "")
+        return decode_shapes(self.shape_header, self._shape_coded, self.topology)
+
+    @cached_property
     def _w_flat(self) -> np.ndarray:
         return self.weights.per_neighbour(self.topology)
 
@@ -203,7 +223,7 @@ class StreamDecoder:
         """The reader positioned at a segment's range-coded data, and its frame modes."""
         start, stop = self._segment_bounds(index)
         return syntax.read_segment(self._source.payload(self._segments[index]), index, start, stop,
-                                   self.header.n_frames, self.references)
+                                   self.header.n_frames, self.references, self.shape_header is not None)
 
     def iter_grid_frames(self, start: int = 0, stop: int | None = None) -> Iterator[np.ndarray]:
         """Integer grid coordinates (V, 3) int64 of frames start..stop-1, in input vertex order."""
@@ -221,7 +241,7 @@ class StreamDecoder:
         if not 0 <= start <= stop <= n_frames:
             raise InvalidOptionsError(f"frame range {start}..{stop} outside 0..{n_frames} (the stream has "
                                       f"{n_frames} frames)")
-        topo = self.topology
+        topo, shapes = self.topology, self.shapes
         first = int(np.searchsorted(self.segment_starts, start, side="right")) - 1
         for index in range(max(first, 0), len(self.segment_starts)):
             seg_start, seg_stop = self._segment_bounds(index)
@@ -239,7 +259,8 @@ class StreamDecoder:
                 if t > seg_start:
                     mode = modes[t - seg_start - 1]
                     residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
-                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history),
+                    low_rank = shapes.base(t) if mode.base == LOWRANK else None
+                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history, low_rank),
                                                        errors, topo, self._w_flat)
                     history = [q_rank, *history[:(self.references or 1) - 1]]
                     prev_r = residuals

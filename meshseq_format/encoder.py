@@ -20,7 +20,7 @@ from .bytesio import write_atomically
 from .connectivity import canonical_faces
 from .connectivity_encoder import encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
-                    spatial_error_prediction)
+                    WeightTable, spatial_error_prediction)
 from .intra import intra_residuals
 from .errors import EncodingError, InvalidOptionsError
 from .model import MeshSequence, Progress, SubMesh
@@ -28,8 +28,10 @@ from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
-from .temporal import (EXTRAPOLATION, MAX_REFERENCES, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame,
-                       write_tool)
+from .shape_encoder import choose_shapes
+from .shapes import Shapes, write_shapes
+from .temporal import (EXTRAPOLATION, LOWRANK, MAX_REFERENCES, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode,
+                       base_frame, write_tool)
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
@@ -95,14 +97,18 @@ WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
 PRICED_TOOL_CANDIDATES = 2
 
 
-def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions) -> list[FrameMode]:
-    """Bases worth pricing for frame t: the previous frame, the extrapolation and the
-    earlier frames of the segment (up to ``options.references`` back) closest to frame t."""
+def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions,
+                     low_rank: np.ndarray | None) -> list[FrameMode]:
+    """Bases worth pricing for frame t: the previous frame, the extrapolation, the
+    earlier frames of the segment (up to ``options.references`` back) closest to frame t
+    and the frame's low-rank base (``low_rank``: every frame's, or None)."""
     i = t - start
     bases = [FrameMode(MODE_NONE)]
     frame = q_rank[t, ::L1_SAMPLE_STRIDE]
     # A 1.1 base farther from the frame than the previous frame rarely pays: skipped.
     bar = L1_BAR * int(np.abs(frame - q_rank[t - 1, ::L1_SAMPLE_STRIDE]).sum())
+    if low_rank is not None:   # priced whatever its distance: its residuals are mostly rounding
+        bases.append(FrameMode(MODE_NONE, LOWRANK))
     if options.extrapolation and i >= 2:
         extrapolated = 2 * q_rank[t - 1, ::L1_SAMPLE_STRIDE] - q_rank[t - 2, ::L1_SAMPLE_STRIDE]
         if np.abs(frame - extrapolated).sum() < bar:
@@ -124,22 +130,23 @@ def _rough_bits(residuals: np.ndarray) -> int:
     return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
 
 
-def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], topo: Topology,
-                     w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(error vectors, residuals) of a frame coded with ``mode``."""
-    motion = frame - base_frame(mode, history)
+def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], low_rank: np.ndarray | None,
+                     topo: Topology, w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(error vectors, residuals) of a frame coded with ``mode``; ``low_rank``: the
+    frame's low-rank base, or None."""
+    motion = frame - base_frame(mode, history, low_rank)
     errors = motion - first_stage(motion, topo, w_flat)
     return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
 
 
 def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
-                       topo: Topology, w_flat: np.ndarray, model: ResidualModel, prev_errors: np.ndarray,
-                       prev_r: np.ndarray) -> FrameMode:
+                       low_rank: np.ndarray | None, topo: Topology, w_flat: np.ndarray, model: ResidualModel,
+                       prev_errors: np.ndarray, prev_r: np.ndarray) -> FrameMode:
     """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
     the few that a cheap first ranking keeps."""
     candidates = []
-    for base in _candidate_bases(q_rank, start, t, options):
-        motion = q_rank[t] - base_frame(base, history)
+    for base in _candidate_bases(q_rank, start, t, options, low_rank):
+        motion = q_rank[t] - base_frame(base, history, None if low_rank is None else low_rank[t])
         errors = motion - first_stage(motion, topo, w_flat)
         for mode in _error_modes(options, errors, prev_errors, t == start + 1):
             if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
@@ -191,19 +198,19 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
     return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
 
 
-def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, progress: Callable[[], None],
+def _encode_segment(q_rank: np.ndarray, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
+                    w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
                     forced: Sequence[FrameMode] | None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
     ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes,
-    or with the ``forced`` frame modes."""
+    or with the ``forced`` frame modes; ``low_rank``: every frame's low-rank base, or None."""
     if forced is not None:
-        return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress, forced)
+        return _encode_greedy(q_rank, start, stop, low_rank, topo, w_flat, options, progress, forced)
     policies = _policies(options)
     if len(policies) > 1:
         trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
         trial_stop = min(stop, start + 1 + trial_frames)
-        trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
+        trials = [_encode_greedy(q_rank, start, trial_stop, low_rank, topo, w_flat, policy, lambda: None)
                   for policy in policies]
         best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
         if trial_stop == stop:
@@ -211,11 +218,11 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
                 progress()
             return trials[best]
         options = policies[best]
-    return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress)
+    return _encode_greedy(q_rank, start, stop, low_rank, topo, w_flat, options, progress)
 
 
-def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                   options: EncodeOptions, progress: Callable[[], None],
+def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
+                   w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
                    forced: Sequence[FrameMode] | None = None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
     picks (or the ``forced`` one).  Returns the range-coded bytes and the modes."""
@@ -231,8 +238,10 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
     for t in range(start + 1, stop):
         history = [q_rank[t - d] for d in range(1, min(t - start, depth) + 1)]
         mode = (forced[t - start - 1] if forced is not None else
-                _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r))
-        errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
+                _choose_frame_mode(options, q_rank, start, t, history, low_rank, topo, w_flat, model, prev_errors,
+                                   prev_r))
+        errors, residuals = _frame_residuals(mode, q_rank[t], history, None if low_rank is None else low_rank[t],
+                                             topo, w_flat, prev_errors)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         prev_errors, prev_r = errors, residuals
@@ -252,7 +261,7 @@ def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_fr
             i, mode = t - start, next(modes)   # the frame is inter frame i of its segment
             if not isinstance(mode, FrameMode) or mode.error_mode not in (MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL):
                 raise InvalidOptionsError(f"frame {t}: {mode!r} is not a FrameMode with error mode 0, 1 or 2")
-            fits = {PREVIOUS: mode.distance == 1, EXTRAPOLATION: i >= 2,
+            fits = {PREVIOUS: mode.distance == 1, EXTRAPOLATION: i >= 2, LOWRANK: mode.distance == 1,
                     REFERENCE: 2 <= mode.distance <= min(i, MAX_REFERENCES)}.get(mode.base, False)
             if not fits:
                 raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
@@ -305,24 +314,54 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         if progress is not None:
             progress(done[0], seq.n_frames)
 
-    segments = []
-    for i, start in enumerate(starts):
-        stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
-        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick, forced)))
-    # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
-    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
+    shapes = choose_shapes(q_rank, topo) if options.low_rank else None
+    forced_low_rank = frame_modes is not None and any(m.base == LOWRANK for m in frame_modes)
+    if forced_low_rank and shapes is None:
+        raise InvalidOptionsError("frame_modes uses low-rank bases, but the encoder found no shapes for them")
+
+    def stream(with_shapes: bool, tick: Callable[[], None]) -> bytes:
+        low_rank = np.stack([shapes.base(t) for t in range(seq.n_frames)]) if with_shapes else None
+        segments = []
+        for i, start in enumerate(starts):
+            stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
+            forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
+            segments.append((start, stop, *_encode_segment(q_rank, start, stop, low_rank, topo, w_flat, options,
+                                                           tick, forced)))
+        return _assemble(header, conn_payload, table, starts, segments, shapes, topo, seq, submeshes)
+
+    if shapes is None:
+        return stream(False, tick)
+    # The low-rank base only where it pays for its SHAP chunk: the stream without it
+    # is coded too, and the smaller one kept.
+    with_shapes = stream(True, tick)
+    if forced_low_rank:
+        return with_shapes
+    without = stream(False, lambda: None)
+    return with_shapes if len(with_shapes) < len(without) else without
+
+
+def _assemble(header: syntax.Header, conn_payload: bytes, table: WeightTable, starts: list[int],
+              segments: list[tuple[int, int, bytes, list[FrameMode]]], shapes: Shapes | None, topo: Topology,
+              seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
+    """The stream of the coded segments: TOOL (and minor version 1) only when a frame
+    needs a section 14 base, SHAP (and minor version 2) only when a frame takes the
+    low-rank base; otherwise a 1.0 stream."""
+    used = [m for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS]
+    depth = max((m.depth for m in used), default=0)
+    low_rank = any(m.base == LOWRANK for m in used)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
               (b"CONN", container.FLAG_REQUIRED, conn_payload),
               (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
               (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
     if depth:
         chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
+    if low_rank:
+        chunks.append((b"SHAP", container.FLAG_REQUIRED, write_shapes(shapes, topo)))
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
     for start, stop, coded, modes in segments:
         chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
-    return container.pack(chunks, (1, 1) if depth else (1, 0))
+    return container.pack(chunks, (1, 2) if low_rank else (1, 1) if depth else (1, 0))
 
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,

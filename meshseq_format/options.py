@@ -29,6 +29,9 @@ class EncodeOptions:
     extrapolation: let an inter frame take as base the linear extrapolation of the two
         frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
         stream is a 1.0 stream.
+    low_rank: offer every inter frame the low-rank base of a SHAP chunk (spec 1.2,
+        section 17) when a few shapes describe the sequence (morph targets, rigid
+        parts); it is kept only if the stream is smaller with it.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -41,6 +44,7 @@ class EncodeOptions:
     weights: str = "auto"
     references: int = 64
     extrapolation: bool = True
+    low_rank: bool = True
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
@@ -58,6 +62,8 @@ class EncodeOptions:
             raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
         if not isinstance(self.extrapolation, bool):
             raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
+        if not isinstance(self.low_rank, bool):
+            raise InvalidOptionsError(f"low_rank must be True or False, got {self.low_rank!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

@@ -30,7 +30,7 @@ MAX_EXPANSION = 4096
 #: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"SHAP", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
@@ -227,13 +227,13 @@ def write_segment(start: int, stop: int, modes: list[FrameMode], coded: bytes, w
 
 
 def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int,
-                 references: int | None) -> tuple[ByteReader, list[FrameMode]]:
+                 references: int | None, low_rank: bool = False) -> tuple[ByteReader, list[FrameMode]]:
     """The reader positioned at a SEGM payload's range-coded data, and its frame modes,
     after checking its frame range against FIDX (``start``..``stop``); ``references`` is
-    the TOOL chunk's R, or None without one."""
+    the TOOL chunk's R, or None without one; ``low_rank``: the stream has a SHAP chunk."""
     r = ByteReader(payload, f"SEGM chunk {index}")
     if r.varuint(n_frames, "segment start") != start:
         raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
     if r.varuint(n_frames, "segment length") != stop - start:
         raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}")
+    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}", low_rank)

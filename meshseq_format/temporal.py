@@ -2,7 +2,8 @@
 
 An inter frame is predicted from its *base*: the previous frame (kind PREVIOUS, as in
 1.0), the frame ``distance`` frames back in the segment (REFERENCE), or the linear
-extrapolation ``2 q(t-1) - q(t-2)`` (EXTRAPOLATION).  The stream's TOOL chunk states
+extrapolation ``2 q(t-1) - q(t-2)`` (EXTRAPOLATION), or, in version 1.2 with a SHAP
+chunk, the frame's low-rank base (LOWRANK, spec section 17).  The stream's TOOL chunk states
 R, the most frames back a base may lie; each SEGM then lists per inter frame a mode
 byte (error mode in bits 0-1, base kind in bits 2-3) and, for REFERENCE, a distance byte.
 Without a TOOL chunk every frame's base is the previous frame and the mode bytes are
@@ -18,8 +19,8 @@ import numpy as np
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError
 
-PREVIOUS, REFERENCE, EXTRAPOLATION = 0, 1, 2
-BASE_NAMES = ("previous", "reference", "extrapolation")
+PREVIOUS, REFERENCE, EXTRAPOLATION, LOWRANK = 0, 1, 2, 3
+BASE_NAMES = ("previous", "reference", "extrapolation", "low-rank")
 MIN_REFERENCES, MAX_REFERENCES = 2, 255
 _ERROR_MODE_MASK, _BASE_SHIFT, _BASE_MASK = 0x03, 2, 0x0C
 
@@ -66,9 +67,11 @@ def write_frame_modes(w: ByteWriter, modes: list[FrameMode], with_tools: bool) -
             w.u8(mode.distance)
 
 
-def read_frame_modes(r: ByteReader, count: int, references: int | None, where: str) -> list[FrameMode]:
+def read_frame_modes(r: ByteReader, count: int, references: int | None, where: str,
+                     low_rank: bool = False) -> list[FrameMode]:
     """The modes of a segment's ``count`` inter frames; ``references`` is R, or None
-    without a TOOL chunk (then the 1.0 syntax: one error-mode byte per frame)."""
+    without a TOOL chunk (then the 1.0 syntax: one error-mode byte per frame);
+    ``low_rank``: the stream has a SHAP chunk (base kind LOWRANK allowed)."""
     if references is None:
         modes = bytes(r.take(count))
         if any(m > 2 for m in modes):
@@ -78,7 +81,7 @@ def read_frame_modes(r: ByteReader, count: int, references: int | None, where: s
     for i in range(1, count + 1):
         byte = r.u8()
         error_mode, base = byte & _ERROR_MODE_MASK, (byte & _BASE_MASK) >> _BASE_SHIFT
-        if byte >> 4 or error_mode == 3 or base == 3:
+        if byte >> 4 or error_mode == 3 or (base == LOWRANK and not low_rank):
             raise CorruptStreamError(f"{where}: frame {i} has an unknown mode byte {byte:#04x}")
         distance = 1
         if base == REFERENCE:
@@ -91,8 +94,11 @@ def read_frame_modes(r: ByteReader, count: int, references: int | None, where: s
     return out
 
 
-def base_frame(mode: FrameMode, history: list[np.ndarray]) -> np.ndarray:
-    """The base b (V, 3) of an inter frame; ``history[d - 1]`` is the frame d back."""
+def base_frame(mode: FrameMode, history: list[np.ndarray], low_rank: np.ndarray | None = None) -> np.ndarray:
+    """The base b (V, 3) of an inter frame; ``history[d - 1]`` is the frame d back,
+    ``low_rank`` the frame's low-rank base (for a LOWRANK base only)."""
+    if mode.base == LOWRANK:
+        return low_rank
     if mode.base == EXTRAPOLATION:
         return 2 * history[0] - history[1]
     return history[mode.distance - 1]
