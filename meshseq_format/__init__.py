@@ -17,7 +17,7 @@ from .errors import (CorruptStreamError, EncodingError, InputFormatError, Invali
                      UnsupportedVersionError)
 
 __version__ = "0.1.0"
-SPEC_VERSION = "1.1"
+SPEC_VERSION = "1.2"
 
 _LAZY = {
     "MeshSequence": "model", "SubMesh": "model", "EncodeOptions": "options",

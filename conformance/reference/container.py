@@ -8,7 +8,7 @@ import zlib
 from .errors import ReferenceDecodeError, corrupt
 
 MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
-KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM")
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "META", "SEGM")
 
 
 class Reader:
@@ -330,9 +330,36 @@ def read_tool(payload: bytes) -> int:
     return R
 
 
-def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
-    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None): SEGM; returns
-    ``(modes, coded)``, each mode an ``(error_mode, base_kind, distance)`` triple."""
+def read_shap(payload: bytes, n_frames: int) -> tuple:
+    """Section 17.1: SHAP's fields; returns ``(K, F, G, w, coded)``, ``w[t][k]`` the weights."""
+    rd = Reader(payload, "SHAP")
+    K = rd.varuint()
+    if not 1 <= K <= 16:
+        raise corrupt("SHAP n_shapes outside 1 .. 16")
+    F, G = rd.u8(), rd.u8()
+    if F > 8 or G > 16:
+        raise corrupt("SHAP shape_bits above 8 or weight_bits above 16")
+    w = []
+    for t in range(n_frames):
+        row = []
+        for k in range(K):
+            d = rd.svarint()
+            if not -(1 << 18) <= d <= 1 << 18:
+                raise corrupt("SHAP weight difference outside -2^18 .. 2^18")
+            before = w[t - 1][k] if t >= 1 else 0
+            before2 = w[t - 2][k] if t >= 2 else 0
+            value = d + 2 * before - before2
+            if abs(value) > 1 << 16:
+                raise corrupt("SHAP weight beyond 2^16 in magnitude")
+            row.append(value)
+        w.append(row)
+    return K, F, G, w, rd.data[rd.pos:]
+
+
+def read_segm(payload: bytes, first: int, count: int, R, shapes: bool = False) -> tuple:
+    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None; base kind 3 of
+    17.2 when it has SHAP, ``shapes``): SEGM; returns ``(modes, coded)``, each mode an
+    ``(error_mode, base_kind, distance)`` triple."""
     rd = Reader(payload, "SEGM")
     if rd.varuint() != first:
         raise corrupt("SEGM first_frame differs from FIDX")
@@ -348,7 +375,7 @@ def read_segm(payload: bytes, first: int, count: int, R) -> tuple:
         byte = rd.u8()
         error_mode = byte & 3
         kind = (byte >> 2) & 3
-        if byte >> 4 != 0 or error_mode == 3 or kind == 3:
+        if byte >> 4 != 0 or error_mode == 3 or (kind == 3 and not shapes):
             raise corrupt("frame mode byte out of range")
         distance = 1
         if kind == 1:

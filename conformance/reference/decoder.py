@@ -4,7 +4,7 @@ import numpy as np
 
 from .connectivity import decode_connectivity
 from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm,
-                        read_tool)
+                        read_shap, read_tool)
 from .errors import ReferenceDecodeError, corrupt
 from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
 from .rangecoder import RangeDecoder
@@ -41,8 +41,39 @@ def check_segment_limits(V: int, n_frames: int, firsts: list, segms: list) -> No
             raise ReferenceDecodeError("segment vertices x frames exceeds 4096 x (SEGM length + 64)", "limit")
 
 
-def base(kind: int, distance: int, Q: list) -> list:
-    """Section 14.3: the base of an inter frame; ``Q[d - 1]`` is the frame d back."""
+def low_rank_base(shap: tuple, t: int) -> list:
+    """Section 17.2: the low-rank base of frame ``t``."""
+    K, F, G, w, M, S = shap
+    h = F + G
+    b = []
+    for j in range(len(M)):
+        triple = []
+        for a in range(3):
+            total = sum(w[t][k] * S[k][j][a] for k in range(K))
+            value = M[j][a] + ((total + (2 ** h) // 2) >> h)
+            if abs(value) > 1 << 31:
+                raise corrupt("low-rank base beyond 2^31")
+            triple.append(value)
+        b.append(tuple(triple))
+    return b
+
+
+def decode_shap(payload: bytes, n_frames: int, V: int, topo: Topology) -> tuple:
+    """Section 17.1: ``(K, F, G, w, M, S)`` from a SHAP chunk, its limit checked first."""
+    K, F, G, w, coded = read_shap(payload, n_frames)
+    if V * (K + 1) > 4096 * (len(payload) + 64):
+        raise ReferenceDecodeError("SHAP shapes exceed 4096 x (SHAP length + 64)", "limit")
+    rc = RangeDecoder(coded)
+    tables = new_tables()
+    zero = [(0, 0, 0)] * V
+    fields = [intra(residuals(rc, tables, INTRA, zero, topo), topo) for _ in range(K + 1)]
+    return K, F, G, w, fields[0], fields[1:]
+
+
+def base(kind: int, distance: int, Q: list, shap: tuple | None = None, t: int = 0) -> list:
+    """Section 14.3 (and 17.2): the base of inter frame ``t``; ``Q[d - 1]`` is the frame d back."""
+    if kind == 3:
+        return low_rank_base(shap, t)
     if kind == 0:
         return Q[0]
     if kind == 1:
@@ -87,13 +118,14 @@ def decode(data: bytes) -> dict:
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     R = read_tool(chunks["TOOL"]) if "TOOL" in chunks else None
+    shap = decode_shap(chunks["SHAP"], n_frames, V, topo) if "SHAP" in chunks else None
     origin, step = head["origin"], head["step"]
     grid_frames, float_frames = [], []
     zero = [(0, 0, 0)] * V
     for s, payload in enumerate(segms):
         first = firsts[s]
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
-        modes, coded = read_segm(payload, first, count, R)
+        modes, coded = read_segm(payload, first, count, R, shap is not None)
         rc = RangeDecoder(coded)
         tables = new_tables()
         r = residuals(rc, tables, INTRA, zero, topo)
@@ -105,7 +137,7 @@ def decode(data: bytes) -> dict:
         for i in range(1, count):
             r = residuals(rc, tables, INTER, r_prev, topo)
             error_mode, kind, distance = modes[i - 1]
-            q, e = inter(r, error_mode, base(kind, distance, Q), e_prev, topo, P, weights)
+            q, e = inter(r, error_mode, base(kind, distance, Q, shap, first + i), e_prev, topo, P, weights)
             for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
                 out.append(frame)
             Q = [q] + Q[:(R or 1) - 1]

@@ -57,8 +57,18 @@ export declare const MAX_META_DEPTH = 64;
 export declare function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta;
 /** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
 export declare function parseTool(bytes: Uint8Array, chunk: Chunk): number;
-/** Base kinds of section 14.3. */
-export declare const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2;
+/** Base kinds of section 14.3, and 17.2's low-rank base. */
+export declare const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2, BASE_LOW_RANK = 3;
+/** SHAP (17.1) before its range-coded string: K, F, G and the weights `w[t * K + k]`. */
+export interface ShapeHeader {
+    shapeCount: number;
+    shapeBits: number;
+    weightBits: number;
+    weights: Float64Array;
+    codedStart: number;
+    codedEnd: number;
+}
+export declare function parseShapeHeader(bytes: Uint8Array, chunk: Chunk, frameCount: number): ShapeHeader;
 /** The fields of a SEGM payload before its range-coded data (3.6, and 14.2 with TOOL). */
 export interface SegmentHeader {
     firstFrame: number;
@@ -74,5 +84,6 @@ export interface SegmentHeader {
     codedStart: number;
     codedEnd: number;
 }
-/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
-export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number, references: number | null): SegmentHeader;
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes);
+ * `lowRank`: the stream has SHAP (base kind 3 allowed, 17.2). */
+export declare function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number, references: number | null, lowRank?: boolean): SegmentHeader;

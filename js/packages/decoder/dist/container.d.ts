@@ -15,6 +15,8 @@ export interface Container {
     fidx: Chunk;
     /** TOOL (section 14.1, version 1.1), if present. */
     tool: Chunk | null;
+    /** SHAP (section 17.1, version 1.2), if present. */
+    shap: Chunk | null;
     meta: Chunk | null;
     /** The SEGM chunks in table order, which is frame order. */
     segments: Chunk[];

@@ -15,6 +15,8 @@ export declare class StreamDecoder {
     private readonly weightTable;
     /** TOOL's R (section 14.1), or null for a stream without TOOL. */
     readonly references: number | null;
+    /** SHAP's mean and shapes (section 17), or null for a stream without SHAP. */
+    private readonly lowRank;
     /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
     private readonly weights;
     private segment;

@@ -280,7 +280,23 @@ function parseTool(bytes, chunk) {
 }
 var BASE_REFERENCE = 1;
 var BASE_EXTRAPOLATION = 2;
-function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references) {
+var BASE_LOW_RANK = 3;
+function parseShapeHeader(bytes, chunk, frameCount) {
+  const r = reader(bytes, chunk);
+  const K = inRange(r.varuint(), 1, 16, "SHAP n_shapes");
+  const shapeBits = inRange(r.u8(), 0, 8, "SHAP shape_bits");
+  const weightBits = inRange(r.u8(), 0, 16, "SHAP weight_bits");
+  const weights = new Float64Array(frameCount * K);
+  for (let t = 0; t < frameCount; t++) {
+    for (let k = 0; k < K; k++) {
+      const d = inRange(r.svarint(), -(2 ** 18), 2 ** 18, `SHAP frame ${t} weight difference`);
+      const before = t >= 1 ? weights[(t - 1) * K + k] : 0, before2 = t >= 2 ? weights[(t - 2) * K + k] : 0;
+      weights[t * K + k] = inRange(d + 2 * before - before2, -(2 ** 16), 2 ** 16, `SHAP frame ${t} weight`);
+    }
+  }
+  return { shapeCount: K, shapeBits, weightBits, weights, codedStart: r.pos, codedEnd: chunk.end };
+}
+function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references, lowRank = false) {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
@@ -297,7 +313,7 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, referen
   for (let i = 1; i < frameCount; i++) {
     const byte = r.u8();
     const mode = byte & 3, base = byte >> 2 & 3;
-    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    if (byte >> 4 !== 0 || mode === 3 || base === BASE_LOW_RANK && !lowRank) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
     modes[i - 1] = mode;
     bases[i - 1] = base;
     if (base === BASE_REFERENCE) {
@@ -747,7 +763,7 @@ var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
 var MAX_CHUNKS = 2 ** 20;
 var TABLE_ENTRY_BYTES = 28;
 var REQUIRED = 1;
-var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "META", "SEGM"]);
 function parseContainer(bytes) {
   if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
   for (let i = 0; i < MAGIC.length; i++) {
@@ -780,7 +796,7 @@ function parseContainer(bytes) {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], SHAP: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -788,7 +804,7 @@ function parseContainer(bytes) {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  for (const type of ["TOOL", "META"]) {
+  for (const type of ["TOOL", "SHAP", "META"]) {
     if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
   }
   return {
@@ -799,6 +815,7 @@ function parseContainer(bytes) {
     pred: known.PRED[0],
     fidx: known.FIDX[0],
     tool: known.TOOL[0] ?? null,
+    shap: known.SHAP[0] ?? null,
     meta: known.META[0] ?? null,
     segments: known.SEGM
   };
@@ -828,11 +845,33 @@ function resolveWeights(topology, table2) {
 function cappedBitLength(x, cap, half) {
   return x >= half ? cap : 32 - Math.clz32(x);
 }
+function decodeLowRank(bytes, header, topology) {
+  const count = header.shapeCount + 1;
+  const fields = new SegmentDecoder(
+    bytes,
+    {
+      firstFrame: 0,
+      frameCount: count,
+      modes: new Uint8Array(0),
+      bases: new Uint8Array(0),
+      distances: new Uint8Array(0),
+      codedStart: header.codedStart,
+      codedEnd: header.codedEnd
+    },
+    topology,
+    0,
+    new Int32Array(0),
+    1,
+    null,
+    "SHAP"
+  ).keyFields(count);
+  return { header, mean: fields[0], shapes: fields.slice(1) };
+}
 function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weights, references) {
+  constructor(bytes, header, topology, weightBits, weights, references, lowRank = null, what = `SEGM at frame ${header.firstFrame}`) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
     this.pIntra = probabilities(TABLE_SIZE);
@@ -842,7 +881,9 @@ var SegmentDecoder = class {
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
     this.weights = weights;
-    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
+    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, what);
+    this.lowRank = lowRank;
+    this.lowRankBase = lowRank ? new Float64Array(n) : null;
     this.history = [new Float64Array(n)];
     this.references = references;
     this.r = new Float64Array(n);
@@ -869,6 +910,33 @@ var SegmentDecoder = class {
       this.rPrev = r;
     }
     this.decoded += 1;
+  }
+  /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
+  keyFields(count) {
+    const zero = new Float64Array(3 * this.topology.vertexCount);
+    const fields = [];
+    for (let f = 0; f < count; f++) {
+      this.residuals(this.pIntra, zero);
+      this.intra();
+      fields.push(this.q.slice());
+    }
+    return fields;
+  }
+  /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
+   * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
+  computeLowRankBase(t) {
+    const { header, mean, shapes } = this.lowRank;
+    const b = this.lowRankBase;
+    const K = header.shapeCount, scale = 2 ** (header.shapeBits + header.weightBits), half = Math.floor(scale / 2);
+    const w = header.weights;
+    for (let idx = 0; idx < b.length; idx++) {
+      let sum = 0;
+      for (let k = 0; k < K; k++) sum += w[t * K + k] * shapes[k][idx];
+      const value = mean[idx] + Math.floor((sum + half) / scale);
+      if (value > 2 ** 31 || value < -(2 ** 31)) throw new CorruptStreamError(`frame ${t}: low-rank base ${value} beyond 2^31`);
+      b[idx] = value;
+    }
+    return b;
   }
   /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
    * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
@@ -988,7 +1056,8 @@ var SegmentDecoder = class {
     const weights = this.weights;
     const mode = this.header.modes[i], kind = this.header.bases[i];
     const history = this.history;
-    const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const base = kind === BASE_LOW_RANK ? this.computeLowRankBase(this.header.firstFrame + i + 1) : history[this.header.distances[i] - 1];
+    const older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
     history.unshift(q);
     const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter;
@@ -1282,6 +1351,15 @@ var StreamDecoder = class {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    this.lowRank = null;
+    if (container.shap) {
+      const shapes = parseShapeHeader(bytes, container.shap, header.frameCount);
+      const fields = header.vertexCount * (shapes.shapeCount + 1);
+      if (fields > EXPANSION * (container.shap.end - container.shap.start + 64)) {
+        throw new LimitExceededError(`SHAP: ${fields} vertex-fields, more than 4096 x (SHAP length + 64)`);
+      }
+      this.lowRank = decodeLowRank(bytes, shapes, this.topology);
+    }
     this.segmentChunks = container.segments;
   }
   get vertexCount() {
@@ -1350,14 +1428,23 @@ var StreamDecoder = class {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      const header = parseSegmentHeader(
+        this.bytes,
+        this.segmentChunks[s],
+        first,
+        frames,
+        s,
+        this.references,
+        this.lowRank !== null
+      );
       this.segment = new SegmentDecoder(
         this.bytes,
         header,
         this.topology,
         this.weightTable.weightBits,
         this.weights,
-        this.references ?? 1
+        this.references ?? 1,
+        this.lowRank
       );
       this.segmentIndex = s;
     }

@@ -1,7 +1,15 @@
-import { type SegmentHeader, type WeightTable } from "./chunks.js";
+import { type SegmentHeader, type ShapeHeader, type WeightTable } from "./chunks.js";
 import type { Topology } from "./topology.js";
 /** Per-rank weights W(j), aligned with the topology's neighbour lists. */
 export declare function resolveWeights(topology: Topology, table: WeightTable): Int32Array;
+/** A decoded SHAP chunk (17.1): its header, the mean M and the shapes S_k by rank. */
+export interface LowRank {
+    header: ShapeHeader;
+    mean: Float64Array;
+    shapes: Float64Array[];
+}
+/** 17.1: the K + 1 fields of SHAP's range-coded string, each decoded as a key frame. */
+export declare function decodeLowRank(bytes: Uint8Array, header: ShapeHeader, topology: Topology): LowRank;
 /** Decodes the frames of one segment in order; holds O(V) state, times R frames of
  * grid coordinates for a stream with TOOL (section 14.4). */
 export declare class SegmentDecoder {
@@ -22,11 +30,18 @@ export declare class SegmentDecoder {
     private e;
     private ePrev;
     private readonly m;
-    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number);
+    private readonly lowRank;
+    private readonly lowRankBase;
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number, lowRank?: LowRank | null, what?: string);
     /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
     get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */
     next(): void;
+    /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
+    keyFields(count: number): Float64Array[];
+    /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
+     * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
+    private computeLowRankBase;
     /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
      * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
      * of the three axes are taken in one pass over N(j).  Floor divisions of the

@@ -233,8 +233,34 @@ export function parseTool(bytes: Uint8Array, chunk: Chunk): number {
   return references;
 }
 
-/** Base kinds of section 14.3. */
-export const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2;
+/** Base kinds of section 14.3, and 17.2's low-rank base. */
+export const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2, BASE_LOW_RANK = 3;
+
+/** SHAP (17.1) before its range-coded string: K, F, G and the weights `w[t * K + k]`. */
+export interface ShapeHeader {
+  shapeCount: number;
+  shapeBits: number;
+  weightBits: number;
+  weights: Float64Array;
+  codedStart: number;
+  codedEnd: number;
+}
+
+export function parseShapeHeader(bytes: Uint8Array, chunk: Chunk, frameCount: number): ShapeHeader {
+  const r = reader(bytes, chunk);
+  const K = inRange(r.varuint(), 1, 16, "SHAP n_shapes");
+  const shapeBits = inRange(r.u8(), 0, 8, "SHAP shape_bits");
+  const weightBits = inRange(r.u8(), 0, 16, "SHAP weight_bits");
+  const weights = new Float64Array(frameCount * K);
+  for (let t = 0; t < frameCount; t++) {
+    for (let k = 0; k < K; k++) {
+      const d = inRange(r.svarint(), -(2 ** 18), 2 ** 18, `SHAP frame ${t} weight difference`);
+      const before = t >= 1 ? weights[(t - 1) * K + k] : 0, before2 = t >= 2 ? weights[(t - 2) * K + k] : 0;
+      weights[t * K + k] = inRange(d + 2 * before - before2, -(2 ** 16), 2 ** 16, `SHAP frame ${t} weight`);
+    }
+  }
+  return { shapeCount: K, shapeBits, weightBits, weights, codedStart: r.pos, codedEnd: chunk.end };
+}
 
 /** The fields of a SEGM payload before its range-coded data (3.6, and 14.2 with TOOL). */
 export interface SegmentHeader {
@@ -252,9 +278,10 @@ export interface SegmentHeader {
   codedEnd: number;
 }
 
-/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes). */
+/** `references` is TOOL's R, or null for a stream without TOOL (1.0 mode bytes);
+ * `lowRank`: the stream has SHAP (base kind 3 allowed, 17.2). */
 export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: number, frameCount: number, index: number,
-  references: number | null): SegmentHeader {
+  references: number | null, lowRank = false): SegmentHeader {
   const r = reader(bytes, chunk);
   const first = r.varuint();
   if (first !== firstFrame) throw new CorruptStreamError(`SEGM ${index} first_frame ${first}, FIDX says ${firstFrame}`);
@@ -271,7 +298,7 @@ export function parseSegmentHeader(bytes: Uint8Array, chunk: Chunk, firstFrame: 
   for (let i = 1; i < frameCount; i++) {
     const byte = r.u8();
     const mode = byte & 3, base = (byte >> 2) & 3;
-    if (byte >> 4 !== 0 || mode === 3 || base === 3) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
+    if (byte >> 4 !== 0 || mode === 3 || (base === BASE_LOW_RANK && !lowRank)) throw new CorruptStreamError(`SEGM ${index} frame ${i}: mode byte ${byte}`);
     modes[i - 1] = mode;
     bases[i - 1] = base;
     if (base === BASE_REFERENCE) {

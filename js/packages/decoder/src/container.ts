@@ -8,7 +8,7 @@ export const MAGIC = [0x89, 0x4d, 0x53, 0x51, 0x0d, 0x0a, 0x1a, 0x0a];
 export const MAX_CHUNKS = 2 ** 20;
 const TABLE_ENTRY_BYTES = 28;
 const REQUIRED = 1;
-const KNOWN_TYPES = new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
+const KNOWN_TYPES = new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "META", "SEGM"]);
 
 /** One chunk's payload: `bytes.subarray(start, end)` of the stream. */
 export interface Chunk {
@@ -26,6 +26,8 @@ export interface Container {
   fidx: Chunk;
   /** TOOL (section 14.1, version 1.1), if present. */
   tool: Chunk | null;
+  /** SHAP (section 17.1, version 1.2), if present. */
+  shap: Chunk | null;
   meta: Chunk | null;
   /** The SEGM chunks in table order, which is frame order. */
   segments: Chunk[];
@@ -65,7 +67,7 @@ export function parseContainer(bytes: Uint8Array): Container {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known: Record<string, Chunk[]> = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
+  const known: Record<string, Chunk[]> = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], SHAP: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -73,12 +75,12 @@ export function parseContainer(bytes: Uint8Array): Container {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  for (const type of ["TOOL", "META"]) {
+  for (const type of ["TOOL", "SHAP", "META"]) {
     if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
   }
   return {
     major, minor,
     head: known.HEAD[0], conn: known.CONN[0], pred: known.PRED[0], fidx: known.FIDX[0],
-    tool: known.TOOL[0] ?? null, meta: known.META[0] ?? null, segments: known.SEGM,
+    tool: known.TOOL[0] ?? null, shap: known.SHAP[0] ?? null, meta: known.META[0] ?? null, segments: known.SEGM,
   };
 }

@@ -1,10 +1,10 @@
 // The decoding process of spec section 11, whole-stream and frame by frame.
 
-import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
+import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, parseShapeHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
 import { decodeConnectivity } from "./connectivity.js";
 import { type Chunk, parseContainer } from "./container.js";
 import { CorruptStreamError, LimitExceededError } from "./errors.js";
-import { resolveWeights, SegmentDecoder } from "./segment.js";
+import { decodeLowRank, type LowRank, resolveWeights, SegmentDecoder } from "./segment.js";
 import { deriveTopology, type Topology } from "./topology.js";
 
 /** Bytes of stream per vertex-frame and per face at least (section 12). */
@@ -39,6 +39,8 @@ export class StreamDecoder {
   private readonly weightTable: WeightTable;
   /** TOOL's R (section 14.1), or null for a stream without TOOL. */
   readonly references: number | null;
+  /** SHAP's mean and shapes (section 17), or null for a stream without SHAP. */
+  private readonly lowRank: LowRank | null;
   /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
   private readonly weights: Int32Array;
   private segment: SegmentDecoder | null = null;
@@ -66,6 +68,15 @@ export class StreamDecoder {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    this.lowRank = null;
+    if (container.shap) {
+      const shapes = parseShapeHeader(bytes, container.shap, header.frameCount);
+      const fields = header.vertexCount * (shapes.shapeCount + 1);
+      if (fields > EXPANSION * (container.shap.end - container.shap.start + 64)) {
+        throw new LimitExceededError(`SHAP: ${fields} vertex-fields, more than 4096 x (SHAP length + 64)`);
+      }
+      this.lowRank = decodeLowRank(bytes, shapes, this.topology);
+    }
     this.segmentChunks = container.segments;
   }
 
@@ -131,9 +142,10 @@ export class StreamDecoder {
     if (!this.segment || this.segmentIndex !== s || first + this.segment.decoded - 1 > t) {
       this.segment = null;
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
-      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
+      const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references,
+        this.lowRank !== null);
       this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, this.weights,
-        this.references ?? 1);
+        this.references ?? 1, this.lowRank);
       this.segmentIndex = s;
     }
     const segment = this.segment;

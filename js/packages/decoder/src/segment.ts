@@ -1,7 +1,7 @@
 // One segment's geometry (spec sections 8, 9, 10 and the loop of section 11): the
 // residual coder, the intra-frame predictor and the two-stage inter-frame predictor.
 
-import { BASE_EXTRAPOLATION, type SegmentHeader, type WeightTable } from "./chunks.js";
+import { BASE_EXTRAPOLATION, BASE_LOW_RANK, type SegmentHeader, type ShapeHeader, type WeightTable } from "./chunks.js";
 import { CorruptStreamError } from "./errors.js";
 import { floorDiv, sign } from "./exact.js";
 import { probabilities, RangeDecoder } from "./rangecoder.js";
@@ -37,6 +37,22 @@ function cappedBitLength(x: number, cap: number, half: number): number {
   return x >= half ? cap : 32 - Math.clz32(x);
 }
 
+/** A decoded SHAP chunk (17.1): its header, the mean M and the shapes S_k by rank. */
+export interface LowRank {
+  header: ShapeHeader;
+  mean: Float64Array;
+  shapes: Float64Array[];
+}
+
+/** 17.1: the K + 1 fields of SHAP's range-coded string, each decoded as a key frame. */
+export function decodeLowRank(bytes: Uint8Array, header: ShapeHeader, topology: Topology): LowRank {
+  const count = header.shapeCount + 1;
+  const fields = new SegmentDecoder(bytes, { firstFrame: 0, frameCount: count, modes: new Uint8Array(0),
+    bases: new Uint8Array(0), distances: new Uint8Array(0), codedStart: header.codedStart, codedEnd: header.codedEnd },
+  topology, 0, new Int32Array(0), 1, null, "SHAP").keyFields(count);
+  return { header, mean: fields[0], shapes: fields.slice(1) };
+}
+
 function checkGrid(q: number, j: number): void {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
@@ -61,15 +77,19 @@ export class SegmentDecoder {
   private e: Float64Array;
   private ePrev: Float64Array;
   private readonly m: Float64Array;
+  private readonly lowRank: LowRank | null;
+  private readonly lowRankBase: Float64Array | null;
 
   constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array,
-    references: number) {
+    references: number, lowRank: LowRank | null = null, what = `SEGM at frame ${header.firstFrame}`) {
     const n = 3 * topology.vertexCount;
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
     this.weights = weights;
-    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, `SEGM at frame ${header.firstFrame}`);
+    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, what);
+    this.lowRank = lowRank;
+    this.lowRankBase = lowRank ? new Float64Array(n) : null;
     this.history = [new Float64Array(n)];
     this.references = references;
     this.r = new Float64Array(n);
@@ -97,6 +117,35 @@ export class SegmentDecoder {
       this.r = this.rPrev; this.rPrev = r;
     }
     this.decoded += 1;
+  }
+
+  /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
+  keyFields(count: number): Float64Array[] {
+    const zero = new Float64Array(3 * this.topology.vertexCount);
+    const fields: Float64Array[] = [];
+    for (let f = 0; f < count; f++) {
+      this.residuals(this.pIntra, zero);
+      this.intra();
+      fields.push(this.q.slice());
+    }
+    return fields;
+  }
+
+  /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
+   * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
+  private computeLowRankBase(t: number): Float64Array {
+    const { header, mean, shapes } = this.lowRank!;
+    const b = this.lowRankBase!;
+    const K = header.shapeCount, scale = 2 ** (header.shapeBits + header.weightBits), half = Math.floor(scale / 2);
+    const w = header.weights;
+    for (let idx = 0; idx < b.length; idx++) {
+      let sum = 0;
+      for (let k = 0; k < K; k++) sum += w[t * K + k] * shapes[k][idx];
+      const value = mean[idx] + Math.floor((sum + half) / scale);
+      if (value > 2 ** 31 || value < -(2 ** 31)) throw new CorruptStreamError(`frame ${t}: low-rank base ${value} beyond 2^31`);
+      b[idx] = value;
+    }
+    return b;
   }
 
   /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
@@ -216,7 +265,9 @@ export class SegmentDecoder {
     const weights = this.weights;
     const mode = this.header.modes[i], kind = this.header.bases[i];
     const history = this.history;
-    const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const base = kind === BASE_LOW_RANK ? this.computeLowRankBase(this.header.firstFrame + i + 1)
+      : history[this.header.distances[i] - 1];
+    const older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     // The new frame reuses the buffer of the frame that drops out of the last R (every
     // index is read from the base before it is written, so that buffer may be the base).
     const q = history.length === this.references ? history.pop()! : new Float64Array(3 * vertexCount);
