@@ -32,7 +32,8 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
-from meshseq_format.temporal import EXTRAPOLATION, PREVIOUS, REFERENCE, FrameMode
+from meshseq_format.shapes import ShapeHeader, Shapes, write_shapes
+from meshseq_format.temporal import EXTRAPOLATION, LOWRANK, PREVIOUS, REFERENCE, FrameMode
 
 from . import reference
 from .canonical import sha256
@@ -126,8 +127,29 @@ SCRIPTED_TOOLS = ((0, PREVIOUS, 1), (1, REFERENCE, 2), (2, EXTRAPOLATION, 2), (0
 
 
 def scripted_tools_stream(seq: ms.MeshSequence, modes: tuple[tuple[int, int, int], ...], **options) -> bytes:
-    """Encode ``seq`` with each inter frame's mode taken from ``modes``."""
-    return ms.encode(seq, ms.EncodeOptions(**options), frame_modes=[FrameMode(*m) for m in modes])
+    """Encode ``seq`` with each inter frame's mode taken from ``modes`` (no SHAP chunk
+    unless ``options`` say ``low_rank=True`` and a mode takes the low-rank base)."""
+    return ms.encode(seq, ms.EncodeOptions(**{"low_rank": False, **options}),
+                     frame_modes=[FrameMode(*m) for m in modes])
+
+
+#: The frame modes of the "low-rank-scripted" case (two segments of 6 frames): the
+#: low-rank base with every error mode, beside the other base kinds.
+SCRIPTED_LOW_RANK = ((0, LOWRANK, 1), (1, LOWRANK, 1), (2, LOWRANK, 1), (0, REFERENCE, 2), (1, EXTRAPOLATION, 2),
+                     (0, LOWRANK, 1), (1, LOWRANK, 1), (2, PREVIOUS, 1), (0, LOWRANK, 1), (2, LOWRANK, 1))
+
+
+def morph_sequence(vertices, faces, frames: int, targets: int = 2) -> ms.MeshSequence:
+    """``targets`` fixed displacement fields blended with weights that jump from frame to
+    frame without repeating: a morph-target animation, of rank ``targets``."""
+    v = np.asarray(vertices, dtype=np.float64)
+    fields = [np.stack([(v[:, 0] * 3 + v[:, 1] * (k + 1)) % 11 - 5, (v[:, 1] * 5 + 3 * k) % 7 - 3,
+                        (v[:, 0] + v[:, 1] * (k + 2)) % 9 - 4], axis=1) for k in range(targets)]
+    out = []
+    for t in range(frames):
+        weights = [(t * (2 * k + 3)) % 17 / 17 for k in range(targets)]
+        out.append(v + sum(w * f for w, f in zip(weights, fields, strict=True)) * 1.7)
+    return ms.MeshSequence(np.array(out, dtype=np.float32) / 8, faces, fps=25)
 
 
 def cycle_sequence(vertices, faces, period: int, repeats: int) -> ms.MeshSequence:
@@ -159,7 +181,7 @@ def several_components() -> tuple[np.ndarray, np.ndarray]:
 
 
 #: Encoder options that keep to the 1.0 syntax (no section 14 tool).
-SPEC_1_0_OPTIONS = {"references": 1, "extrapolation": False}
+SPEC_1_0_OPTIONS = {"references": 1, "extrapolation": False, "low_rank": False}
 
 
 def encode(seq: ms.MeshSequence, **options) -> bytes:
@@ -565,6 +587,27 @@ def positive_cases() -> dict[str, dict]:
         "The 1.1 encoder golden (tests/golden): the 1.0 golden's grid, 10 frames repeating a 4-frame "
         "motion, key frame every 7, reference frames and extrapolation.",
         frozen=GOLDEN_1_1, spec_version="1.1")
+    morph = morph_sequence(grid_v, grid_f, 12)
+    add("low-rank-scripted", scripted_tools_stream(morph, SCRIPTED_LOW_RANK, bits=12, keyframe_interval=6,
+                                                   low_rank=True), "core",
+        ["3.4", "14.2", "14.3", "17", "17.1", "17.2", "17.3"],
+        "5x5 grid, 12 frames blending two targets, key frame every 6: the low-rank base with every error "
+        "mode beside reference and extrapolation bases, in both segments (its weights are indexed by "
+        "stream frame).", spec_version="1.2")
+    add("low-rank-encoder", encode(morph_sequence(grid_v, grid_f, 24, targets=3), references=8, extrapolation=True,
+                                   low_rank=True, bits=12), "core", ["17", "17.1", "17.2", "17.3"],
+        "5x5 grid, 24 frames blending three targets: the encoder's own choice of shapes and bases.",
+        spec_version="1.2")
+    scripted = chunks_of(cases["low-rank-scripted"]["stream"])
+    shap_entry = [c for c in scripted if c[0] == b"SHAP"][0]
+    rest = [c for c in scripted if c[0] != b"SHAP"]
+    add("low-rank-chunk-order", container.pack([rest[0], shap_entry] + rest[1:], version=(1, 2)), "container",
+        ["3", "17.1"], "The low-rank-scripted stream with SHAP right after HEAD.", spec_version="1.2")
+    tools_chunks = chunks_of(cases["tools-scripted"]["stream"])
+    add("low-rank-unused", container.pack(tools_chunks[:5] + [shap_entry] + tools_chunks[5:], version=(1, 2)),
+        "container", ["17.1", "17.3"],
+        "The tools-scripted stream (same grid and frame count) with low-rank-scripted's SHAP, which no frame "
+        "uses: decoded all the same.", spec_version="1.2")
     head = payload_of(base, b"HEAD")
     add("keyframe-interval-informative", replace_chunk(base, b"HEAD", head[:-1] + varuints((1 << 70) - 1)),
         "container", ["3.1"], "HEAD's informative keyframe_interval set to 2^70 - 1, the largest 10-byte varuint.")
@@ -778,19 +821,100 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
                "The second inter frame refers 3 frames back, before its segment's key frame.")
     tools_case("segm-distance-beyond-references", segm_with(modes_at + 5, b"\x06"), "corrupt", ["14.2"],
                "A reference 6 frames back in a stream with R = 5.")
-    tools_case("segm-base-kind-3", segm_with(modes_at + 3, b"\x0e"), "corrupt", ["14.2"],
-               "A frame mode byte with base kind 3.")
+    tools_case("segm-base-kind-3", segm_with(modes_at + 3, b"\x0e"), "corrupt", ["14.2", "17.2"],
+               "A frame mode byte with base kind 3 in a stream without SHAP.")
     tools_case("segm-error-mode-3", segm_with(modes_at + 3, b"\x0b"), "corrupt", ["14.2"],
                "A 1.1 frame mode byte with error mode 3.")
     tools_case("segm-mode-high-bit", segm_with(modes_at + 3, b"\x1a"), "corrupt", ["14.2"],
                "A frame mode byte with bit 4 set.")
     tools_case("segm-extrapolation-first", segm_with(modes_at, b"\x08"), "corrupt", ["14.2"],
                "Extrapolation in the segment's first inter frame (one frame decoded).")
+    low_rank_cases(positive, add, cases)
     no_tool = container.pack([c for c in tool_chunks if c[0] != b"TOOL"], version=(1, 1))
     tools_case("tools-without-tool-chunk", no_tool, "corrupt", ["3.6", "14.2"],
                "The tools-scripted stream without its TOOL chunk: the mode bytes read as 1.0 ones are out "
                "of range.")
     return cases
+
+
+def low_rank_cases(positive: dict[str, dict], add, cases: dict[str, dict]) -> None:
+    """Streams breaking the rules of SHAP and base kind 3 (spec section 17)."""
+    scripted = positive["low-rank-scripted"]["stream"]
+    chunks = chunks_of(scripted)
+    shap = payload_of(scripted, b"SHAP")
+    k, shape_bits, weight_bits = shap[0], shap[1], shap[2]   # one-byte fields here
+    coded = shap[3 + bytes_of_weights(shap, 12, k):]
+
+    def low_rank_case(name, payload, error, features, description):
+        add(name, replace_chunk(scripted, b"SHAP", payload, version=(1, 2)), error, features, description)
+        cases[name]["spec_version"] = "1.2"
+
+    shap_entry = [c for c in chunks if c[0] == b"SHAP"][0]
+    add("shap-two", container.pack(chunks[:6] + [shap_entry] + chunks[6:], version=(1, 2)), "corrupt", ["17.1"],
+        "Two SHAP chunks.")
+    cases["shap-two"]["spec_version"] = "1.2"
+    weights = shap[3:3 + bytes_of_weights(shap, 12, k)]
+    low_rank_case("shap-count-0", varuints(0) + shap[1:], "corrupt", ["17.1"], "SHAP with n_shapes 0.")
+    low_rank_case("shap-count-17", varuints(17) + shap[1:], "corrupt", ["17.1"], "SHAP with n_shapes 17.")
+    low_rank_case("shap-shape-bits-9", bytes([k, 9, weight_bits]) + shap[3:], "corrupt", ["17.1"],
+                  "SHAP with shape_bits 9.")
+    low_rank_case("shap-weight-bits-17", bytes([k, shape_bits, 17]) + shap[3:], "corrupt", ["17.1"],
+                  "SHAP with weight_bits 17.")
+    first = ByteReader(memoryview(weights), "SHAP")
+    first.svarint()
+    low_rank_case("shap-difference-beyond", bytes([k, shape_bits, weight_bits]) + svarints((1 << 18) + 1)
+                  + weights[len(weights) - first.remaining:] + coded, "corrupt", ["17.1"],
+                  "SHAP's first weight difference 2^18 + 1.")
+    # d[0][0] = d[1][0] = 2^16: w[0][0] = 2^16 (the limit), w[1][0] = 2^16 + 2 x 2^16.
+    grows = svarints(*([1 << 16] + [0] * (k - 1)) * 2) + svarints(*([0] * (k * (12 - 2))))
+    low_rank_case("shap-weight-beyond", bytes([k, shape_bits, weight_bits]) + grows + coded, "corrupt", ["17.1"],
+                  "SHAP weights w[0] = 2^16 (the limit) and w[1] = 3 x 2^16.")
+    low_rank_case("shap-coded-empty", bytes([k, shape_bits, weight_bits]) + weights, "corrupt", ["7", "17.1"],
+                  "SHAP without its range-coded string: the mean shape cannot be decoded.")
+    topo_seq = morph_sequence(*grid_mesh(5, 5), 12)
+    huge = huge_base_shap(scripted, topo_seq.n_vertices)
+    low_rank_case("shap-base-beyond", huge, "corrupt", ["17.2"],
+                  "SHAP with a shape of 2^29 everywhere and weight 2^16, F = G = 0: the low-rank base reaches "
+                  "2^45, beyond 2^31.")
+    add("shap-shapes-beyond-limit", shapes_beyond_limit_stream(), "limit", ["12", "17.1"],
+        "20,000 lone vertices, one frame, a SHAP of 16 shapes in 19 bytes: V x (K + 1) = 340,000 exceeds "
+        "4096 x (19 + 64) = 339,968.")
+    cases["shap-shapes-beyond-limit"]["spec_version"] = "1.2"
+
+
+def bytes_of_weights(shap: bytes, n_frames: int, k: int) -> int:
+    """Length of SHAP's weight differences (n_frames x k svarints after its 3 first bytes)."""
+    r = ByteReader(memoryview(shap)[3:], "SHAP")
+    for _ in range(n_frames * k):
+        r.svarint()
+    return len(shap) - 3 - r.remaining
+
+
+def svarints(*values: int) -> bytes:
+    w = ByteWriter()
+    for value in values:
+        w.svarint(value)
+    return w.getvalue()
+
+
+def huge_base_shap(stream: bytes, n_vertices: int) -> bytes:
+    """A SHAP for ``stream``'s mesh (12 frames): mean 0, shapes 2^29 everywhere, every
+    weight 2^16, F = G = 0."""
+    decoder = ms.StreamDecoder(stream)
+    weights = np.full((12, 2), 1 << 16, dtype=np.int64)
+    fields = np.full((2, n_vertices, 3), 1 << 29, dtype=np.int64)
+    shapes = Shapes(ShapeHeader(0, 0, weights), np.zeros((n_vertices, 3), dtype=np.int64), fields)
+    return write_shapes(shapes, decoder.topology)
+
+
+def shapes_beyond_limit_stream() -> bytes:
+    """20,000 lone vertices in one frame, with a SHAP of 16 shapes and no coded bytes."""
+    n = 20_000
+    points = encode(ms.MeshSequence(np.zeros((1, n, 3), dtype=np.float32), np.zeros((0, 3), dtype=np.int64)))
+    chunks = chunks_of(points)
+    shap = bytes([16, 0, 0]) + bytes(16)
+    assert n * 17 > 4096 * (len(shap) + 64)
+    return container.pack(chunks[:4] + [(b"SHAP", container.FLAG_REQUIRED, shap)] + chunks[4:], version=(1, 2))
 
 
 #: Negative cases of rules that 1.1 added (spec 13.1): 1.0 decoders accepted these streams.
@@ -922,6 +1046,7 @@ SECTIONS = {
     "9": "Intra frames", "10": "Inter frames", "11": "Decoding process", "12": "Limits and errors",
     "13": "Versioning", "14": "Temporal prediction tools", "14.1": "TOOL", "14.2": "SEGM with TOOL",
     "14.3": "Inter frames with a base", "14.4": "Decoding process with TOOL",
+    "17": "Low-rank base", "17.1": "SHAP", "17.2": "Base kind 3", "17.3": "Decoding process with SHAP",
 }
 
 #: What each positive case claims, checked on the elements the reference decoder counted.
@@ -981,6 +1106,12 @@ CLAIMS = {
     "tools-cycle-keyframes": lambda e: e["segments"] == 2 and e["bases"].get("reference", 0) >= 4,
     "tools-chunk-order": lambda e: e["references"] == 5,
     "tools-unused": lambda e: e["references"] == 255,
+    "low-rank-scripted": lambda e: e["segments"] == 2 and e["bases"] == {"previous": 1, "reference": 1,
+                                                                         "extrapolation": 1, "low-rank": 7}
+    and e["modes"] == {"none": 4, "temporal": 3, "spatial": 3} and e["version"] == "1.2",
+    "low-rank-encoder": lambda e: e["bases"].get("low-rank", 0) >= 12 and "SHAP" in e["chunks"],
+    "low-rank-chunk-order": lambda e: e["bases"].get("low-rank") == 7,
+    "low-rank-unused": lambda e: "SHAP" in e["chunks"] and "low-rank" not in e["bases"],
     "golden-grid6x6-bits10-key3-1.1": lambda e: e["segments"] == 2 and e["bases"].get("reference", 0) > 0
     and e["bases"].get("extrapolation", 0) > 0,
 }
@@ -1048,6 +1179,8 @@ def sections_read(e: dict) -> set[str]:
     read |= {"10"} if e["frames"] > e["segments"] else set()
     read |= {"13"} if e["version"] != "1.0" else set()
     read |= {"14", "14.1", "14.2", "14.3", "14.4"} if "TOOL" in e["chunks"] else set()
+    read |= {"17", "17.1", "17.3"} if "SHAP" in e["chunks"] else set()
+    read |= {"17.2"} if e["bases"].get("low-rank") else set()
     return read
 
 

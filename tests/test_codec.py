@@ -14,7 +14,7 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.decoder import StreamDecoder
-from meshseq_format.temporal import EXTRAPOLATION, REFERENCE, FrameMode
+from meshseq_format.temporal import EXTRAPOLATION, LOWRANK, REFERENCE, FrameMode
 
 from .conftest import PROJECT_ROOT, shared_path
 from .helpers import canonical_faces
@@ -213,9 +213,12 @@ def test_sub_meshes_and_name_travel():
 
 GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
 #: The 1.0 golden: the encoder with the 1.1 tools off writes 1.0 streams.
-GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False)
+GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False, low_rank=False)
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
-GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none")
+GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", low_rank=False)
+#: The 1.2 golden: the 1.1 golden's input with the default options (a low-rank base).
+GOLDEN_1_2 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key7.1.2.msq"
+GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7)
 
 
 def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:
@@ -270,6 +273,8 @@ def test_encoder_still_writes_the_golden_stream_byte_for_byte():
         "with `python -m tests.make_golden`")
     assert ms.encode(golden_input_1_1(), GOLDEN_1_1_OPTIONS) == GOLDEN_1_1.read_bytes(), (
         "the 1.1 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+    assert ms.encode(golden_input_1_1(), GOLDEN_1_2_OPTIONS) == GOLDEN_1_2.read_bytes(), (
+        "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
 
 
 def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
@@ -284,6 +289,21 @@ def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
     assert decoder.version == (1, 1) and decoder.references is not None
     bases = {m.base for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
     assert bases == {0, 1, 2}
+    assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), expected)
+
+
+def test_golden_1_2_stream_decodes_to_the_independently_quantised_grid():
+    """The 1.2 golden takes low-rank bases (SHAP, spec section 17) and still decodes to
+    the grid of the spec's quantisation formula."""
+    seq = golden_input_1_1()
+    p = seq.positions.astype(np.float64)
+    origin = p[0].min(axis=0)
+    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
+    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    decoder = StreamDecoder(GOLDEN_1_2.read_bytes())
+    assert decoder.version == (1, 2) and decoder.shape_header is not None
+    bases = {m.base for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
+    assert LOWRANK in bases
     assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), expected)
 
 
