@@ -2,9 +2,10 @@
 shape, basis shapes and weights a SHAP chunk holds, if any.
 
 The grid trajectory matrix (T x 3V, rank order) minus its rounded mean is decomposed
-by SVD.  Only a matrix that K <= 16 components describe to within the grid's rounding
-noise (the RMS of what they leave below ``TAIL_RMS`` steps) gets a candidate: morph
-targets (K targets: rank K) and rigidly moving parts.  Shape k is component k at full
+by SVD.  Only a matrix that K <= 16 components, fewer than a third of the frames,
+describe to within the grid's rounding noise (the RMS of what they leave below
+``TAIL_RMS`` steps) gets a candidate: morph targets (K targets: rank K) and rigidly
+moving parts.  Shape k is component k at full
 strength (its largest weight scaled to 1), its weights in [-1, 1]; the candidates over
 K (from the smallest that passes, a few more) and the fractional bits F and G are
 priced: the SHAP payload's bytes plus the range-coded bytes of what the low-rank
@@ -29,6 +30,9 @@ from .topology import Topology
 TAIL_RMS = 0.4
 GATE_STRIDE = 8
 GATE_RMS = 0.4
+#: A basis of K shapes is tried only for more than FRAMES_PER_SHAPE x K frames (K + 1
+#: fields cost about as much as K + 1 key frames).
+FRAMES_PER_SHAPE = 3
 #: Basis sizes tried beyond the smallest that passes.
 EXTRA_SHAPES = 2
 SHAPE_BITS = (0, 2, 4, 6)
@@ -59,16 +63,17 @@ def choose_shapes(q_rank: np.ndarray, topo: Topology) -> Shapes | None:
     """The cheapest low-rank base candidate for the (T, V, 3) grid frames, or None when
     no few shapes describe them (judged first on every ``GATE_STRIDE``-th vertex)."""
     n_frames, n_vertices = q_rank.shape[:2]
-    if n_frames < 3:
+    most = min(MAX_SHAPES, (n_frames - 1) // FRAMES_PER_SHAPE)   # shapes much fewer than frames
+    if most < 1:
         return None
     x = q_rank.reshape(n_frames, -1).astype(np.float64)
     mean = np.floor(x.mean(axis=0) + 0.5)
     sample = (x - mean).reshape(n_frames, n_vertices, 3)[:, ::GATE_STRIDE].reshape(n_frames, -1)
-    if not np.any(_tail_rms(sample)[3][1:MAX_SHAPES + 1] <= GATE_RMS):
+    if not np.any(_tail_rms(sample)[3][1:most + 1] <= GATE_RMS):
         return None
     u, s, vt, tail = _tail_rms(x - mean)
     rank = int(np.count_nonzero(s > s[0] * 1e-12)) if s.size and s[0] > 0 else 0
-    passing = [k for k in range(1, min(MAX_SHAPES, rank) + 1) if tail[k] <= TAIL_RMS]
+    passing = [k for k in range(1, min(most, rank) + 1) if tail[k] <= TAIL_RMS]
     if not passing:
         return None
     every = 1 if n_frames * n_vertices <= WHOLE_VERTEX_FRAMES else math.ceil(n_frames / SAMPLED_FRAMES)
@@ -82,7 +87,7 @@ def choose_shapes(q_rank: np.ndarray, topo: Topology) -> Shapes | None:
             priced[k, shape_bits, weight_bits] = cost, shapes
         return priced[k, shape_bits, weight_bits][0]
 
-    for k in range(passing[0], min(passing[0] + EXTRA_SHAPES, MAX_SHAPES, rank) + 1):
+    for k in range(passing[0], min(passing[0] + EXTRA_SHAPES, most, rank) + 1):
         for shape_bits in SHAPE_BITS:
             for weight_bits in WEIGHT_BITS:
                 price(k, shape_bits, weight_bits)

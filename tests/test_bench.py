@@ -10,6 +10,8 @@ import json
 import numpy as np
 import pytest
 
+import meshseq_format as ms
+
 from bench import rd
 from bench.baselines import deltas, draco, elp, gltfpack, meshopt, pca
 from meshseq.demo import demo_sequence
@@ -182,3 +184,40 @@ def test_weights_study_of_a_translation(seq):
     assert result["sampled_frames"] == 3
     for mode in weights.MODES:
         assert result["modes"][mode]["mse"] == pytest.approx(62 / (3 * seq.n_vertices))
+
+
+def test_small_breakdown_adds_up_to_the_stream(seq):
+    """bench.small's parts: the chunk payloads are the container's, the SEGM headers
+    and mode bytes as section 3.6 lays them out (one segment every 3 frames, 1.0
+    syntax), and everything sums to the stream's length."""
+    from bench import small
+    from meshseq_format import container
+
+    named = ms.MeshSequence(seq.positions, seq.faces, fps=seq.fps, name="tiny")
+    options = ms.EncodeOptions(bits=BITS, keyframe_interval=3, references=1, extrapolation=False)
+    stream = ms.encode(named, options)
+    parts = small.breakdown(stream, ms.encode(ms.MeshSequence(seq.positions[:1], seq.faces), options))
+    _version, table = container.read_table(stream, len(stream))
+    assert sum(parts.values()) == len(stream)
+    assert parts["container"] == 16 + 28 * len(table) + 4
+    for entry in table:
+        if entry.type != b"SEGM":
+            assert parts[entry.type.decode()] == entry.length
+    segments = [(s, min(s + 3, seq.n_frames)) for s in range(0, seq.n_frames, 3)]
+    assert parts["frame modes"] == sum(2 + (stop - start - 1) for start, stop in segments)
+    assert parts["key frames"] > 0 and parts["inter frames"] > 0
+
+
+def test_small_compare_on_one_grid(seq):
+    """bench.small.compare: meshseq, xz-deltas and full-rank PCA lossless on the same
+    grid, so PCA is compared at meshseq's own SNR; dropping META never adds bytes."""
+    from bench import small
+
+    result = small.compare(seq, BITS)
+    assert result["meshseq"]["lossless_on_grid"] and result["xz"]["lossless_on_grid"]
+    assert result["bare"]["bytes"] <= result["meshseq"]["bytes"]
+    if result["pca"]["lossless_on_grid"]:
+        assert result["pca_reference"] == result["meshseq"]["bpvf"]
+    text = small.table([result])
+    ratio = result["xz"]["bpvf"] / result["meshseq"]["bpvf"]
+    assert f"({ratio:.2f}×)" in next(line for line in text.splitlines() if line.startswith(f"| {seq.name} |"))
