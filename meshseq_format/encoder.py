@@ -1,10 +1,13 @@
 """The encoder of whole streams (informative): a ``MeshSequence`` in, a stream out.
 
 Everything here is the encoder's choice within what the spec allows: the grid (from
-frame 0's box), the weight table (``weight_search``), the segment layout (key-frame
-interval) and each inter frame's error-prediction mode (by coded cost, the paper's
-correlation thresholds, or fixed).  The stages it codes with are the ones the decoder
-inverts.
+frame 0's box and the bits, or from a tolerance), the weight table (``weight_search``),
+the segment layout (key-frame interval), each inter frame's error-prediction mode and
+base (by coded cost, the paper's correlation thresholds, or fixed) and, with a
+tolerance, each residual.  The encoder runs the decoder's reconstruction kernels in
+closed loop (``intra_encode``, ``inter_encode``): every prediction is made from decoded
+values, and each residual is the one of least magnitude that keeps the coordinate
+within the tolerance (lossless: the one that reproduces the nearest grid value).
 """
 
 from __future__ import annotations
@@ -19,12 +22,11 @@ from . import container, syntax
 from .bytesio import write_atomically
 from .connectivity import canonical_faces
 from .connectivity_encoder import encode_connectivity
-from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
-                    WeightTable, spatial_error_prediction)
-from .intra import intra_residuals
 from .errors import EncodingError, InvalidOptionsError
+from .inter import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, WeightTable, first_stage, inter_encode
+from .intra import intra_encode
 from .model import MeshSequence, Progress, SubMesh
-from .options import EncodeOptions
+from .options import DEFAULT_BITS, EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
@@ -71,15 +73,35 @@ def threshold_mode(errors: np.ndarray, previous_errors: np.ndarray, t1: float, t
     return MODE_NONE
 
 
-def _error_modes(options: EncodeOptions, errors: np.ndarray, previous: np.ndarray, first_inter: bool) -> list[int]:
-    """The error-prediction modes the encoder may pick for one frame and base."""
+def _error_modes(options: EncodeOptions, motion: np.ndarray, topo: Topology, w_flat: np.ndarray,
+                 previous: np.ndarray, first_inter: bool) -> list[int]:
+    """The error-prediction modes the encoder may pick for one frame and base (``motion``:
+    the frame's nearest grid values minus the base)."""
     if options.error_prediction in FIXED_MODES:
         return [FIXED_MODES[options.error_prediction]]
     if first_inter:
         return [MODE_NONE]
     if options.error_prediction == "thresholds":
-        return [threshold_mode(errors, previous, *options.thresholds)]
+        return [threshold_mode(motion - first_stage(motion, topo, w_flat), previous, *options.thresholds)]
     return [MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL]
+
+
+class _Targets:
+    """What the encoder codes, in rank order: ``q`` (T, V, 3), every frame's nearest grid
+    coordinates (for the weights and the cheap rankings), and ``bounds(t)``, the (lo, hi)
+    frame t's reconstruction may take per component: q itself when lossless, the
+    coordinates within ``max_error`` of the input otherwise."""
+
+    def __init__(self, seq: MeshSequence, grid: Grid, order: np.ndarray, max_error: float | None) -> None:
+        self.q = np.empty(seq.positions.shape, dtype=np.int64)
+        for t, frame in enumerate(seq.positions):
+            self.q[t] = grid.quantize(frame[order], t)
+        self._seq, self._grid, self._order, self._max_error = seq, grid, order, max_error
+
+    def bounds(self, t: int) -> tuple[np.ndarray, np.ndarray]:
+        if self._max_error is None:
+            return self.q[t], self.q[t]
+        return self._grid.tolerance_bounds(self._seq.positions[t][self._order], self._max_error, t)
 
 
 #: Reference frames closest to a frame (L1 distance) whose cost is compared exactly.
@@ -104,11 +126,11 @@ def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOpti
     and the frame's low-rank base (``low_rank``: every frame's, or None)."""
     i = t - start
     bases = [FrameMode(MODE_NONE)]
+    if low_rank is not None:   # priced whatever its distance: its residuals are mostly rounding
+        bases.append(FrameMode(MODE_NONE, LOWRANK))
     frame = q_rank[t, ::L1_SAMPLE_STRIDE]
     # A 1.1 base farther from the frame than the previous frame rarely pays: skipped.
     bar = L1_BAR * int(np.abs(frame - q_rank[t - 1, ::L1_SAMPLE_STRIDE]).sum())
-    if low_rank is not None:   # priced whatever its distance: its residuals are mostly rounding
-        bases.append(FrameMode(MODE_NONE, LOWRANK))
     if options.extrapolation and i >= 2:
         extrapolated = 2 * q_rank[t - 1, ::L1_SAMPLE_STRIDE] - q_rank[t - 2, ::L1_SAMPLE_STRIDE]
         if np.abs(frame - extrapolated).sum() < bar:
@@ -130,29 +152,20 @@ def _rough_bits(residuals: np.ndarray) -> int:
     return residuals.size + 2 * int(np.frexp(residuals.astype(np.float64))[1].sum())
 
 
-def _frame_residuals(mode: FrameMode, frame: np.ndarray, history: list[np.ndarray], low_rank: np.ndarray | None,
-                     topo: Topology, w_flat: np.ndarray, prev_errors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(error vectors, residuals) of a frame coded with ``mode``; ``low_rank``: the
-    frame's low-rank base, or None."""
-    motion = frame - base_frame(mode, history, low_rank)
-    errors = motion - first_stage(motion, topo, w_flat)
-    return errors, mode_residuals(errors, prev_errors, topo)[mode.error_mode]
-
-
-def _choose_frame_mode(options: EncodeOptions, q_rank: np.ndarray, start: int, t: int, history: list[np.ndarray],
+def _choose_frame_mode(options: EncodeOptions, targets: _Targets, start: int, t: int, history: list[np.ndarray],
                        low_rank: np.ndarray | None, topo: Topology, w_flat: np.ndarray, model: ResidualModel,
                        prev_errors: np.ndarray, prev_r: np.ndarray) -> FrameMode:
     """The (base, error mode) of frame t whose residuals the coder prices cheapest, among
-    the few that a cheap first ranking keeps."""
+    the few that a cheap first ranking keeps; ``history`` holds the decoded frames,
+    ``low_rank`` every frame's low-rank base (or None)."""
     candidates = []
-    for base in _candidate_bases(q_rank, start, t, options, low_rank):
-        motion = q_rank[t] - base_frame(base, history, None if low_rank is None else low_rank[t])
-        errors = motion - first_stage(motion, topo, w_flat)
-        for mode in _error_modes(options, errors, prev_errors, t == start + 1):
+    lo, hi = targets.bounds(t)
+    for base in _candidate_bases(targets.q, start, t, options, low_rank):
+        base_q = base_frame(base, history, None if low_rank is None else low_rank[t])
+        for mode in _error_modes(options, targets.q[t] - base_q, topo, w_flat, prev_errors, t == start + 1):
             if mode == MODE_SPATIAL and base.base != PREVIOUS and options.error_prediction == "cost":
                 continue  # to save time, the cost choice tries spatial prediction on the previous frame only
-            residuals = errors - (prev_errors if mode == MODE_TEMPORAL else
-                                  spatial_error_prediction(errors, topo) if mode == MODE_SPATIAL else 0)
+            residuals = inter_encode(lo, hi, mode, base_q, prev_errors, topo, w_flat)[0]
             candidates.append((FrameMode(mode, base.base, base.distance), residuals))
     if len(candidates) == 1:
         return candidates[0][0]
@@ -198,19 +211,20 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
     return len(coded) + distances + (TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in modes) else 0)
 
 
-def _encode_segment(q_rank: np.ndarray, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
+def _encode_segment(targets: _Targets, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
                     w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
                     forced: Sequence[FrameMode] | None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment with the policy (``_policies``) that codes its first
     ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes,
     or with the ``forced`` frame modes; ``low_rank``: every frame's low-rank base, or None."""
     if forced is not None:
-        return _encode_greedy(q_rank, start, stop, low_rank, topo, w_flat, options, progress, forced)
+        return _encode_greedy(targets, start, stop, low_rank, topo, w_flat, options, progress, forced)
     policies = _policies(options)
     if len(policies) > 1:
-        trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
+        trial_frames = POLICY_TRIAL_FRAMES if targets.q.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES \
+            else stop
         trial_stop = min(stop, start + 1 + trial_frames)
-        trials = [_encode_greedy(q_rank, start, trial_stop, low_rank, topo, w_flat, policy, lambda: None)
+        trials = [_encode_greedy(targets, start, trial_stop, low_rank, topo, w_flat, policy, lambda: None)
                   for policy in policies]
         best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
         if trial_stop == stop:
@@ -218,35 +232,78 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, low_rank: np.ndar
                 progress()
             return trials[best]
         options = policies[best]
-    return _encode_greedy(q_rank, start, stop, low_rank, topo, w_flat, options, progress)
+    return _encode_greedy(targets, start, stop, low_rank, topo, w_flat, options, progress)
 
 
-def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
+def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
                    w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
                    forced: Sequence[FrameMode] | None = None) -> tuple[bytes, list[FrameMode]]:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
     picks (or the ``forced`` one).  Returns the range-coded bytes and the modes."""
-    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
+    enc = BitEncoder(capacity_decisions=8 * 3 * targets.q.shape[1])
     model = ResidualModel()
-    zeros = np.zeros_like(q_rank[0])
-    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
-                     topo.nbr_indices, zeros)
+    zeros = np.zeros_like(targets.q[0])
+    residuals, q = intra_encode(*targets.bounds(start), topo)
+    encode_residuals(enc, model, INTRA, residuals, topo.nbr_indptr, topo.nbr_indices, zeros)
     progress()
     modes = []
+    history = [q]  # the decoded frames of the segment, newest first, as many as a base may need
     prev_errors, prev_r = zeros, zeros
     depth = max(options.references, 2, *(m.depth for m in forced or ()))
     for t in range(start + 1, stop):
-        history = [q_rank[t - d] for d in range(1, min(t - start, depth) + 1)]
         mode = (forced[t - start - 1] if forced is not None else
-                _choose_frame_mode(options, q_rank, start, t, history, low_rank, topo, w_flat, model, prev_errors,
+                _choose_frame_mode(options, targets, start, t, history, low_rank, topo, w_flat, model, prev_errors,
                                    prev_r))
-        errors, residuals = _frame_residuals(mode, q_rank[t], history, None if low_rank is None else low_rank[t],
-                                             topo, w_flat, prev_errors)
+        base_q = base_frame(mode, history, None if low_rank is None else low_rank[t])
+        residuals, q, errors = inter_encode(*targets.bounds(t), mode.error_mode, base_q, prev_errors, topo, w_flat)
         encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
+        history = [q, *history[:depth - 1]]
         prev_errors, prev_r = errors, residuals
         progress()
     return enc.finish(), modes
+
+
+def _on_grid(grid: Grid, seq: MeshSequence, order: np.ndarray, topo: Topology,
+             options: EncodeOptions) -> tuple[Grid, _Targets, WeightTable]:
+    """The grid, the targets on it and the weights chosen for them."""
+    if not grid.within_float32():
+        raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
+                            "decoders accept (spec section 3.1); scale the sequence down"
+                            + ("" if options.max_error is None else " or use a smaller --max-error"))
+    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
+    targets = _Targets(seq, grid, order, options.max_error)
+    return grid, targets, choose_weights(targets.q, topo, options.weights)
+
+
+#: The step ratios a tolerance's grid trial compares (``Grid.for_tolerance``): a wider
+#: tolerance interval (in steps) gives the dead zone more room but makes every nonzero
+#: residual larger; the best ratio rises as the tolerance grows against the motion
+#: (bench/tolerance.py).  Ratio 1 is the plain grid of step 2 E.
+TOLERANCE_STEP_RATIOS = (1.0, 1.25, 1.5, 2.0, 3.0)
+
+
+def _tolerance_grid(seq: MeshSequence, order: np.ndarray, topo: Topology, options: EncodeOptions,
+                    first_stop: int) -> tuple[Grid, _Targets, WeightTable]:
+    """The grid of the step ratio that codes the first segment's first frames (as many
+    as the policy trial's) in the fewest bytes, with the targets and weights on it."""
+    trial_frames = POLICY_TRIAL_FRAMES if seq.n_vertices * first_stop > WHOLE_TRIAL_VERTEX_FRAMES else first_stop
+    trial_stop = min(first_stop, 1 + trial_frames)
+    best, best_bytes, failure = None, None, None
+    for ratio in TOLERANCE_STEP_RATIOS:
+        try:
+            chosen = _on_grid(Grid.for_tolerance(seq.positions[0], options.max_error, ratio), seq, order, topo,
+                              options)
+            size = _trial_bytes(*_encode_greedy(chosen[1], 0, trial_stop, None, topo,
+                                                chosen[2].per_neighbour(topo), options, lambda: None))
+        except EncodingError as exc:  # e.g. no float32 within E on this grid: the next ratios may have one
+            failure = failure or exc
+            continue
+        if best is None or size < best_bytes:
+            best, best_bytes = chosen, size
+    if best is None:
+        raise failure
+    return best
 
 
 def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_frames: int) -> None:
@@ -284,10 +341,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     if frame_modes is not None:
         _check_frame_modes(frame_modes, starts, seq.n_frames)
-    grid = Grid.for_frame(seq.positions[0], options.bits)
-    if not grid.within_float32():
-        raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
-                            "decoders accept (spec section 3.1); scale the sequence down")
     conn_payload, connectivity = encode_connectivity(seq.faces, seq.n_vertices, options.keep_face_order)
     submeshes = seq.submeshes
     if not options.keep_face_order and seq.submeshes:
@@ -299,11 +352,12 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if parallelogram_work(connectivity.faces) > parallelogram_budget(seq.n_vertices, seq.n_faces):
         raise EncodingError("too many faces share edges: decoders refuse the stream (spec section 12)")
     topo = build_topology(connectivity.faces, connectivity.order)
-    # The one whole-sequence array the encoder holds: grid coordinates in rank order.
-    q_rank = np.empty(seq.positions.shape, dtype=np.int64)
-    for t, frame in enumerate(seq.positions):
-        q_rank[t] = grid.quantize(frame[connectivity.order], t)
-    table = choose_weights(q_rank, topo, options.weights)
+    if options.max_error is None:
+        grid, targets, table = _on_grid(Grid.for_frame(seq.positions[0], options.bits or DEFAULT_BITS), seq,
+                                        connectivity.order, topo, options)
+    else:
+        grid, targets, table = _tolerance_grid(seq, connectivity.order, topo, options,
+                                               starts[1] if len(starts) > 1 else seq.n_frames)
     w_flat = table.per_neighbour(topo)
     header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
                            options.keyframe_interval)
@@ -314,7 +368,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         if progress is not None:
             progress(done[0], seq.n_frames)
 
-    shapes = choose_shapes(q_rank, topo) if options.low_rank else None
+    shapes = choose_shapes(targets.q, topo) if options.low_rank else None
     forced_low_rank = frame_modes is not None and any(m.base == LOWRANK for m in frame_modes)
     if forced_low_rank and shapes is None:
         raise InvalidOptionsError("frame_modes uses low-rank bases, but the encoder found no shapes for them")
@@ -325,7 +379,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
         for i, start in enumerate(starts):
             stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
             forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
-            segments.append((start, stop, *_encode_segment(q_rank, start, stop, low_rank, topo, w_flat, options,
+            segments.append((start, stop, *_encode_segment(targets, start, stop, low_rank, topo, w_flat, options,
                                                            tick, forced)))
         return _assemble(header, conn_payload, table, starts, segments, shapes, topo, seq, submeshes)
 
