@@ -22,8 +22,9 @@ depend on the predictor).  Candidates:
 
 ``--cycle`` codes a 30-frame samba clip, the clip played four times in a row, and the
 same four plays with Gaussian noise (standard deviation one grid step, and a quarter of
-one) added to the last three, with the 1.1 encoder and the 1.0 one (``references=1, extrapolation=False``),
-and prints whole-stream sizes and their ratios to the one clip.
+one) added to the last three, with the 1.1 encoder and the 1.0 one (``references=1,
+extrapolation=False, low_rank=False``), and prints whole-stream sizes and their ratios
+to the one clip.
 """
 
 from __future__ import annotations
@@ -145,7 +146,8 @@ def cycle_test(bits: int) -> None:
              "4x, noise 1 step": named["samba-30x4-noisy"],
              "4x, noise 1/4 step": named["samba-30x4-noisy-quarter"]}
     for label, options in (("1.1", msq.EncodeOptions(bits=bits)),
-                           ("1.0", msq.EncodeOptions(bits=bits, references=1, extrapolation=False))):
+                           ("1.0", msq.EncodeOptions(bits=bits, references=1, extrapolation=False,
+                                                     low_rank=False))):
         sizes = {name: len(msq.encode(seq, options)) for name, seq in clips.items()}
         one = sizes["one clip (30 frames)"]
         for name, size in sizes.items():
@@ -153,7 +155,7 @@ def cycle_test(bits: int) -> None:
 
 
 #: Encoder variants of ``--ablations`` (the rd.py method names).
-ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False}, "meshseq": {},
+ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False, "low_rank": False}, "meshseq": {},
                      "meshseq-no-ref": {"references": 1}, "meshseq-no-extrap": {"extrapolation": False}}
 
 

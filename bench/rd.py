@@ -52,9 +52,10 @@ MESHSEQ_VARIANTS = {
     "meshseq-lagrange": {"weights": "lagrange"},
     "meshseq-uniform": {"weights": "uniform"},
     "meshseq-key30": {"keyframe_interval": 30},
-    "meshseq-1.0": {"references": 1, "extrapolation": False},
+    "meshseq-1.0": {"references": 1, "extrapolation": False, "low_rank": False},
     "meshseq-no-ref": {"references": 1},
     "meshseq-no-extrap": {"extrapolation": False},
+    "meshseq-no-low-rank": {"low_rank": False},
 }
 
 

@@ -40,6 +40,7 @@ ABLATIONS = (
     ("spec 1.1 tools vs the 1.0 encoder", "meshseq", "meshseq-1.0"),
     ("reference frames vs none (1.1)", "meshseq", "meshseq-no-ref"),
     ("motion extrapolation vs none (1.1)", "meshseq", "meshseq-no-extrap"),
+    ("low-rank base vs none (1.2)", "meshseq", "meshseq-no-low-rank"),
 )
 STYLE = {"meshseq": dict(color="black", linewidth=2.2, marker="o", zorder=5)}
 

@@ -193,7 +193,7 @@ def test_small_breakdown_adds_up_to_the_stream(seq):
     from meshseq_format import container
 
     named = ms.MeshSequence(seq.positions, seq.faces, fps=seq.fps, name="tiny")
-    options = ms.EncodeOptions(bits=BITS, keyframe_interval=3, references=1, extrapolation=False)
+    options = ms.EncodeOptions(bits=BITS, keyframe_interval=3, references=1, extrapolation=False, low_rank=False)
     stream = ms.encode(named, options)
     parts = small.breakdown(stream, ms.encode(ms.MeshSequence(seq.positions[:1], seq.faces), options))
     _version, table = container.read_table(stream, len(stream))

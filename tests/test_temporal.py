@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 import meshseq_format as ms
-from meshseq_conformance import reference
+from meshseq_conformance import make_cases, reference
 from meshseq_format.decoder import StreamDecoder
 from meshseq_format.errors import InvalidOptionsError
 from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
 
 from .test_codec import assert_on_grid, wave_sequence
 
-TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False)
+TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False, low_rank=False)
 
 
 def looping_sequence(period: int = 6, repeats: int = 3) -> ms.MeshSequence:
@@ -95,18 +95,21 @@ def test_tool_options_are_validated(bad):
         ms.EncodeOptions(**bad)
 
 
-def test_cli_tool_options_choose_between_1_1_and_1_0_streams(tmp_path, capsys):
+def test_cli_tool_options_choose_between_1_2_1_1_and_1_0_streams(tmp_path, capsys):
     from meshseq.cli import main
 
     seq = looping_sequence()
-    source = tmp_path / "loop.npz"
-    np.savez(source, positions=seq.positions, faces=seq.faces)
+    np.savez(tmp_path / "loop.npz", positions=seq.positions, faces=seq.faces)
     versions = {}
-    for name, flags in (("tools", []), ("plain", ["--references", "1", "--no-extrapolation"])):
+    morph = make_cases.morph_sequence(*make_cases.grid_mesh(6, 6), 30)
+    np.savez(tmp_path / "morph.npz", positions=morph.positions, faces=morph.faces)
+    for name, source_name, flags in (
+            ("tools", "loop", []), ("plain", "loop", ["--references", "1", "--no-extrapolation", "--no-low-rank"]),
+            ("low-rank", "morph", []), ("morph-no-low-rank", "morph", ["--no-low-rank"])):
         out = tmp_path / f"{name}.msq"
-        assert main(["encode", str(source), "-o", str(out), *flags]) == 0
+        assert main(["encode", str(tmp_path / f"{source_name}.npz"), "-o", str(out), *flags]) == 0
         versions[name] = ms.inspect(out.read_bytes())["version"]
-    assert versions == {"tools": "1.1", "plain": "1.0"}
+    assert versions == {"tools": "1.1", "plain": "1.0", "low-rank": "1.2", "morph-no-low-rank": "1.1"}
     capsys.readouterr()
     assert main(["info", str(tmp_path / "tools.msq")]) == 0
     assert "reference" in capsys.readouterr().out
