@@ -32,7 +32,8 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.rangecoder import BitEncoder, new_probs
-from meshseq_format.shapes import ShapeHeader, Shapes, write_shapes
+from meshseq_format.shapes import Shapes, write_shapes
+from meshseq_format.syntax import ShapeHeader
 from meshseq_format.temporal import EXTRAPOLATION, LOWRANK, PREVIOUS, REFERENCE, FrameMode
 
 from . import reference
@@ -901,7 +902,7 @@ def huge_base_shap(stream: bytes, n_vertices: int) -> bytes:
     """A SHAP for ``stream``'s mesh (12 frames): mean 0, shapes 2^29 everywhere, every
     weight 2^16, F = G = 0."""
     decoder = ms.StreamDecoder(stream)
-    weights = np.full((12, 2), 1 << 16, dtype=np.int64)
+    weights = ((1 << 16, 1 << 16),) * 12
     fields = np.full((2, n_vertices, 3), 1 << 29, dtype=np.int64)
     shapes = Shapes(ShapeHeader(0, 0, weights), np.zeros((n_vertices, 3), dtype=np.int64), fields)
     return write_shapes(shapes, decoder.topology)

@@ -8,10 +8,10 @@ Positions are integer grid coordinates in coding (rank) order.  The prediction o
 - else, if it has K >= 1 earlier neighbours: ``floor((sum of q[u] + K // 2) / K)``;
 - else, if j > 0: ``q[j - 1]``; for j = 0: (0, 0, 0).
 
-The residual is ``q[j] - prediction``.  Knowing every q, a lossless encoder can compute
-all residuals at once (``intra_residuals``); the decoder reconstructs rank by rank, and
-so does the encoder's closed loop (``intra_encode``), in the same kernel, when a
-tolerance lets it choose each coordinate within an interval.
+The residual is ``q[j] - prediction``.  One kernel makes the prediction for both sides:
+the decoder reconstructs rank by rank, and so does the encoder (``intra_encode``),
+choosing each coordinate within an interval when a tolerance allows (lossless: the
+interval is the coordinate, ``intra_residuals``).
 """
 
 from __future__ import annotations
@@ -22,26 +22,6 @@ from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
 from .quantize import COORD_LIMIT, chosen_residual
 from .topology import Topology
-
-
-def _segment_sums(values: np.ndarray, indptr: np.ndarray) -> np.ndarray:
-    """Per-row sums of ``values`` (rows given by a CSR ``indptr``), zero for empty rows."""
-    cumulative = np.zeros((len(values) + 1, values.shape[1]), dtype=np.int64)
-    np.cumsum(values, axis=0, out=cumulative[1:])
-    return cumulative[indptr[1:]] - cumulative[indptr[:-1]]
-
-
-def intra_residuals(q: np.ndarray, topo: Topology) -> np.ndarray:
-    """Residuals of one frame's rank-ordered grid positions ``q`` (V, 3) int64."""
-    n_par = np.diff(topo.par_indptr)[:, None]
-    abc = topo.par_abc
-    par_sum = _segment_sums(q[abc[:, 0]] + q[abc[:, 1]] - q[abc[:, 2]], topo.par_indptr)
-    k = np.diff(topo.nbr_indptr)[:, None]
-    nbr_sum = _segment_sums(q[topo.nbr_indices], topo.nbr_indptr)
-    previous = np.concatenate([np.zeros((1, 3), dtype=np.int64), q[:-1]])
-    prediction = np.where(n_par > 0, (par_sum + n_par // 2) // np.maximum(n_par, 1),
-                          np.where(k > 0, (nbr_sum + k // 2) // np.maximum(k, 1), previous))
-    return q - prediction
 
 
 @njit(cache=True)
@@ -100,3 +80,9 @@ def intra_encode(lo: np.ndarray, hi: np.ndarray, topo: Topology) -> tuple[np.nda
     if bad >= 0:
         raise EncodingError(f"key frame: vertex rank {bad} lies outside the coordinate limit")
     return residuals, q
+
+
+def intra_residuals(q: np.ndarray, topo: Topology) -> np.ndarray:
+    """The lossless residuals of one frame's rank-ordered grid positions ``q`` (V, 3) int64."""
+    q = q.astype(np.int64, copy=False)
+    return intra_encode(q, q, topo)[0]

@@ -21,7 +21,8 @@ import numpy as np
 
 from .rangecoder import BitEncoder
 from .residuals import INTER, ResidualModel, encode_residuals
-from .shapes import MAX_SHAPES, ShapeHeader, Shapes, write_shapes
+from .shapes import Shapes, write_shapes
+from .syntax import MAX_SHAPES, ShapeHeader
 from .topology import Topology
 
 #: RMS (grid steps) that K components may leave for K to be tried: rounding to the
@@ -49,8 +50,8 @@ def _quantised(mean: np.ndarray, u: np.ndarray, s: np.ndarray, vt: np.ndarray, k
     peak = np.abs(coefficients).max(axis=0)
     weights = np.floor(coefficients / peak * (1 << weight_bits) + 0.5).astype(np.int64)
     fields = np.floor(vt[:k] * peak[:, None] * (1 << shape_bits) + 0.5).astype(np.int64)
-    return Shapes(ShapeHeader(shape_bits, weight_bits, weights), mean.reshape(n_vertices, 3),
-                  fields.reshape(k, n_vertices, 3))
+    header = ShapeHeader(shape_bits, weight_bits, tuple(map(tuple, weights.tolist())))
+    return Shapes(header, mean.reshape(n_vertices, 3), fields.reshape(k, n_vertices, 3))
 
 
 def _tail_rms(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -4,26 +4,36 @@ read (and checked) by the decoder.
 Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
 first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
 frame uses a temporal prediction tool) how far back a frame's base may lie
-(``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
+(``temporal``); SHAP (1.2, only when a frame takes the low-rank base) the weights and
+shapes of ``shapes``; META name and sub-meshes (JSON); SEGM one per segment: a key frame and
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
+
+Everything but explicit frame times is read without numpy, so that a stream's
+description (``stream.inspect``, ``meshseq info``) costs no numpy import.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
-
-import numpy as np
+from itertools import accumulate
+from typing import TYPE_CHECKING
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError, LimitExceededError
-from .inter import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WeightTable
-from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, MeshSequence, SubMesh
+from .model import DEFAULT_FPS, MAX_FACES, MAX_FRAMES, MAX_VERTICES, SubMesh
+from .patterns import MASK_BITS, MAX_NEIGHBOURS, WEIGHT_BITS, WEIGHT_LIMIT
 from .quantize import Grid
 from .temporal import FrameMode, read_frame_modes, write_frame_modes
-from .topology import MAX_NEIGHBOURS
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from .inter import WeightTable
+    from .model import MeshSequence
 
 #: A vertex-frame costs at least 1/MAX_EXPANSION byte; larger claims are refused unread.
 MAX_EXPANSION = 4096
@@ -34,7 +44,10 @@ KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"SHAP", b"META", b
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
-_JSON_OPEN, _JSON_CLOSE = np.array([ord("["), ord("{")]), np.array([ord("]"), ord("}")])
+_JSON_STEPS = [0] * 256
+_JSON_STEPS[ord("[")] = _JSON_STEPS[ord("{")] = 1
+_JSON_STEPS[ord("]")] = _JSON_STEPS[ord("}")] = -1
+_JSON_NOT_BRACKETS = bytes(c for c in range(256) if not _JSON_STEPS[c])
 _SUBMESH_REQUIRED = frozenset({"name", "vertex_start", "vertex_count", "face_start", "face_count"})
 _SUBMESH_FIELDS = _SUBMESH_REQUIRED | {"mesh_name", "primitive"}
 
@@ -82,7 +95,7 @@ def read_head(payload: memoryview) -> Header:
         raise CorruptStreamError(f"HEAD chunk: quantisation bits {bits} outside 6..16")
     origin = (r.f64(), r.f64(), r.f64())
     step = r.f64()
-    if not all(np.isfinite(origin)) or not (np.isfinite(step) and step > 0):
+    if not all(map(math.isfinite, origin)) or not (math.isfinite(step) and step > 0):
         raise CorruptStreamError("HEAD chunk: grid origin/step must be finite with step > 0")
     if not Grid(origin, step, bits).within_float32():
         raise CorruptStreamError("HEAD chunk: the grid reaches beyond the float32 range")
@@ -90,9 +103,11 @@ def read_head(payload: memoryview) -> Header:
     fps, times = DEFAULT_FPS, None
     if time_mode == TIME_FPS:
         fps = r.f64()
-        if not (np.isfinite(fps) and fps > 0):
+        if not (math.isfinite(fps) and fps > 0):
             raise CorruptStreamError("HEAD chunk: fps must be positive")
     elif time_mode == TIME_EXPLICIT:
+        import numpy as np   # only here: the rest of a header reads without numpy
+
         times = np.frombuffer(r.take(8 * n_frames), dtype="<f8").astype(np.float64)
         if not np.isfinite(times).all() or np.any(np.diff(times) <= 0):
             raise CorruptStreamError("HEAD chunk: frame times must be finite and increasing")
@@ -116,7 +131,8 @@ def write_pred(table: WeightTable) -> bytes:
     return w.getvalue()
 
 
-def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
+def read_pred(payload: memoryview, n_vertices: int) -> tuple[list[int], list[list[int]]]:
+    """The pattern keys and their weights (``inter.WeightTable.from_lists`` makes the table)."""
     r = ByteReader(payload, "PRED chunk")
     if r.u8() != WEIGHT_BITS:
         raise CorruptStreamError(f"PRED chunk: weight precision must be {WEIGHT_BITS} bits")
@@ -128,12 +144,11 @@ def read_pred(payload: memoryview, n_vertices: int) -> WeightTable:
             raise CorruptStreamError("PRED chunk: pattern with no neighbours")
         mask = r.varuint((1 << (k * (k - 1) // 2)) - 1, "pattern mask")
         keys.append((k << MASK_BITS) | mask)
-        weights.append(np.array([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)], dtype=np.int64))
+        weights.append([r.svarint(WEIGHT_LIMIT, "weight") for _ in range(k)])
     r.expect_end()
-    keys_arr = np.array(keys, dtype=np.int64)
-    if np.any(np.diff(keys_arr) <= 0):
+    if any(b <= a for a, b in zip(keys, keys[1:])):
         raise CorruptStreamError("PRED chunk: pattern keys must be strictly increasing")
-    return WeightTable(keys_arr, tuple(weights))
+    return keys, weights
 
 
 def write_fidx(starts: list[int]) -> bytes:
@@ -161,11 +176,8 @@ def write_meta(seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
 
 def _meta_depth(text: str) -> int:
     """Deepest nesting of arrays and objects in a JSON text (string contents skipped)."""
-    structure = _JSON_STRING.sub('""', text)
-    steps = np.zeros(len(structure) + 1, dtype=np.int64)
-    codes = np.frombuffer(structure.encode("utf-32-le"), dtype=np.uint32)
-    steps[1:] = np.isin(codes, _JSON_OPEN).astype(np.int64) - np.isin(codes, _JSON_CLOSE)
-    return int(np.cumsum(steps).max())
+    brackets = _JSON_STRING.sub('""', text).encode("utf-8").translate(None, _JSON_NOT_BRACKETS)
+    return max(accumulate(map(_JSON_STEPS.__getitem__, brackets), initial=0))
 
 
 def _meta_number(value) -> int:
@@ -237,3 +249,62 @@ def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frame
     if r.varuint(n_frames, "segment length") != stop - start:
         raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
     return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}", low_rank)
+
+
+# ---------------------------------------------------------------- SHAP (spec 17.1)
+
+MAX_SHAPES = 16
+MAX_SHAPE_BITS = 8
+MAX_WEIGHT_BITS = 16
+#: |w[t][k]| <= 2^16; a weight's second difference lies within 4 times that.
+SHAPE_WEIGHT_LIMIT = 1 << 16
+SHAPE_DELTA_LIMIT = 1 << 18
+
+
+@dataclass(frozen=True)
+class ShapeHeader:
+    """The SHAP fields before its range-coded string: the shapes' and the weights'
+    fractional bits F and G, and every frame's K weights ``weights[t][k]``."""
+
+    shape_bits: int
+    weight_bits: int
+    weights: tuple[tuple[int, ...], ...]
+
+    @property
+    def shape_count(self) -> int:
+        return len(self.weights[0]) if self.weights else 0
+
+
+def read_shape_header(payload: memoryview, n_frames: int) -> tuple[ShapeHeader, memoryview]:
+    """SHAP's fields (spec 17.1) and its range-coded string; the weights are
+    ``w[t] = d[t] + 2 w[t-1] - w[t-2]`` (``w[-1] = w[-2] = 0``), each within +-2^16."""
+    r = ByteReader(payload, "SHAP chunk")
+    k = r.varuint(MAX_SHAPES, "shape count")
+    if k < 1:
+        raise CorruptStreamError("SHAP chunk: shape count 0")
+    shape_bits, weight_bits = r.u8(), r.u8()
+    if shape_bits > MAX_SHAPE_BITS or weight_bits > MAX_WEIGHT_BITS:
+        raise CorruptStreamError(f"SHAP chunk: fractional bits {shape_bits}, {weight_bits} beyond "
+                                 f"{MAX_SHAPE_BITS}, {MAX_WEIGHT_BITS}")
+    before, before2 = (0,) * k, (0,) * k
+    weights = []
+    for t in range(n_frames):
+        row = tuple(r.svarint(SHAPE_DELTA_LIMIT, "weight difference") + 2 * b - b2
+                    for b, b2 in zip(before, before2, strict=True))
+        if any(abs(w) > SHAPE_WEIGHT_LIMIT for w in row):
+            raise CorruptStreamError(f"SHAP chunk: frame {t} has a weight beyond 2^16 in magnitude")
+        weights.append(row)
+        before, before2 = row, before
+    return ShapeHeader(shape_bits, weight_bits, tuple(weights)), r.rest()
+
+
+def write_shape_header(w: ByteWriter, header: ShapeHeader) -> None:
+    """SHAP's fields up to its range-coded string (spec 17.1)."""
+    w.varuint(header.shape_count)
+    w.u8(header.shape_bits)
+    w.u8(header.weight_bits)
+    before, before2 = (0,) * header.shape_count, (0,) * header.shape_count
+    for row in header.weights:
+        for value, b, b2 in zip(row, before, before2, strict=True):
+            w.svarint(value - 2 * b + b2)
+        before, before2 = row, before

@@ -13,12 +13,18 @@ those of 1.0.
 from __future__ import annotations
 
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from .bytesio import ByteReader, ByteWriter
 from .errors import CorruptStreamError
 
+if TYPE_CHECKING:
+    import numpy as np
+
+#: Error-prediction modes (spec section 10).
+MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
+MODE_NAMES = ("none", "temporal", "spatial")
+#: Base kinds (spec sections 14 and 17).
 PREVIOUS, REFERENCE, EXTRAPOLATION, LOWRANK = 0, 1, 2, 3
 BASE_NAMES = ("previous", "reference", "extrapolation", "low-rank")
 MIN_REFERENCES, MAX_REFERENCES = 2, 255

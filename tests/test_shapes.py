@@ -11,20 +11,21 @@ import meshseq_format as ms
 from meshseq_conformance import make_cases
 from meshseq_conformance.reference.decoder import decode as reference_decode
 from meshseq_format.errors import CorruptStreamError
-from meshseq_format.shapes import ShapeHeader, Shapes
+from meshseq_format.shapes import Shapes
+from meshseq_format.syntax import ShapeHeader
 from meshseq_format.temporal import LOWRANK
 
 
 def test_base_is_the_spec_formula_by_hand():
     """b = M + (sum_k w[t][k] S_k + 2^(h-1)) >> h, with floor shifts of negative sums."""
-    weights = np.array([[3, -2], [-5, 7]], dtype=np.int64)
+    weights = ((3, -2), (-5, 7))
     mean = np.array([[10, -4, 0]], dtype=np.int64)
     shapes = np.array([[[5, -9, 1]], [[2, 3, -8]]], dtype=np.int64)
     low_rank = Shapes(ShapeHeader(shape_bits=1, weight_bits=2, weights=weights), mean, shapes)
     # frame 1, h = 3: sums -5*5+7*2 = -11, -5*-9+7*3 = 66, -5*1+7*-8 = -61; (+4) >> 3 = floor(-7/8),
     # floor(70/8), floor(-57/8) = -1, 8, -8.
     assert low_rank.base(1).tolist() == [[10 - 1, -4 + 8, 0 - 8]]
-    huge = Shapes(ShapeHeader(0, 0, np.array([[1 << 16]], dtype=np.int64)), np.zeros((1, 3), dtype=np.int64),
+    huge = Shapes(ShapeHeader(0, 0, ((1 << 16,),)), np.zeros((1, 3), dtype=np.int64),
                   np.full((1, 1, 3), 1 << 16, dtype=np.int64))
     with pytest.raises(CorruptStreamError, match="2\\^31"):
         huge.base(0)
@@ -45,7 +46,7 @@ def test_morph_targets_take_the_low_rank_base_losslessly(targets):
     data = ms.encode(seq, ms.EncodeOptions(bits=12))
     plain = ms.encode(seq, ms.EncodeOptions(bits=12, low_rank=False))
     decoder = ms.StreamDecoder(data)
-    assert decoder.version == (1, 2) and decoder.shape_header.weights.shape[1] >= targets
+    assert decoder.version == (1, 2) and decoder.shape_header.shape_count >= targets
     assert any(m.base == LOWRANK for m in decoder.segment_modes(0))
     assert len(data) < 0.8 * len(plain)
     expected = _grid(seq, 12)
