@@ -115,7 +115,8 @@ def table(results: list[dict]) -> str:
                      f"{xz['bpvf']:.3f} ({_ratio(xz['bpvf'], ours['bpvf'])}) | "
                      f"{pca['k']}, {pca['bpvf']:.3f}, {pca['snr_db']:.2f} "
                      f"({_ratio(pca['bpvf'], r['pca_reference'])}) | {best} |")
-    order = ["container", "HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "frame modes", "key frames", "inter frames"]
+    order = ["container", "HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "META", "frame modes", "key frames",
+             "inter frames"]
     found = {k for r in results for k in r["breakdown"]}
     names = [n for n in order if n in found] + sorted(found - set(order))
     lines += ["", "| sequence | bytes | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
