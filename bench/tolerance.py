@@ -57,13 +57,16 @@ def point(seq: MeshSequence, options: msq.EncodeOptions) -> dict:
 
 
 def at_kg(curve: list[dict], kg: float) -> float | None:
-    """The curve's bpvf at KG error ``kg`` (log-linear between its two points around it)."""
-    points = sorted((r["kg_error"], r["bpvf"]) for r in curve)
-    for (k0, b0), (k1, b1) in zip(points, points[1:], strict=False):
+    """The curve's bpvf at KG error ``kg``: log-linear between two neighbouring points
+    (in the curve's order, E) whose KG errors enclose it; the lowest such bpvf if the
+    curve crosses ``kg`` more than once (a tiny sequence's KG error need not fall with E)."""
+    found = []
+    for r0, r1 in zip(curve, curve[1:], strict=False):
+        (k0, b0), (k1, b1) = sorted([(r0["kg_error"], r0["bpvf"]), (r1["kg_error"], r1["bpvf"])])
         if k0 <= kg <= k1 and k0 > 0:
             f = 0.0 if k1 == k0 else (math.log(kg) - math.log(k0)) / (math.log(k1) - math.log(k0))
-            return b0 + f * (b1 - b0)
-    return None
+            found.append(b0 + f * (b1 - b0))
+    return min(found, default=None)
 
 
 def study(seq: MeshSequence, bits: list[int], exponents: list[float]) -> dict:

@@ -199,3 +199,5 @@ def test_tolerance_interpolates_bpvf_in_log_kg():
     curve = [{"kg_error": 1.0, "bpvf": 2.0}, {"kg_error": 0.25, "bpvf": 4.0}]
     assert tolerance.at_kg(curve, 0.5) == pytest.approx(3.0)
     assert tolerance.at_kg(curve, 2.0) is None
+    crossing = [*curve, {"kg_error": 1.0, "bpvf": 1.0}]   # the KG error rises again: 0.5 is crossed twice
+    assert tolerance.at_kg(crossing, 0.5) == pytest.approx(2.5)
