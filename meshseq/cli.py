@@ -282,7 +282,11 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1 and --no-rotation the stream is a 1.0 stream")
+                            "(spec 1.1); with --references 1, --no-rotation and --no-low-rank the stream is a "
+                            "1.0 stream")
+    group.add_argument("--no-low-rank", dest="low_rank", action="store_false",
+                       help="never predict a frame from a low-rank base of mean and basis shapes (spec 1.2; "
+                            "offered when a few shapes describe the sequence, kept only when smaller)")
     group.add_argument("--no-rotation", dest="rotation", action="store_false",
                        help="never predict a frame's vertices with the rotation-aware first stage (spec 1.2)")
     return parent

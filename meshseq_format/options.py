@@ -37,7 +37,10 @@ class EncodeOptions:
         (spec 1.1 reference frames; 1: only the previous frame).
     extrapolation: let an inter frame take as base the linear extrapolation of the two
         frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
-        stream is a 1.0 stream (unless ``rotation``).
+        stream is a 1.0 stream (unless ``rotation`` or ``low_rank``).
+    low_rank: offer every inter frame the low-rank base of a SHAP chunk (spec 1.2,
+        section 17) when a few shapes describe the sequence (morph targets, rigid
+        parts); it is kept only if the stream is smaller with it.
     rotation: let an inter frame predict its vertices with the rotation-aware first stage
         (spec 1.2 section 15), wherever it codes in fewer bits.
     keep_face_order: reproduce the input's face order and each face's first vertex
@@ -53,6 +56,7 @@ class EncodeOptions:
     weights: str = "auto"
     references: int = 64
     extrapolation: bool = True
+    low_rank: bool = True
     rotation: bool = True
     keep_face_order: bool = False
 
@@ -78,6 +82,8 @@ class EncodeOptions:
             raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
         if not isinstance(self.extrapolation, bool):
             raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
+        if not isinstance(self.low_rank, bool):
+            raise InvalidOptionsError(f"low_rank must be True or False, got {self.low_rank!r}")
         if not isinstance(self.rotation, bool):
             raise InvalidOptionsError(f"rotation must be True or False, got {self.rotation!r}")
         t1, t2 = self.thresholds

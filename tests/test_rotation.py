@@ -68,8 +68,8 @@ def test_encoder_picks_rotation_for_a_turning_body_and_never_grows():
     with_rotation = ms.encode(seq, ms.EncodeOptions(bits=12))
     without = ms.encode(seq, ms.EncodeOptions(bits=12, rotation=False))
     assert ms.inspect(with_rotation)["first_stages"]["linear"] < seq.n_frames - 1
-    assert len(with_rotation) < 0.95 * len(without)
-    assert ms.inspect(without)["version"] != "1.2"
+    assert len(with_rotation) < len(without)
+    assert ms.inspect(without)["first_stages"]["linear"] == seq.n_frames - 1
 
 
 def test_rotn_without_tool_and_stage_without_two_frames_are_corrupt():

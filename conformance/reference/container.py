@@ -8,7 +8,7 @@ import zlib
 from .errors import ReferenceDecodeError, corrupt
 
 MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
-KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "ROTN", "META", "SEGM")
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "ROTN", "META", "SEGM")
 
 
 class Reader:
@@ -330,10 +330,36 @@ def read_tool(payload: bytes) -> int:
     return R
 
 
-def read_segm(payload: bytes, first: int, count: int, R, rotn: bool = False) -> tuple:
-    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None; 15.1 with ROTN):
-    SEGM; returns ``(modes, coded)``, each mode an ``(error_mode, base_kind, distance,
-    first_stage)`` tuple."""
+def read_shap(payload: bytes, n_frames: int) -> tuple:
+    """Section 17.1: SHAP's fields; returns ``(K, F, G, w, coded)``, ``w[t][k]`` the weights."""
+    rd = Reader(payload, "SHAP")
+    K = rd.varuint()
+    if not 1 <= K <= 16:
+        raise corrupt("SHAP n_shapes outside 1 .. 16")
+    F, G = rd.u8(), rd.u8()
+    if F > 8 or G > 16:
+        raise corrupt("SHAP shape_bits above 8 or weight_bits above 16")
+    w = []
+    for t in range(n_frames):
+        row = []
+        for k in range(K):
+            d = rd.svarint()
+            if not -(1 << 18) <= d <= 1 << 18:
+                raise corrupt("SHAP weight difference outside -2^18 .. 2^18")
+            before = w[t - 1][k] if t >= 1 else 0
+            before2 = w[t - 2][k] if t >= 2 else 0
+            value = d + 2 * before - before2
+            if abs(value) > 1 << 16:
+                raise corrupt("SHAP weight beyond 2^16 in magnitude")
+            row.append(value)
+        w.append(row)
+    return K, F, G, w, rd.data[rd.pos:]
+
+
+def read_segm(payload: bytes, first: int, count: int, R, shapes: bool = False, rotn: bool = False) -> tuple:
+    """Section 3.6 (and 14.2 when the stream has TOOL, ``R`` not None; base kind 3 of
+    17.2 when it has SHAP, ``shapes``; 15.1 with ROTN): SEGM; returns ``(modes, coded)``,
+    each mode an ``(error_mode, base_kind, distance, first_stage)`` tuple."""
     rd = Reader(payload, "SEGM")
     if rd.varuint() != first:
         raise corrupt("SEGM first_frame differs from FIDX")
@@ -350,7 +376,7 @@ def read_segm(payload: bytes, first: int, count: int, R, rotn: bool = False) -> 
         error_mode = byte & 3
         kind = (byte >> 2) & 3
         stage = (byte >> 4) & 3 if rotn else 0
-        if byte >> (6 if rotn else 4) != 0 or error_mode == 3 or kind == 3 or stage == 3:
+        if byte >> (6 if rotn else 4) != 0 or error_mode == 3 or (kind == 3 and not shapes) or stage == 3:
             raise corrupt("frame mode byte out of range")
         if stage != 0 and (kind != 0 or i < 2):
             raise corrupt("rotation first stage without a previous-frame base and two earlier frames")

@@ -17,6 +17,8 @@ export declare class StreamDecoder {
     readonly references: number | null;
     /** Whether the stream holds ROTN (section 15.1): mode bits 4-5 give the first stage. */
     readonly rotation: boolean;
+    /** SHAP's mean and shapes (section 17), or null for a stream without SHAP. */
+    private readonly lowRank;
     /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
     private readonly weights;
     private segment;
