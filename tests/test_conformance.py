@@ -42,7 +42,7 @@ def test_manifest_lists_every_case_once_with_its_files():
     assert len(names) == len(set(names)) == manifest["cases"]
     assert sorted(names) == sorted(p.name for p in runner.CASES.iterdir())
     total = sum(p.stat().st_size for p in runner.CASES.glob("*/*"))
-    assert total < 300_000
+    assert total < 400_000   # the suite stays small enough to ship in the package (1.2's two tools: 322 kB)
     assert {c["expect"] for c in runner.load_cases()} == {"decode", "error"}
 
 
