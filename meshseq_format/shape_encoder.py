@@ -54,10 +54,10 @@ def _quantised(mean: np.ndarray, u: np.ndarray, s: np.ndarray, vt: np.ndarray, k
     return Shapes(header, mean.reshape(n_vertices, 3), fields.reshape(k, n_vertices, 3))
 
 
-def _tail_rms(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """SVD of the centred rows of ``x`` and, for each k, the RMS of what k components leave."""
-    u, s, vt = np.linalg.svd(x, full_matrices=False)
-    return u, s, vt, np.sqrt(np.concatenate([np.cumsum((s ** 2)[::-1])[::-1], [0.0]]) / x.size)
+def _tail_rms(s: np.ndarray, size: int) -> np.ndarray:
+    """For each k, the RMS over ``size`` values of what the first k of the singular
+    values ``s`` leave."""
+    return np.sqrt(np.concatenate([np.cumsum((s ** 2)[::-1])[::-1], [0.0]]) / size)
 
 
 def choose_shapes(q_rank: np.ndarray, topo: Topology) -> Shapes | None:
@@ -67,12 +67,16 @@ def choose_shapes(q_rank: np.ndarray, topo: Topology) -> Shapes | None:
     most = min(MAX_SHAPES, (n_frames - 1) // FRAMES_PER_SHAPE)   # shapes much fewer than frames
     if most < 1:
         return None
+    sample = q_rank[:, ::GATE_STRIDE].reshape(n_frames, -1).astype(np.float64)
+    sample -= np.floor(sample.mean(axis=0) + 0.5)
+    # The sample's singular values from its T x T Gram matrix: cheap for long rows.
+    sampled_s = np.sqrt(np.clip(np.linalg.eigvalsh(sample @ sample.T)[::-1], 0.0, None))
+    if not np.any(_tail_rms(sampled_s, sample.size)[1:most + 1] <= GATE_RMS):
+        return None
     x = q_rank.reshape(n_frames, -1).astype(np.float64)
     mean = np.floor(x.mean(axis=0) + 0.5)
-    sample = (x - mean).reshape(n_frames, n_vertices, 3)[:, ::GATE_STRIDE].reshape(n_frames, -1)
-    if not np.any(_tail_rms(sample)[3][1:most + 1] <= GATE_RMS):
-        return None
-    u, s, vt, tail = _tail_rms(x - mean)
+    u, s, vt = np.linalg.svd(x - mean, full_matrices=False)
+    tail = _tail_rms(s, x.size)
     rank = int(np.count_nonzero(s > s[0] * 1e-12)) if s.size and s[0] > 0 else 0
     passing = [k for k in range(1, min(most, rank) + 1) if tail[k] <= TAIL_RMS]
     if not passing:
