@@ -70,10 +70,14 @@ def cache_dir() -> Path:
 
 
 def _shared_kernels_digest() -> str:
-    """12 hex digits of SHA-256 over the sources of ``SHARED_KERNEL_MODULES``."""
+    """12 hex digits of SHA-256 over the sources of ``SHARED_KERNEL_MODULES`` ("nosource"
+    where they are not files to read)."""
     digest = hashlib.sha256()
-    for name in SHARED_KERNEL_MODULES:
-        digest.update((Path(__file__).parent / f"{name}.py").read_bytes())
+    try:
+        for name in SHARED_KERNEL_MODULES:
+            digest.update((Path(__file__).parent / f"{name}.py").read_bytes())
+    except OSError:
+        return "nosource"
     return digest.hexdigest()[:12]
 
 

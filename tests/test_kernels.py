@@ -131,6 +131,8 @@ def test_editing_a_shared_kernel_module_moves_the_cache(tmp_path, monkeypatch):
     with open(tmp_path / "quantize.py", "a") as source:
         source.write("\n# an edit\n")
     assert kernels.cache_dir() != before and kernels.cache_dir().parent == before.parent
+    monkeypatch.setattr(kernels, "__file__", str(tmp_path / "no-such-folder" / "kernels.py"))
+    assert kernels.cache_dir().name == f"{__version__}-nosource"
 
 
 def package_caches() -> set[Path]:
