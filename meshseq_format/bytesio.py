@@ -10,6 +10,7 @@ import json
 import os
 import re
 import shutil
+import socket
 import stat
 import struct
 import uuid
@@ -112,17 +113,21 @@ class ByteReader:
 
 # ---------------------------------------------------------------- atomic writes
 
-#: Every staging name (a file or a directory): ``.NAME`` + this + ``PID-HEX`` (+ ``.tmp`` for a file).
+#: Every staging name (a file or a directory): ``.NAME`` + this + ``HOST-PID-HEX`` (+ ``.tmp``
+#: for a file): the writer's machine and process, so that only a writer gone from this
+#: machine counts as stale (a folder may be shared with other machines or containers).
 STAGING_MARK = ".meshseq-staging-"
+#: This machine's name as staging names carry it.
+STAGING_HOST = re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname()) or "_"
 _STAGING_HEX = 12
-_STAGING = re.compile(r"\..*" + re.escape(STAGING_MARK) + rf"(\d+)-[0-9a-f]{{{_STAGING_HEX}}}(\.tmp)?")
+_STAGING = re.compile(r"\..*" + re.escape(STAGING_MARK) + rf"([A-Za-z0-9._]+)-(\d+)-[0-9a-f]{{{_STAGING_HEX}}}(\.tmp)?")
 #: In a staging directory, the list of its moves: it exists once every file is staged (the commit).
 JOURNAL = "journal.json"
 
 
 def _staging_name(target: str | os.PathLike, suffix: str = "") -> str:
     base = os.path.basename(os.path.abspath(target))
-    return f".{base}{STAGING_MARK}{os.getpid()}-{uuid.uuid4().hex[:_STAGING_HEX]}{suffix}"
+    return f".{base}{STAGING_MARK}{STAGING_HOST}-{os.getpid()}-{uuid.uuid4().hex[:_STAGING_HEX]}{suffix}"
 
 
 def check_replaceable(path: str | os.PathLike) -> None:
@@ -155,7 +160,7 @@ def write_atomically(path: str | os.PathLike, data: bytes | Callable[[BinaryIO],
     """Write ``data`` (bytes, or a function that writes to the open binary file) to
     ``path`` through a staging file in the same directory that replaces the target
     only when complete and flushed to disk (a failure, Ctrl-C or a crash leaves no
-    partial file; a ``kill -9`` at most a hidden ``.NAME.meshseq-staging-PID-HEX.tmp``,
+    partial file; a ``kill -9`` at most a hidden ``.NAME.meshseq-staging-HOST-PID-HEX.tmp``,
     which the next write into the directory removes: ``recover_staging``).  Only a
     regular file is replaced (``check_replaceable``); errors name ``path``.  The file
     gets the usual permissions (umask), unlike a ``mkstemp`` file's 0600.  The
@@ -260,20 +265,21 @@ def _carry_out(staging: str) -> None:
 
 
 def _stale_staging(directory: str | os.PathLike) -> list[os.DirEntry]:
-    """The staging in ``directory`` of writers that no longer run (on this machine)."""
+    """The staging in ``directory`` of writers of this machine that no longer run."""
     try:
         entries = list(os.scandir(directory))
     except (FileNotFoundError, NotADirectoryError):
         return []
     return [entry for entry in entries
-            if (match := _STAGING.fullmatch(entry.name)) and not _running(int(match.group(1)))]
+            if (match := _STAGING.fullmatch(entry.name)) and match.group(1) == STAGING_HOST
+            and not _running(int(match.group(2)))]
 
 
 def recover_staging(directory: str | os.PathLike) -> None:
     """Clean up after the writers that a ``kill -9`` or a crash stopped in ``directory``:
     their staging files are removed, their staging directories too unless a journal
     committed their moves, which are then carried out (rolled forward).  Staging of a
-    writer still running is left alone.  Every write calls it for its directory."""
+    writer still running, or of another machine, is left alone.  Every write calls it for its directory."""
     for entry in _stale_staging(directory):
         if not entry.is_dir(follow_symlinks=False):
             with contextlib.suppress(OSError):

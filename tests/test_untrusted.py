@@ -320,7 +320,7 @@ def test_a_kill_before_the_journal_leaves_the_old_frames(tmp_path):
     folder = tmp_path / "out"
     _populated(folder)
     old = converters.load(str(folder / "f_*.obj"))
-    stale = folder / f".f_####.obj{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
+    stale = folder / f".f_####.obj{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{_dead_pid()}-0123456789ab"
     stale.mkdir()
     (stale / "f_0000.obj").write_bytes(hostile.OBJ_FRAME)
     np.testing.assert_array_equal(converters.load(str(folder / "f_*.obj")).positions, old.positions)
@@ -338,31 +338,33 @@ def test_a_kill_before_the_journal_leaves_the_old_frames(tmp_path):
 ], ids=["encode", "convert", "decode", "decode-obj", "preview"])
 def test_every_writing_command_removes_stale_staging_beside_its_target(tmp_path, command):
     """What a kill -9 of any writer leaves (a staging file or folder of a process that is
-    gone) goes at the next write into that folder; a running writer's staging stays."""
+    gone) goes at the next write into that folder; a running writer's staging stays, and
+    so does another machine's (the folder may be shared)."""
     src, msq, folder = tmp_path / "in.npz", tmp_path / "in.msq", tmp_path / "out"
     converters.save(demo_sequence(frames=3, resolution=6), src)
     msq.write_bytes(ms.encode(converters.load(src)))
     folder.mkdir()
     dead, alive = _dead_pid(), os.getpid()
-    stale = [folder / f".a.msq{bytesio.STAGING_MARK}{dead}-00000000000a.tmp",
-             folder / f".b.glb{bytesio.STAGING_MARK}{dead}-00000000000b.tmp",
-             folder / f".frames{bytesio.STAGING_MARK}{dead}-00000000000c"]
-    live = folder / f".c.npz{bytesio.STAGING_MARK}{alive}-00000000000d.tmp"
-    for path in stale[:2] + [live]:
+    stale = [folder / f".a.msq{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-00000000000a.tmp",
+             folder / f".b.glb{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-00000000000b.tmp",
+             folder / f".frames{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-00000000000c"]
+    live = [folder / f".c.npz{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{alive}-00000000000d.tmp",
+            folder / f".d.npz{bytesio.STAGING_MARK}other.host-{dead}-00000000000e.tmp"]   # another machine's
+    for path in stale[:2] + live:
         path.write_bytes(b"partial")
     stale[2].mkdir()
     (stale[2] / "frame_0000.obj").write_bytes(b"partial")
     argv = [a.format(src=src, msq=msq, dir=folder) for a in command]
     subprocess.run([sys.executable, "-m", "meshseq", *argv], check=True, capture_output=True, timeout=300)
-    assert not any(p.exists() for p in stale) and live.exists()
+    assert not any(p.exists() for p in stale) and all(p.exists() for p in live)
 
 
 def test_staging_names_are_recognised_and_nothing_else(tmp_path):
     dead = _dead_pid()
-    kept = ["notes.txt", f"x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp",      # not hidden
-            f".x{bytesio.STAGING_MARK}{dead}-0123456789a.tmp",                  # 11 hex digits
-            f".x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp.bak", f".x.{dead}.tmp"]
-    for name in kept + [f".x{bytesio.STAGING_MARK}{dead}-0123456789ab.tmp"]:
+    kept = ["notes.txt", f"x{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-0123456789ab.tmp",      # not hidden
+            f".x{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-0123456789a.tmp",                  # 11 hex digits
+            f".x{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-0123456789ab.tmp.bak", f".x.{dead}.tmp"]
+    for name in kept + [f".x{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{dead}-0123456789ab.tmp"]:
         (tmp_path / name).write_bytes(b"")
     bytesio.recover_staging(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
@@ -374,7 +376,7 @@ def test_a_journal_naming_paths_outside_its_folder_is_not_carried_out(tmp_path, 
     folder = tmp_path / "out"
     folder.mkdir()
     (tmp_path / "victim.txt").write_text("keep")
-    staging = folder / f".f{bytesio.STAGING_MARK}{_dead_pid()}-0123456789ab"
+    staging = folder / f".f{bytesio.STAGING_MARK}{bytesio.STAGING_HOST}-{_dead_pid()}-0123456789ab"
     staging.mkdir()
     (staging / bytesio.JOURNAL).write_text(json.dumps(journal))
     bytesio.recover_staging(folder)
