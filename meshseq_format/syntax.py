@@ -4,7 +4,8 @@ read (and checked) by the decoder.
 Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
 first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
 frame uses a temporal prediction tool) how far back a frame's base may lie
-(``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
+(``temporal``); SHAP (1.2, only when a frame takes the low-rank base) the weights and
+shapes of ``shapes``; META name and sub-meshes (JSON); SEGM one per segment: a key frame and
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
 
@@ -39,7 +40,7 @@ MAX_EXPANSION = 4096
 #: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"SHAP", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
@@ -238,13 +239,72 @@ def write_segment(start: int, stop: int, modes: list[FrameMode], coded: bytes, w
 
 
 def read_segment(payload: memoryview, index: int, start: int, stop: int, n_frames: int,
-                 references: int | None) -> tuple[ByteReader, list[FrameMode]]:
+                 references: int | None, low_rank: bool = False) -> tuple[ByteReader, list[FrameMode]]:
     """The reader positioned at a SEGM payload's range-coded data, and its frame modes,
     after checking its frame range against FIDX (``start``..``stop``); ``references`` is
-    the TOOL chunk's R, or None without one."""
+    the TOOL chunk's R, or None without one; ``low_rank``: the stream has a SHAP chunk."""
     r = ByteReader(payload, f"SEGM chunk {index}")
     if r.varuint(n_frames, "segment start") != start:
         raise CorruptStreamError(f"SEGM chunk {index}: start frame disagrees with FIDX")
     if r.varuint(n_frames, "segment length") != stop - start:
         raise CorruptStreamError(f"SEGM chunk {index}: frame count disagrees with FIDX")
-    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}")
+    return r, read_frame_modes(r, stop - start - 1, references, f"SEGM chunk {index}", low_rank)
+
+
+# ---------------------------------------------------------------- SHAP (spec 17.1)
+
+MAX_SHAPES = 16
+MAX_SHAPE_BITS = 8
+MAX_WEIGHT_BITS = 16
+#: |w[t][k]| <= 2^16; a weight's second difference lies within 4 times that.
+SHAPE_WEIGHT_LIMIT = 1 << 16
+SHAPE_DELTA_LIMIT = 1 << 18
+
+
+@dataclass(frozen=True)
+class ShapeHeader:
+    """The SHAP fields before its range-coded string: the shapes' and the weights'
+    fractional bits F and G, and every frame's K weights ``weights[t][k]``."""
+
+    shape_bits: int
+    weight_bits: int
+    weights: tuple[tuple[int, ...], ...]
+
+    @property
+    def shape_count(self) -> int:
+        return len(self.weights[0]) if self.weights else 0
+
+
+def read_shape_header(payload: memoryview, n_frames: int) -> tuple[ShapeHeader, memoryview]:
+    """SHAP's fields (spec 17.1) and its range-coded string; the weights are
+    ``w[t] = d[t] + 2 w[t-1] - w[t-2]`` (``w[-1] = w[-2] = 0``), each within +-2^16."""
+    r = ByteReader(payload, "SHAP chunk")
+    k = r.varuint(MAX_SHAPES, "shape count")
+    if k < 1:
+        raise CorruptStreamError("SHAP chunk: shape count 0")
+    shape_bits, weight_bits = r.u8(), r.u8()
+    if shape_bits > MAX_SHAPE_BITS or weight_bits > MAX_WEIGHT_BITS:
+        raise CorruptStreamError(f"SHAP chunk: fractional bits {shape_bits}, {weight_bits} beyond "
+                                 f"{MAX_SHAPE_BITS}, {MAX_WEIGHT_BITS}")
+    before, before2 = (0,) * k, (0,) * k
+    weights = []
+    for t in range(n_frames):
+        row = tuple(r.svarint(SHAPE_DELTA_LIMIT, "weight difference") + 2 * b - b2
+                    for b, b2 in zip(before, before2, strict=True))
+        if any(abs(w) > SHAPE_WEIGHT_LIMIT for w in row):
+            raise CorruptStreamError(f"SHAP chunk: frame {t} has a weight beyond 2^16 in magnitude")
+        weights.append(row)
+        before, before2 = row, before
+    return ShapeHeader(shape_bits, weight_bits, tuple(weights)), r.rest()
+
+
+def write_shape_header(w: ByteWriter, header: ShapeHeader) -> None:
+    """SHAP's fields up to its range-coded string (spec 17.1)."""
+    w.varuint(header.shape_count)
+    w.u8(header.shape_bits)
+    w.u8(header.weight_bits)
+    before, before2 = (0,) * header.shape_count, (0,) * header.shape_count
+    for row in header.weights:
+        for value, b, b2 in zip(row, before, before2, strict=True):
+            w.svarint(value - 2 * b + b2)
+        before, before2 = row, before
