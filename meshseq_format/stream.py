@@ -81,7 +81,7 @@ class StreamIndex:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        for ctype in (b"TOOL", b"META"):
+        for ctype in (b"TOOL", b"SHAP", b"META"):
             if len(by_type.get(ctype, [])) > 1:
                 raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
@@ -99,6 +99,15 @@ class StreamIndex:
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
+        #: The SHAP chunk's fields (spec 17.1), or None for a stream without one.
+        self.shape_header, self._shape_coded = None, memoryview(b"")
+        if b"SHAP" in by_type:
+            entry = by_type[b"SHAP"][0]
+            self.shape_header, self._shape_coded = syntax.read_shape_header(self._source.payload(entry), h.n_frames)
+            fields = self.shape_header.shape_count + 1
+            if h.n_vertices * fields > syntax.MAX_EXPANSION * (entry.length + 64):
+                raise LimitExceededError(f"SHAP chunk: {fields} shapes of {h.n_vertices} vertices cannot fit in "
+                                         f"{entry.length} bytes")
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -146,7 +155,7 @@ class StreamIndex:
         """The reader positioned at a segment's range-coded data, and its frame modes."""
         start, stop = self._segment_bounds(index)
         return syntax.read_segment(self._source.payload(self._segments[index]), index, start, stop,
-                                   self.header.n_frames, self.references)
+                                   self.header.n_frames, self.references, self.shape_header is not None)
 
 
 
