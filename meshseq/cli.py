@@ -270,7 +270,10 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1 the stream is a 1.0 stream")
+                            "(spec 1.1); with --references 1 and --no-adaptive-coding the stream is a 1.0 stream")
+    group.add_argument("--no-adaptive-coding", dest="adaptive_coding", action="store_false",
+                       help="code the residuals as in 1.0 (spec section 8), never with the two-rate "
+                            "probabilities and history contexts of spec 1.2 (section 16)")
     return parent
 
 

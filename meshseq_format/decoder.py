@@ -26,7 +26,7 @@ from .inter import MODE_NAMES, inter_reconstruct
 from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
-from .residuals import INTER, INTRA, ResidualModel, decode_residuals
+from .residuals import ADAPTIVE, INTER, INTRA, RESIDUAL_CODING_NAMES, SECTION_8, ResidualModel, decode_residuals
 from .temporal import BASE_NAMES, FrameMode, base_frame, read_tool
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
@@ -36,6 +36,8 @@ WORKING_BYTES_PER_VERTEX = 768
 WORKING_BYTES_PER_FACE = 256
 #: One more frame of int64 grid coordinates held for each reference beyond the first.
 HISTORY_BYTES_PER_VERTEX = 24
+#: Section 16's residual history of a vertex: H and G, three int64 each.
+RESIDUAL_HISTORY_BYTES_PER_VERTEX = 48
 
 
 class _Source:
@@ -101,7 +103,7 @@ class StreamDecoder:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        for ctype in (b"TOOL", b"META"):
+        for ctype in (b"TOOL", b"RESC", b"META"):
             if len(by_type.get(ctype, [])) > 1:
                 raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
@@ -119,6 +121,11 @@ class StreamDecoder:
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
+        #: How the residuals are coded: SECTION_8, or ADAPTIVE with a RESC chunk (spec 16).
+        self.residual_coding = SECTION_8
+        if b"RESC" in by_type:
+            syntax.read_resc(self._source.payload(by_type[b"RESC"][0]))
+            self.residual_coding = ADAPTIVE
         self._segments = by_type.get(b"SEGM", [])
         if len(self._segments) != len(self.segment_starts):
             raise CorruptStreamError(
@@ -151,9 +158,12 @@ class StreamDecoder:
 
     def memory_needed(self, frames: int = 0) -> int:
         """Bytes the decoder allocates at most: its working memory (with the R reference
-        frames a 1.1 stream keeps, 24 bytes per vertex each) and ``frames`` decoded frames."""
+        frames a 1.1 stream keeps, 24 bytes per vertex each, and section 16's residual
+        history, 48) and ``frames`` decoded frames."""
         h = self.header
         history = HISTORY_BYTES_PER_VERTEX * max((self.references or 1) - 1, 0) * h.n_vertices
+        if self.residual_coding == ADAPTIVE:
+            history += RESIDUAL_HISTORY_BYTES_PER_VERTEX * h.n_vertices
         return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces + history
                 + 2 * self._source.size + VERTEX_FRAME_BYTES * frames * h.n_vertices)
 
@@ -229,7 +239,7 @@ class StreamDecoder:
                 return
             reader, modes = self._open_segment(index)
             dec = BitDecoder(np.frombuffer(bytes(reader.rest()), dtype=np.uint8))
-            model = ResidualModel()
+            model = ResidualModel(self.residual_coding)
             zeros = np.zeros((self.header.n_vertices, 3), dtype=np.int64)
             residuals = decode_residuals(dec, model, INTRA, topo.nbr_indptr, topo.nbr_indices, zeros)
             q_rank = intra_reconstruct(residuals, topo)
@@ -315,6 +325,7 @@ def inspect(data: bytes) -> dict:
         "chunks": [{"type": e.type.decode("ascii", "replace"), "offset": e.offset, "length": e.length,
                     "required": e.required} for e in decoder.chunks],
         "modes": modes, "bases": bases, "references": decoder.references,
+        "residual_coding": RESIDUAL_CODING_NAMES[decoder.residual_coding],
     }
 
 

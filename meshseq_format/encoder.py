@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -27,7 +27,7 @@ from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
-from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
+from .residuals import ADAPTIVE, INTER, INTRA, SECTION_8, ResidualModel, encode_residuals, residuals_cost
 from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
@@ -191,7 +191,7 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+                    options: EncodeOptions, progress: Callable[[], None]) -> SegmentCoding:
     """Code one segment with the policy (``_policies``) that codes its first
     ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
     policies = _policies(options)
@@ -200,7 +200,7 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
         trial_stop = min(stop, start + 1 + trial_frames)
         trials = [_encode_greedy(q_rank, start, trial_stop, topo, w_flat, policy, lambda: None)
                   for policy in policies]
-        best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
+        best = min(range(len(policies)), key=lambda k: _trial_bytes(trials[k].coded, trials[k].modes))
         if trial_stop == stop:
             for _ in range(start, stop):
                 progress()
@@ -209,15 +209,30 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
     return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress)
 
 
+@dataclass(frozen=True)
+class SegmentCoding:
+    """A segment's frame modes and its range-coded data: ``coded`` with the coding the
+    options ask for (section 16's if ``adaptive_coding``) and, when that is section 16,
+    ``plain`` with section 8's for the same residuals (the stream takes the smaller)."""
+
+    modes: list[FrameMode]
+    coded: bytes
+    plain: bytes | None
+
+
 def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                   options: EncodeOptions, progress: Callable[[], None]) -> tuple[bytes, list[FrameMode]]:
+                   options: EncodeOptions, progress: Callable[[], None]) -> SegmentCoding:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
-    picks.  Returns the range-coded bytes and the modes."""
-    enc = BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1])
-    model = ResidualModel()
+    picks (priced with the coding the options ask for)."""
+    coders = [(BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1]),
+               ResidualModel(ADAPTIVE if options.adaptive_coding else SECTION_8))]
+    if options.adaptive_coding:
+        coders.append((BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1]), ResidualModel(SECTION_8)))
+    model = coders[0][1]
     zeros = np.zeros_like(q_rank[0])
-    encode_residuals(enc, model, INTRA, intra_residuals(q_rank[start], topo), topo.nbr_indptr,
-                     topo.nbr_indices, zeros)
+    key_residuals = intra_residuals(q_rank[start], topo)
+    for enc, m in coders:
+        encode_residuals(enc, m, INTRA, key_residuals, topo.nbr_indptr, topo.nbr_indices, zeros)
     progress()
     modes = []
     prev_errors, prev_r = zeros, zeros
@@ -225,15 +240,22 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
         history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
         mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
         errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
-        encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        for enc, m in coders:
+            encode_residuals(enc, m, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         prev_errors, prev_r = errors, residuals
         progress()
-    return enc.finish(), modes
+    coded = [enc.finish() for enc, _m in coders]
+    return SegmentCoding(modes, coded[0], coded[1] if len(coded) > 1 else None)
+
+
+#: Bytes a RESC chunk adds to a stream: its table entry (its payload is empty).
+RESC_CHUNK_BYTES = container.ENTRY_SIZE
 
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
-    """Compress a mesh sequence into a meshseq 1.0 stream."""
+    """Compress a mesh sequence into a meshseq stream (version 1.0, or 1.1 / 1.2 when it
+    uses a tool of that version)."""
     options = options or EncodeOptions()
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
@@ -271,25 +293,23 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     segments = []
     for i, start in enumerate(starts):
         stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        segments.append((start, stop, *_encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+        segments.append((start, stop, _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
+    # Section 16's coding (RESC, version 1.2) only when it makes the stream smaller.
+    adaptive = options.adaptive_coding and (
+        sum(len(s.coded) for *_range, s in segments) + RESC_CHUNK_BYTES < sum(len(s.plain) for *_range, s in segments))
     # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
-    depth = max((m.depth for *_range, _coded, modes in segments for m in modes if m.base != PREVIOUS), default=0)
+    depth = max((m.depth for *_range, s in segments for m in s.modes if m.base != PREVIOUS), default=0)
     chunks = [(b"HEAD", container.FLAG_REQUIRED, syntax.write_head(header)),
               (b"CONN", container.FLAG_REQUIRED, conn_payload),
               (b"PRED", container.FLAG_REQUIRED, syntax.write_pred(table)),
               (b"FIDX", container.FLAG_REQUIRED, syntax.write_fidx(starts))]
     if depth:
         chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
+    if adaptive:
+        chunks.append((b"RESC", container.FLAG_REQUIRED, b""))
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
-    for start, stop, coded, modes in segments:
-        chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
-    return container.pack(chunks, (1, 1) if depth else (1, 0))
-
-
-def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
-          progress: Progress | None = None) -> int:
-    """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
-    data = encode(seq, options, progress)
-    write_atomically(path, data)
-    return len(data)
+    for start, stop, s in segments:
+        coded = s.coded if adaptive or not options.adaptive_coding else s.plain
+        chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, s.modes, coded, depth > 0)))
+    return container.pack(chunks, (1, 2) if adaptive else (1, 1) if depth else (1, 0))

@@ -29,6 +29,9 @@ class EncodeOptions:
     extrapolation: let an inter frame take as base the linear extrapolation of the two
         frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
         stream is a 1.0 stream.
+    adaptive_coding: let the encoder code the residuals with two-rate probabilities and
+        per-vertex history contexts (spec 1.2 section 16) when that makes the stream
+        smaller; off, the residuals are coded by section 8 as in 1.0.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -41,6 +44,7 @@ class EncodeOptions:
     weights: str = "auto"
     references: int = 64
     extrapolation: bool = True
+    adaptive_coding: bool = True
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
@@ -58,6 +62,8 @@ class EncodeOptions:
             raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
         if not isinstance(self.extrapolation, bool):
             raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
+        if not isinstance(self.adaptive_coding, bool):
+            raise InvalidOptionsError(f"adaptive_coding must be True or False, got {self.adaptive_coding!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

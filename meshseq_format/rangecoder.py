@@ -92,22 +92,40 @@ def _shift_low(state, out):
     state[E_LOW] = (low & np.uint64(0x00FFFFFF)) << np.uint64(8)
 
 
-@njit(cache=True)
-def encode_bit(state, out, probs, index, bit):
-    """Code ``bit`` with the adaptive probability ``probs[index]``."""
-    p = np.uint64(probs[index])
+@njit(cache=True, inline="always")
+def encode_at(state, out, p, bit):
+    """Code ``bit`` with the probability ``p`` (of a 0, in units of 1/4096), not adapting it."""
     rng = state[E_RANGE]
-    bound = (rng >> np.uint64(PROB_BITS)) * p
+    bound = (rng >> np.uint64(PROB_BITS)) * np.uint64(p)
     if bit == 0:
         state[E_RANGE] = bound
-        probs[index] = np.uint16(p + ((np.uint64(PROB_ONE) - p) >> np.uint64(ADAPT_SHIFT)))
     else:
         state[E_LOW] += bound
         state[E_RANGE] = rng - bound
-        probs[index] = np.uint16(p - (p >> np.uint64(ADAPT_SHIFT)))
     while state[E_RANGE] < np.uint64(TOP):
         state[E_RANGE] = state[E_RANGE] << np.uint64(8)
         _shift_low(state, out)
+
+
+@njit(cache=True, inline="always")
+def adapted(p, bit):
+    """Section 7's adaptation: the probability ``p`` after coding ``bit`` with it."""
+    if bit == 0:
+        return p + ((PROB_ONE - p) >> ADAPT_SHIFT)
+    return p - (p >> ADAPT_SHIFT)
+
+
+@njit(cache=True, inline="always")
+def adapt(probs, index, bit):
+    """Adapt the probability ``probs[index]`` after coding ``bit``."""
+    probs[index] = adapted(probs[index], bit)
+
+
+@njit(cache=True)
+def encode_bit(state, out, probs, index, bit):
+    """Code ``bit`` with the adaptive probability ``probs[index]``."""
+    encode_at(state, out, probs[index], bit)
+    adapt(probs, index, bit)
 
 
 @njit(cache=True)
@@ -153,21 +171,26 @@ def _normalise(state, data):
         state[D_CODE] = ((state[D_CODE] << np.uint64(8)) | byte) & np.uint64(MASK32)
 
 
-@njit(cache=True)
-def decode_bit(state, data, probs, index):
-    p = np.uint64(probs[index])
+@njit(cache=True, inline="always")
+def decode_at(state, data, p):
+    """Decode one bit coded with the probability ``p`` (of a 0, in units of 1/4096)."""
     rng = state[D_RANGE]
-    bound = (rng >> np.uint64(PROB_BITS)) * p
+    bound = (rng >> np.uint64(PROB_BITS)) * np.uint64(p)
     if state[D_CODE] < bound:
         state[D_RANGE] = bound
-        probs[index] = np.uint16(p + ((np.uint64(PROB_ONE) - p) >> np.uint64(ADAPT_SHIFT)))
         bit = 0
     else:
         state[D_CODE] -= bound
         state[D_RANGE] = rng - bound
-        probs[index] = np.uint16(p - (p >> np.uint64(ADAPT_SHIFT)))
         bit = 1
     _normalise(state, data)
+    return bit
+
+
+@njit(cache=True)
+def decode_bit(state, data, probs, index):
+    bit = decode_at(state, data, probs[index])
+    adapt(probs, index, bit)
     return bit
 
 
@@ -198,12 +221,55 @@ COST_OF_ZERO = _cost_table()
 @njit(cache=True)
 def bit_cost(probs, index, bit, cost_of_zero):
     """Estimated cost of ``bit`` and the same adaptation as ``encode_bit``, without output."""
-    p = probs[index]
+    cost = probability_cost(probs[index], bit, cost_of_zero)
+    adapt(probs, index, bit)
+    return cost
+
+
+@njit(cache=True, inline="always")
+def probability_cost(p, bit, cost_of_zero):
+    """Bits of coding ``bit`` with the probability ``p`` of a 0 (1/4096 units)."""
+    return cost_of_zero[p] if bit == 0 else cost_of_zero[PROB_ONE - p]
+
+
+# Section 16 (version 1.2): two-rate probabilities.  A variable is a row (a, b, n) of an
+# int32 array: two 16-bit estimates of the probability of a 0 adapting at rates
+# 2^-min(n + 1, 4) and 2^-min(n + 1, 7), and n, how often it was used (saturating at 6);
+# the coder uses p = (a + b) >> 5, always in 4 .. 4091.
+TWO_RATE_INIT = 1 << 15
+TWO_RATE_ONE = 1 << 16
+FAST_SHIFT, SLOW_SHIFT = 4, 7
+TWO_RATE_COUNT_LIMIT = SLOW_SHIFT - 1
+
+
+def new_two_rate_probs(n: int) -> np.ndarray:
+    """A fresh table of ``n`` two-rate probabilities (section 16)."""
+    table = np.zeros((n, 3), dtype=np.int32)
+    table[:, :2] = TWO_RATE_INIT
+    return table
+
+
+@njit(cache=True, inline="always")
+def two_rate_p(table, index):
+    """The 12-bit probability of a 0 that a two-rate variable gives the coder."""
+    return (table[index, 0] + table[index, 1]) >> 5
+
+
+@njit(cache=True, inline="always")
+def adapt_two_rate(table, index, bit):
+    """Section 16's adaptation of a two-rate variable after coding ``bit``."""
+    n = table[index, 2]
+    fast = min(n + 1, FAST_SHIFT)
+    slow = min(n + 1, SLOW_SHIFT)
+    a = table[index, 0]
+    b = table[index, 1]
     if bit == 0:
-        probs[index] = np.uint16(p + ((PROB_ONE - p) >> ADAPT_SHIFT))
-        return cost_of_zero[p]
-    probs[index] = np.uint16(p - (p >> ADAPT_SHIFT))
-    return cost_of_zero[PROB_ONE - p]
+        table[index, 0] = a + ((TWO_RATE_ONE - a) >> fast)
+        table[index, 1] = b + ((TWO_RATE_ONE - b) >> slow)
+    else:
+        table[index, 0] = a - (a >> fast)
+        table[index, 1] = b - (b >> slow)
+    table[index, 2] = min(n + 1, TWO_RATE_COUNT_LIMIT)
 
 
 class BitEncoder:

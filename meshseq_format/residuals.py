@@ -1,4 +1,4 @@
-"""Context-modelled entropy coding of one frame's integer residual vectors (spec "Residual coding").
+"""Context-modelled entropy coding of one frame's integer residual vectors (spec sections 8 and 16).
 
 Each residual component is binarised as a zero flag, a sign, the unary-coded bit length
 ``n`` of its magnitude and the ``n - 1`` magnitude bits below the leading one (the top
@@ -8,17 +8,25 @@ earlier neighbours (mean magnitude, signed sum), the vertex's residual of the pr
 frame (``prev``), the previous frame's residuals of the earlier neighbours (signed sum)
 and, for the magnitude, whether the sign just coded agrees with the neighbourhood's.
 
-Two independent table sets, ``INTRA`` and ``INTER``, live in one ``ResidualModel``; each
-is a flat array of ``TABLE_SIZE`` probabilities laid out as
+There are two codings.  ``SECTION_8`` (1.0) uses single-rate 12-bit probabilities.
+``ADAPTIVE`` (1.2, section 16, signalled by a RESC chunk) uses two-rate probabilities
+with a warm-up, and adds two classes of the vertex's own decaying residual history in
+its segment: of its magnitude (``h``, in the zero flag's and the prefix's contexts) and
+of its sign (``g``, in the sign's).  Section 8 is the special case with one class each.
 
-    ZERO_BASE     + m                                             m 0..49
-    SIGN_BASE     + ((sv + 3) * 5 + pv + 2) * 3 + sp + 1          sv -3..3, pv -2..2, sp -1..1
-    PREFIX_BASE   + (m * 3 + agree) * 16 + min(i - 1, 15)         agree 0..2, prefix step i >= 1
-    MANTISSA_BASE + (pc * 16 + min(n - 2, 15)) * 3 + node - 1     pc 0..2, node 1..3
+Two independent tables, ``INTRA`` and ``INTER``, live in one ``ResidualModel``; each
+is laid out as
 
-with the context values of the spec's section "Residual coding" (8.2).
+    ZERO     + m * H + h                                                 m 0..49
+    SIGN     + (((sv + 3) * 5 + pv + 2) * 3 + sp + 1) * G + g + G // 2  sv -3..3, pv -2..2, sp -1..1
+    PREFIX   + ((m * H + h) * 3 + agree) * 16 + min(i - 1, 15)           agree 0..2, prefix step i >= 1
+    MANTISSA + (pc * 16 + min(n - 2, 15)) * 3 + node - 1                 pc 0..2, node 1..3
 
-Each frame is coded by one numba kernel (encode, decode, cost) so no Python runs per value.
+with H = 1, G = 1 (h = g = 0) in section 8 and H = 6, G = 5 in section 16.
+
+One kernel (``_code_frame``) defines the contexts and the binarisation once; it codes,
+decodes or prices a frame by its ``op`` argument, a constant in each of the three
+compiled entry points, so no Python runs per value.
 """
 
 from __future__ import annotations
@@ -27,10 +35,14 @@ import numpy as np
 
 from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
-from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, bit_cost, bit_length,
-                         decode_bit, decode_direct, encode_bit, encode_direct)
+from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, adapt_two_rate, adapted,
+                         bit_length, decode_at, decode_direct, encode_at, encode_direct, new_two_rate_probs,
+                         probability_cost, two_rate_p)
 
 INTRA, INTER = 0, 1
+#: The residual codings: section 8 (1.0) and section 16 (1.2, with a RESC chunk).
+SECTION_8, ADAPTIVE = 0, 1
+RESIDUAL_CODING_NAMES = ("section 8", "adaptive")
 
 #: Largest residual magnitude the format can carry.
 MAX_MAGNITUDE = 1 << 47
@@ -40,29 +52,62 @@ MAX_BITS = 48
 #: |r| <= 2^47 it keeps every context sum inside 64 bits.
 MAX_K = 1 << 13
 
-ZERO_BASE = 0
-SIGN_BASE = ZERO_BASE + 50
-PREFIX_BASE = SIGN_BASE + 105
-MANTISSA_BASE = PREFIX_BASE + 150 * 16
-TABLE_SIZE = MANTISSA_BASE + 3 * 16 * 3
+#: Section 16's history: after each INTER component v, H = H - (H >> 2) + 16 min(|v|, 64)
+#: and G = G - (G >> 2) + 16 clamp(v, -64, 64); h = min(bitlength(H >> 4), 5) and
+#: g = sign(G) min(bitlength(|G| >> 4), 2).
+HISTORY_CLAMP = 64
+H_CLASSES, G_CLASSES = 6, 5
 
-_OK, _BAD_NEIGHBOURS, _BAD_VALUE = 0, 1, 2
+
+def _layout(h_classes: int, g_classes: int) -> np.ndarray:
+    """[ZERO, SIGN, PREFIX, MANTISSA, size, H, G] of a table with these history classes."""
+    zero = 0
+    sign = zero + 50 * h_classes
+    prefix = sign + 105 * g_classes
+    mantissa = prefix + 50 * h_classes * 3 * 16
+    return np.array([zero, sign, prefix, mantissa, mantissa + 3 * 16 * 3, h_classes, g_classes], dtype=np.int64)
+
+
+LAYOUTS = (_layout(1, 1), _layout(H_CLASSES, G_CLASSES))
+L_ZERO, L_SIGN, L_PREFIX, L_MANTISSA, L_SIZE, L_H, L_G = range(7)
+#: Probabilities per table: 2699 (section 8.1) and 15369 (section 16).
+TABLE_SIZES = tuple(int(layout[L_SIZE]) for layout in LAYOUTS)
+
+_ENCODE, _DECODE, _COST = 0, 1, 2
+_OK, _BAD_NEIGHBOURS, _BAD_VALUE = 0.0, -1.0, -2.0
 _INVALID = 1 << 62
 
 
 class ResidualModel:
-    """All adaptive probabilities of one segment's residual coding: ``probs[kind]``."""
+    """All adaptive state of one segment's residual coding: ``probs[kind]`` (uint16
+    probabilities for section 8; (a, b, n) rows for section 16) and, for section 16, the
+    per-rank history ``history[0]`` = H, ``history[1]`` = G (created on first use)."""
 
-    __slots__ = ("probs",)
+    __slots__ = ("coding", "probs", "history")
 
-    def __init__(self) -> None:
-        self.probs = np.full((2, TABLE_SIZE), PROB_INIT, dtype=np.uint16)
+    def __init__(self, coding: int = SECTION_8) -> None:
+        if coding not in (SECTION_8, ADAPTIVE):
+            raise ValueError(f"unknown residual coding {coding!r}")
+        self.coding = coding
+        if coding == SECTION_8:
+            self.probs = np.full((2, TABLE_SIZES[0], 1), PROB_INIT, dtype=np.uint16)
+        else:
+            self.probs = np.stack([new_two_rate_probs(TABLE_SIZES[1])] * 2)
+        self.history = np.zeros((2, 0, 3), dtype=np.int64)
 
     def copy(self) -> ResidualModel:
         """An independent model in the same state (e.g. to try a frame's coding modes)."""
         other = ResidualModel.__new__(ResidualModel)
+        other.coding = self.coding
         other.probs = self.probs.copy()
+        other.history = self.history.copy()
         return other
+
+    def _history_for(self, n: int) -> np.ndarray:
+        """The history of a frame of n ranks (all zero at first; empty for section 8)."""
+        if self.coding == ADAPTIVE and self.history.shape[1] != n:
+            self.history = np.zeros((2, n, 3), dtype=np.int64)
+        return self.history
 
 
 @njit(cache=True, inline="always")
@@ -78,25 +123,6 @@ def _log_ratio(t, k, cap):
     for b in range(cap):
         n += np.int64(t >= (k << b))
     return n
-
-
-@njit(cache=True, inline="always")
-def _contexts(k, s, t, u, p):
-    """(m, sign entry, lean, pc) of one component (spec 8.2).
-
-    k = K(j); s, t = sums of |r[u]| and of r[u] over N(j) in this frame; u = sum of
-    prev[u] over N(j); p = prev[j].  All of one axis.
-    """
-    pa = abs(p)
-    pb = np.int64(pa >= 1) + np.int64(pa >= 2) + np.int64(pa >= 4) + np.int64(pa >= 8)
-    nb = 9
-    sv = 0
-    if k > 0:
-        nb = _log_ratio(4 * s, k, 8)
-        sv = _sign(t) * _log_ratio(2 * abs(t), k, 3)
-    pv = _sign(p) * min(pa, 2)
-    return (nb * 5 + pb, SIGN_BASE + ((sv + 3) * 5 + pv + 2) * 3 + _sign(u) + 1,
-            _sign(_sign(t) + _sign(p)), min(pb, 2))
 
 
 @njit(cache=True, inline="always")
@@ -137,73 +163,120 @@ def _neighbour_sums(j, res, prev, indptr, indices, acc):
 
 
 @njit(cache=True, inline="always")
-def _encode_value(state, out, probs, x, c):
-    """Code component x with contexts c = (m, sign entry, lean, pc)."""
-    m, sidx, lean, pc = c
-    encode_bit(state, out, probs, ZERO_BASE + m, np.int64(x != 0))
-    if x == 0:
-        return
-    negative = np.int64(x < 0)
-    encode_bit(state, out, probs, sidx, negative)
-    mag = abs(x)
-    n = bit_length(mag)
-    base = PREFIX_BASE + (m * 3 + (1 - 2 * negative) * lean + 1) * 16
-    for i in range(1, n + 1):
-        encode_bit(state, out, probs, base + min(i - 1, 15), np.int64(i < n))
-    base = MANTISSA_BASE + (pc * 16 + min(n - 2, 15)) * 3
-    node = 1
-    for i in range(min(n - 1, 2)):
-        bit = (mag >> (n - 2 - i)) & 1
-        encode_bit(state, out, probs, base + node - 1, bit)
-        node = 2 * node + bit
-    encode_direct(state, out, mag, max(n - 3, 0))
+def _contexts(k, s, t, u, p, h_sum, g_sum, layout):
+    """(zero entry, sign entry, prefix base, pc) of one component (spec 8.2 and 16).
+
+    k = K(j); s, t = sums of |r[u]| and of r[u] over N(j) in this frame; u = sum of
+    prev[u] over N(j); p = prev[j]; h_sum, g_sum = the rank's history H and G.  All of one axis.
+    """
+    pa = abs(p)
+    pb = np.int64(pa >= 1) + np.int64(pa >= 2) + np.int64(pa >= 4) + np.int64(pa >= 8)
+    nb = 9
+    sv = 0
+    if k > 0:
+        nb = _log_ratio(4 * s, k, 8)
+        sv = _sign(t) * _log_ratio(2 * abs(t), k, 3)
+    pv = _sign(p) * min(pa, 2)
+    g_classes = layout[L_G]
+    h = min(bit_length(h_sum >> 4), layout[L_H] - 1)
+    g = _sign(g_sum) * min(bit_length(abs(g_sum) >> 4), g_classes // 2)
+    mh = (nb * 5 + pb) * layout[L_H] + h
+    lean = _sign(_sign(t) + _sign(p))
+    sign_entry = layout[L_SIGN] + (((sv + 3) * 5 + pv + 2) * 3 + _sign(u) + 1) * g_classes + g + g_classes // 2
+    return layout[L_ZERO] + mh, sign_entry, layout[L_PREFIX] + mh * 3 * 16, lean, min(pb, 2)
 
 
 @njit(cache=True, inline="always")
-def _decode_value(state, data, probs, c):
-    """The decoded component, or _INVALID for an impossible prefix or magnitude."""
-    m, sidx, lean, pc = c
-    if decode_bit(state, data, probs, ZERO_BASE + m) == 0:
-        return 0
-    negative = decode_bit(state, data, probs, sidx)
-    base = PREFIX_BASE + (m * 3 + (1 - 2 * negative) * lean + 1) * 16
+def _code_bit(op, state, buf, probs, coding, index, bit, cost_of_zero, bits):
+    """Encode, decode or price one adaptive decision; returns (the bit, bits so far)."""
+    p = probs[index, 0] if coding == 0 else two_rate_p(probs, index)
+    if op == _ENCODE:
+        encode_at(state, buf, p, bit)
+    elif op == _DECODE:
+        bit = decode_at(state, buf, p)
+    else:
+        bits += probability_cost(p, bit, cost_of_zero)
+    if coding == 0:
+        probs[index, 0] = adapted(probs[index, 0], bit)
+    else:
+        adapt_two_rate(probs, index, bit)
+    return bit, bits
+
+
+@njit(cache=True, inline="always")
+def _code_value(op, state, buf, probs, coding, layout, x, c, cost_of_zero, bits):
+    """Code (or decode, or price) one component with contexts c (section 8.3's
+    binarisation); returns (the value or _INVALID, bits so far)."""
+    zero_entry, sign_entry, prefix_base, lean, pc = c
+    nonzero, bits = _code_bit(op, state, buf, probs, coding, zero_entry, np.int64(x != 0), cost_of_zero, bits)
+    if nonzero == 0:
+        return 0, bits
+    negative, bits = _code_bit(op, state, buf, probs, coding, sign_entry, np.int64(x < 0), cost_of_zero, bits)
+    mag = abs(x)
+    length = bit_length(mag)  # known when coding or pricing; found by the prefix when decoding
+    base = prefix_base + ((1 - 2 * negative) * lean + 1) * 16
     n = 1
-    while decode_bit(state, data, probs, base + min(n - 1, 15)) == 1:
+    while True:
+        more, bits = _code_bit(op, state, buf, probs, coding, base + min(n - 1, 15), np.int64(n < length),
+                               cost_of_zero, bits)
+        if more == 0:
+            break
         n += 1
         if n > MAX_BITS:
-            return _INVALID
-    base = MANTISSA_BASE + (pc * 16 + min(n - 2, 15)) * 3
-    mag = 1
-    for _ in range(min(n - 1, 2)):
-        mag = 2 * mag + decode_bit(state, data, probs, base + mag - 1)
+            return _INVALID, bits
+    base = layout[L_MANTISSA] + (pc * 16 + min(n - 2, 15)) * 3
+    top = 1
+    for i in range(min(n - 1, 2)):
+        bit, bits = _code_bit(op, state, buf, probs, coding, base + top - 1, (mag >> (n - 2 - i)) & 1,
+                              cost_of_zero, bits)
+        top = 2 * top + bit
     if n > 3:
-        mag = (mag << (n - 3)) | decode_direct(state, data, n - 3)
-        if mag > MAX_MAGNITUDE:
-            return _INVALID
-    return mag - 2 * negative * mag
+        if op == _ENCODE:
+            encode_direct(state, buf, mag, n - 3)
+        elif op == _DECODE:
+            mag = (top << (n - 3)) | decode_direct(state, buf, n - 3)
+            if mag > MAX_MAGNITUDE:
+                return _INVALID, bits
+        else:
+            bits += n - 3
+    else:
+        mag = top
+    return mag - 2 * negative * mag, bits
 
 
 @njit(cache=True, inline="always")
-def _value_cost(probs, x, c, cost_of_zero):
-    """Estimated bits of coding x as _encode_value does, adapting probs the same way."""
-    m, sidx, lean, pc = c
-    bits = bit_cost(probs, ZERO_BASE + m, np.int64(x != 0), cost_of_zero)
-    if x == 0:
-        return bits
-    negative = np.int64(x < 0)
-    bits += bit_cost(probs, sidx, negative, cost_of_zero)
-    mag = abs(x)
-    n = bit_length(mag)
-    base = PREFIX_BASE + (m * 3 + (1 - 2 * negative) * lean + 1) * 16
-    for i in range(1, n + 1):
-        bits += bit_cost(probs, base + min(i - 1, 15), np.int64(i < n), cost_of_zero)
-    base = MANTISSA_BASE + (pc * 16 + min(n - 2, 15)) * 3
-    node = 1
-    for i in range(min(n - 1, 2)):
-        bit = (mag >> (n - 2 - i)) & 1
-        bits += bit_cost(probs, base + node - 1, bit, cost_of_zero)
-        node = 2 * node + bit
-    return bits + max(n - 3, 0)
+def _update_history(history, j, a, x):
+    """Section 16's history update of rank j, axis a, after its INTER component x."""
+    clamped = min(max(x, -HISTORY_CLAMP), HISTORY_CLAMP)
+    history[0, j, a] += 16 * abs(clamped) - (history[0, j, a] >> 2)
+    history[1, j, a] += 16 * clamped - (history[1, j, a] >> 2)
+
+
+@njit(cache=True, inline="always")
+def _code_frame(op, state, buf, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
+                cost_of_zero):
+    """Code, decode (into res) or price one frame.  Returns the bits (pricing), _OK, or an
+    error status (_BAD_NEIGHBOURS, _BAD_VALUE)."""
+    bits = 0.0
+    with_history = coding == 1
+    for j in range(res.shape[0]):
+        if op == _DECODE and state[D_ERROR]:
+            return _OK  # the data ran out: the caller raises (BitDecoder.check)
+        k = _neighbour_sums(j, res, prev, indptr, indices, acc)
+        if k < 0:
+            return _BAD_NEIGHBOURS
+        for a in range(3):
+            h_sum = history[0, j, a] if with_history else 0
+            g_sum = history[1, j, a] if with_history else 0
+            c = _contexts(k, acc[a], acc[3 + a], acc[6 + a], prev[j, a], h_sum, g_sum, layout)
+            x, bits = _code_value(op, state, buf, probs, coding, layout, res[j, a], c, cost_of_zero, bits)
+            if x == _INVALID:
+                return _BAD_VALUE
+            if op == _DECODE:
+                res[j, a] = x
+            if with_history and kind == INTER:
+                _update_history(history, j, a, x)
+    return bits if op == _COST else _OK
 
 
 # The frame kernels allocate nothing, so they run without numba's reference counting
@@ -212,48 +285,26 @@ def _value_cost(probs, x, c, cost_of_zero):
 
 
 @njit(cache=True, _nrt=False)
-def _encode_frame(state, out, probs, res, indptr, indices, prev, acc):
-    """Code res into out; False if a neighbour list names a rank that is not earlier."""
-    for j in range(res.shape[0]):
-        k = _neighbour_sums(j, res, prev, indptr, indices, acc)
-        if k < 0:
-            return False
-        for a in range(3):
-            c = _contexts(k, acc[a], acc[3 + a], acc[6 + a], prev[j, a])
-            _encode_value(state, out, probs, res[j, a], c)
-    return True
+def _encode_frame(state, out, probs, coding, layout, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_ENCODE, state, out, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
+                       COST_OF_ZERO)
 
 
 @njit(cache=True, _nrt=False)
-def _decode_frame(state, data, probs, res, indptr, indices, prev, acc):
-    """Decode into res; _OK (also when the data ran out: see D_ERROR) or an error status."""
-    for j in range(res.shape[0]):
-        if state[D_ERROR]:
-            return _OK
-        k = _neighbour_sums(j, res, prev, indptr, indices, acc)
-        if k < 0:
-            return _BAD_NEIGHBOURS
-        for a in range(3):
-            c = _contexts(k, acc[a], acc[3 + a], acc[6 + a], prev[j, a])
-            x = _decode_value(state, data, probs, c)
-            if x == _INVALID:
-                return _BAD_VALUE
-            res[j, a] = x
-    return _OK
+def _decode_frame(state, data, probs, coding, layout, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_DECODE, state, data, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
+                       COST_OF_ZERO)
+
+
+#: What the pricing kernel passes where the coder's state and bytes would be (never used).
+_NO_STATE = np.zeros(5, dtype=np.uint64)
+_NO_BYTES = np.zeros(1, dtype=np.uint8)
 
 
 @njit(cache=True, _nrt=False)
-def _frame_cost(probs, res, indptr, indices, prev, acc, cost_of_zero):
-    """Estimated bits of coding res (adapting probs); -1 for an invalid neighbour list."""
-    bits = 0.0
-    for j in range(res.shape[0]):
-        k = _neighbour_sums(j, res, prev, indptr, indices, acc)
-        if k < 0:
-            return -1.0
-        for a in range(3):
-            c = _contexts(k, acc[a], acc[3 + a], acc[6 + a], prev[j, a])
-            bits += _value_cost(probs, res[j, a], c, cost_of_zero)
-    return bits
+def _frame_cost(probs, coding, layout, kind, res, indptr, indices, prev, history, acc, cost_of_zero):
+    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
+                       cost_of_zero)
 
 
 def _scratch() -> np.ndarray:
@@ -301,23 +352,26 @@ def _encoder_inputs(kind: int, residuals: np.ndarray, nbr_indptr: np.ndarray, nb
 
 def encode_residuals(enc: BitEncoder, model: ResidualModel, kind: int, residuals: np.ndarray,
                      nbr_indptr: np.ndarray, nbr_indices: np.ndarray, prev: np.ndarray) -> None:
-    """Code one frame's (V, 3) residuals (rows in coding order), adapting ``model[kind]``."""
+    """Code one frame's (V, 3) residuals (rows in coding order), adapting ``model``."""
     res, indptr, indices, prev = _encoder_inputs(kind, residuals, nbr_indptr, nbr_indices, prev)
     # A component takes its zero flag and, if it is not zero, 2 n more decisions: sign,
     # n prefix steps, n - 1 mantissa bits (n = bit length, exact in binary64: |r| <= 2^47).
     bit_lengths = np.frexp(res.astype(np.float64))[1]
     decisions = res.size + 2 * int(bit_lengths.sum())
     out = enc.buffer(decisions)
-    if not _encode_frame(enc.state, out, model.probs[kind], res, indptr, indices, prev, _scratch()):
+    status = _encode_frame(enc.state, out, model.probs[kind], model.coding, LAYOUTS[model.coding], kind, res,
+                           indptr, indices, prev, model._history_for(len(res)), _scratch())
+    if status == _BAD_NEIGHBOURS:
         raise EncodingError("each neighbour list must name only ranks below its own")
 
 
 def decode_residuals(dec: BitDecoder, model: ResidualModel, kind: int,
                      nbr_indptr: np.ndarray, nbr_indices: np.ndarray, prev: np.ndarray) -> np.ndarray:
-    """Decode one frame's (V, 3) int64 residuals, adapting ``model[kind]``."""
+    """Decode one frame's (V, 3) int64 residuals, adapting ``model``."""
     indptr, indices, prev = _frame_inputs(kind, nbr_indptr, nbr_indices, prev, CorruptStreamError)
     res = np.zeros(prev.shape, dtype=np.int64)
-    status = _decode_frame(dec.state, dec.data, model.probs[kind], res, indptr, indices, prev, _scratch())
+    status = _decode_frame(dec.state, dec.data, model.probs[kind], model.coding, LAYOUTS[model.coding], kind, res,
+                           indptr, indices, prev, model._history_for(len(res)), _scratch())
     dec.check()
     if status == _BAD_NEIGHBOURS:
         raise CorruptStreamError("a neighbour list names a rank that is not below its own")
@@ -330,7 +384,8 @@ def residuals_cost(model: ResidualModel, kind: int, residuals: np.ndarray,
                    nbr_indptr: np.ndarray, nbr_indices: np.ndarray, prev: np.ndarray) -> float:
     """Estimated coded size in bits of one frame's residuals; ``model`` is left untouched."""
     res, indptr, indices, prev = _encoder_inputs(kind, residuals, nbr_indptr, nbr_indices, prev)
-    bits = _frame_cost(model.probs[kind].copy(), res, indptr, indices, prev, _scratch(), COST_OF_ZERO)
-    if bits < 0:
+    bits = _frame_cost(model.probs[kind].copy(), model.coding, LAYOUTS[model.coding], kind, res, indptr,
+                       indices, prev, model._history_for(len(res)).copy(), _scratch(), COST_OF_ZERO)
+    if bits == _BAD_NEIGHBOURS:
         raise EncodingError("each neighbour list must name only ranks below its own")
     return float(bits)

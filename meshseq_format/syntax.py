@@ -4,7 +4,8 @@ read (and checked) by the decoder.
 Chunks (all but META are REQUIRED): HEAD sequence parameters; CONN connectivity; PRED
 first-stage weight table; FIDX first frame of each segment; TOOL (1.1, only when a
 frame uses a temporal prediction tool) how far back a frame's base may lie
-(``temporal``); META name and sub-meshes (JSON); SEGM one per segment: a key frame and
+(``temporal``); RESC (1.2, only when the residuals use section 16's adaptive coding,
+``residuals``), empty; META name and sub-meshes (JSON); SEGM one per segment: a key frame and
 the inter frames up to the next key frame, range coded with models reset at the
 segment start, so decoding can begin at any segment.
 """
@@ -30,7 +31,7 @@ MAX_EXPANSION = 4096
 #: The largest 10-byte varuint, the only bound of an informative field (spec section 1).
 MAX_INFORMATIVE = (1 << 70) - 1
 TIME_FPS, TIME_EXPLICIT = 0, 1
-KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"META", b"SEGM"}
+KNOWN_CHUNKS = {b"HEAD", b"CONN", b"PRED", b"FIDX", b"TOOL", b"RESC", b"META", b"SEGM"}
 #: Deepest nesting of arrays and objects a META payload may have (spec 3.5, section 12 limit).
 MAX_META_DEPTH = 64
 _JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.DOTALL)
@@ -213,6 +214,12 @@ def read_meta(payload: memoryview, n_vertices: int, n_faces: int) -> tuple[str, 
             raise CorruptStreamError(f"META chunk: sub-mesh {sub.name!r} lies outside the sequence")
         subs.append(sub)
     return name, tuple(subs)
+
+
+def read_resc(payload: memoryview) -> None:
+    """Check a RESC chunk (spec 16.1): its payload is empty."""
+    if len(payload):
+        raise CorruptStreamError(f"RESC chunk: payload of {len(payload)} bytes, must be empty")
 
 
 def write_segment(start: int, stop: int, modes: list[FrameMode], coded: bytes, with_tools: bool) -> bytes:

@@ -149,8 +149,8 @@ def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same
     prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
     for kind in kinds:
         prev[kind] = decode_residuals(bd, model, kind, indptr, indices, prev[kind])
-    assert model.probs[INTRA].tolist() == tables[reference.INTRA].p
-    assert model.probs[INTER].tolist() == tables[reference.INTER].p
+    assert model.probs[INTRA][:, 0].tolist() == tables[reference.INTRA].p
+    assert model.probs[INTER][:, 0].tolist() == tables[reference.INTER].p
 
 
 # ------------------------------------------------------------------ round trips
