@@ -32,7 +32,7 @@ from .entry import interrupted, raise_on_signals
 from meshseq_format import kernels
 from meshseq_format.bytesio import check_replaceable, probe_writable, write_atomically
 from meshseq_format.errors import InvalidOptionsError, MeshseqError
-from meshseq_format.options import ERROR_MODES, WEIGHT_MODES, EncodeOptions
+from meshseq_format.options import ERROR_MODES, RESIDUAL_CODINGS, WEIGHT_MODES, EncodeOptions
 
 if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
     from meshseq_format.model import MeshSequence, Progress
@@ -107,13 +107,15 @@ def _progress(desc: str, unit: str) -> Iterator[Progress | None]:
 
     bar: list = []
 
-    def update(done: int, total: int) -> None:
+    def update(done: int, total: int | None) -> None:
         if not bar:
             bar.append(tqdm(total=total, desc=desc, unit=unit, delay=STAGE_NOTICE_S, leave=False,
                             file=sys.stderr, dynamic_ncols=True))
-        if total != bar[0].total:
+        if total != bar[0].total:      # None (still counting) until the count is known
             bar[0].total = total
         bar[0].update(done - bar[0].n)
+        if done == total:              # the end is drawn, not only the last redraw before it
+            bar[0].refresh()
 
     try:
         yield update
@@ -270,10 +272,11 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1 and --no-adaptive-coding the stream is a 1.0 stream")
-    group.add_argument("--no-adaptive-coding", dest="adaptive_coding", action="store_false",
-                       help="code the residuals as in 1.0 (spec section 8), never with the two-rate "
-                            "probabilities and history contexts of spec 1.2 (section 16)")
+                            "(spec 1.1); with --references 1 and --residual-coding plain the stream is a 1.0 stream")
+    group.add_argument("--residual-coding", choices=RESIDUAL_CODINGS, default=DEFAULTS.residual_coding,
+                       help="entropy coding of the residuals: plain (spec section 8, as in 1.0), adaptive "
+                            "(two-rate probabilities and per-vertex history contexts, spec 1.2 section 16), "
+                            "auto: adaptive when smaller (default: %(default)s)")
     return parent
 
 

@@ -10,7 +10,7 @@ inverts.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -22,13 +22,14 @@ from .connectivity_encoder import encode_connectivity
 from .inter import (MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL, first_stage, mode_residuals,
                     spatial_error_prediction)
 from .intra import intra_residuals
-from .errors import EncodingError
+from .errors import EncodingError, InvalidOptionsError
 from .model import MeshSequence, Progress, SubMesh
 from .options import EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
 from .residuals import ADAPTIVE, INTER, INTRA, SECTION_8, ResidualModel, encode_residuals, residuals_cost
-from .temporal import EXTRAPOLATION, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame, write_tool
+from .temporal import (EXTRAPOLATION, MAX_REFERENCES, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode, base_frame,
+                       write_tool)
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 from .weight_search import choose_weights
 
@@ -191,9 +192,13 @@ def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
 
 
 def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                    options: EncodeOptions, progress: Callable[[], None]) -> SegmentCoding:
+                    options: EncodeOptions, progress: Callable[[], None],
+                    forced: Sequence[FrameMode] | None) -> SegmentCoding:
     """Code one segment with the policy (``_policies``) that codes its first
-    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes."""
+    ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes,
+    or with the ``forced`` frame modes."""
+    if forced is not None:
+        return _encode_greedy(q_rank, start, stop, topo, w_flat, options, progress, forced)
     policies = _policies(options)
     if len(policies) > 1:
         trial_frames = POLICY_TRIAL_FRAMES if q_rank.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES else stop
@@ -212,7 +217,7 @@ def _encode_segment(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w
 @dataclass(frozen=True)
 class SegmentCoding:
     """A segment's frame modes and its range-coded data: ``coded`` with the coding the
-    options ask for (section 16's if ``adaptive_coding``) and, when that is section 16,
+    options ask for (section 16's unless ``residual_coding`` is "plain") and, for "auto",
     ``plain`` with section 8's for the same residuals (the stream takes the smaller)."""
 
     modes: list[FrameMode]
@@ -221,12 +226,13 @@ class SegmentCoding:
 
 
 def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
-                   options: EncodeOptions, progress: Callable[[], None]) -> SegmentCoding:
+                   options: EncodeOptions, progress: Callable[[], None],
+                   forced: Sequence[FrameMode] | None = None) -> SegmentCoding:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
-    picks (priced with the coding the options ask for)."""
+    picks (priced with the coding the options ask for), or the ``forced`` one."""
     coders = [(BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1]),
-               ResidualModel(ADAPTIVE if options.adaptive_coding else SECTION_8))]
-    if options.adaptive_coding:
+               ResidualModel(SECTION_8 if options.residual_coding == "plain" else ADAPTIVE))]
+    if options.residual_coding == "auto":
         coders.append((BitEncoder(capacity_decisions=8 * 3 * q_rank.shape[1]), ResidualModel(SECTION_8)))
     model = coders[0][1]
     zeros = np.zeros_like(q_rank[0])
@@ -236,9 +242,11 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
     progress()
     modes = []
     prev_errors, prev_r = zeros, zeros
+    depth = max(options.references, 2, *(m.depth for m in forced or ()))
     for t in range(start + 1, stop):
-        history = [q_rank[t - d] for d in range(1, min(t - start, max(options.references, 2)) + 1)]
-        mode = _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r)
+        history = [q_rank[t - d] for d in range(1, min(t - start, depth) + 1)]
+        mode = (forced[t - start - 1] if forced is not None else
+                _choose_frame_mode(options, q_rank, start, t, history, topo, w_flat, model, prev_errors, prev_r))
         errors, residuals = _frame_residuals(mode, q_rank[t], history, topo, w_flat, prev_errors)
         for enc, m in coders:
             encode_residuals(enc, m, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
@@ -253,12 +261,41 @@ def _encode_greedy(q_rank: np.ndarray, start: int, stop: int, topo: Topology, w_
 RESC_CHUNK_BYTES = container.ENTRY_SIZE
 
 
-def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None) -> bytes:
+def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_frames: int) -> None:
+    """InvalidOptionsError unless ``frame_modes`` gives every inter frame a mode that a
+    decoder accepts at its place (spec sections 10 and 14.2)."""
+    n_inter = n_frames - len(starts)
+    if len(frame_modes) != n_inter:
+        raise InvalidOptionsError(f"frame_modes has {len(frame_modes)} modes for the {n_inter} inter frames")
+    modes = iter(frame_modes)
+    for start, stop in zip(starts, [*starts[1:], n_frames], strict=True):
+        for t in range(start + 1, stop):
+            i, mode = t - start, next(modes)   # the frame is inter frame i of its segment
+            if not isinstance(mode, FrameMode) or mode.error_mode not in (MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL):
+                raise InvalidOptionsError(f"frame {t}: {mode!r} is not a FrameMode with error mode 0, 1 or 2")
+            fits = {PREVIOUS: mode.distance == 1, EXTRAPOLATION: i >= 2,
+                    REFERENCE: 2 <= mode.distance <= min(i, MAX_REFERENCES)}.get(mode.base, False)
+            if not fits:
+                raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
+
+
+def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None, *,
+           frame_modes: Sequence[FrameMode] | None = None) -> bytes:
     """Compress a mesh sequence into a meshseq stream (version 1.0, or 1.1 / 1.2 when it
-    uses a tool of that version)."""
+    uses a tool of that version).
+
+    ``frame_modes`` replaces the encoder's per-frame choice (section 10 leaves it to the
+    encoder): one ``temporal.FrameMode`` (error mode, base, distance) per inter frame in
+    frame order, each one a decoder accepts at its place in its segment
+    (InvalidOptionsError otherwise).  It is for conformance streams and experiments; the
+    command line does not offer it.
+    """
     options = options or EncodeOptions()
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
+    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
+    if frame_modes is not None:
+        _check_frame_modes(frame_modes, starts, seq.n_frames)
     grid = Grid.for_frame(seq.positions[0], options.bits)
     if not grid.within_float32():
         raise EncodingError("frame 0's coordinates are too close to the float32 limit for a grid that "
@@ -282,7 +319,6 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     w_flat = table.per_neighbour(topo)
     header = syntax.Header(seq.n_vertices, seq.n_faces, seq.n_frames, grid, seq.fps, seq.times,
                            options.keyframe_interval)
-    starts = _segment_starts(seq.n_frames, options.keyframe_interval)
     done = [0]
 
     def tick() -> None:
@@ -293,9 +329,10 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     segments = []
     for i, start in enumerate(starts):
         stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
-        segments.append((start, stop, _encode_segment(q_rank, start, stop, topo, w_flat, options, tick)))
-    # Section 16's coding (RESC, version 1.2) only when it makes the stream smaller.
-    adaptive = options.adaptive_coding and (
+        forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
+        segments.append((start, stop, _encode_segment(q_rank, start, stop, topo, w_flat, options, tick, forced)))
+    # Section 16's coding (RESC, version 1.2) when asked for, or ("auto") when it makes the stream smaller.
+    adaptive = options.residual_coding == "adaptive" or options.residual_coding == "auto" and (
         sum(len(s.coded) for *_range, s in segments) + RESC_CHUNK_BYTES < sum(len(s.plain) for *_range, s in segments))
     # TOOL (and minor version 1) only when a frame needs it: otherwise a 1.0 stream.
     depth = max((m.depth for *_range, s in segments for m in s.modes if m.base != PREVIOUS), default=0)
@@ -310,6 +347,14 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
     for start, stop, s in segments:
-        coded = s.coded if adaptive or not options.adaptive_coding else s.plain
+        coded = s.coded if adaptive or options.residual_coding == "plain" else s.plain
         chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, s.modes, coded, depth > 0)))
     return container.pack(chunks, (1, 2) if adaptive else (1, 1) if depth else (1, 0))
+
+
+def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
+          progress: Progress | None = None) -> int:
+    """Encode ``seq`` into ``path`` atomically (no partial file on failure); returns its size."""
+    data = encode(seq, options, progress)
+    write_atomically(path, data)
+    return len(data)

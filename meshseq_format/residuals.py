@@ -303,8 +303,8 @@ _NO_BYTES = np.zeros(1, dtype=np.uint8)
 
 @njit(cache=True, _nrt=False)
 def _frame_cost(probs, coding, layout, kind, res, indptr, indices, prev, history, acc, cost_of_zero):
-    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
-                       cost_of_zero)
+    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, coding, layout, kind, res, indptr, indices, prev, history,
+                       acc, cost_of_zero)
 
 
 def _scratch() -> np.ndarray:

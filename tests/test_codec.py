@@ -14,6 +14,8 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.decoder import StreamDecoder
+from meshseq_format.residuals import ADAPTIVE
+from meshseq_format.temporal import EXTRAPOLATION, REFERENCE, FrameMode
 
 from .conftest import PROJECT_ROOT, shared_path
 from .helpers import canonical_faces
@@ -111,6 +113,31 @@ def test_cost_choice_is_never_worse_than_any_fixed_mode():
     assert sizes["cost"] <= min(sizes["none"], sizes["temporal"], sizes["spatial"]) * 1.01
 
 
+def test_forced_frame_modes_are_written_as_given_and_decode():
+    seq = wave_sequence(frames=12)
+    # key frames 0, 5, 10: inter frames 1-4, 6-9, 11
+    forced = [FrameMode(1), FrameMode(2, EXTRAPOLATION), FrameMode(0, REFERENCE, 3), FrameMode(1, REFERENCE, 2),
+              FrameMode(2), FrameMode(0, REFERENCE, 2), FrameMode(1, EXTRAPOLATION), FrameMode(0), FrameMode(2)]
+    data = ms.encode(seq, ms.EncodeOptions(keyframe_interval=5), frame_modes=forced)
+    assert_on_grid(seq, ms.decode(data), data)
+    with StreamDecoder(data) as decoder:
+        written = [m for s in range(3) for m in decoder.segment_modes(s)]
+    assert [(m.error_mode, m.base) + ((m.distance,) if m.base == REFERENCE else ()) for m in written] == \
+        [(m.error_mode, m.base) + ((m.distance,) if m.base == REFERENCE else ()) for m in forced]
+
+
+@pytest.mark.parametrize("forced", [
+    [FrameMode(0)] * 4,                                           # five inter frames
+    [FrameMode(0), FrameMode(0, REFERENCE, 3)] + [FrameMode(0)] * 3,   # 3 back from inter frame 2
+    [FrameMode(0, EXTRAPOLATION)] + [FrameMode(0)] * 4,               # extrapolation needs two frames back
+    [FrameMode(3)] + [FrameMode(0)] * 4,                              # no error mode 3
+    [0] * 5,                                                     # not FrameModes
+])
+def test_frame_modes_a_decoder_would_refuse_are_refused(forced):
+    with pytest.raises(ms.InvalidOptionsError):
+        ms.encode(wave_sequence(frames=6), frame_modes=forced)
+
+
 def test_frames_leaving_the_first_frames_box_still_code_exactly():
     seq = wave_sequence(frames=6)
     moved = seq.positions.copy()
@@ -186,10 +213,14 @@ def test_sub_meshes_and_name_travel():
 # ---------------------------------------------------------------- golden stream
 
 GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
-#: The 1.0 golden: the encoder with the 1.1 tools off writes 1.0 streams.
-GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False)
+#: The 1.0 golden: the encoder with the 1.1 and 1.2 tools off writes 1.0 streams.
+GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False,
+                                  residual_coding="plain")
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
-GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none")
+GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", residual_coding="plain")
+GOLDEN_1_2 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key5.1.2.msq"
+#: The 1.2 golden: the encoder's defaults, which pick section 16's residual coding here.
+GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=5)
 
 
 def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:
@@ -227,6 +258,27 @@ def golden_input_1_1() -> ms.MeshSequence:
     return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden 1.1")
 
 
+def golden_input_1_2() -> ms.MeshSequence:
+    """The 1.2 golden's input: the same grid, 10 frames of drift, a wave and a
+    pseudo-random jitter of up to 3 steps (noise, as captured motion has)."""
+    x, y, faces = _grid6x6()
+    idx = np.arange(len(x))
+    frames = []
+    for t in range(10):
+        jitter = (idx * 7919 + t * 104729) % 7 - 3
+        z = ((x * 7 + y * 3 + t * t * 5) % 11) - 5 + jitter * ((idx + t) % 3 == 0)
+        frames.append(np.stack([x * 40 + 3 * t + jitter, y * 40 - 2 * t, 8 * z], axis=1))
+    return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden 1.2")
+
+
+def independently_quantised(seq: ms.MeshSequence, bits: int) -> np.ndarray:
+    """The grid of the spec's quantisation formula (section 4), computed without the codec."""
+    p = seq.positions.astype(np.float64)
+    origin = p[0].min(axis=0)
+    step = (p[0].max(axis=0) - origin).max() / (2 ** bits - 1)
+    return np.floor((p - origin) / step + 0.5).astype(np.int64)
+
+
 def test_golden_stream_decodes_to_the_independently_quantised_grid():
     """The stream written by the 1.0 encoder, kept forever: its grid is the spec's formula."""
     seq = golden_input()
@@ -244,6 +296,18 @@ def test_encoder_still_writes_the_golden_stream_byte_for_byte():
         "with `python -m tests.make_golden`")
     assert ms.encode(golden_input_1_1(), GOLDEN_1_1_OPTIONS) == GOLDEN_1_1.read_bytes(), (
         "the 1.1 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+    assert ms.encode(golden_input_1_2(), GOLDEN_1_2_OPTIONS) == GOLDEN_1_2.read_bytes(), (
+        "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+
+
+def test_golden_1_2_stream_uses_the_adaptive_residual_coding_and_decodes_to_the_quantised_grid():
+    """The 1.2 golden holds RESC (section 16), has two segments (the coding restarts at
+    each) and decodes to the grid of the spec's quantisation formula."""
+    data = GOLDEN_1_2.read_bytes()
+    decoder = StreamDecoder(data)
+    assert decoder.version == (1, 2) and decoder.residual_coding == ADAPTIVE
+    assert len(decoder.segment_starts) == 2
+    assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), independently_quantised(golden_input_1_2(), 10))
 
 
 def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
@@ -278,7 +342,7 @@ def test_not_a_stream_and_unknown_major_version():
     with pytest.raises(ms.NotAStreamError):
         ms.decode(b"")
     data = bytearray(small_stream())
-    data[8] = 2
+    data[8:10] = bytes([2, 0])   # major 2, minor 0
     with pytest.raises(ms.UnsupportedVersionError, match="2.0"):
         ms.decode(bytes(data))
 
@@ -390,3 +454,20 @@ def test_encoder_refuses_a_grid_that_decoders_refuse():
     fits = np.array([[[-1.0e30, 0, 0], [1.0e30, 0, 0], [0, 1, 0]]], dtype=np.float32)
     decoded = ms.decode(ms.encode(ms.MeshSequence(fits, faces), ms.EncodeOptions(bits=12)))
     assert np.isfinite(decoded.positions).all()
+
+
+# ---------------------------------------------------------------- residual coding (section 16)
+
+def test_residual_coding_option_decides_the_resc_chunk_and_auto_keeps_the_smaller_stream():
+    """"plain" never writes RESC, "adaptive" always does; "auto" writes whichever of the
+    two streams (same frame modes) is smaller, and every one decodes to the same grid."""
+    seq = wave_sequence(frames=6, subdivisions=2)
+    streams = {coding: ms.encode(seq, ms.EncodeOptions(residual_coding=coding, references=1, extrapolation=False))
+               for coding in ("plain", "adaptive", "auto")}
+    versions = {coding: ms.inspect(data)["version"] for coding, data in streams.items()}
+    assert versions["plain"] == "1.0" and versions["adaptive"] == "1.2"
+    assert len(streams["auto"]) <= min(len(streams["plain"]), len(streams["adaptive"]))
+    grids = [np.stack(list(StreamDecoder(data).iter_grid_frames())) for data in streams.values()]
+    assert all(np.array_equal(grids[0], g) for g in grids[1:])
+    with pytest.raises(ms.InvalidOptionsError):
+        ms.EncodeOptions(residual_coding="section16")

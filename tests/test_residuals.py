@@ -20,8 +20,8 @@ from meshseq_conformance.reference.rangecoder import RangeDecoder
 
 from meshseq_format.errors import CorruptStreamError, EncodingError
 from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs
-from meshseq_format.residuals import (INTER, INTRA, MAX_MAGNITUDE, ResidualModel, decode_residuals,
-                                      encode_residuals, residuals_cost)
+from meshseq_format.residuals import (ADAPTIVE, INTER, INTRA, MAX_MAGNITUDE, SECTION_8, ResidualModel,
+                                      decode_residuals, encode_residuals, residuals_cost)
 
 LIMIT = 2 ** 47
 
@@ -84,9 +84,12 @@ def smooth_motion_residuals(n: int = 24, frames: int = 16) -> tuple[list[np.ndar
     return residuals, indptr, indices
 
 
-def encode_frames(frames, kinds, indptr, indices) -> bytes:
+CODINGS = pytest.mark.parametrize("coding", [SECTION_8, ADAPTIVE], ids=["section-8", "section-16"])
+
+
+def encode_frames(frames, kinds, indptr, indices, coding=SECTION_8) -> bytes:
     enc = BitEncoder()
-    model = ResidualModel()
+    model = ResidualModel(coding)
     prev = {INTRA: np.zeros_like(frames[0]), INTER: np.zeros_like(frames[0])}
     for r, kind in zip(frames, kinds):
         encode_residuals(enc, model, kind, r, indptr, indices, prev[kind])
@@ -94,9 +97,9 @@ def encode_frames(frames, kinds, indptr, indices) -> bytes:
     return enc.finish()
 
 
-def decode_frames(data, kinds, indptr, indices, n) -> list[np.ndarray]:
+def decode_frames(data, kinds, indptr, indices, n, coding=SECTION_8) -> list[np.ndarray]:
     dec = BitDecoder(data)
-    model = ResidualModel()
+    model = ResidualModel(coding)
     prev = {INTRA: np.zeros((n, 3), np.int64), INTER: np.zeros((n, 3), np.int64)}
     out = []
     for kind in kinds:
@@ -153,17 +156,85 @@ def test_a_decoder_written_from_the_spec_reads_the_stream_and_ends_with_the_same
     assert model.probs[INTER][:, 0].tolist() == tables[reference.INTER].p
 
 
+def test_a_decoder_written_from_section_16_reads_the_stream_and_ends_with_the_same_state():
+    rng = np.random.default_rng(8)
+    n = 40
+    indptr, indices = random_neighbours(n, rng)
+    kinds = [INTRA, INTER, INTER, INTER]
+    frames = [mixed_magnitudes((n, 3), rng) for _ in kinds]
+    frames[1] = rng.integers(-80, 81, size=(n, 3))      # past the history's clamp of 64
+    frames[2] = rng.integers(-3, 4, size=(n, 3))
+    frames[3] = frames[2] + rng.integers(-1, 2, size=(n, 3))
+    data = encode_frames(frames, kinds, indptr, indices, ADAPTIVE)
+
+    dec = RangeDecoder(data)
+    tables, history = reference.new_tables2(), reference.new_history(n)
+    topo = SimpleNamespace(N=[[int(u) for u in indices[indptr[j]:indptr[j + 1]]] for j in range(n)])
+    prev = np.zeros((n, 3), np.int64)
+    for frame, kind in zip(frames, kinds):
+        ref_kind = reference.INTRA if kind == INTRA else reference.INTER
+        got = np.array(reference.residuals2(dec, tables, ref_kind, prev.tolist(), topo, history), dtype=np.int64)
+        assert np.array_equal(got, frame)
+        prev = got if kind == INTER else np.zeros_like(got)
+    assert dec.pos == len(data)
+
+    model = ResidualModel(ADAPTIVE)
+    decode_frames(data, kinds, indptr, indices, n, ADAPTIVE)
+    bd = BitDecoder(data)
+    prev = np.zeros((n, 3), np.int64)
+    for kind in kinds:
+        got = decode_residuals(bd, model, kind, indptr, indices, prev)
+        prev = got if kind == INTER else np.zeros_like(got)
+    for kind, ref_kind in ((INTRA, reference.INTRA), (INTER, reference.INTER)):
+        table = tables[ref_kind]
+        assert model.probs[kind].tolist() == [list(v) for v in zip(table.a, table.b, table.n)]
+    assert model.history[0].tolist() == history[0] and model.history[1].tolist() == history[1]
+
+
+def test_hand_worked_two_rate_cost_of_one_isolated_zero_vertex():
+    """Section 16: K = 0, prev = 0, h = 0: the three zero flags use entry 45 * 6 + 0.
+    (a, b, n) goes (32768, 32768, 0) -> (49152, 49152, 1) (rates 1/2) -> (53248, 53248, 2)
+    (rates 1/4), so p = 2048, 3072, 3328."""
+    zero = np.zeros((1, 3), np.int64)
+    indptr, indices = np.array([0, 0]), np.zeros(0, np.int64)
+    want = -(math.log2(2048 / 4096) + math.log2(3072 / 4096) + math.log2(3328 / 4096))
+    model = ResidualModel(ADAPTIVE)
+    assert residuals_cost(model, INTER, zero, indptr, indices, zero) == pytest.approx(want, rel=1e-12)
+    encode_residuals(BitEncoder(), model, INTER, zero, indptr, indices, zero)
+    assert model.probs[INTER][270].tolist() == [53248 + (65536 - 53248) // 8, 53248 + (65536 - 53248) // 8, 3]
+
+
+def test_hand_worked_residual_history():
+    """Section 16.3 by hand: H += 16 |clamp(v)| - H >> 2, G += 16 clamp(v) - G >> 2 (a floor
+    shift), after each INTER component; INTRA frames leave them alone."""
+    indptr, indices = np.array([0, 0]), np.zeros(0, np.int64)
+    zero = np.zeros((1, 3), np.int64)
+    model = ResidualModel(ADAPTIVE)
+    enc = BitEncoder()
+    encode_residuals(enc, model, INTRA, np.array([[5, 5, 5]]), indptr, indices, zero)
+    assert model.history.tolist() == [[[0, 0, 0]], [[0, 0, 0]]]
+    first = np.array([[100, -3, 0]])
+    encode_residuals(enc, model, INTER, first, indptr, indices, zero)
+    assert model.history.tolist() == [[[1024, 48, 0]], [[1024, -48, 0]]]
+    encode_residuals(enc, model, INTER, np.array([[1, 1, -1]]), indptr, indices, first)
+    # 1024 - 256 + 16; 48 - 12 + 16; 0 + 16 | 1024 - 256 + 16; -48 + 12 + 16; 0 - 16
+    assert model.history.tolist() == [[[784, 52, 16]], [[784, -20, -16]]]
+    encode_residuals(enc, model, INTER, np.array([[0, 0, 0]]), indptr, indices, first)
+    assert model.history[1].tolist() == [[588, -15, -12]]   # -20 >> 2 = -5, -16 >> 2 = -4
+
+
 # ------------------------------------------------------------------ round trips
 
-def test_round_trip_of_all_magnitudes_and_both_kinds_in_one_stream():
+@CODINGS
+def test_round_trip_of_all_magnitudes_and_both_kinds_in_one_stream(coding):
     rng = np.random.default_rng(1)
     n = 300
     indptr, indices = random_neighbours(n, rng)
     kinds = [INTRA, INTER, INTER, INTER, INTRA, INTER]
     frames = [mixed_magnitudes((n, 3), rng) for _ in kinds]
     frames[2][:] = 0
-    data = encode_frames(frames, kinds, indptr, indices)
-    for got, want in zip(decode_frames(data, kinds, indptr, indices, n), frames):
+    data = encode_frames(frames, kinds, indptr, indices, coding)
+    for got, want in zip(decode_frames(data, kinds, indptr, indices, n, coding), frames):
         assert np.array_equal(got, want)
 
 
@@ -172,16 +243,19 @@ def test_round_trip_of_all_magnitudes_and_both_kinds_in_one_stream():
     st.just(n),
     st.lists(st.integers(-LIMIT, LIMIT), min_size=3 * n, max_size=3 * n),
     st.lists(st.integers(-LIMIT, LIMIT), min_size=3 * n, max_size=3 * n),
-    st.integers(0, 2 ** 32))))
+    st.integers(0, 2 ** 32), st.sampled_from([SECTION_8, ADAPTIVE]))))
 def test_round_trip_of_arbitrary_values(case):
-    n, values, previous, seed = case
+    n, values, previous, seed, coding = case
     indptr, indices = random_neighbours(n, np.random.default_rng(seed))
     r = np.array(values, dtype=np.int64).reshape(n, 3)
     prev = np.array(previous, dtype=np.int64).reshape(n, 3)
     enc = BitEncoder()
-    encode_residuals(enc, ResidualModel(), INTER, r, indptr, indices, prev)
-    got = decode_residuals(BitDecoder(enc.finish()), ResidualModel(), INTER, indptr, indices, prev)
+    encode_residuals(enc, ResidualModel(coding), INTER, r, indptr, indices, prev)
+    encode_residuals(enc, ResidualModel(coding), INTER, prev, indptr, indices, r)
+    dec = BitDecoder(enc.finish())
+    got = decode_residuals(dec, ResidualModel(coding), INTER, indptr, indices, prev)
     assert np.array_equal(got, r)
+    assert np.array_equal(decode_residuals(dec, ResidualModel(coding), INTER, indptr, indices, r), prev)
 
 
 def order0_bits(frames: list[np.ndarray]) -> float:
@@ -195,13 +269,14 @@ def order0_bits(frames: list[np.ndarray]) -> float:
     return total
 
 
-def test_smooth_motion_residuals_round_trip_and_beat_order0_entropy():
+@CODINGS
+def test_smooth_motion_residuals_round_trip_and_beat_order0_entropy(coding):
     frames, indptr, indices = smooth_motion_residuals()
     n = len(indptr) - 1
     assert np.abs(np.concatenate(frames)).max() >= 2         # non-trivial data
     kinds = [INTER] * len(frames)
-    data = encode_frames(frames, kinds, indptr, indices)
-    for got, want in zip(decode_frames(data, kinds, indptr, indices, n), frames):
+    data = encode_frames(frames, kinds, indptr, indices, coding)
+    for got, want in zip(decode_frames(data, kinds, indptr, indices, n, coding), frames):
         assert np.array_equal(got, want)
     assert 8 * len(data) < 0.95 * order0_bits(frames)
 
@@ -250,10 +325,11 @@ def test_all_zero_frames_cost_far_less_than_one_bit_per_value():
     assert 8 * len(enc.finish()) < 0.02 * 3 * zero.size + 64
 
 
-def test_cost_estimate_is_within_one_percent_of_the_coded_size():
+@CODINGS
+def test_cost_estimate_is_within_one_percent_of_the_coded_size(coding):
     frames, indptr, indices = smooth_motion_residuals()
     enc = BitEncoder()
-    model = ResidualModel()
+    model = ResidualModel(coding)
     prev = np.zeros_like(frames[0])
     estimate = 0.0
     for r in frames:
@@ -264,28 +340,32 @@ def test_cost_estimate_is_within_one_percent_of_the_coded_size():
     assert abs(actual - estimate) < 0.01 * actual
 
 
-def test_cost_leaves_the_model_alone_and_copies_are_independent():
+@CODINGS
+def test_cost_leaves_the_model_alone_and_copies_are_independent(coding):
     frames, indptr, indices = smooth_motion_residuals(frames=3)
-    model = ResidualModel()
-    before = model.probs.copy()
+    model = ResidualModel(coding)
+    encode_residuals(BitEncoder(), model, INTER, frames[1], indptr, indices, np.zeros_like(frames[0]))
+    before, history = model.probs.copy(), model.history.copy()
     residuals_cost(model, INTER, frames[0], indptr, indices, np.zeros_like(frames[0]))
-    assert np.array_equal(model.probs, before)
+    assert np.array_equal(model.probs, before) and np.array_equal(model.history, history)
     twin = model.copy()
     encode_residuals(BitEncoder(), twin, INTER, frames[0], indptr, indices, np.zeros_like(frames[0]))
-    assert np.array_equal(model.probs, before)
+    assert np.array_equal(model.probs, before) and np.array_equal(model.history, history)
     assert not np.array_equal(twin.probs, before)
+    assert coding == SECTION_8 or not np.array_equal(twin.history, history)
 
 
 # ------------------------------------------------------------ hostile input
 
-def test_every_truncation_is_reported_as_corrupt():
+@CODINGS
+def test_every_truncation_is_reported_as_corrupt(coding):
     frames, indptr, indices = smooth_motion_residuals(n=12, frames=4)
     n = len(indptr) - 1
     kinds = [INTER] * len(frames)
-    data = encode_frames(frames, kinds, indptr, indices)
+    data = encode_frames(frames, kinds, indptr, indices, coding)
     for cut in range(len(data)):
         with pytest.raises(CorruptStreamError):
-            decode_frames(data[:cut], kinds, indptr, indices, n)
+            decode_frames(data[:cut], kinds, indptr, indices, n, coding)
 
 
 @settings(max_examples=150, deadline=None)

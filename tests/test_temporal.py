@@ -13,7 +13,7 @@ from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
 
 from .test_codec import assert_on_grid, wave_sequence
 
-TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False)
+TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False, residual_coding="plain")
 
 
 def looping_sequence(period: int = 6, repeats: int = 3) -> ms.MeshSequence:
@@ -40,7 +40,7 @@ def test_repeated_poses_are_coded_from_reference_frames_almost_for_free():
     seq = looping_sequence()
     data = ms.encode(seq)
     assert_on_grid(seq, ms.decode(data), data)
-    assert ms.inspect(data)["version"] == "1.1" and REFERENCE in bases_used(data)
+    assert ms.inspect(data)["version"] in ("1.1", "1.2") and REFERENCE in bases_used(data)
     one_period = ms.encode(ms.MeshSequence(seq.positions[:6], seq.faces, fps=seq.fps))
     assert len(data) < 1.3 * len(one_period) < len(ms.encode(seq, TOOLS_OFF))
 
@@ -102,7 +102,8 @@ def test_cli_tool_options_choose_between_1_1_and_1_0_streams(tmp_path, capsys):
     source = tmp_path / "loop.npz"
     np.savez(source, positions=seq.positions, faces=seq.faces)
     versions = {}
-    for name, flags in (("tools", []), ("plain", ["--references", "1", "--no-extrapolation"])):
+    for name, flags in (("tools", ["--residual-coding", "plain"]),
+                        ("plain", ["--references", "1", "--no-extrapolation", "--residual-coding", "plain"])):
         out = tmp_path / f"{name}.msq"
         assert main(["encode", str(source), "-o", str(out), *flags]) == 0
         versions[name] = ms.inspect(out.read_bytes())["version"]

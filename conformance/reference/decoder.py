@@ -3,10 +3,10 @@
 import numpy as np
 
 from .connectivity import decode_connectivity
-from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm,
-                        read_tool)
+from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_resc,
+                        read_segm, read_tool)
 from .errors import ReferenceDecodeError, corrupt
-from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
+from .geometry import INTER, INTRA, Topology, intra, inter, new_history, new_tables, new_tables2, residuals, residuals2
 from .rangecoder import RangeDecoder
 
 
@@ -87,6 +87,9 @@ def decode(data: bytes) -> dict:
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     R = read_tool(chunks["TOOL"]) if "TOOL" in chunks else None
+    adaptive = "RESC" in chunks
+    if adaptive:
+        read_resc(chunks["RESC"])
     origin, step = head["origin"], head["step"]
     grid_frames, float_frames = [], []
     zero = [(0, 0, 0)] * V
@@ -95,15 +98,24 @@ def decode(data: bytes) -> dict:
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
         modes, coded = read_segm(payload, first, count, R)
         rc = RangeDecoder(coded)
-        tables = new_tables()
-        r = residuals(rc, tables, INTRA, zero, topo)
+        if adaptive:   # section 16: two-rate variables and the residual history, fresh per segment
+            tables, history = new_tables2(), new_history(V)
+
+            def decode_residuals(kind, prev):
+                return residuals2(rc, tables, kind, prev, topo, history)
+        else:
+            tables = new_tables()
+
+            def decode_residuals(kind, prev):
+                return residuals(rc, tables, kind, prev, topo)
+        r = decode_residuals(INTRA, zero)
         q = intra(r, topo)
         for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
             out.append(frame)
         e_prev, r_prev = zero, zero
         Q = [q]
         for i in range(1, count):
-            r = residuals(rc, tables, INTER, r_prev, topo)
+            r = decode_residuals(INTER, r_prev)
             error_mode, kind, distance = modes[i - 1]
             q, e = inter(r, error_mode, base(kind, distance, Q), e_prev, topo, P, weights)
             for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):

@@ -1,11 +1,15 @@
-"""Sections 6 (topology), 8 (residual coding), 9 (intra) and 10 (inter frames)."""
+"""Sections 6 (topology), 8 (residual coding), 9 (intra), 10 (inter frames) and 16
+(adaptive residual coding)."""
 
 from .errors import corrupt
-from .rangecoder import Probs, RangeDecoder
+from .rangecoder import Probs, RangeDecoder, TwoRateProbs
 
 INTRA, INTER = "INTRA", "INTER"
 ZERO, SIGN, PREFIX, MANTISSA = 0, 50, 155, 2555
 TABLE_SIZE = 2699
+# Section 16.4's table.
+ZERO2, SIGN2, PREFIX2, MANTISSA2 = 0, 300, 825, 15225
+TABLE_SIZE2 = 15369
 MAX_MAG = 1 << 47
 Q_LIMIT = 1 << 30
 
@@ -107,9 +111,15 @@ def decode_component(rc: RangeDecoder, P: Probs, ctx: tuple) -> int:
         n = n + 1
         if n > 48:
             raise corrupt("residual bit length above 48")
+    return s * decode_mantissa(rc, P, MANTISSA, pc, n)
+
+
+def decode_mantissa(rc: RangeDecoder, P, mantissa: int, pc: int, n: int) -> int:
+    """Section 8.3, ``decode_component`` from ``mag = 1`` on: the magnitude of bit length
+    ``n``, its MANTISSA part at offset ``mantissa`` (section 8.1, or 16.4)."""
     mag = 1
     if n >= 2:
-        base = MANTISSA + (pc * 16 + min(n - 2, 15)) * 3
+        base = mantissa + (pc * 16 + min(n - 2, 15)) * 3
         b1 = rc.bit(P, base + 0)
         mag = 2 + b1
         if n >= 3:
@@ -117,7 +127,7 @@ def decode_component(rc: RangeDecoder, P: Probs, ctx: tuple) -> int:
             mag = mag * (1 << (n - 3)) + rc.direct(n - 3)
     if mag > MAX_MAG:
         raise corrupt("residual magnitude above 2^47")
-    return s * mag
+    return mag
 
 
 def residuals(rc: RangeDecoder, tables: dict, kind: str, prev: list, topo: Topology) -> list:
@@ -128,6 +138,55 @@ def residuals(rc: RangeDecoder, tables: dict, kind: str, prev: list, topo: Topol
     for j in range(V):
         ctxs = [contexts(topo, j, axis, r, prev) for axis in range(3)]
         r.append(tuple(decode_component(rc, P, ctxs[axis]) for axis in range(3)))
+    return r
+
+
+def history_classes(H: list, G: list, j: int, axis: int) -> tuple:
+    """Section 16.3: ``h`` and ``g`` of rank ``j``, axis ``axis``."""
+    h = min((H[j][axis] >> 4).bit_length(), 5)
+    g = sign(G[j][axis]) * min((abs(G[j][axis]) >> 4).bit_length(), 2)
+    return h, g
+
+
+def update_history(H: list, G: list, j: int, axis: int, v: int) -> None:
+    """Section 16.3: the history update after the INTER component ``v``."""
+    c = min(max(v, -64), 64)
+    H[j][axis] = H[j][axis] - (H[j][axis] >> 2) + 16 * abs(c)
+    G[j][axis] = G[j][axis] - (G[j][axis] >> 2) + 16 * c
+
+
+def decode_component2(rc: RangeDecoder, P: TwoRateProbs, ctx: tuple, h: int, g: int) -> int:
+    """Section 16.4, ``decode_component2``."""
+    m, sv, pv, sp, lean, pc = ctx
+    if rc.bit(P, ZERO2 + m * 6 + h) == 0:
+        return 0
+    neg = rc.bit(P, SIGN2 + (((sv + 3) * 5 + pv + 2) * 3 + sp + 1) * 5 + g + 2)
+    s = 1 - 2 * neg
+    agree = s * lean + 1
+    n = 1
+    while rc.bit(P, PREFIX2 + ((m * 6 + h) * 3 + agree) * 16 + min(n - 1, 15)) == 1:
+        n = n + 1
+        if n > 48:
+            raise corrupt("residual bit length above 48")
+    return s * decode_mantissa(rc, P, MANTISSA2, pc, n)
+
+
+def residuals2(rc: RangeDecoder, tables: dict, kind: str, prev: list, topo: Topology, history: tuple) -> list:
+    """Section 16.4, ``residuals2(kind, prev)``; ``history`` is ``(H, G)``, updated."""
+    H, G = history
+    P = tables[kind]
+    V = len(topo.N)
+    r = []
+    for j in range(V):
+        ctxs = [contexts(topo, j, axis, r, prev) for axis in range(3)]
+        classes = [history_classes(H, G, j, axis) for axis in range(3)]
+        rj = []
+        for axis in range(3):
+            v = decode_component2(rc, P, ctxs[axis], *classes[axis])
+            if kind == INTER:
+                update_history(H, G, j, axis, v)
+            rj.append(v)
+        r.append(tuple(rj))
     return r
 
 
@@ -201,3 +260,13 @@ def inter(r: list, mode: int, b: list, e_prev: list, topo: Topology, P: int, wei
 def new_tables() -> dict:
     """Section 8.1: ``P_INTRA`` and ``P_INTER``, every entry 2048."""
     return {INTRA: Probs(TABLE_SIZE), INTER: Probs(TABLE_SIZE)}
+
+
+def new_tables2() -> dict:
+    """Section 16.4: ``P_INTRA`` and ``P_INTER`` of two-rate variables."""
+    return {INTRA: TwoRateProbs(TABLE_SIZE2), INTER: TwoRateProbs(TABLE_SIZE2)}
+
+
+def new_history(V: int) -> tuple:
+    """Section 16.3: ``H`` and ``G``, all zero."""
+    return [[0, 0, 0] for _ in range(V)], [[0, 0, 0] for _ in range(V)]

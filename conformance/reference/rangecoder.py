@@ -10,6 +10,16 @@ class Probs:
         self.p = [2048] * size
 
 
+class TwoRateProbs:
+    """Section 16.2: a table of two-rate variables ``(a, b, n)``, all ``(32768, 32768, 0)``
+    at the start."""
+
+    def __init__(self, size: int) -> None:
+        self.a = [32768] * size
+        self.b = [32768] * size
+        self.n = [0] * size
+
+
 class RangeDecoder:
     """Section 7: ``init``, ``normalise``, ``decode_bit``, ``decode_direct``."""
 
@@ -36,8 +46,11 @@ class RangeDecoder:
             self.range = (self.range << 8) % (1 << 32)
             self.code = ((self.code << 8) | self.byte()) % (1 << 32)
 
-    def bit(self, probs: Probs, i: int) -> int:
-        """Section 7, ``decode_bit(p)`` with ``p = probs[i]``, updated in place."""
+    def bit(self, probs, i: int) -> int:
+        """Section 7, ``decode_bit(p)`` with ``p = probs[i]``, updated in place; for a
+        table of two-rate variables section 16.2's ``decode_bit2``."""
+        if isinstance(probs, TwoRateProbs):
+            return self.bit2(probs, i)
         p = probs.p[i]
         bound = (self.range >> 12) * p
         if self.code < bound:
@@ -51,6 +64,29 @@ class RangeDecoder:
             b = 1
         self.normalise()
         return b
+
+    def bit2(self, v: TwoRateProbs, i: int) -> int:
+        """Section 16.2, ``decode_bit2(v)`` with ``v = P[i]``, updated in place."""
+        p = (v.a[i] + v.b[i]) >> 5
+        bound = (self.range >> 12) * p
+        if self.code < bound:
+            self.range = bound
+            bit = 0
+        else:
+            self.code = self.code - bound
+            self.range = self.range - bound
+            bit = 1
+        fast = min(v.n[i] + 1, 4)
+        slow = min(v.n[i] + 1, 7)
+        if bit == 0:
+            v.a[i] = v.a[i] + ((65536 - v.a[i]) >> fast)
+            v.b[i] = v.b[i] + ((65536 - v.b[i]) >> slow)
+        else:
+            v.a[i] = v.a[i] - (v.a[i] >> fast)
+            v.b[i] = v.b[i] - (v.b[i] >> slow)
+        v.n[i] = min(v.n[i] + 1, 6)
+        self.normalise()
+        return bit
 
     def direct(self, n: int) -> int:
         """Section 7, ``decode_direct(n)``; ``direct(0) = 0``."""

@@ -15,6 +15,8 @@ export declare class StreamDecoder {
     private readonly weightTable;
     /** TOOL's R (section 14.1), or null for a stream without TOOL. */
     readonly references: number | null;
+    /** Whether the residuals use section 16's adaptive coding (the stream holds RESC). */
+    readonly adaptiveCoding: boolean;
     /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
     private readonly weights;
     private segment;

@@ -278,6 +278,9 @@ function parseTool(bytes, chunk) {
   endsHere(r, "TOOL");
   return references;
 }
+function parseResc(chunk) {
+  if (chunk.end !== chunk.start) throw new CorruptStreamError(`RESC payload of ${chunk.end - chunk.start} bytes, must be empty`);
+}
 var BASE_REFERENCE = 1;
 var BASE_EXTRAPOLATION = 2;
 function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, references) {
@@ -313,6 +316,9 @@ function parseSegmentHeader(bytes, chunk, firstFrame, frameCount, index, referen
 var SIGN_BIT = 2147483648 | 0;
 function probabilities(size) {
   return new Uint16Array(size).fill(2048);
+}
+function twoRateTable(size) {
+  return { a: new Uint16Array(size).fill(32768), b: new Uint16Array(size).fill(32768), n: new Uint8Array(size) };
 }
 var RangeDecoder = class {
   /** `init()` on `bytes[start, end)`. */
@@ -352,6 +358,28 @@ var RangeDecoder = class {
       probs[i] = p - (p >>> 5);
       bit = 1;
     }
+    if (this.range >>> 0 < 16777216) this.normalise();
+    return bit;
+  }
+  /** Section 16.2's `decode_bit2(v)` with `v = table[i]`, updated in place. */
+  bit2(table2, i) {
+    const a = table2.a[i], b = table2.b[i], n = table2.n[i];
+    const bound = Math.imul(this.range >>> 12, a + b >> 5);
+    const fast = n < 3 ? n + 1 : 4, slow = n + 1;
+    let bit;
+    if ((this.code ^ SIGN_BIT) < (bound ^ SIGN_BIT)) {
+      this.range = bound;
+      table2.a[i] = a + (65536 - a >> fast);
+      table2.b[i] = b + (65536 - b >> slow);
+      bit = 0;
+    } else {
+      this.code = this.code - bound | 0;
+      this.range = this.range - bound | 0;
+      table2.a[i] = a - (a >> fast);
+      table2.b[i] = b - (b >> slow);
+      bit = 1;
+    }
+    if (n < 6) table2.n[i] = n + 1;
     if (this.range >>> 0 < 16777216) this.normalise();
     return bit;
   }
@@ -747,7 +775,7 @@ var MAGIC = [137, 77, 83, 81, 13, 10, 26, 10];
 var MAX_CHUNKS = 2 ** 20;
 var TABLE_ENTRY_BYTES = 28;
 var REQUIRED = 1;
-var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "META", "SEGM"]);
+var KNOWN_TYPES = /* @__PURE__ */ new Set(["HEAD", "CONN", "PRED", "FIDX", "TOOL", "RESC", "META", "SEGM"]);
 function parseContainer(bytes) {
   if (bytes.length === 0) throw new NotAStreamError("empty input: not a meshseq stream");
   for (let i = 0; i < MAGIC.length; i++) {
@@ -780,7 +808,7 @@ function parseContainer(bytes) {
   for (const e of entries) {
     if (crc32(bytes, e.offset, e.offset + e.length) !== e.crc) throw new CorruptStreamError(`${e.type} payload CRC mismatch`);
   }
-  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], META: [], SEGM: [] };
+  const known = { HEAD: [], CONN: [], PRED: [], FIDX: [], TOOL: [], RESC: [], META: [], SEGM: [] };
   for (const e of entries) {
     if (KNOWN_TYPES.has(e.type)) known[e.type].push({ type: e.type, start: e.offset, end: e.offset + e.length });
     else if (e.flags & REQUIRED) throw new UnsupportedError(`unknown required chunk ${JSON.stringify(e.type)}`);
@@ -788,7 +816,7 @@ function parseContainer(bytes) {
   for (const type of ["HEAD", "CONN", "PRED", "FIDX"]) {
     if (known[type].length !== 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (exactly one required)`);
   }
-  for (const type of ["TOOL", "META"]) {
+  for (const type of ["TOOL", "RESC", "META"]) {
     if (known[type].length > 1) throw new CorruptStreamError(`${known[type].length} ${type} chunks (at most one allowed)`);
   }
   return {
@@ -799,17 +827,15 @@ function parseContainer(bytes) {
     pred: known.PRED[0],
     fidx: known.FIDX[0],
     tool: known.TOOL[0] ?? null,
+    resc: known.RESC[0] ?? null,
     meta: known.META[0] ?? null,
     segments: known.SEGM
   };
 }
 
 // src/segment.ts
-var TABLE_SIZE = 2699;
-var ZERO = 0;
-var SIGN = 50;
-var PREFIX = 155;
-var MANTISSA = 2555;
+var SECTION_8 = { zero: 0, sign: 50, prefix: 155, mantissa: 2555, size: 2699, h: 1, g: 1 };
+var SECTION_16 = { zero: 0, sign: 300, prefix: 825, mantissa: 15225, size: 15369, h: 6, g: 5 };
 var MAX_BITS = 48;
 var MAX_RESIDUAL = 2 ** 47;
 var GRID_BOUND = 2 ** 30;
@@ -832,12 +858,19 @@ function checkGrid(q, j) {
   if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
 }
 var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weights, references) {
+  constructor(bytes, header, topology, weightBits, weights, references, adaptive) {
     /** Frames of the segment decoded so far (0 before the key frame). */
     this.decoded = 0;
-    this.pIntra = probabilities(TABLE_SIZE);
-    this.pInter = probabilities(TABLE_SIZE);
     const n = 3 * topology.vertexCount;
+    this.adaptive = adaptive;
+    this.layout = adaptive ? SECTION_16 : SECTION_8;
+    const size = this.layout.size;
+    this.pIntra = probabilities(adaptive ? 0 : size);
+    this.pInter = probabilities(adaptive ? 0 : size);
+    this.tIntra = twoRateTable(adaptive ? size : 0);
+    this.tInter = twoRateTable(adaptive ? size : 0);
+    this.H = new Int32Array(adaptive ? n : 0);
+    this.G = new Int32Array(adaptive ? n : 0);
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
@@ -858,7 +891,7 @@ var SegmentDecoder = class {
   /** Decodes the segment's next frame into `q`. */
   next() {
     if (this.decoded === 0) {
-      this.residuals(this.pIntra, this.rPrev);
+      this.residuals(this.pIntra, this.tIntra, this.rPrev);
       this.intra();
     } else {
       this.inter(this.decoded - 1);
@@ -876,7 +909,7 @@ var SegmentDecoder = class {
    * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
    * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
    * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
-  residuals(P, prev) {
+  residuals(P, two, prev) {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const r = this.r;
     for (let j = 0; j < vertexCount; j++) {
@@ -896,43 +929,53 @@ var SegmentDecoder = class {
         U2 += prev[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
-      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
-      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+      r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+      r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+      r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
     }
   }
-  /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
-   * The zero flag needs only `m`; the other contexts are computed when it is 1. */
-  contextual(P, k, S, T, U, p) {
-    const rc = this.rc;
+  /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
+   * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
+   * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
+  contextual(P, two, k, S, T, U, p, Hv, Gv) {
+    const rc = this.rc, L = this.layout, adaptive = this.adaptive;
     const absP = Math.abs(p);
     const pb = cappedBitLength(absP, 4, 8);
     const m = (k > 0 ? cappedBitLength(Math.floor(4 * S / k), 8, 128) : 9) * 5 + pb;
-    if (rc.bit(P, ZERO + m) === 0) return 0;
+    const mh = adaptive ? m * 6 + cappedBitLength(Hv >> 4, 5, 16) : m;
+    if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
     const signT = sign(T), signP = sign(p);
     const sv = k > 0 ? signT * cappedBitLength(Math.floor(2 * Math.abs(T) / k), 3, 4) : 0;
     const pv = signP * Math.min(absP, 2);
-    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1);
+    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
+    const neg = adaptive ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * cappedBitLength(Math.abs(Gv) >> 4, 2, 2) + 2) : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
-    const prefix = PREFIX + (m * 3 + agree) * 16;
+    const prefix = L.prefix + (mh * 3 + agree) * 16;
     let n = 1;
-    while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
+    while ((adaptive ? rc.bit2(two, prefix + Math.min(n - 1, 15)) : rc.bit(P, prefix + Math.min(n - 1, 15))) === 1) {
       n += 1;
       if (n > MAX_BITS) throw new CorruptStreamError("residual longer than 48 bits");
     }
     let mag = 1;
     if (n >= 2) {
-      const base = MANTISSA + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
-      const b1 = rc.bit(P, base);
+      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
+      const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
-        mag = 2 * mag + rc.bit(P, base + 1 + b1);
+        mag = 2 * mag + (adaptive ? rc.bit2(two, base + 1 + b1) : rc.bit(P, base + 1 + b1));
         mag = mag * 2 ** (n - 3) + rc.direct(n - 3);
       }
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
+  }
+  /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
+   * inter frame's residual `v`; every value stays within +-4096. */
+  updateHistory(idx, v) {
+    const c = v > 64 ? 64 : v < -64 ? -64 : v;
+    this.H[idx] = this.H[idx] - (this.H[idx] >> 2) + 16 * Math.abs(c);
+    this.G[idx] = this.G[idx] - (this.G[idx] >> 2) + 16 * c;
   }
   /** Section 9. */
   intra() {
@@ -991,7 +1034,8 @@ var SegmentDecoder = class {
     const base = history[this.header.distances[i] - 1], older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter;
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter, two = this.tInter;
+    const H = this.H, G = this.G, adaptive = this.adaptive;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
@@ -1017,9 +1061,18 @@ var SegmentDecoder = class {
         e2 += e[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
-      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
-      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+      if (adaptive) {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
+        this.updateHistory(o, r[o]);
+        this.updateHistory(o + 1, r[o + 1]);
+        this.updateHistory(o + 2, r[o + 2]);
+      } else {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
+      }
       const mhat0 = Math.floor((w0 + half) / shift), mhat1 = Math.floor((w1 + half) / shift), mhat2 = Math.floor((w2 + half) / shift);
       let h0 = 0, h1 = 0, h2 = 0;
       if (mode === 1) {
@@ -1282,6 +1335,8 @@ var StreamDecoder = class {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    if (container.resc) parseResc(container.resc);
+    this.adaptiveCoding = container.resc !== null;
     this.segmentChunks = container.segments;
   }
   get vertexCount() {
@@ -1357,7 +1412,8 @@ var StreamDecoder = class {
         this.topology,
         this.weightTable.weightBits,
         this.weights,
-        this.references ?? 1
+        this.references ?? 1,
+        this.adaptiveCoding
       );
       this.segmentIndex = s;
     }

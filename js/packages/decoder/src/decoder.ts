@@ -1,6 +1,6 @@
 // The decoding process of spec section 11, whole-stream and frame by frame.
 
-import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
+import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseResc, parseSegmentHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
 import { decodeConnectivity } from "./connectivity.js";
 import { type Chunk, parseContainer } from "./container.js";
 import { CorruptStreamError, LimitExceededError } from "./errors.js";
@@ -39,6 +39,8 @@ export class StreamDecoder {
   private readonly weightTable: WeightTable;
   /** TOOL's R (section 14.1), or null for a stream without TOOL. */
   readonly references: number | null;
+  /** Whether the residuals use section 16's adaptive coding (the stream holds RESC). */
+  readonly adaptiveCoding: boolean;
   /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
   private readonly weights: Int32Array;
   private segment: SegmentDecoder | null = null;
@@ -66,6 +68,8 @@ export class StreamDecoder {
     this.weights = hasInterFrames ? resolveWeights(this.topology, this.weightTable) : new Int32Array(0);
     this.meta = container.meta ? parseMeta(bytes, container.meta, header.vertexCount, header.faceCount) : null;
     this.references = container.tool ? parseTool(bytes, container.tool) : null;
+    if (container.resc) parseResc(container.resc);
+    this.adaptiveCoding = container.resc !== null;
     this.segmentChunks = container.segments;
   }
 
@@ -133,7 +137,7 @@ export class StreamDecoder {
       const frames = (this.header.segmentStarts[s + 1] ?? this.frameCount) - first;
       const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references);
       this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, this.weights,
-        this.references ?? 1);
+        this.references ?? 1, this.adaptiveCoding);
       this.segmentIndex = s;
     }
     const segment = this.segment;

@@ -15,6 +15,17 @@ export function probabilities(size: number): Uint16Array {
   return new Uint16Array(size).fill(2048);
 }
 
+/** Section 16.2's two-rate variables `(a, b, n)`, every one starting at `(32768, 32768, 0)`. */
+export interface TwoRateTable {
+  a: Uint16Array;
+  b: Uint16Array;
+  n: Uint8Array;
+}
+
+export function twoRateTable(size: number): TwoRateTable {
+  return { a: new Uint16Array(size).fill(32768), b: new Uint16Array(size).fill(32768), n: new Uint8Array(size) };
+}
+
 export class RangeDecoder {
   private readonly bytes: Uint8Array;
   private pos: number;
@@ -60,6 +71,29 @@ export class RangeDecoder {
       probs[i] = p - (p >>> 5);
       bit = 1;
     }
+    if (this.range >>> 0 < 0x1000000) this.normalise();
+    return bit;
+  }
+
+  /** Section 16.2's `decode_bit2(v)` with `v = table[i]`, updated in place. */
+  bit2(table: TwoRateTable, i: number): number {
+    const a = table.a[i], b = table.b[i], n = table.n[i];
+    const bound = Math.imul(this.range >>> 12, (a + b) >> 5);
+    const fast = n < 3 ? n + 1 : 4, slow = n + 1; // n <= 6
+    let bit: number;
+    if ((this.code ^ SIGN_BIT) < (bound ^ SIGN_BIT)) {
+      this.range = bound;
+      table.a[i] = a + ((65536 - a) >> fast);
+      table.b[i] = b + ((65536 - b) >> slow);
+      bit = 0;
+    } else {
+      this.code = (this.code - bound) | 0;
+      this.range = (this.range - bound) | 0;
+      table.a[i] = a - (a >> fast);
+      table.b[i] = b - (b >> slow);
+      bit = 1;
+    }
+    if (n < 6) table.n[i] = n + 1;
     if (this.range >>> 0 < 0x1000000) this.normalise();
     return bit;
   }
