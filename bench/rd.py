@@ -52,7 +52,8 @@ MESHSEQ_VARIANTS = {
     "meshseq-lagrange": {"weights": "lagrange"},
     "meshseq-uniform": {"weights": "uniform"},
     "meshseq-key30": {"keyframe_interval": 30},
-    "meshseq-1.0": {"references": 1, "extrapolation": False},
+    "meshseq-1.0": {"references": 1, "extrapolation": False, "residual_coding": "plain"},
+    "meshseq-1.1": {"residual_coding": "plain"},
     "meshseq-no-ref": {"references": 1},
     "meshseq-no-extrap": {"extrapolation": False},
 }

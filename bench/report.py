@@ -37,7 +37,8 @@ ABLATIONS = (
     ("Lagrange weights vs uniform (both with EVP)", "meshseq-lagrange", "meshseq-uniform"),
     ("weights=auto vs Lagrange", "meshseq", "meshseq-lagrange"),
     ("key frame every 30 frames vs none", "meshseq-key30", "meshseq"),
-    ("spec 1.1 tools vs the 1.0 encoder", "meshseq", "meshseq-1.0"),
+    ("spec 1.1 and 1.2 tools vs the 1.0 encoder", "meshseq", "meshseq-1.0"),
+    ("adaptive residual coding (1.2) vs section 8's", "meshseq", "meshseq-1.1"),
     ("reference frames vs none (1.1)", "meshseq", "meshseq-no-ref"),
     ("motion extrapolation vs none (1.1)", "meshseq", "meshseq-no-extrap"),
 )

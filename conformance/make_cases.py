@@ -473,25 +473,25 @@ def adaptive_cases(cases: dict, add, grid_v: np.ndarray, grid_f: np.ndarray, too
     """Positive cases of section 16 (version 1.2, RESC): the adaptive residual coding."""
     sections = ["16", "16.1", "16.2", "16.3", "16.4"]
     adaptive = {"residual_coding": "adaptive"}
-    add("adaptive-coding", encode(sequence(grid_v, grid_f, frames=12, amplitude=3), keyframe_interval=5, **adaptive),
+    add("resc-coding", encode(sequence(grid_v, grid_f, frames=12, amplitude=3), keyframe_interval=5, **adaptive),
         "core", ["8", "11", *sections],
         "5x5 grid, 12 frames, key frame every 5: section 16's two-rate probabilities and residual history, "
         "restarted at each segment.", spec_version="1.2")
-    add("adaptive-large-motion", encode(large_motion_sequence(), bits=16, **adaptive), "core",
+    add("resc-large-motion", encode(large_motion_sequence(), bits=16, **adaptive), "core",
         ["8.3", "16.2", "16.3", "16.4"],
         "The large-motion sequence with section 16's coding: residuals past 64 (the history's clamp) "
         "and past 16 bits (direct bits).", spec_version="1.2")
-    add("adaptive-key-frames-only", encode(sequence(grid_v, grid_f, frames=3, amplitude=3), keyframe_interval=1,
+    add("resc-key-frames-only", encode(sequence(grid_v, grid_f, frames=3, amplitude=3), keyframe_interval=1,
                                            **adaptive), "extended", ["16.2", "16.4"],
         "Three key frames, each its own segment: section 16's INTRA table only, no history.", spec_version="1.2")
-    add("adaptive-with-tools", scripted_tools_stream(tools_seq, SCRIPTED_TOOLS, **adaptive), "core",
+    add("resc-with-tools", scripted_tools_stream(tools_seq, SCRIPTED_TOOLS, **adaptive), "core",
         ["14.2", "14.3", *sections],
         "The tools-scripted frames with section 16's coding: TOOL and RESC together.", spec_version="1.2")
-    chunks = chunks_of(cases["adaptive-coding"]["stream"])
+    chunks = chunks_of(cases["resc-coding"]["stream"])
     resc = [c for c in chunks if c[0] == b"RESC"][0]
     others = [c for c in chunks if c[0] != b"RESC"]
-    add("adaptive-chunk-order", container.pack([others[0], resc] + others[1:], version=(1, 2)), "container",
-        ["3", "16.1"], "The adaptive-coding stream with RESC right after HEAD.", spec_version="1.2")
+    add("resc-chunk-order", container.pack([others[0], resc] + others[1:], version=(1, 2)), "container",
+        ["3", "16.1"], "The resc-coding stream with RESC right after HEAD.", spec_version="1.2")
     add("golden-grid6x6-bits10-key5-1.2", _frozen("golden-grid6x6-bits10-key5-1.2", GOLDEN_1_2), "core",
         ["3.6", "10", *sections],
         "The 1.2 encoder golden (tests/golden): the 6x6 grid, 10 frames with a pseudo-random jitter, key "
@@ -818,7 +818,7 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
                "A frame mode byte with bit 4 set.")
     tools_case("segm-extrapolation-first", segm_with(modes_at, b"\x08"), "corrupt", ["14.2"],
                "Extrapolation in the segment's first inter frame (one frame decoded).")
-    adaptive = positive["adaptive-coding"]["stream"]
+    adaptive = positive["resc-coding"]["stream"]
     adaptive_chunks = chunks_of(adaptive)
     resc = [c for c in adaptive_chunks if c[0] == b"RESC"][0]
 
@@ -831,8 +831,8 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     adaptive_case("resc-payload-byte", replace_chunk(adaptive, b"RESC", b"\x00", version=(1, 2)), "corrupt",
                   ["16.1"], "A RESC payload of one byte (it must be empty).")
     segm = payload_of(adaptive, b"SEGM")
-    adaptive_case("adaptive-segm-truncated", replace_chunk(adaptive, b"SEGM", segm[:len(segm) // 2], version=(1, 2)),
-                  "corrupt", ["7", "16.4"], "The adaptive-coding stream's first SEGM cut to half its length.")
+    adaptive_case("resc-segm-truncated", replace_chunk(adaptive, b"SEGM", segm[:len(segm) // 2], version=(1, 2)),
+                  "corrupt", ["7", "16.4"], "The resc-coding stream's first SEGM cut to half its length.")
     no_tool = container.pack([c for c in tool_chunks if c[0] != b"TOOL"], version=(1, 1))
     tools_case("tools-without-tool-chunk", no_tool, "corrupt", ["3.6", "14.2"],
                "The tools-scripted stream without its TOOL chunk: the mode bytes read as 1.0 ones are out "
@@ -1032,13 +1032,13 @@ CLAIMS = {
     "tools-unused": lambda e: e["references"] == 255,
     "golden-grid6x6-bits10-key3-1.1": lambda e: e["segments"] == 2 and e["bases"].get("reference", 0) > 0
     and e["bases"].get("extrapolation", 0) > 0,
-    "adaptive-coding": lambda e: "RESC" in e["chunks"] and e["segments"] == 3 and e["frames"] == 12,
-    "adaptive-large-motion": lambda e: "RESC" in e["chunks"] and e["longest_residual_bits"] > 16
+    "resc-coding": lambda e: "RESC" in e["chunks"] and e["segments"] == 3 and e["frames"] == 12,
+    "resc-large-motion": lambda e: "RESC" in e["chunks"] and e["longest_residual_bits"] > 16
     and e["history_clamped"] > 0,
-    "adaptive-key-frames-only": lambda e: "RESC" in e["chunks"] and e["segments"] == e["frames"] == 3,
-    "adaptive-with-tools": lambda e: "RESC" in e["chunks"] and e["references"] == 5
+    "resc-key-frames-only": lambda e: "RESC" in e["chunks"] and e["segments"] == e["frames"] == 3,
+    "resc-with-tools": lambda e: "RESC" in e["chunks"] and e["references"] == 5
     and e["bases"] == {"previous": 2, "reference": 6, "extrapolation": 3},
-    "adaptive-chunk-order": lambda e: "RESC" in e["chunks"],
+    "resc-chunk-order": lambda e: "RESC" in e["chunks"],
     "golden-grid6x6-bits10-key5-1.2": lambda e: "RESC" in e["chunks"] and e["segments"] == 2,
 }
 

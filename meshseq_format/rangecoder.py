@@ -232,44 +232,62 @@ def probability_cost(p, bit, cost_of_zero):
     return cost_of_zero[p] if bit == 0 else cost_of_zero[PROB_ONE - p]
 
 
-# Section 16 (version 1.2): two-rate probabilities.  A variable is a row (a, b, n) of an
-# int32 array: two 16-bit estimates of the probability of a 0 adapting at rates
-# 2^-min(n + 1, 4) and 2^-min(n + 1, 7), and n, how often it was used (saturating at 6);
-# the coder uses p = (a + b) >> 5, always in 4 .. 4091.
-TWO_RATE_INIT = 1 << 15
+# Section 16 (version 1.2): two-rate probabilities.  A variable (a, b, n) holds two
+# 16-bit estimates of the probability of a 0, adapting at rates 2^-min(n + 1, 4) and
+# 2^-min(n + 1, 7), and n, how often it was used (saturating at 6); the coder uses
+# p = (a + b) >> 5, always in 4 .. 4091.  Packed into one int64 as a | b << 16 | n << 32.
 TWO_RATE_ONE = 1 << 16
 FAST_SHIFT, SLOW_SHIFT = 4, 7
 TWO_RATE_COUNT_LIMIT = SLOW_SHIFT - 1
+_HALF_MASK = TWO_RATE_ONE - 1
 
 
-def new_two_rate_probs(n: int) -> np.ndarray:
-    """A fresh table of ``n`` two-rate probabilities (section 16)."""
-    table = np.zeros((n, 3), dtype=np.int32)
-    table[:, :2] = TWO_RATE_INIT
-    return table
+def pack_two_rate(a, b, n):
+    """The packed two-rate variable (a, b, n)."""
+    return a | b << 16 | n << 32
+
+
+def unpack_two_rate(table: np.ndarray) -> np.ndarray:
+    """(a, b, n) rows of packed two-rate variables."""
+    table = np.asarray(table, dtype=np.int64)
+    return np.stack([table & _HALF_MASK, (table >> 16) & _HALF_MASK, table >> 32], axis=-1)
+
+
+TWO_RATE_INIT = pack_two_rate(1 << 15, 1 << 15, 0)
 
 
 @njit(cache=True, inline="always")
-def two_rate_p(table, index):
-    """The 12-bit probability of a 0 that a two-rate variable gives the coder."""
-    return (table[index, 0] + table[index, 1]) >> 5
+def two_rate_p(v):
+    """The 12-bit probability of a 0 that the packed two-rate variable v gives the coder."""
+    return ((v & _HALF_MASK) + ((v >> 16) & _HALF_MASK)) >> 5
+
+
+_SATURATED = TWO_RATE_COUNT_LIMIT << 32
 
 
 @njit(cache=True, inline="always")
-def adapt_two_rate(table, index, bit):
-    """Section 16's adaptation of a two-rate variable after coding ``bit``."""
-    n = table[index, 2]
+def two_rate_adapted(v, bit):
+    """Section 16's adaptation: the packed variable v after coding ``bit`` with it."""
+    a = v & _HALF_MASK
+    b = (v >> 16) & _HALF_MASK
+    if v >= _SATURATED:  # n = 6 (the common case): the final rates, constant shifts
+        if bit == 0:
+            a += (TWO_RATE_ONE - a) >> FAST_SHIFT
+            b += (TWO_RATE_ONE - b) >> SLOW_SHIFT
+        else:
+            a -= a >> FAST_SHIFT
+            b -= b >> SLOW_SHIFT
+        return a | b << 16 | _SATURATED
+    n = v >> 32
     fast = min(n + 1, FAST_SHIFT)
-    slow = min(n + 1, SLOW_SHIFT)
-    a = table[index, 0]
-    b = table[index, 1]
+    slow = n + 1
     if bit == 0:
-        table[index, 0] = a + ((TWO_RATE_ONE - a) >> fast)
-        table[index, 1] = b + ((TWO_RATE_ONE - b) >> slow)
+        a += (TWO_RATE_ONE - a) >> fast
+        b += (TWO_RATE_ONE - b) >> slow
     else:
-        table[index, 0] = a - (a >> fast)
-        table[index, 1] = b - (b >> slow)
-    table[index, 2] = min(n + 1, TWO_RATE_COUNT_LIMIT)
+        a -= a >> fast
+        b -= b >> slow
+    return a | b << 16 | (n + 1) << 32
 
 
 class BitEncoder:

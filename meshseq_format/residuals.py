@@ -35,9 +35,9 @@ import numpy as np
 
 from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
-from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, BitDecoder, BitEncoder, adapt_two_rate, adapted,
-                         bit_length, decode_at, decode_direct, encode_at, encode_direct, new_two_rate_probs,
-                         probability_cost, two_rate_p)
+from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, TWO_RATE_INIT, BitDecoder, BitEncoder, adapted,
+                         bit_length, decode_at, decode_direct, encode_at, encode_direct, probability_cost,
+                         two_rate_adapted, two_rate_p)
 
 INTRA, INTER = 0, 1
 #: The residual codings: section 8 (1.0) and section 16 (1.2, with a RESC chunk).
@@ -59,19 +59,20 @@ HISTORY_CLAMP = 64
 H_CLASSES, G_CLASSES = 6, 5
 
 
-def _layout(h_classes: int, g_classes: int) -> np.ndarray:
-    """[ZERO, SIGN, PREFIX, MANTISSA, size, H, G] of a table with these history classes."""
+def _layout(h_classes: int, g_classes: int) -> tuple[int, ...]:
+    """(ZERO, SIGN, PREFIX, MANTISSA, size, H, G) of a table with these history classes
+    (a tuple: the kernels see it as a constant)."""
     zero = 0
     sign = zero + 50 * h_classes
     prefix = sign + 105 * g_classes
     mantissa = prefix + 50 * h_classes * 3 * 16
-    return np.array([zero, sign, prefix, mantissa, mantissa + 3 * 16 * 3, h_classes, g_classes], dtype=np.int64)
+    return zero, sign, prefix, mantissa, mantissa + 3 * 16 * 3, h_classes, g_classes
 
 
-LAYOUTS = (_layout(1, 1), _layout(H_CLASSES, G_CLASSES))
+LAYOUT_8, LAYOUT_16 = _layout(1, 1), _layout(H_CLASSES, G_CLASSES)
 L_ZERO, L_SIGN, L_PREFIX, L_MANTISSA, L_SIZE, L_H, L_G = range(7)
 #: Probabilities per table: 2699 (section 8.1) and 15369 (section 16).
-TABLE_SIZES = tuple(int(layout[L_SIZE]) for layout in LAYOUTS)
+TABLE_SIZES = (LAYOUT_8[L_SIZE], LAYOUT_16[L_SIZE])
 
 _ENCODE, _DECODE, _COST = 0, 1, 2
 _OK, _BAD_NEIGHBOURS, _BAD_VALUE = 0.0, -1.0, -2.0
@@ -79,9 +80,10 @@ _INVALID = 1 << 62
 
 
 class ResidualModel:
-    """All adaptive state of one segment's residual coding: ``probs[kind]`` (uint16
-    probabilities for section 8; (a, b, n) rows for section 16) and, for section 16, the
-    per-rank history ``history[0]`` = H, ``history[1]`` = G (created on first use)."""
+    """All adaptive state of one segment's residual coding: ``probs[kind]`` (a column of
+    uint16 probabilities for section 8, of packed two-rate variables for section 16,
+    ``rangecoder.unpack_two_rate``) and, for section 16, the per-rank history
+    ``history[0]`` = H, ``history[1]`` = G (created on first use)."""
 
     __slots__ = ("coding", "probs", "history")
 
@@ -92,7 +94,7 @@ class ResidualModel:
         if coding == SECTION_8:
             self.probs = np.full((2, TABLE_SIZES[0], 1), PROB_INIT, dtype=np.uint16)
         else:
-            self.probs = np.stack([new_two_rate_probs(TABLE_SIZES[1])] * 2)
+            self.probs = np.full((2, TABLE_SIZES[1], 1), TWO_RATE_INIT, dtype=np.int64)
         self.history = np.zeros((2, 0, 3), dtype=np.int64)
 
     def copy(self) -> ResidualModel:
@@ -178,8 +180,8 @@ def _contexts(k, s, t, u, p, h_sum, g_sum, layout):
         sv = _sign(t) * _log_ratio(2 * abs(t), k, 3)
     pv = _sign(p) * min(pa, 2)
     g_classes = layout[L_G]
-    h = min(bit_length(h_sum >> 4), layout[L_H] - 1)
-    g = _sign(g_sum) * min(bit_length(abs(g_sum) >> 4), g_classes // 2)
+    h = _log_ratio(h_sum, 16, layout[L_H] - 1)              # min(bitlength(H >> 4), 5)
+    g = _sign(g_sum) * _log_ratio(abs(g_sum), 16, g_classes // 2)
     mh = (nb * 5 + pb) * layout[L_H] + h
     lean = _sign(_sign(t) + _sign(p))
     sign_entry = layout[L_SIGN] + (((sv + 3) * 5 + pv + 2) * 3 + _sign(u) + 1) * g_classes + g + g_classes // 2
@@ -189,17 +191,15 @@ def _contexts(k, s, t, u, p, h_sum, g_sum, layout):
 @njit(cache=True, inline="always")
 def _code_bit(op, state, buf, probs, coding, index, bit, cost_of_zero, bits):
     """Encode, decode or price one adaptive decision; returns (the bit, bits so far)."""
-    p = probs[index, 0] if coding == 0 else two_rate_p(probs, index)
+    v = probs[index, 0]
+    p = v if coding == 0 else two_rate_p(v)
     if op == _ENCODE:
         encode_at(state, buf, p, bit)
     elif op == _DECODE:
         bit = decode_at(state, buf, p)
     else:
         bits += probability_cost(p, bit, cost_of_zero)
-    if coding == 0:
-        probs[index, 0] = adapted(probs[index, 0], bit)
-    else:
-        adapt_two_rate(probs, index, bit)
+    probs[index, 0] = adapted(v, bit) if coding == 0 else two_rate_adapted(v, bit)
     return bit, bits
 
 
@@ -284,27 +284,53 @@ def _code_frame(op, state, buf, probs, coding, layout, kind, res, indptr, indice
 # inlined coder calls halve the speed.
 
 
-@njit(cache=True, _nrt=False)
-def _encode_frame(state, out, probs, coding, layout, kind, res, indptr, indices, prev, history, acc):
-    return _code_frame(_ENCODE, state, out, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
-                       COST_OF_ZERO)
-
+# One compiled entry point per operation and coding: the coding is a constant in each,
+# so the compiler drops the other coding's branches from the inlined per-bit code.
 
 @njit(cache=True, _nrt=False)
-def _decode_frame(state, data, probs, coding, layout, kind, res, indptr, indices, prev, history, acc):
-    return _code_frame(_DECODE, state, data, probs, coding, layout, kind, res, indptr, indices, prev, history, acc,
-                       COST_OF_ZERO)
+def _encode_plain(state, out, probs, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_ENCODE, state, out, probs, SECTION_8, LAYOUT_8, kind, res, indptr, indices, prev, history,
+                       acc, COST_OF_ZERO)
 
 
-#: What the pricing kernel passes where the coder's state and bytes would be (never used).
+@njit(cache=True, _nrt=False)
+def _encode_adaptive(state, out, probs, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_ENCODE, state, out, probs, ADAPTIVE, LAYOUT_16, kind, res, indptr, indices, prev, history,
+                       acc, COST_OF_ZERO)
+
+
+@njit(cache=True, _nrt=False)
+def _decode_plain(state, data, probs, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_DECODE, state, data, probs, SECTION_8, LAYOUT_8, kind, res, indptr, indices, prev, history,
+                       acc, COST_OF_ZERO)
+
+
+@njit(cache=True, _nrt=False)
+def _decode_adaptive(state, data, probs, kind, res, indptr, indices, prev, history, acc):
+    return _code_frame(_DECODE, state, data, probs, ADAPTIVE, LAYOUT_16, kind, res, indptr, indices, prev, history,
+                       acc, COST_OF_ZERO)
+
+
+#: What the pricing kernels pass where the coder's state and bytes would be (never used).
 _NO_STATE = np.zeros(5, dtype=np.uint64)
 _NO_BYTES = np.zeros(1, dtype=np.uint8)
 
 
 @njit(cache=True, _nrt=False)
-def _frame_cost(probs, coding, layout, kind, res, indptr, indices, prev, history, acc, cost_of_zero):
-    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, coding, layout, kind, res, indptr, indices, prev, history,
-                       acc, cost_of_zero)
+def _cost_plain(probs, kind, res, indptr, indices, prev, history, acc, cost_of_zero):
+    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, SECTION_8, LAYOUT_8, kind, res, indptr, indices, prev,
+                       history, acc, cost_of_zero)
+
+
+@njit(cache=True, _nrt=False)
+def _cost_adaptive(probs, kind, res, indptr, indices, prev, history, acc, cost_of_zero):
+    return _code_frame(_COST, _NO_STATE, _NO_BYTES, probs, ADAPTIVE, LAYOUT_16, kind, res, indptr, indices, prev,
+                       history, acc, cost_of_zero)
+
+
+_ENCODE_FRAME = (_encode_plain, _encode_adaptive)
+_DECODE_FRAME = (_decode_plain, _decode_adaptive)
+_FRAME_COST = (_cost_plain, _cost_adaptive)
 
 
 def _scratch() -> np.ndarray:
@@ -359,7 +385,7 @@ def encode_residuals(enc: BitEncoder, model: ResidualModel, kind: int, residuals
     bit_lengths = np.frexp(res.astype(np.float64))[1]
     decisions = res.size + 2 * int(bit_lengths.sum())
     out = enc.buffer(decisions)
-    status = _encode_frame(enc.state, out, model.probs[kind], model.coding, LAYOUTS[model.coding], kind, res,
+    status = _ENCODE_FRAME[model.coding](enc.state, out, model.probs[kind], kind, res,
                            indptr, indices, prev, model._history_for(len(res)), _scratch())
     if status == _BAD_NEIGHBOURS:
         raise EncodingError("each neighbour list must name only ranks below its own")
@@ -370,7 +396,7 @@ def decode_residuals(dec: BitDecoder, model: ResidualModel, kind: int,
     """Decode one frame's (V, 3) int64 residuals, adapting ``model``."""
     indptr, indices, prev = _frame_inputs(kind, nbr_indptr, nbr_indices, prev, CorruptStreamError)
     res = np.zeros(prev.shape, dtype=np.int64)
-    status = _decode_frame(dec.state, dec.data, model.probs[kind], model.coding, LAYOUTS[model.coding], kind, res,
+    status = _DECODE_FRAME[model.coding](dec.state, dec.data, model.probs[kind], kind, res,
                            indptr, indices, prev, model._history_for(len(res)), _scratch())
     dec.check()
     if status == _BAD_NEIGHBOURS:
@@ -384,7 +410,7 @@ def residuals_cost(model: ResidualModel, kind: int, residuals: np.ndarray,
                    nbr_indptr: np.ndarray, nbr_indices: np.ndarray, prev: np.ndarray) -> float:
     """Estimated coded size in bits of one frame's residuals; ``model`` is left untouched."""
     res, indptr, indices, prev = _encoder_inputs(kind, residuals, nbr_indptr, nbr_indices, prev)
-    bits = _frame_cost(model.probs[kind].copy(), model.coding, LAYOUTS[model.coding], kind, res, indptr,
+    bits = _FRAME_COST[model.coding](model.probs[kind].copy(), kind, res, indptr,
                        indices, prev, model._history_for(len(res)).copy(), _scratch(), COST_OF_ZERO)
     if bits == _BAD_NEIGHBOURS:
         raise EncodingError("each neighbour list must name only ranks below its own")

@@ -19,7 +19,7 @@ from meshseq_conformance.reference import geometry as reference
 from meshseq_conformance.reference.rangecoder import RangeDecoder
 
 from meshseq_format.errors import CorruptStreamError, EncodingError
-from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs
+from meshseq_format.rangecoder import BitDecoder, BitEncoder, new_probs, unpack_two_rate
 from meshseq_format.residuals import (ADAPTIVE, INTER, INTRA, MAX_MAGNITUDE, SECTION_8, ResidualModel,
                                       decode_residuals, encode_residuals, residuals_cost)
 
@@ -187,7 +187,7 @@ def test_a_decoder_written_from_section_16_reads_the_stream_and_ends_with_the_sa
         prev = got if kind == INTER else np.zeros_like(got)
     for kind, ref_kind in ((INTRA, reference.INTRA), (INTER, reference.INTER)):
         table = tables[ref_kind]
-        assert model.probs[kind].tolist() == [list(v) for v in zip(table.a, table.b, table.n)]
+        assert unpack_two_rate(model.probs[kind][:, 0]).tolist() == [list(v) for v in zip(table.a, table.b, table.n)]
     assert model.history[0].tolist() == history[0] and model.history[1].tolist() == history[1]
 
 
@@ -201,7 +201,7 @@ def test_hand_worked_two_rate_cost_of_one_isolated_zero_vertex():
     model = ResidualModel(ADAPTIVE)
     assert residuals_cost(model, INTER, zero, indptr, indices, zero) == pytest.approx(want, rel=1e-12)
     encode_residuals(BitEncoder(), model, INTER, zero, indptr, indices, zero)
-    assert model.probs[INTER][270].tolist() == [53248 + (65536 - 53248) // 8, 53248 + (65536 - 53248) // 8, 3]
+    assert unpack_two_rate(model.probs[INTER][270, 0]).tolist() == [53248 + (65536 - 53248) // 8] * 2 + [3]
 
 
 def test_hand_worked_residual_history():
