@@ -24,18 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CorruptStreamError
+from .errors import CorruptStreamError, EncodingError
 from .kernels import njit
-from .quantize import COORD_LIMIT
-from .topology import MAX_NEIGHBOURS, Topology
-
-WEIGHT_BITS = 12
-WEIGHT_ONE = 1 << WEIGHT_BITS
-WEIGHT_LIMIT = (1 << 15) - 1
-MASK_BITS = MAX_NEIGHBOURS * (MAX_NEIGHBOURS - 1) // 2
-
-MODE_NONE, MODE_TEMPORAL, MODE_SPATIAL = 0, 1, 2
-MODE_NAMES = ("none", "temporal", "spatial")
+from .patterns import MASK_BITS, WEIGHT_BITS, WEIGHT_LIMIT, WEIGHT_ONE  # noqa: F401  (the weights' facts)
+from .quantize import COORD_LIMIT, chosen_residual
+from .temporal import MODE_NAMES, MODE_NONE, MODE_SPATIAL, MODE_TEMPORAL  # noqa: F401  (defined with the modes)
+from .topology import Topology
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,6 +41,11 @@ class WeightTable:
 
     keys: np.ndarray
     weights: tuple[np.ndarray, ...]
+
+    @classmethod
+    def from_lists(cls, keys: list[int], weights: list[list[int]]) -> WeightTable:
+        """The table of PRED's lists (``syntax.read_pred``)."""
+        return cls(np.array(keys, dtype=np.int64), tuple(np.array(w, dtype=np.int64) for w in weights))
 
     def per_neighbour(self, topo: Topology) -> np.ndarray:
         """Weights aligned with ``topo.nbr_indices``; CorruptStreamError if a key is missing."""
@@ -127,9 +126,12 @@ def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topolo
 
 
 @njit(cache=True)
-def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit):
-    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1."""
+def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, q, e, limit, lo, hi):
+    """Decode one inter frame rank by rank; returns the first rank out of limits, or -1.
+    With lo, hi empty the residuals are given (decoding); else the encoder's closed loop
+    writes into residuals the ``chosen_residual`` landing each coordinate in lo..hi."""
     n = residuals.shape[0]
+    choose = lo.shape[0] > 0
     motion = np.empty((n, 3), dtype=np.int64)
     for j in range(n):
         for axis in range(3):
@@ -140,6 +142,8 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
                 ehat = _rounded_mean(e, j, axis, nbr_indptr, nbr_indices)
             else:
                 ehat = np.int64(0)
+            if choose:
+                residuals[j, axis] = chosen_residual(q_prev[j, axis] + mhat + ehat, lo[j, axis], hi[j, axis])
             err = ehat + residuals[j, axis]
             value = q_prev[j, axis] + mhat + err
             if value > limit or value < -limit:
@@ -156,8 +160,24 @@ def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev
     a spec 1.1 base) and the previous frame's e."""
     q = np.empty_like(base)
     e = np.empty_like(base)
+    none = np.zeros((0, 3), dtype=np.int64)
     bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
-                       COORD_LIMIT)
+                       COORD_LIMIT, none, none)
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
     return q, e
+
+
+def inter_encode(lo: np.ndarray, hi: np.ndarray, mode: int, base: np.ndarray, e_prev: np.ndarray,
+                 topo: Topology, w_flat: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(residuals, q, e) of an inter frame whose rank-ordered grid coordinates may be
+    anything within lo..hi (V, 3) int64 (lo = hi: lossless): the decoder's reconstruction
+    from the decoded base and e_prev, choosing each residual as it goes."""
+    residuals = np.empty_like(lo)
+    q = np.empty_like(lo)
+    e = np.empty_like(lo)
+    bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, q, e,
+                       COORD_LIMIT, lo, hi)
+    if bad >= 0:
+        raise EncodingError(f"inter frame: vertex rank {bad} lies outside the coordinate limit")
+    return residuals, q, e

@@ -38,11 +38,9 @@ from .kernels import njit
 from .rangecoder import (COST_OF_ZERO, D_ERROR, PROB_INIT, TWO_RATE_INIT, BitDecoder, BitEncoder, adapted,
                          bit_length, decode_at, decode_direct, encode_at, encode_direct, probability_cost,
                          two_rate_adapted, two_rate_p)
+from .syntax import ADAPTIVE, SECTION_8  # noqa: F401  (the codings are named with the RESC chunk)
 
 INTRA, INTER = 0, 1
-#: The residual codings: section 8 (1.0) and section 16 (1.2, with a RESC chunk).
-SECTION_8, ADAPTIVE = 0, 1
-RESIDUAL_CODING_NAMES = ("section 8", "adaptive")
 
 #: Largest residual magnitude the format can carry.
 MAX_MAGNITUDE = 1 << 47
