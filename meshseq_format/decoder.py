@@ -25,7 +25,7 @@ from .inter import WeightTable, inter_reconstruct
 from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
-from .residuals import ADAPTIVE, INTER, INTRA, ResidualModel, decode_residuals
+from .residuals import ADAPTIVE, INTER, INTRA, TABLE_BYTES, ResidualModel, decode_residuals
 from .stream import StreamIndex
 from .temporal import base_frame
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
@@ -60,12 +60,14 @@ class StreamDecoder(StreamIndex):
 
     def memory_needed(self, frames: int = 0) -> int:
         """Bytes the decoder allocates at most: its working memory (with the R reference
-        frames a 1.1 stream keeps, 24 bytes per vertex each, and section 16's residual
-        history, 48) and ``frames`` decoded frames."""
+        frames a 1.1 stream keeps, 24 bytes per vertex each, section 16's residual
+        history, 48, and two segments' probability tables: a segment's and the previous
+        one's until it is freed) and ``frames`` decoded frames."""
         h = self.header
         history = HISTORY_BYTES_PER_VERTEX * max((self.references or 1) - 1, 0) * h.n_vertices
         if self.residual_coding == ADAPTIVE:
             history += RESIDUAL_HISTORY_BYTES_PER_VERTEX * h.n_vertices
+        history += 2 * TABLE_BYTES[self.residual_coding]
         return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces + history
                 + 2 * self._source.size + VERTEX_FRAME_BYTES * frames * h.n_vertices)
 

@@ -113,6 +113,9 @@ L1_BAR = 1
 POLICY_TRIAL_FRAMES = 8
 #: ...unless the segment has at most this many vertex-frames: then all of them.
 WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
+#: A segment of at most this many vertex-frames also tries the policies with section 8's
+#: coding throughout (their frame modes priced by it), with ``residual_coding="auto"``.
+PLAIN_TRIAL_VERTEX_FRAMES = 1 << 16
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
 PRICED_TOOL_CANDIDATES = 2
 
@@ -221,11 +224,15 @@ RESC_CHUNK_BYTES = container.ENTRY_SIZE
 
 
 def _trial_bytes(segment: SegmentCoding) -> int:
-    """What a segment's coding adds to the stream: the range-coded bytes, the distance
-    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk."""
+    """What a segment's coding adds to the stream: the range-coded bytes (the smaller
+    coding's, with the RESC chunk for section 16's), the distance bytes of its reference
+    frames and, if it uses a 1.1 tool, the TOOL chunk."""
+    coded = len(segment.coded) + (RESC_CHUNK_BYTES if segment.adaptive else 0)
+    if segment.plain is not None:
+        coded = min(coded, len(segment.plain))
     distances = sum(m.base == REFERENCE for m in segment.modes)
     tool = TOOL_CHUNK_BYTES if any(m.base != PREVIOUS for m in segment.modes) else 0
-    return len(segment.coded) + distances + tool
+    return coded + distances + tool
 
 
 def _encode_segment(targets: _Targets, start: int, stop: int, topo: Topology, w_flat: np.ndarray,
@@ -242,6 +249,8 @@ def _encode_segment(targets: _Targets, start: int, stop: int, topo: Topology, w_
         trial_frames = POLICY_TRIAL_FRAMES if targets.q.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES \
             else stop
         trial_stop = min(stop, start + 1 + trial_frames)
+        if options.residual_coding == "auto" and targets.q.shape[1] * (stop - start) <= PLAIN_TRIAL_VERTEX_FRAMES:
+            policies += [replace(policy, residual_coding="plain") for policy in policies]
         trials = [_encode_greedy(targets, start, trial_stop, topo, w_flat, policy, lambda: None)
                   for policy in policies]
         best = min(range(len(policies)), key=lambda k: _trial_bytes(trials[k]))

@@ -71,6 +71,8 @@ LAYOUT_8, LAYOUT_16 = _layout(1, 1), _layout(H_CLASSES, G_CLASSES)
 L_ZERO, L_SIGN, L_PREFIX, L_MANTISSA, L_SIZE, L_H, L_G = range(7)
 #: Probabilities per table: 2699 (section 8.1) and 15369 (section 16).
 TABLE_SIZES = (LAYOUT_8[L_SIZE], LAYOUT_16[L_SIZE])
+#: Bytes of a ResidualModel's two tables per coding (uint16 probabilities; packed int64 variables).
+TABLE_BYTES = (2 * TABLE_SIZES[0] * 2, 2 * TABLE_SIZES[1] * 8)
 
 _ENCODE, _DECODE, _COST = 0, 1, 2
 _OK, _BAD_NEIGHBOURS, _BAD_VALUE = 0.0, -1.0, -2.0
