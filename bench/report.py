@@ -41,6 +41,7 @@ ABLATIONS = (
     ("adaptive residual coding (1.2) vs section 8's", "meshseq", "meshseq-1.1"),
     ("reference frames vs none (1.1)", "meshseq", "meshseq-no-ref"),
     ("motion extrapolation vs none (1.1)", "meshseq", "meshseq-no-extrap"),
+    ("low-rank base vs none (1.2)", "meshseq", "meshseq-no-low-rank"),
 )
 STYLE = {"meshseq": dict(color="black", linewidth=2.2, marker="o", zorder=5)}
 

@@ -282,7 +282,11 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1 and --residual-coding plain the stream is a 1.0 stream")
+                            "(spec 1.1); with --references 1, --no-low-rank and --residual-coding plain the stream "
+                            "is a 1.0 stream")
+    group.add_argument("--no-low-rank", dest="low_rank", action="store_false",
+                       help="never predict a frame from a low-rank base of mean and basis shapes (spec 1.2; "
+                            "offered when a few shapes describe the sequence, kept only when smaller)")
     group.add_argument("--residual-coding", choices=RESIDUAL_CODINGS, default=DEFAULTS.residual_coding,
                        help="entropy coding of the residuals: plain (spec section 8, as in 1.0), adaptive "
                             "(two-rate probabilities and per-vertex history contexts, spec 1.2 section 16), "

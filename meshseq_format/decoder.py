@@ -26,8 +26,9 @@ from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
 from .residuals import ADAPTIVE, INTER, INTRA, TABLE_BYTES, ResidualModel, decode_residuals
+from .shapes import Shapes, decode_shapes
 from .stream import StreamIndex
-from .temporal import base_frame
+from .temporal import LOWRANK, base_frame
 from .topology import Topology, build_topology, parallelogram_budget, parallelogram_work
 
 #: The decoder's working memory, bounded above (measured: samba, 9,971 vertices and
@@ -68,6 +69,8 @@ class StreamDecoder(StreamIndex):
         if self.residual_coding == ADAPTIVE:
             history += RESIDUAL_HISTORY_BYTES_PER_VERTEX * h.n_vertices
         history += 2 * TABLE_BYTES[self.residual_coding]
+        if self.shape_header is not None:   # the mean and K shapes, int64 by rank
+            history += HISTORY_BYTES_PER_VERTEX * (self.shape_header.shape_count + 1) * h.n_vertices
         return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces + history
                 + 2 * self._source.size + VERTEX_FRAME_BYTES * frames * h.n_vertices)
 
@@ -97,6 +100,14 @@ class StreamDecoder(StreamIndex):
         return build_topology(faces, self.connectivity.order)
 
     @cached_property
+    def shapes(self) -> Shapes | None:
+        """The SHAP chunk's mean and shapes (decoded on first use), or None."""
+        if self.shape_header is None:
+            return None
+        self._check_memory(0, "")
+        return decode_shapes(self.shape_header, self._shape_coded, self.topology)
+
+    @cached_property
     def _w_flat(self) -> np.ndarray:
         return self.weights.per_neighbour(self.topology)
 
@@ -116,7 +127,7 @@ class StreamDecoder(StreamIndex):
         if not 0 <= start <= stop <= n_frames:
             raise InvalidOptionsError(f"frame range {start}..{stop} outside 0..{n_frames} (the stream has "
                                       f"{n_frames} frames)")
-        topo = self.topology
+        topo, shapes = self.topology, self.shapes
         first = int(np.searchsorted(self.segment_starts, start, side="right")) - 1
         for index in range(max(first, 0), len(self.segment_starts)):
             seg_start, seg_stop = self._segment_bounds(index)
@@ -134,7 +145,8 @@ class StreamDecoder(StreamIndex):
                 if t > seg_start:
                     mode = modes[t - seg_start - 1]
                     residuals = decode_residuals(dec, model, INTER, topo.nbr_indptr, topo.nbr_indices, prev_r)
-                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history),
+                    low_rank = shapes.base(t) if mode.base == LOWRANK else None
+                    q_rank, errors = inter_reconstruct(residuals, mode.error_mode, base_frame(mode, history, low_rank),
                                                        errors, topo, self._w_flat)
                     history = [q_rank, *history[:(self.references or 1) - 1]]
                     prev_r = residuals

@@ -42,6 +42,9 @@ class EncodeOptions:
     residual_coding: how the residuals are entropy coded: "plain" (spec section 8, as
         in 1.0), "adaptive" (two-rate probabilities and per-vertex history contexts,
         spec 1.2 section 16), or "auto": adaptive when that makes the stream smaller.
+    low_rank: offer every inter frame the low-rank base of a SHAP chunk (spec 1.2,
+        section 17) when a few shapes describe the sequence (morph targets, rigid
+        parts); it is kept only if the stream is smaller with it.
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
@@ -56,6 +59,7 @@ class EncodeOptions:
     references: int = 64
     extrapolation: bool = True
     residual_coding: str = "auto"
+    low_rank: bool = True
     keep_face_order: bool = False
 
     def __post_init__(self) -> None:
@@ -83,6 +87,8 @@ class EncodeOptions:
         if self.residual_coding not in RESIDUAL_CODINGS:
             raise InvalidOptionsError(
                 f"residual_coding must be one of {', '.join(RESIDUAL_CODINGS)}, got {self.residual_coding!r}")
+        if not isinstance(self.low_rank, bool):
+            raise InvalidOptionsError(f"low_rank must be True or False, got {self.low_rank!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

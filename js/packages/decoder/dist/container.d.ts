@@ -17,6 +17,8 @@ export interface Container {
     tool: Chunk | null;
     /** RESC (section 16.1, version 1.2), if present. */
     resc: Chunk | null;
+    /** SHAP (section 17.1, version 1.2), if present. */
+    shap: Chunk | null;
     meta: Chunk | null;
     /** The SEGM chunks in table order, which is frame order. */
     segments: Chunk[];

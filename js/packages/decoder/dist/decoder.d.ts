@@ -17,6 +17,8 @@ export declare class StreamDecoder {
     readonly references: number | null;
     /** Whether the residuals use section 16's adaptive coding (the stream holds RESC). */
     readonly adaptiveCoding: boolean;
+    /** SHAP's mean and shapes (section 17), or null for a stream without SHAP. */
+    private readonly lowRank;
     /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
     private readonly weights;
     private segment;
