@@ -219,10 +219,10 @@ GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, ex
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
 GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", low_rank=False,
                                       residual_coding="plain")
-#: The 1.2 golden: the 1.1 golden's input with the default options (a low-rank base, and
-#: the residual coding the encoder picks).
+#: The 1.2 golden of section 17: the 1.1 golden's input with the default options but
+#: section 8's residual coding (a low-rank base).
 GOLDEN_1_2 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key7.1.2.msq"
-GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7)
+GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, residual_coding="plain")
 #: The 1.2 golden of section 16: the encoder's defaults, which pick the adaptive residual coding here.
 GOLDEN_1_2_ADAPTIVE = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key5.1.2.msq"
 GOLDEN_1_2_ADAPTIVE_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=5)
