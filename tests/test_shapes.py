@@ -43,8 +43,9 @@ def _grid(seq: ms.MeshSequence, bits: int) -> np.ndarray:
 def test_morph_targets_take_the_low_rank_base_losslessly(targets):
     grid_v, grid_f = make_cases.grid_mesh(8, 8)
     seq = make_cases.morph_sequence(grid_v, grid_f, 40, targets)
-    data = ms.encode(seq, ms.EncodeOptions(bits=12))
-    plain = ms.encode(seq, ms.EncodeOptions(bits=12, low_rank=False))
+    # Section 8's residual coding both ways, so that the low-rank base alone makes the difference.
+    data = ms.encode(seq, ms.EncodeOptions(bits=12, residual_coding="plain"))
+    plain = ms.encode(seq, ms.EncodeOptions(bits=12, low_rank=False, residual_coding="plain"))
     decoder = ms.StreamDecoder(data)
     assert decoder.version == (1, 2) and decoder.shape_header.shape_count >= targets
     assert any(m.base == LOWRANK for m in decoder.segment_modes(0))
