@@ -754,12 +754,18 @@ def _run_pool(assets: list[Asset], outdir: str, done: Callable[[dict], None], wo
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
             running: dict[cf.Future, Asset] = {}
             lost: list[Asset] = []
-            while (pending or running) and not lost:
+            broken = False
+            while (pending or running) and not lost and not broken:
                 for asset in _admit(pending, list(running.values()), estimates, workers, memory, deaths):
+                    try:
+                        future = pool.submit(convert_asset, asset, outdir)
+                    except cf.process.BrokenProcessPool:  # a worker died since the last wait
+                        broken = True
+                        break
                     pending.remove(asset)
-                    running[pool.submit(convert_asset, asset, outdir)] = asset
+                    running[future] = asset
                 finished, _ = cf.wait(running, return_when=cf.FIRST_COMPLETED)
-                if any(isinstance(f.exception(), cf.process.BrokenProcessPool) for f in finished):
+                if broken or any(isinstance(f.exception(), cf.process.BrokenProcessPool) for f in finished):
                     cf.wait(running)  # a broken pool fails every future it still holds
                     finished = set(running)
                 for future in sorted(finished, key=lambda f: running[f].output):

@@ -359,9 +359,14 @@ def test_admission_keeps_a_large_asset_alone_and_fills_with_what_fits():
 
 
 class _KillPoolWorker:
-    """At the first finished asset, SIGKILL one of the pool's worker processes."""
+    """At the first finished asset, SIGKILL one of the pool's worker processes; with
+    ``pools``, return only once the newest pool has noticed the death, so that the
+    batch's next submission meets a broken pool (a race the batch once lost now and then)."""
 
     killed: int | None = None
+
+    def __init__(self, pools: list | None = None) -> None:
+        self.pools = pools
 
     def planned(self, total: int, unchanged: int) -> None:
         pass
@@ -371,9 +376,13 @@ class _KillPoolWorker:
         if self.killed is None:
             self.killed = multiprocessing.active_children()[0].pid
             os.kill(self.killed, signal.SIGKILL)
+            deadline = time.monotonic() + 30
+            while self.pools and not self.pools[-1]._broken and time.monotonic() < deadline:
+                time.sleep(0.05)  # ProcessPoolExecutor's own flag: set when it sees the death
 
 
-def test_pool_worker_killed_midway_loses_and_duplicates_nothing(tmp_path, monkeypatch):
+@pytest.mark.parametrize("noticed_first", [False, True], ids=["any-moment", "pool-noticed-first"])
+def test_pool_worker_killed_midway_loses_and_duplicates_nothing(tmp_path, monkeypatch, noticed_first):
     pools = []
 
     class CountedPool(cf.ProcessPoolExecutor):
@@ -383,7 +392,7 @@ def test_pool_worker_killed_midway_loses_and_duplicates_nothing(tmp_path, monkey
 
     monkeypatch.setattr(mb.cf, "ProcessPoolExecutor", CountedPool)
     lib = _make_library(tmp_path / "lib", resolution=12, frames=24, copies=3)
-    killer = _KillPoolWorker()
+    killer = _KillPoolWorker(pools if noticed_first else None)
     records = mb.batch([lib], tmp_path / "out", jobs=2, progress=killer)
     assert killer.killed is not None and len(pools) >= 2  # the broken pool was replaced
     outputs = [r["output"] for r in records]
