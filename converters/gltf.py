@@ -102,11 +102,13 @@ class Asset:
     animations: list[MeshSequence]
 
 
-def read_asset(path: str | os.PathLike, *, fps: float | None = 30.0, space: str = "world") -> Asset:
-    """Read a glTF 2.0 file with every animation sampled (see ``load``), parsing it once."""
+def read_asset(path: str | os.PathLike, *, fps: float | None = 30.0, space: str = "world",
+               limits: Limits | None = None, resource_root: str | os.PathLike | None = None) -> Asset:
+    """Read a glTF 2.0 file with every animation sampled, parsing it once; ``limits`` and
+    ``resource_root`` confine and bound it as in ``load``."""
     source = os.fspath(path)
     fps = _check_sampling(fps, space)
-    doc = _Document(source)
+    doc = _Document(source, limits, resource_root)
     count = len(doc.raw.get("animations") or [])
     animations = [_evaluate(doc, fps, i, None, space, None) for i in range(count)]
     return Asset(doc.raw, [doc.buffer(i) for i in range(len(doc.raw.get("buffers") or []))], animations)

@@ -83,8 +83,8 @@ class Range:
 # ---------------------------------------------------------------- writing
 
 def encode_asset(path: str | os.PathLike, options: EncodeOptions | None = None, *, fps: float | None = None,
-                 fallback: bool = False, interpolation: str = "LINEAR",
-                 progress: Progress | None = None) -> bytes:
+                 fallback: bool = False, interpolation: str = "LINEAR", progress: Progress | None = None,
+                 limits: Limits | None = None, resource_root: str | os.PathLike | None = None) -> bytes:
     """The glTF asset at ``path`` as an extension ``.glb``: everything of it kept, the
     deformation (skinning, animated morph weights) of every animation, sampled at
     ``fps`` (default 30) in the mesh nodes' own space, carried by one stream.
@@ -92,20 +92,23 @@ def encode_asset(path: str | os.PathLike, options: EncodeOptions | None = None, 
     fallback: also write the plain morph targets and weights channels, for loaders
         without the extension (the extension is then used, not required).
     interpolation: of the weights tracks that select the frames, "LINEAR" or "STEP".
+    limits, resource_root: the resource policy and the folder external buffers may come
+        from, as in ``meshseq_converters.gltf.load`` (default: the asset's own folder).
     """
     return encode_asset_and_sequence(path, options, fps=fps, fallback=fallback, interpolation=interpolation,
-                                     progress=progress)[0]
+                                     progress=progress, limits=limits, resource_root=resource_root)[0]
 
 
 def encode_asset_and_sequence(path: str | os.PathLike, options: EncodeOptions | None = None, *,
                               fps: float | None = None, fallback: bool = False, interpolation: str = "LINEAR",
-                              progress: Progress | None = None) -> tuple[bytes, MeshSequence]:
+                              progress: Progress | None = None, limits: Limits | None = None,
+                              resource_root: str | os.PathLike | None = None) -> tuple[bytes, MeshSequence]:
     """``encode_asset``'s file and the sequence its stream encodes (every animation's
     sampled frames, one after the other, before quantisation): what the decoded stream
     is measured against."""
     _check_interpolation(interpolation)
     source = os.fspath(path)
-    asset = gltf.read_asset(source, fps=fps, space="local")
+    asset = gltf.read_asset(source, fps=fps, space="local", limits=limits, resource_root=resource_root)
     document, buffers, samples = asset.document, asset.buffers, asset.animations
     with _malformed(source):
         _check_repackable(document, source)

@@ -22,6 +22,7 @@ from meshseq.cli import main
 from meshseq_converters import gltf
 from meshseq_converters import gltf_extension as gx
 from meshseq_format.errors import CorruptStreamError, InputFormatError
+from meshseq_format.limits import Limits
 from meshseq_format.model import MeshSequence, SubMesh
 
 from .conftest import PROJECT_ROOT, shared_path
@@ -435,3 +436,22 @@ def test_any_json_value_of_the_wrong_kind_is_a_library_error():
                     assert str(err).startswith("f.glb: ")
             tried += 1
     assert tried > 150
+
+
+def test_whole_asset_encoding_confines_buffers_like_load(tmp_path):
+    """encode_asset reads external buffers under load's rules: a buffer one folder up is
+    refused by default and read with resource_root= its parent, giving the same file as
+    the .glb it was split from; limits= bounds what it reads."""
+    document, binary = split_glb(shared_path("gltf/AnimatedMorphCube/AnimatedMorphCube.glb").read_bytes())
+    document["buffers"] = [{"byteLength": len(binary), "uri": "../shared.bin"}]
+    (tmp_path / "asset").mkdir()
+    (tmp_path / "shared.bin").write_bytes(binary)
+    (tmp_path / "asset" / "cube.gltf").write_text(json.dumps(document))
+    (tmp_path / "cube.glb").write_bytes(pack_glb({**document, "buffers": [{"byteLength": len(binary)}]}, binary))
+    with pytest.raises(InputFormatError, match="resolves outside the asset's folder"):
+        gx.encode_asset(tmp_path / "asset" / "cube.gltf")
+    trusted = gx.encode_asset(tmp_path / "asset" / "cube.gltf", resource_root=tmp_path)
+    assert trusted == gx.encode_asset(tmp_path / "cube.glb")
+    with pytest.raises(ms.LimitExceededError):
+        gx.encode_asset(tmp_path / "asset" / "cube.gltf", resource_root=tmp_path,
+                        limits=Limits(max_input_bytes=len(binary) - 1))
