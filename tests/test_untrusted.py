@@ -404,17 +404,17 @@ def test_the_readers_fuzzer_finds_only_library_errors():
 def test_the_fuzzers_peak_rss_measure():
     """--alloc-rss: an input's peak RSS growth counts the pages it touched, from a fresh
     baseline for each input (the peak is reset, freed blocks are not counted again)."""
-    from meshseq_conformance.fuzz import _PeakRss
-
-    measure = _PeakRss()
-    measure.start()
-    touched = np.ones(4 << 20)      # 32 MiB, written
-    del touched
-    assert measure.growth() >= 30 << 20   # less what the heap had free already
-    measure.start()
-    small = np.ones(1 << 10)
-    assert measure.growth() < 4 << 20
-    del small
+    # In a fresh process: in a long-lived one (the test suite) the heap may already hold
+    # freed, resident pages that a 32 MiB block reuses, which then add no growth.
+    probe = ("import numpy as np\n"
+             "from meshseq_conformance.fuzz import _PeakRss\n"
+             "measure = _PeakRss()\n"
+             "measure.start(); touched = np.ones(4 << 20); del touched; big = measure.growth()\n"
+             "measure.start(); small = np.ones(1 << 10); print(big, measure.growth())\n")
+    big, small = map(int, subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                                         check=True, timeout=120).stdout.split())
+    assert big >= 30 << 20       # 32 MiB written, less what the heap had free already
+    assert small < 4 << 20
     out = subprocess.run([sys.executable, "-m", "meshseq_conformance.fuzz", "--count", "30", "--seed", "5",
                           "--time-limit", "60", "--json", "--alloc-rss"], capture_output=True, text=True, timeout=900)
     summary = json.loads(out.stdout)
