@@ -18,13 +18,13 @@ depend on the predictor).  Candidates:
 
     python3 -m bench.predictors                 # samba, the moving glTF samples, a cycle clip
     python3 -m bench.predictors --cycle         # the cycle test with the real encoder
-    python3 -m bench.predictors --ablations     # whole-stream bpvf of the encoder's variants (1.0, 1.1, 1.2 ...)
+    python3 -m bench.predictors --ablations     # whole-stream bpvf of the encoder's variants
 
 ``--cycle`` codes a 30-frame samba clip, the clip played four times in a row, and the
 same four plays with Gaussian noise (standard deviation one grid step, and a quarter of
-one) added to the last three, with the 1.2 encoder and the 1.0 one (``references=1,
-extrapolation=False, low_rank=False, rotation=False``), and prints whole-stream sizes and
-their ratios to the one clip.
+one) added to the last three, with the current encoder and the 1.0 one (``references=1,
+extrapolation=False, low_rank=False, residual_coding="plain", rotation=False``), and prints whole-stream
+sizes and their ratios to the one clip.
 """
 
 from __future__ import annotations
@@ -151,7 +151,7 @@ def cycle_test(bits: int) -> None:
              "4x, noise 1/4 step": named["samba-30x4-noisy-quarter"]}
     for label, options in (("1.2", msq.EncodeOptions(bits=bits)),
                            ("1.0", msq.EncodeOptions(bits=bits, references=1, extrapolation=False,
-                                                     low_rank=False, rotation=False))):
+                                                     low_rank=False, residual_coding="plain", rotation=False))):
         sizes = {name: len(msq.encode(seq, options)) for name, seq in clips.items()}
         one = sizes["one clip (30 frames)"]
         for name, size in sizes.items():
@@ -159,22 +159,24 @@ def cycle_test(bits: int) -> None:
 
 
 #: Encoder variants of ``--ablations`` (the rd.py method names).
-ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False, "low_rank": False, "rotation": False},
-                     "meshseq-1.1": {"low_rank": False, "rotation": False}, "meshseq": {},
-                     "meshseq-no-ref": {"references": 1}, "meshseq-no-extrap": {"extrapolation": False}}
+ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False, "low_rank": False,
+                                     "residual_coding": "plain", "rotation": False},
+                     "meshseq": {}, "meshseq-no-ref": {"references": 1}, "meshseq-no-extrap": {"extrapolation": False},
+                     "meshseq-1.1": {"low_rank": False, "residual_coding": "plain", "rotation": False},
+                     "meshseq-no-rotation": {"rotation": False}}
 
 
 def ablations(bits: int, only: list[str] | None) -> None:
     """Whole-stream bpvf of each sequence under the encoder variants."""
     print(f"{'sequence':24s} " + " ".join(f"{name:>17s}" for name in ABLATION_VARIANTS)
-          + "  1.2 vs 1.0  1.2 vs 1.1")
+          + "  1.2 vs 1.0  1.2 vs 1.1  rotation")
     for name, seq in sequences(None):
         if only and name not in only:
             continue
         row = [8 * len(msq.encode(seq, msq.EncodeOptions(bits=bits, **options))) / (seq.n_vertices * seq.n_frames)
                for options in ABLATION_VARIANTS.values()]
-        print(f"{name:24s} " + " ".join(f"{x:17.3f}" for x in row)
-              + f"  {100 * (row[2] / row[0] - 1):+8.1f} %  {100 * (row[2] / row[1] - 1):+8.2f} %", flush=True)
+        print(f"{name:24s} " + " ".join(f"{x:17.3f}" for x in row) + f"  {100 * (row[1] / row[0] - 1):+8.1f} %"
+              f"  {100 * (row[1] / row[4] - 1):+8.1f} %  {100 * (row[1] / row[5] - 1):+7.2f} %", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,7 +32,7 @@ from .entry import interrupted, raise_on_signals
 from meshseq_format import kernels
 from meshseq_format.bytesio import check_replaceable, probe_writable, write_atomically
 from meshseq_format.errors import InvalidOptionsError, MeshseqError
-from meshseq_format.options import DEFAULT_BITS, ERROR_MODES, WEIGHT_MODES, EncodeOptions
+from meshseq_format.options import DEFAULT_BITS, ERROR_MODES, RESIDUAL_CODINGS, WEIGHT_MODES, EncodeOptions
 
 if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
     from meshseq_format.model import MeshSequence, Progress
@@ -282,11 +282,15 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "frames; 1: the previous frame only; default: %(default)s)")
     group.add_argument("--no-extrapolation", dest="extrapolation", action="store_false",
                        help="never predict a frame from the linear extrapolation of the two before it "
-                            "(spec 1.1); with --references 1, --no-rotation and --no-low-rank the stream is a "
-                            "1.0 stream")
+                            "(spec 1.1); with --references 1, --no-low-rank, --no-rotation and --residual-coding plain "
+                            "the stream is a 1.0 stream")
     group.add_argument("--no-low-rank", dest="low_rank", action="store_false",
                        help="never predict a frame from a low-rank base of mean and basis shapes (spec 1.2; "
                             "offered when a few shapes describe the sequence, kept only when smaller)")
+    group.add_argument("--residual-coding", choices=RESIDUAL_CODINGS, default=DEFAULTS.residual_coding,
+                       help="entropy coding of the residuals: plain (spec section 8, as in 1.0), adaptive "
+                            "(two-rate probabilities and per-vertex history contexts, spec 1.2 section 16), "
+                            "auto: adaptive when smaller (default: %(default)s)")
     group.add_argument("--no-rotation", dest="rotation", action="store_false",
                        help="never predict a frame's vertices with the rotation-aware first stage (spec 1.2)")
     return parent

@@ -25,7 +25,7 @@ from .inter import WeightTable, inter_reconstruct
 from .intra import intra_reconstruct
 from .model import MeshSequence
 from .rangecoder import BitDecoder
-from .residuals import INTER, INTRA, ResidualModel, decode_residuals
+from .residuals import ADAPTIVE, INTER, INTRA, TABLE_BYTES, ResidualModel, decode_residuals
 from .shapes import Shapes, decode_shapes
 from .stream import StreamIndex
 from .rotation import RingRotations
@@ -38,6 +38,8 @@ WORKING_BYTES_PER_VERTEX = 768
 WORKING_BYTES_PER_FACE = 256
 #: One more frame of int64 grid coordinates held for each reference beyond the first.
 HISTORY_BYTES_PER_VERTEX = 24
+#: Section 16's residual history of a vertex: H and G, three int64 each.
+RESIDUAL_HISTORY_BYTES_PER_VERTEX = 48
 
 
 class StreamDecoder(StreamIndex):
@@ -60,9 +62,14 @@ class StreamDecoder(StreamIndex):
 
     def memory_needed(self, frames: int = 0) -> int:
         """Bytes the decoder allocates at most: its working memory (with the R reference
-        frames a 1.1 stream keeps, 24 bytes per vertex each) and ``frames`` decoded frames."""
+        frames a 1.1 stream keeps, 24 bytes per vertex each, section 16's residual
+        history, 48, and two segments' probability tables: a segment's and the previous
+        one's until it is freed) and ``frames`` decoded frames."""
         h = self.header
         history = HISTORY_BYTES_PER_VERTEX * max((self.references or 1) - 1, 0) * h.n_vertices
+        if self.residual_coding == ADAPTIVE:
+            history += RESIDUAL_HISTORY_BYTES_PER_VERTEX * h.n_vertices
+        history += 2 * TABLE_BYTES[self.residual_coding]
         if self.shape_header is not None:   # the mean and K shapes, int64 by rank
             history += HISTORY_BYTES_PER_VERTEX * (self.shape_header.shape_count + 1) * h.n_vertices
         return (WORKING_BYTES_PER_VERTEX * h.n_vertices + WORKING_BYTES_PER_FACE * h.n_faces + history
@@ -129,7 +136,7 @@ class StreamDecoder(StreamIndex):
                 return
             reader, modes = self._open_segment(index)
             dec = BitDecoder(np.frombuffer(bytes(reader.rest()), dtype=np.uint8))
-            model = ResidualModel()
+            model = ResidualModel(self.residual_coding)
             zeros = np.zeros((self.header.n_vertices, 3), dtype=np.int64)
             residuals = decode_residuals(dec, model, INTRA, topo.nbr_indptr, topo.nbr_indices, zeros)
             q_rank = intra_reconstruct(residuals, topo)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,8 +29,8 @@ from .model import MeshSequence, Progress, SubMesh
 from .options import DEFAULT_BITS, EncodeOptions
 from .quantize import Grid
 from .rangecoder import BitEncoder
-from .rotation import ADAPTIVE, LINEAR, ROTATION, RingRotations
-from .residuals import INTER, INTRA, ResidualModel, encode_residuals, residuals_cost
+from .rotation import ADAPTIVE as ADAPTIVE_ROTATION, LINEAR, ROTATION, RingRotations
+from .residuals import ADAPTIVE, INTER, INTRA, SECTION_8, ResidualModel, encode_residuals, residuals_cost
 from .shape_encoder import choose_shapes
 from .shapes import Shapes, write_shapes
 from .temporal import (EXTRAPOLATION, LOWRANK, MAX_REFERENCES, MIN_REFERENCES, PREVIOUS, REFERENCE, FrameMode,
@@ -116,6 +116,9 @@ L1_BAR = 1
 POLICY_TRIAL_FRAMES = 8
 #: ...unless the segment has at most this many vertex-frames: then all of them.
 WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
+#: A segment of at most this many vertex-frames also tries the policies with section 8's
+#: coding throughout (their frame modes priced by it), with ``residual_coding="auto"``.
+PLAIN_TRIAL_VERTEX_FRAMES = 1 << 16
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
 PRICED_TOOL_CANDIDATES = 2
 
@@ -164,7 +167,7 @@ def _choose_frame_mode(options: EncodeOptions, targets: _Targets, start: int, t:
     lo, hi = targets.bounds(t)
     for base in _candidate_bases(targets.q, start, t, options, low_rank):
         base_q = base_frame(base, history, None if low_rank is None else low_rank[t])
-        stages = [LINEAR] + ([ROTATION, ADAPTIVE] if rotations is not None and base.base == PREVIOUS else [])
+        stages = [LINEAR] + ([ROTATION, ADAPTIVE_ROTATION] if rotations is not None and base.base == PREVIOUS else [])
         for mode in _error_modes(options, targets.q[t] - base_q, topo, w_flat, prev_errors, t == start + 1):
             for stage in stages:
                 plain = base.base == PREVIOUS and stage == LINEAR
@@ -218,21 +221,50 @@ def _uses_tools(mode: FrameMode) -> bool:
     return mode.base != PREVIOUS or mode.first_stage != LINEAR
 
 
-def _trial_bytes(coded: bytes, modes: list[FrameMode]) -> int:
-    """What a segment's coding adds to the stream: the range-coded bytes, the distance
-    bytes of its reference frames and, if it uses a 1.1 tool, the TOOL chunk (and ROTN
-    for the rotation first stage)."""
-    distances = sum(m.base == REFERENCE for m in modes)
-    return (len(coded) + distances + (TOOL_CHUNK_BYTES if any(_uses_tools(m) for m in modes) else 0)
-            + (ROTN_CHUNK_BYTES if any(m.first_stage for m in modes) else 0))
+@dataclass(frozen=True)
+class SegmentCoding:
+    """A segment's frame modes and range-coded data: ``coded`` with section 16's coding
+    if ``adaptive``, else section 8's, and, where the encoder compares the two
+    (``residual_coding="auto"``), ``plain``: section 8's coding of the same residuals."""
+
+    modes: list[FrameMode]
+    coded: bytes
+    adaptive: bool
+    plain: bytes | None = None
+
+    def prefer_plain(self) -> bool:
+        """Whether section 8's coding of it is smaller than section 16's with RESC's bytes."""
+        return self.plain is not None and len(self.plain) <= len(self.coded) + RESC_CHUNK_BYTES
+
+    def as_plain(self) -> SegmentCoding:
+        return SegmentCoding(self.modes, self.plain, False)
+
+
+#: Bytes a RESC chunk adds to a stream: its table entry (its payload is empty).
+RESC_CHUNK_BYTES = container.ENTRY_SIZE
+
+
+def _trial_bytes(segment: SegmentCoding) -> int:
+    """What a segment's coding adds to the stream: the range-coded bytes (the smaller
+    coding's, with the RESC chunk for section 16's), the distance bytes of its reference
+    frames and, if it uses a 1.1 tool, the TOOL chunk (and ROTN for a 1.2 first stage)."""
+    coded = len(segment.coded) + (RESC_CHUNK_BYTES if segment.adaptive else 0)
+    if segment.plain is not None:
+        coded = min(coded, len(segment.plain))
+    distances = sum(m.base == REFERENCE for m in segment.modes)
+    tool = TOOL_CHUNK_BYTES if any(_uses_tools(m) for m in segment.modes) else 0
+    rotn = ROTN_CHUNK_BYTES if any(m.first_stage != LINEAR for m in segment.modes) else 0
+    return coded + distances + tool + rotn
 
 
 def _encode_segment(targets: _Targets, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
                     w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
-                    forced: Sequence[FrameMode] | None) -> tuple[bytes, list[FrameMode]]:
+                    forced: Sequence[FrameMode] | None) -> SegmentCoding:
     """Code one segment with the policy (``_policies``) that codes its first
     ``POLICY_TRIAL_FRAMES`` inter frames (all of a small segment) in the fewest bytes,
-    or with the ``forced`` frame modes; ``low_rank``: every frame's low-rank base, or None."""
+    or with the ``forced`` frame modes; ``low_rank``: every frame's low-rank base, or None.
+    With ``residual_coding="auto"`` the trial of that policy also decides the residual
+    coding of the rest of the segment."""
     if forced is not None:
         return _encode_greedy(targets, start, stop, low_rank, topo, w_flat, options, progress, forced)
     policies = _policies(options)
@@ -240,27 +272,37 @@ def _encode_segment(targets: _Targets, start: int, stop: int, low_rank: np.ndarr
         trial_frames = POLICY_TRIAL_FRAMES if targets.q.shape[1] * (stop - start) > WHOLE_TRIAL_VERTEX_FRAMES \
             else stop
         trial_stop = min(stop, start + 1 + trial_frames)
+        if options.residual_coding == "auto" and targets.q.shape[1] * (stop - start) <= PLAIN_TRIAL_VERTEX_FRAMES:
+            policies += [replace(policy, residual_coding="plain") for policy in policies]
         trials = [_encode_greedy(targets, start, trial_stop, low_rank, topo, w_flat, policy, lambda: None)
                   for policy in policies]
-        best = min(range(len(policies)), key=lambda k: _trial_bytes(*trials[k]))
+        best = min(range(len(policies)), key=lambda k: _trial_bytes(trials[k]))
         if trial_stop == stop:
             for _ in range(start, stop):
                 progress()
             return trials[best]
         options = policies[best]
+        if options.residual_coding == "auto":
+            options = replace(options, residual_coding="plain" if trials[best].prefer_plain() else "adaptive")
     return _encode_greedy(targets, start, stop, low_rank, topo, w_flat, options, progress)
 
 
 def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarray | None, topo: Topology,
                    w_flat: np.ndarray, options: EncodeOptions, progress: Callable[[], None],
-                   forced: Sequence[FrameMode] | None = None) -> tuple[bytes, list[FrameMode]]:
+                   forced: Sequence[FrameMode] | None = None) -> SegmentCoding:
     """Code one segment greedily, each inter frame with the mode ``_choose_frame_mode``
-    picks (or the ``forced`` one).  Returns the range-coded bytes and the modes."""
-    enc = BitEncoder(capacity_decisions=8 * 3 * targets.q.shape[1])
-    model = ResidualModel()
+    picks (or the ``forced`` one), priced with the coding the options ask for (section
+    16's for "auto", which also codes the residuals with section 8's)."""
+    capacity = 8 * 3 * targets.q.shape[1]
+    adaptive = options.residual_coding != "plain"
+    coders = [(BitEncoder(capacity), ResidualModel(ADAPTIVE if adaptive else SECTION_8))]
+    if options.residual_coding == "auto":
+        coders.append((BitEncoder(capacity), ResidualModel(SECTION_8)))
+    model = coders[0][1]
     zeros = np.zeros_like(targets.q[0])
     residuals, q = intra_encode(*targets.bounds(start), topo)
-    encode_residuals(enc, model, INTRA, residuals, topo.nbr_indptr, topo.nbr_indices, zeros)
+    for enc, m in coders:
+        encode_residuals(enc, m, INTRA, residuals, topo.nbr_indptr, topo.nbr_indices, zeros)
     progress()
     modes = []
     history = [q]  # the decoded frames of the segment, newest first, as many as a base may need
@@ -275,12 +317,14 @@ def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarra
         base_q = base_frame(mode, history, None if low_rank is None else low_rank[t])
         residuals, q, errors = inter_encode(*targets.bounds(t), mode.error_mode, base_q, prev_errors, topo, w_flat,
                                             rotations, mode.first_stage)
-        encode_residuals(enc, model, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
+        for enc, m in coders:
+            encode_residuals(enc, m, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
         history = [q, *history[:depth - 1]]
         prev_errors, prev_r = errors, residuals
         progress()
-    return enc.finish(), modes
+    coded = [enc.finish() for enc, _m in coders]
+    return SegmentCoding(modes, coded[0], adaptive, coded[1] if len(coded) > 1 else None)
 
 
 def _on_grid(grid: Grid, seq: MeshSequence, order: np.ndarray, topo: Topology,
@@ -329,8 +373,8 @@ def _tolerance_grid(seq: MeshSequence, order: np.ndarray, topo: Topology, option
             chosen = _on_grid(Grid.for_tolerance(seq.positions[0], options.max_error, ratio), seq, order, topo,
                               options)
             w_flat = chosen[2].per_neighbour(topo)
-            size = sum(_trial_bytes(*_encode_greedy(chosen[1], start, stop, None, topo, w_flat, options,
-                                                    lambda: None))
+            size = sum(_trial_bytes(_encode_greedy(chosen[1], start, stop, None, topo, w_flat, options,
+                                                   lambda: None))
                        for start, stop in windows)
         except EncodingError as exc:  # e.g. no float32 within E on this grid: the next ratios may have one
             failure = failure or exc
@@ -356,7 +400,7 @@ def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_fr
                 raise InvalidOptionsError(f"frame {t}: {mode!r} is not a FrameMode with error mode 0, 1 or 2")
             fits = {PREVIOUS: mode.distance == 1, EXTRAPOLATION: i >= 2, LOWRANK: mode.distance == 1,
                     REFERENCE: 2 <= mode.distance <= min(i, MAX_REFERENCES)}.get(mode.base, False)
-            fits = fits and (mode.first_stage == LINEAR or mode.first_stage in (ROTATION, ADAPTIVE)
+            fits = fits and (mode.first_stage == LINEAR or mode.first_stage in (ROTATION, ADAPTIVE_ROTATION)
                              and mode.base == PREVIOUS and i >= 2)
             if not fits:
                 raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
@@ -364,8 +408,8 @@ def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_fr
 
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None, *,
            frame_modes: Sequence[FrameMode] | None = None) -> bytes:
-    """Compress a mesh sequence into a meshseq stream (1.0 syntax unless a frame uses a
-    1.1 tool).
+    """Compress a mesh sequence into a meshseq stream (version 1.0, or 1.1 / 1.2 when it
+    uses a tool of that version).
 
     ``frame_modes`` replaces the encoder's per-frame choice (section 10 leaves it to the
     encoder): one ``temporal.FrameMode`` (error mode, base, distance) per inter frame in
@@ -414,11 +458,17 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     def stream(with_shapes: bool, tick: Callable[[], None]) -> bytes:
         low_rank = np.stack([shapes.base(t) for t in range(seq.n_frames)]) if with_shapes else None
         segments = []
+        coding = options
         for i, start in enumerate(starts):
             stop = starts[i + 1] if i + 1 < len(starts) else seq.n_frames
             forced = None if frame_modes is None else frame_modes[start - i:stop - i - 1]
-            segments.append((start, stop, *_encode_segment(targets, start, stop, low_rank, topo, w_flat, options,
-                                                           tick, forced)))
+            segment = _encode_segment(targets, start, stop, low_rank, topo, w_flat, coding, tick, forced)
+            if coding.residual_coding == "auto":
+                # The first segment decides the stream's residual coding (RESC, version
+                # 1.2, only when it is smaller); the others are coded with it alone.
+                segment = segment.as_plain() if segment.prefer_plain() else segment
+                coding = replace(coding, residual_coding="adaptive" if segment.adaptive else "plain")
+            segments.append((start, stop, segment))
         return _assemble(header, conn_payload, table, starts, segments, shapes, topo, seq, submeshes)
 
     if shapes is None:
@@ -433,13 +483,15 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
 
 
 def _assemble(header: syntax.Header, conn_payload: bytes, table: WeightTable, starts: list[int],
-              segments: list[tuple[int, int, bytes, list[FrameMode]]], shapes: Shapes | None, topo: Topology,
+              segments: list[tuple[int, int, SegmentCoding]], shapes: Shapes | None, topo: Topology,
               seq: MeshSequence, submeshes: tuple[SubMesh, ...]) -> bytes:
     """The stream of the coded segments: TOOL (and minor version 1) only when a frame
     needs a section 14 base or a section 15 first stage, SHAP (and minor version 2) only
-    when a frame takes the low-rank base, ROTN (minor version 2) only when a frame turns;
+    when a frame takes the low-rank base, ROTN (minor version 2) only when a frame turns,
+    RESC (and minor version 2) when the segments use section 16's residual coding;
     otherwise a 1.0 stream."""
-    used = [m for *_range, _coded, modes in segments for m in modes if _uses_tools(m)]
+    used = [m for *_range, segment in segments for m in segment.modes if _uses_tools(m)]
+    adaptive = segments[0][2].adaptive
     depth = max((m.depth for m in used), default=0)
     low_rank = any(m.base == LOWRANK for m in used)
     turns = any(m.first_stage != LINEAR for m in used)
@@ -451,14 +503,16 @@ def _assemble(header: syntax.Header, conn_payload: bytes, table: WeightTable, st
         chunks.append((b"TOOL", container.FLAG_REQUIRED, write_tool(max(depth, MIN_REFERENCES))))
     if turns:
         chunks.append((b"ROTN", container.FLAG_REQUIRED, b""))
+    if adaptive:
+        chunks.append((b"RESC", container.FLAG_REQUIRED, b""))
     if low_rank:
         chunks.append((b"SHAP", container.FLAG_REQUIRED, write_shapes(shapes, topo)))
     if seq.name or submeshes:
         chunks.append((b"META", 0, syntax.write_meta(seq, submeshes)))
-    for start, stop, coded, modes in segments:
-        chunks.append((b"SEGM", container.FLAG_REQUIRED, syntax.write_segment(start, stop, modes, coded, depth > 0)))
-    return container.pack(chunks, (1, 2) if low_rank or turns else (1, 1) if depth else (1, 0))
-
+    for start, stop, segment in segments:
+        chunks.append((b"SEGM", container.FLAG_REQUIRED,
+                       syntax.write_segment(start, stop, segment.modes, segment.coded, depth > 0)))
+    return container.pack(chunks, (1, 2) if low_rank or turns or adaptive else (1, 1) if depth else (1, 0))
 
 def write(path: str | os.PathLike, seq: MeshSequence, options: EncodeOptions | None = None,
           progress: Progress | None = None) -> int:

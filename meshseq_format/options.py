@@ -11,6 +11,7 @@ from .errors import InvalidOptionsError
 MIN_BITS, DEFAULT_BITS, MAX_BITS = 6, 12, 16
 ERROR_MODES = ("cost", "thresholds", "none", "temporal", "spatial")
 WEIGHT_MODES = ("auto", "lagrange", "fitted", "uniform")
+RESIDUAL_CODINGS = ("auto", "plain", "adaptive")
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,9 @@ class EncodeOptions:
     extrapolation: let an inter frame take as base the linear extrapolation of the two
         frames before it (spec 1.1).  With ``references=1`` and no extrapolation the
         stream is a 1.0 stream (unless ``rotation`` or ``low_rank``).
+    residual_coding: how the residuals are entropy coded: "plain" (spec section 8, as
+        in 1.0), "adaptive" (two-rate probabilities and per-vertex history contexts,
+        spec 1.2 section 16), or "auto": adaptive when that makes the stream smaller.
     low_rank: offer every inter frame the low-rank base of a SHAP chunk (spec 1.2,
         section 17) when a few shapes describe the sequence (morph targets, rigid
         parts); it is kept only if the stream is smaller with it.
@@ -56,6 +60,7 @@ class EncodeOptions:
     weights: str = "auto"
     references: int = 64
     extrapolation: bool = True
+    residual_coding: str = "auto"
     low_rank: bool = True
     rotation: bool = True
     keep_face_order: bool = False
@@ -82,6 +87,9 @@ class EncodeOptions:
             raise InvalidOptionsError(f"references must be an integer from 1 to 255, got {self.references!r}")
         if not isinstance(self.extrapolation, bool):
             raise InvalidOptionsError(f"extrapolation must be True or False, got {self.extrapolation!r}")
+        if self.residual_coding not in RESIDUAL_CODINGS:
+            raise InvalidOptionsError(
+                f"residual_coding must be one of {', '.join(RESIDUAL_CODINGS)}, got {self.residual_coding!r}")
         if not isinstance(self.low_rank, bool):
             raise InvalidOptionsError(f"low_rank must be True or False, got {self.low_rank!r}")
         if not isinstance(self.rotation, bool):

@@ -92,22 +92,40 @@ def _shift_low(state, out):
     state[E_LOW] = (low & np.uint64(0x00FFFFFF)) << np.uint64(8)
 
 
-@njit(cache=True)
-def encode_bit(state, out, probs, index, bit):
-    """Code ``bit`` with the adaptive probability ``probs[index]``."""
-    p = np.uint64(probs[index])
+@njit(cache=True, inline="always")
+def encode_at(state, out, p, bit):
+    """Code ``bit`` with the probability ``p`` (of a 0, in units of 1/4096), not adapting it."""
     rng = state[E_RANGE]
-    bound = (rng >> np.uint64(PROB_BITS)) * p
+    bound = (rng >> np.uint64(PROB_BITS)) * np.uint64(p)
     if bit == 0:
         state[E_RANGE] = bound
-        probs[index] = np.uint16(p + ((np.uint64(PROB_ONE) - p) >> np.uint64(ADAPT_SHIFT)))
     else:
         state[E_LOW] += bound
         state[E_RANGE] = rng - bound
-        probs[index] = np.uint16(p - (p >> np.uint64(ADAPT_SHIFT)))
     while state[E_RANGE] < np.uint64(TOP):
         state[E_RANGE] = state[E_RANGE] << np.uint64(8)
         _shift_low(state, out)
+
+
+@njit(cache=True, inline="always")
+def adapted(p, bit):
+    """Section 7's adaptation: the probability ``p`` after coding ``bit`` with it."""
+    if bit == 0:
+        return p + ((PROB_ONE - p) >> ADAPT_SHIFT)
+    return p - (p >> ADAPT_SHIFT)
+
+
+@njit(cache=True, inline="always")
+def adapt(probs, index, bit):
+    """Adapt the probability ``probs[index]`` after coding ``bit``."""
+    probs[index] = adapted(probs[index], bit)
+
+
+@njit(cache=True)
+def encode_bit(state, out, probs, index, bit):
+    """Code ``bit`` with the adaptive probability ``probs[index]``."""
+    encode_at(state, out, probs[index], bit)
+    adapt(probs, index, bit)
 
 
 @njit(cache=True)
@@ -153,21 +171,26 @@ def _normalise(state, data):
         state[D_CODE] = ((state[D_CODE] << np.uint64(8)) | byte) & np.uint64(MASK32)
 
 
-@njit(cache=True)
-def decode_bit(state, data, probs, index):
-    p = np.uint64(probs[index])
+@njit(cache=True, inline="always")
+def decode_at(state, data, p):
+    """Decode one bit coded with the probability ``p`` (of a 0, in units of 1/4096)."""
     rng = state[D_RANGE]
-    bound = (rng >> np.uint64(PROB_BITS)) * p
+    bound = (rng >> np.uint64(PROB_BITS)) * np.uint64(p)
     if state[D_CODE] < bound:
         state[D_RANGE] = bound
-        probs[index] = np.uint16(p + ((np.uint64(PROB_ONE) - p) >> np.uint64(ADAPT_SHIFT)))
         bit = 0
     else:
         state[D_CODE] -= bound
         state[D_RANGE] = rng - bound
-        probs[index] = np.uint16(p - (p >> np.uint64(ADAPT_SHIFT)))
         bit = 1
     _normalise(state, data)
+    return bit
+
+
+@njit(cache=True)
+def decode_bit(state, data, probs, index):
+    bit = decode_at(state, data, probs[index])
+    adapt(probs, index, bit)
     return bit
 
 
@@ -198,12 +221,73 @@ COST_OF_ZERO = _cost_table()
 @njit(cache=True)
 def bit_cost(probs, index, bit, cost_of_zero):
     """Estimated cost of ``bit`` and the same adaptation as ``encode_bit``, without output."""
-    p = probs[index]
+    cost = probability_cost(probs[index], bit, cost_of_zero)
+    adapt(probs, index, bit)
+    return cost
+
+
+@njit(cache=True, inline="always")
+def probability_cost(p, bit, cost_of_zero):
+    """Bits of coding ``bit`` with the probability ``p`` of a 0 (1/4096 units)."""
+    return cost_of_zero[p] if bit == 0 else cost_of_zero[PROB_ONE - p]
+
+
+# Section 16 (version 1.2): two-rate probabilities.  A variable (a, b, n) holds two
+# 16-bit estimates of the probability of a 0, adapting at rates 2^-min(n + 1, 4) and
+# 2^-min(n + 1, 7), and n, how often it was used (saturating at 6); the coder uses
+# p = (a + b) >> 5, always in 4 .. 4091.  Packed into one int64 as a | b << 16 | n << 32.
+TWO_RATE_ONE = 1 << 16
+FAST_SHIFT, SLOW_SHIFT = 4, 7
+TWO_RATE_COUNT_LIMIT = SLOW_SHIFT - 1
+_HALF_MASK = TWO_RATE_ONE - 1
+
+
+def pack_two_rate(a, b, n):
+    """The packed two-rate variable (a, b, n)."""
+    return a | b << 16 | n << 32
+
+
+def unpack_two_rate(table: np.ndarray) -> np.ndarray:
+    """(a, b, n) rows of packed two-rate variables."""
+    table = np.asarray(table, dtype=np.int64)
+    return np.stack([table & _HALF_MASK, (table >> 16) & _HALF_MASK, table >> 32], axis=-1)
+
+
+TWO_RATE_INIT = pack_two_rate(1 << 15, 1 << 15, 0)
+
+
+@njit(cache=True, inline="always")
+def two_rate_p(v):
+    """The 12-bit probability of a 0 that the packed two-rate variable v gives the coder."""
+    return ((v & _HALF_MASK) + ((v >> 16) & _HALF_MASK)) >> 5
+
+
+_SATURATED = TWO_RATE_COUNT_LIMIT << 32
+
+
+@njit(cache=True, inline="always")
+def two_rate_adapted(v, bit):
+    """Section 16's adaptation: the packed variable v after coding ``bit`` with it."""
+    a = v & _HALF_MASK
+    b = (v >> 16) & _HALF_MASK
+    if v >= _SATURATED:  # n = 6 (the common case): the final rates, constant shifts
+        if bit == 0:
+            a += (TWO_RATE_ONE - a) >> FAST_SHIFT
+            b += (TWO_RATE_ONE - b) >> SLOW_SHIFT
+        else:
+            a -= a >> FAST_SHIFT
+            b -= b >> SLOW_SHIFT
+        return a | b << 16 | _SATURATED
+    n = v >> 32
+    fast = min(n + 1, FAST_SHIFT)
+    slow = n + 1
     if bit == 0:
-        probs[index] = np.uint16(p + ((PROB_ONE - p) >> ADAPT_SHIFT))
-        return cost_of_zero[p]
-    probs[index] = np.uint16(p - (p >> ADAPT_SHIFT))
-    return cost_of_zero[PROB_ONE - p]
+        a += (TWO_RATE_ONE - a) >> fast
+        b += (TWO_RATE_ONE - b) >> slow
+    else:
+        a -= a >> fast
+        b -= b >> slow
+    return a | b << 16 | (n + 1) << 32
 
 
 class BitEncoder:

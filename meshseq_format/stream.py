@@ -81,7 +81,7 @@ class StreamIndex:
         for ctype in (b"HEAD", b"CONN", b"PRED", b"FIDX"):
             if len(by_type.get(ctype, [])) != 1:
                 raise CorruptStreamError(f"stream must hold exactly one {ctype.decode()} chunk")
-        for ctype in (b"TOOL", b"SHAP", b"ROTN", b"META"):
+        for ctype in (b"TOOL", b"RESC", b"SHAP", b"ROTN", b"META"):
             if len(by_type.get(ctype, [])) > 1:
                 raise CorruptStreamError(f"stream holds more than one {ctype.decode()} chunk")
         self.version = self._source.version
@@ -99,6 +99,11 @@ class StreamIndex:
         self.segment_starts = syntax.read_fidx(self._source.payload(by_type[b"FIDX"][0]), h.n_frames)
         #: R of the TOOL chunk (spec 14.1), or None for a stream without one.
         self.references = read_tool(self._source.payload(by_type[b"TOOL"][0])) if b"TOOL" in by_type else None
+        #: How the residuals are coded: syntax.SECTION_8, or syntax.ADAPTIVE with a RESC chunk (spec 16).
+        self.residual_coding = syntax.SECTION_8
+        if b"RESC" in by_type:
+            syntax.read_resc(self._source.payload(by_type[b"RESC"][0]))
+            self.residual_coding = syntax.ADAPTIVE
         #: The SHAP chunk's fields (spec 17.1), or None for a stream without one.
         self.shape_header, self._shape_coded = None, memoryview(b"")
         if b"SHAP" in by_type:
@@ -195,4 +200,5 @@ def inspect(data: bytes) -> dict:
         "chunks": [{"type": e.type.decode("ascii", "replace"), "offset": e.offset, "length": e.length,
                     "required": e.required} for e in decoder.chunks],
         "modes": modes, "bases": bases, "first_stages": first_stages, "references": decoder.references,
+        "residual_coding": syntax.RESIDUAL_CODING_NAMES[decoder.residual_coding],
     }

@@ -14,6 +14,7 @@ import meshseq_format as ms
 from meshseq_format import container
 from meshseq_format.bytesio import ByteReader, ByteWriter
 from meshseq_format.decoder import StreamDecoder
+from meshseq_format.residuals import ADAPTIVE
 from meshseq_format.temporal import EXTRAPOLATION, LOWRANK, REFERENCE, FrameMode
 
 from .conftest import PROJECT_ROOT, shared_path
@@ -212,18 +213,22 @@ def test_sub_meshes_and_name_travel():
 # ---------------------------------------------------------------- golden stream
 
 GOLDEN = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.0.msq"
-#: The 1.0 golden: the encoder with the 1.1 tools off writes 1.0 streams.
+#: The 1.0 golden: the encoder with the 1.1 and 1.2 tools off writes 1.0 streams.
 GOLDEN_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=3, references=1, extrapolation=False, low_rank=False,
-                                  rotation=False)
+                                  residual_coding="plain", rotation=False)
 GOLDEN_1_1 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key3.1.1.msq"
 GOLDEN_1_1_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, error_prediction="none", low_rank=False,
-                                      rotation=False)
-#: The 1.2 golden: the 1.1 golden's input with the default options (a low-rank base).
+                                      residual_coding="plain", rotation=False)
+#: The 1.2 golden of section 17: the 1.1 golden's input with the default options but
+#: section 8's residual coding (a low-rank base).
 GOLDEN_1_2 = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key7.1.2.msq"
-GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7)
-#: The 1.2 rotation golden: a turning grid, the default options (the rotation first stage).
+GOLDEN_1_2_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=7, residual_coding="plain", rotation=False)
+#: The 1.2 golden of section 16: the encoder's defaults, which pick the adaptive residual coding here.
+GOLDEN_1_2_ADAPTIVE = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-key5.1.2.msq"
+GOLDEN_1_2_ADAPTIVE_OPTIONS = ms.EncodeOptions(bits=10, keyframe_interval=5, rotation=False)
+#: The 1.2 golden of section 15: a turning grid, section 8's coding (the rotation first stage).
 GOLDEN_1_2_TURNING = PROJECT_ROOT / "tests" / "golden" / "grid6x6-bits10-turning.1.2.msq"
-GOLDEN_1_2_TURNING_OPTIONS = ms.EncodeOptions(bits=10)
+GOLDEN_1_2_TURNING_OPTIONS = ms.EncodeOptions(bits=10, residual_coding="plain")
 
 
 def _grid6x6() -> tuple[np.ndarray, np.ndarray, list]:
@@ -276,7 +281,20 @@ def golden_input_1_2_turning() -> ms.MeshSequence:
     return ms.MeshSequence(np.array(frames, dtype=np.float32) / 64, np.array(faces), fps=25, name="golden 1.2")
 
 
-def _quantised_independently(seq: ms.MeshSequence, bits: int) -> np.ndarray:
+def golden_input_1_2() -> ms.MeshSequence:
+    """The 1.2 golden's input: the same grid, 10 frames of drift, a wave and a
+    pseudo-random jitter of up to 3 steps (noise, as captured motion has)."""
+    x, y, faces = _grid6x6()
+    idx = np.arange(len(x))
+    frames = []
+    for t in range(10):
+        jitter = (idx * 7919 + t * 104729) % 7 - 3
+        z = ((x * 7 + y * 3 + t * t * 5) % 11) - 5 + jitter * ((idx + t) % 3 == 0)
+        frames.append(np.stack([x * 40 + 3 * t + jitter, y * 40 - 2 * t, 8 * z], axis=1))
+    return ms.MeshSequence(np.array(frames, dtype=np.float32) / 8, np.array(faces), fps=25, name="golden 1.2")
+
+
+def independently_quantised(seq: ms.MeshSequence, bits: int) -> np.ndarray:
     """The grid of the spec's quantisation formula (section 4), computed without the codec."""
     p = seq.positions.astype(np.float64)
     origin = p[0].min(axis=0)
@@ -303,6 +321,18 @@ def test_encoder_still_writes_the_golden_stream_byte_for_byte():
         "the 1.1 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
     assert ms.encode(golden_input_1_1(), GOLDEN_1_2_OPTIONS) == GOLDEN_1_2.read_bytes(), (
         "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+    assert ms.encode(golden_input_1_2(), GOLDEN_1_2_ADAPTIVE_OPTIONS) == GOLDEN_1_2_ADAPTIVE.read_bytes(), (
+        "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
+
+
+def test_golden_1_2_stream_uses_the_adaptive_residual_coding_and_decodes_to_the_quantised_grid():
+    """The section 16 golden holds RESC (section 16), has two segments (the coding restarts at
+    each) and decodes to the grid of the spec's quantisation formula."""
+    data = GOLDEN_1_2_ADAPTIVE.read_bytes()
+    decoder = StreamDecoder(data)
+    assert decoder.version == (1, 2) and decoder.residual_coding == ADAPTIVE
+    assert len(decoder.segment_starts) == 2
+    assert np.array_equal(np.stack(list(decoder.iter_grid_frames())), independently_quantised(golden_input_1_2(), 10))
     assert ms.encode(golden_input_1_2_turning(), GOLDEN_1_2_TURNING_OPTIONS) == GOLDEN_1_2_TURNING.read_bytes(), (
         "the 1.2 encoder's output changed: if on purpose, regenerate with `python -m tests.make_golden`")
 
@@ -313,7 +343,7 @@ def test_golden_1_2_turning_stream_turns_and_decodes_to_the_independently_quanti
     stages = {m.first_stage for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
     assert stages - {0}
     assert np.array_equal(np.stack(list(decoder.iter_grid_frames())),
-                          _quantised_independently(golden_input_1_2_turning(), 10))
+                          independently_quantised(golden_input_1_2_turning(), 10))
 
 
 def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
@@ -363,7 +393,7 @@ def test_not_a_stream_and_unknown_major_version():
     with pytest.raises(ms.NotAStreamError):
         ms.decode(b"")
     data = bytearray(small_stream())
-    data[8] = 2
+    data[8:10] = bytes([2, 0])   # major 2, minor 0
     with pytest.raises(ms.UnsupportedVersionError, match="2.0"):
         ms.decode(bytes(data))
 
@@ -475,3 +505,20 @@ def test_encoder_refuses_a_grid_that_decoders_refuse():
     fits = np.array([[[-1.0e30, 0, 0], [1.0e30, 0, 0], [0, 1, 0]]], dtype=np.float32)
     decoded = ms.decode(ms.encode(ms.MeshSequence(fits, faces), ms.EncodeOptions(bits=12)))
     assert np.isfinite(decoded.positions).all()
+
+
+# ---------------------------------------------------------------- residual coding (section 16)
+
+def test_residual_coding_option_decides_the_resc_chunk_and_auto_keeps_the_smaller_stream():
+    """"plain" never writes RESC, "adaptive" always does; "auto" writes whichever of the
+    two streams (same frame modes) is smaller, and every one decodes to the same grid."""
+    seq = wave_sequence(frames=6, subdivisions=2)
+    streams = {coding: ms.encode(seq, ms.EncodeOptions(residual_coding=coding, references=1, extrapolation=False))
+               for coding in ("plain", "adaptive", "auto")}
+    versions = {coding: ms.inspect(data)["version"] for coding, data in streams.items()}
+    assert versions["plain"] == "1.0" and versions["adaptive"] == "1.2"
+    assert len(streams["auto"]) <= min(len(streams["plain"]), len(streams["adaptive"]))
+    grids = [np.stack(list(StreamDecoder(data).iter_grid_frames())) for data in streams.values()]
+    assert all(np.array_equal(grids[0], g) for g in grids[1:])
+    with pytest.raises(ms.InvalidOptionsError):
+        ms.EncodeOptions(residual_coding="section16")

@@ -290,9 +290,10 @@ def test_mutated_streams_agree():
                                      keep_face_order=True))
     rng = random.Random(7)
     accepted = refused = 0
+    non_empty = [k for k, chunk in enumerate(chunks) if chunk[2]]   # (RESC's payload is empty)
     for _ in range(150):
         mutated = list(chunks)
-        i = rng.randrange(len(mutated))
+        i = rng.choice(non_empty)
         name, flags, payload = mutated[i]
         payload = bytearray(payload)
         k = rng.randrange(len(payload))

@@ -13,7 +13,8 @@ from meshseq_format.temporal import EXTRAPOLATION, REFERENCE
 
 from .test_codec import assert_on_grid, wave_sequence
 
-TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False, low_rank=False, rotation=False)
+TOOLS_OFF = ms.EncodeOptions(references=1, extrapolation=False, low_rank=False, residual_coding="plain",
+                             rotation=False)
 
 
 def looping_sequence(period: int = 6, repeats: int = 3) -> ms.MeshSequence:
@@ -40,7 +41,7 @@ def test_repeated_poses_are_coded_from_reference_frames_almost_for_free():
     seq = looping_sequence()
     data = ms.encode(seq)
     assert_on_grid(seq, ms.decode(data), data)
-    assert ms.inspect(data)["version"] == "1.1" and REFERENCE in bases_used(data)
+    assert ms.inspect(data)["version"] in ("1.1", "1.2") and REFERENCE in bases_used(data)
     one_period = ms.encode(ms.MeshSequence(seq.positions[:6], seq.faces, fps=seq.fps))
     assert len(data) < 1.3 * len(one_period) < len(ms.encode(seq, TOOLS_OFF))
 
@@ -101,12 +102,13 @@ def test_cli_tool_options_choose_between_1_2_1_1_and_1_0_streams(tmp_path, capsy
     seq = looping_sequence()
     np.savez(tmp_path / "loop.npz", positions=seq.positions, faces=seq.faces)
     versions = {}
+    PLAIN = ["--residual-coding", "plain"]   # section 8, so that only the prediction tools set the version
     morph = make_cases.morph_sequence(*make_cases.grid_mesh(6, 6), 30)
     np.savez(tmp_path / "morph.npz", positions=morph.positions, faces=morph.faces)
     for name, source_name, flags in (
-            ("tools", "loop", []), ("plain", "loop", ["--references", "1", "--no-extrapolation", "--no-low-rank",
-                                                   "--no-rotation"]),
-            ("low-rank", "morph", []), ("morph-no-low-rank", "morph", ["--no-low-rank"])):
+            ("tools", "loop", PLAIN),
+            ("plain", "loop", ["--references", "1", "--no-extrapolation", "--no-low-rank", "--no-rotation", *PLAIN]),
+            ("low-rank", "morph", PLAIN), ("morph-no-low-rank", "morph", ["--no-low-rank", *PLAIN])):
         out = tmp_path / f"{name}.msq"
         assert main(["encode", str(tmp_path / f"{source_name}.npz"), "-o", str(out), *flags]) == 0
         versions[name] = ms.inspect(out.read_bytes())["version"]

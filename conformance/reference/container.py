@@ -8,7 +8,7 @@ import zlib
 from .errors import ReferenceDecodeError, corrupt
 
 MAGIC = bytes([0x89, 0x4D, 0x53, 0x51, 0x0D, 0x0A, 0x1A, 0x0A])
-KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "SHAP", "ROTN", "META", "SEGM")
+KNOWN = ("HEAD", "CONN", "PRED", "FIDX", "TOOL", "RESC", "SHAP", "ROTN", "META", "SEGM")
 
 
 class Reader:
@@ -328,6 +328,12 @@ def read_tool(payload: bytes) -> int:
     if not rd.at_end():
         raise corrupt("bytes after the TOOL fields")
     return R
+
+
+def read_resc(payload: bytes) -> None:
+    """Section 16.1: RESC has an empty payload."""
+    if len(payload) != 0:
+        raise corrupt("RESC payload is not empty")
 
 
 def read_shap(payload: bytes, n_frames: int) -> tuple:

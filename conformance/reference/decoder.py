@@ -3,10 +3,10 @@
 import numpy as np
 
 from .connectivity import decode_connectivity
-from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_segm,
-                        read_shap, read_tool)
+from .container import (check_chunk_set, parse_container, read_fidx, read_head, read_meta, read_pred, read_resc,
+                        read_segm, read_shap, read_tool)
 from .errors import ReferenceDecodeError, corrupt
-from .geometry import INTER, INTRA, Topology, intra, inter, new_tables, residuals
+from .geometry import INTER, INTRA, Topology, intra, inter, new_history, new_tables, new_tables2, residuals, residuals2
 from .rangecoder import RangeDecoder
 from .rotation import turned_offsets
 
@@ -119,6 +119,9 @@ def decode(data: bytes) -> dict:
     P, weights = read_pred(chunks["PRED"], V)
     meta = read_meta(chunks["META"], V, F) if "META" in chunks else None
     R = read_tool(chunks["TOOL"]) if "TOOL" in chunks else None
+    adaptive = "RESC" in chunks
+    if adaptive:
+        read_resc(chunks["RESC"])
     shap = decode_shap(chunks["SHAP"], n_frames, V, topo) if "SHAP" in chunks else None
     rotn = "ROTN" in chunks
     if rotn and (R is None or len(chunks["ROTN"]) != 0):
@@ -131,15 +134,24 @@ def decode(data: bytes) -> dict:
         count = (firsts[s + 1] if s + 1 < len(firsts) else n_frames) - first
         modes, coded = read_segm(payload, first, count, R, shap is not None, rotn)
         rc = RangeDecoder(coded)
-        tables = new_tables()
-        r = residuals(rc, tables, INTRA, zero, topo)
+        if adaptive:   # section 16: two-rate variables and the residual history, fresh per segment
+            tables, history = new_tables2(), new_history(V)
+
+            def decode_residuals(kind, prev):
+                return residuals2(rc, tables, kind, prev, topo, history)
+        else:
+            tables = new_tables()
+
+            def decode_residuals(kind, prev):
+                return residuals(rc, tables, kind, prev, topo)
+        r = decode_residuals(INTRA, zero)
         q = intra(r, topo)
         for out, frame in zip((grid_frames, float_frames), output_frame(q, order, origin, step)):
             out.append(frame)
         e_prev, r_prev = zero, zero
         Q = [q]
         for i in range(1, count):
-            r = residuals(rc, tables, INTER, r_prev, topo)
+            r = decode_residuals(INTER, r_prev)
             error_mode, kind, distance, stage = modes[i - 1]
             T = turned_offsets(Q[1], Q[0], topo.ring, topo.N) if stage else None
             q, e = inter(r, error_mode, base(kind, distance, Q, shap, first + i), e_prev, topo, P, weights, stage, T)

@@ -57,6 +57,8 @@ export declare const MAX_META_DEPTH = 64;
 export declare function parseMeta(bytes: Uint8Array, chunk: Chunk, vertexCount: number, faceCount: number): Meta;
 /** TOOL (14.1): R, the most frames back an inter frame's base may lie. */
 export declare function parseTool(bytes: Uint8Array, chunk: Chunk): number;
+/** RESC (16.1): its payload is empty. */
+export declare function parseResc(chunk: Chunk): void;
 /** Base kinds of section 14.3, and 17.2's low-rank base. */
 export declare const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2, BASE_LOW_RANK = 3;
 /** SHAP (17.1) before its range-coded string: K, F, G and the weights `w[t * K + k]`. */

@@ -23,8 +23,15 @@ export declare class SegmentDecoder {
     private readonly weights;
     private readonly weightShift;
     private readonly rc;
+    /** Section 16's coding (RESC): two-rate tables and the history H, G (3 per rank). */
+    private readonly adaptive;
+    private readonly layout;
     private readonly pIntra;
     private readonly pInter;
+    private readonly tIntra;
+    private readonly tInter;
+    private readonly H;
+    private readonly G;
     private r;
     private rPrev;
     private e;
@@ -37,7 +44,7 @@ export declare class SegmentDecoder {
     private readonly available;
     private readonly missLin;
     private readonly missRot;
-    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number, lowRank?: LowRank | null, what?: string);
+    constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array, references: number, lowRank?: LowRank | null, what?: string, adaptive?: boolean);
     /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
     get q(): Float64Array;
     /** Decodes the segment's next frame into `q`. */
@@ -54,9 +61,13 @@ export declare class SegmentDecoder {
      * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
      * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
     private residuals;
-    /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
-     * The zero flag needs only `m`; the other contexts are computed when it is 1. */
+    /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
+     * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
+     * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
     private contextual;
+    /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
+     * inter frame's residual `v`; every value stays within +-4096. */
+    private updateHistory;
     /** Section 9. */
     private intra;
     private parallelogram;

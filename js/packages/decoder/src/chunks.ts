@@ -233,6 +233,11 @@ export function parseTool(bytes: Uint8Array, chunk: Chunk): number {
   return references;
 }
 
+/** RESC (16.1): its payload is empty. */
+export function parseResc(chunk: Chunk): void {
+  if (chunk.end !== chunk.start) throw new CorruptStreamError(`RESC payload of ${chunk.end - chunk.start} bytes, must be empty`);
+}
+
 /** Base kinds of section 14.3, and 17.2's low-rank base. */
 export const BASE_PREVIOUS = 0, BASE_REFERENCE = 1, BASE_EXTRAPOLATION = 2, BASE_LOW_RANK = 3;
 

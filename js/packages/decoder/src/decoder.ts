@@ -1,6 +1,6 @@
 // The decoding process of spec section 11, whole-stream and frame by frame.
 
-import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseSegmentHeader, parseShapeHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
+import { type Header, type Meta, parseFidx, parseHead, parseMeta, parsePred, parseResc, parseSegmentHeader, parseShapeHeader, parseTool, uniformTimes, type WeightTable } from "./chunks.js";
 import { decodeConnectivity } from "./connectivity.js";
 import { type Chunk, parseContainer } from "./container.js";
 import { CorruptStreamError, LimitExceededError } from "./errors.js";
@@ -41,6 +41,8 @@ export class StreamDecoder {
   readonly references: number | null;
   /** Whether the stream holds ROTN (section 15.1): mode bits 4-5 give the first stage. */
   readonly rotation: boolean;
+  /** Whether the residuals use section 16's adaptive coding (the stream holds RESC). */
+  readonly adaptiveCoding: boolean;
   /** SHAP's mean and shapes (section 17), or null for a stream without SHAP. */
   private readonly lowRank: LowRank | null;
   /** W(j) of every rank, aligned with the neighbour lists (empty without inter frames). */
@@ -74,6 +76,8 @@ export class StreamDecoder {
     if (container.rotn && (this.references === null || container.rotn.end !== container.rotn.start)) {
       throw new CorruptStreamError("ROTN needs a TOOL chunk and an empty payload (section 15.1)");
     }
+    if (container.resc) parseResc(container.resc);
+    this.adaptiveCoding = container.resc !== null;
     this.lowRank = null;
     if (container.shap) {
       const shapes = parseShapeHeader(bytes, container.shap, header.frameCount);
@@ -151,7 +155,7 @@ export class StreamDecoder {
       const header = parseSegmentHeader(this.bytes, this.segmentChunks[s], first, frames, s, this.references,
         this.lowRank !== null, this.rotation);
       this.segment = new SegmentDecoder(this.bytes, header, this.topology, this.weightTable.weightBits, this.weights,
-        this.references ?? 1, this.lowRank);
+        this.references ?? 1, this.lowRank, undefined, this.adaptiveCoding);
       this.segmentIndex = s;
     }
     const segment = this.segment;

@@ -4,15 +4,15 @@
 import { BASE_EXTRAPOLATION, BASE_LOW_RANK, type SegmentHeader, type ShapeHeader, type WeightTable } from "./chunks.js";
 import { CorruptStreamError } from "./errors.js";
 import { floorDiv, sign } from "./exact.js";
-import { probabilities, RangeDecoder } from "./rangecoder.js";
+import { probabilities, RangeDecoder, type TwoRateTable, twoRateTable } from "./rangecoder.js";
 import { STAGE_ADAPTIVE, STAGE_LINEAR, STAGE_ROTATION, turnedOffsets } from "./rotation.js";
 import type { Topology } from "./topology.js";
 
-const TABLE_SIZE = 2699;
-const ZERO = 0;
-const SIGN = 50;
-const PREFIX = 155;
-const MANTISSA = 2555;
+/** A table layout: the part offsets of section 8.1, or of 16.4 with its `h` (6) and
+ * `g` (5) history classes (section 8 is the layout with one class of each). */
+interface Layout { zero: number; sign: number; prefix: number; mantissa: number; size: number; h: number; g: number }
+const SECTION_8: Layout = { zero: 0, sign: 50, prefix: 155, mantissa: 2555, size: 2699, h: 1, g: 1 };
+const SECTION_16: Layout = { zero: 0, sign: 300, prefix: 825, mantissa: 15225, size: 15369, h: 6, g: 5 };
 const MAX_BITS = 48;
 const MAX_RESIDUAL = 2 ** 47;
 const GRID_BOUND = 2 ** 30;
@@ -72,8 +72,15 @@ export class SegmentDecoder {
   private readonly weights: Int32Array;
   private readonly weightShift: number;
   private readonly rc: RangeDecoder;
-  private readonly pIntra = probabilities(TABLE_SIZE);
-  private readonly pInter = probabilities(TABLE_SIZE);
+  /** Section 16's coding (RESC): two-rate tables and the history H, G (3 per rank). */
+  private readonly adaptive: boolean;
+  private readonly layout: Layout;
+  private readonly pIntra: Uint16Array;
+  private readonly pInter: Uint16Array;
+  private readonly tIntra: TwoRateTable;
+  private readonly tInter: TwoRateTable;
+  private readonly H: Int32Array;
+  private readonly G: Int32Array;
   private r: Float64Array;
   private rPrev: Float64Array;
   private e: Float64Array;
@@ -88,8 +95,17 @@ export class SegmentDecoder {
   private readonly missRot: Float64Array;
 
   constructor(bytes: Uint8Array, header: SegmentHeader, topology: Topology, weightBits: number, weights: Int32Array,
-    references: number, lowRank: LowRank | null = null, what = `SEGM at frame ${header.firstFrame}`) {
+    references: number, lowRank: LowRank | null = null, what = `SEGM at frame ${header.firstFrame}`, adaptive = false) {
     const n = 3 * topology.vertexCount;
+    this.adaptive = adaptive;
+    this.layout = adaptive ? SECTION_16 : SECTION_8;
+    const size = this.layout.size;
+    this.pIntra = probabilities(adaptive ? 0 : size);
+    this.pInter = probabilities(adaptive ? 0 : size);
+    this.tIntra = twoRateTable(adaptive ? size : 0);
+    this.tInter = twoRateTable(adaptive ? size : 0);
+    this.H = new Int32Array(adaptive ? n : 0);
+    this.G = new Int32Array(adaptive ? n : 0);
     this.header = header;
     this.topology = topology;
     this.weightShift = 2 ** weightBits;
@@ -120,7 +136,7 @@ export class SegmentDecoder {
   next(): void {
     if (this.decoded === 0) {
       // Key frame: prev = 0.  rPrev and ePrev stay zero for the first inter frame.
-      this.residuals(this.pIntra, this.rPrev);
+      this.residuals(this.pIntra, this.tIntra, this.rPrev);
       this.intra();
     } else {
       this.inter(this.decoded - 1);
@@ -136,7 +152,7 @@ export class SegmentDecoder {
     const zero = new Float64Array(3 * this.topology.vertexCount);
     const fields: Float64Array[] = [];
     for (let f = 0; f < count; f++) {
-      this.residuals(this.pIntra, zero);
+      this.residuals(this.pIntra, this.tIntra, zero);
       this.intra();
       fields.push(this.q.slice());
     }
@@ -166,7 +182,7 @@ export class SegmentDecoder {
    * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
    * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
    * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
-  private residuals(P: Uint16Array, prev: Float64Array): void {
+  private residuals(P: Uint16Array, two: TwoRateTable, prev: Float64Array): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const r = this.r;
     for (let j = 0; j < vertexCount; j++) {
@@ -180,44 +196,59 @@ export class SegmentDecoder {
         U0 += prev[u]; U1 += prev[u + 1]; U2 += prev[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
-      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
-      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+      // A key frame is its segment's first: the history H, G is zero (16.3).
+      r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+      r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+      r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
     }
   }
 
-  /** One component: the contexts of 8.2 from its sums, and `decode_component` (8.3).
-   * The zero flag needs only `m`; the other contexts are computed when it is 1. */
-  private contextual(P: Uint16Array, k: number, S: number, T: number, U: number, p: number): number {
-    const rc = this.rc;
+  /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
+   * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
+   * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
+  private contextual(P: Uint16Array, two: TwoRateTable, k: number, S: number, T: number, U: number, p: number,
+    Hv: number, Gv: number): number {
+    const rc = this.rc, L = this.layout, adaptive = this.adaptive;
     const absP = Math.abs(p);
     const pb = cappedBitLength(absP, 4, 8);
     const m = (k > 0 ? cappedBitLength(Math.floor((4 * S) / k), 8, 128) : 9) * 5 + pb;
-    if (rc.bit(P, ZERO + m) === 0) return 0;
+    const mh = adaptive ? m * 6 + cappedBitLength(Hv >> 4, 5, 16) : m;
+    if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
     const signT = sign(T), signP = sign(p);
     const sv = k > 0 ? signT * cappedBitLength(Math.floor((2 * Math.abs(T)) / k), 3, 4) : 0;
     const pv = signP * Math.min(absP, 2);
-    const neg = rc.bit(P, SIGN + ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1);
+    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
+    const neg = adaptive
+      ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * cappedBitLength(Math.abs(Gv) >> 4, 2, 2) + 2)
+      : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
-    const prefix = PREFIX + (m * 3 + agree) * 16;
+    const prefix = L.prefix + (mh * 3 + agree) * 16;
     let n = 1;
-    while (rc.bit(P, prefix + Math.min(n - 1, 15)) === 1) {
+    while ((adaptive ? rc.bit2(two, prefix + Math.min(n - 1, 15)) : rc.bit(P, prefix + Math.min(n - 1, 15))) === 1) {
       n += 1;
       if (n > MAX_BITS) throw new CorruptStreamError("residual longer than 48 bits");
     }
     let mag = 1;
     if (n >= 2) {
-      const base = MANTISSA + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
-      const b1 = rc.bit(P, base);
+      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
+      const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
-        mag = 2 * mag + rc.bit(P, base + 1 + b1);
+        mag = 2 * mag + (adaptive ? rc.bit2(two, base + 1 + b1) : rc.bit(P, base + 1 + b1));
         mag = mag * 2 ** (n - 3) + rc.direct(n - 3);
       }
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
+  }
+
+  /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
+   * inter frame's residual `v`; every value stays within +-4096. */
+  private updateHistory(idx: number, v: number): void {
+    const c = v > 64 ? 64 : v < -64 ? -64 : v;
+    this.H[idx] = this.H[idx] - (this.H[idx] >> 2) + 16 * Math.abs(c);
+    this.G[idx] = this.G[idx] - (this.G[idx] >> 2) + 16 * c;
   }
 
   /** Section 9. */
@@ -287,7 +318,8 @@ export class SegmentDecoder {
     // index is read from the base before it is written, so that buffer may be the base).
     const q = history.length === this.references ? history.pop()! : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter;
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter, two = this.tInter;
+    const H = this.H, G = this.G, adaptive = this.adaptive;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
@@ -311,9 +343,18 @@ export class SegmentDecoder {
         e0 += e[u]; e1 += e[u + 1]; e2 += e[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(P, k, S0, T0, U0, prev[o]);
-      r[o + 1] = this.contextual(P, k, S1, T1, U1, prev[o + 1]);
-      r[o + 2] = this.contextual(P, k, S2, T2, U2, prev[o + 2]);
+      if (adaptive) {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
+        this.updateHistory(o, r[o]);
+        this.updateHistory(o + 1, r[o + 1]);
+        this.updateHistory(o + 2, r[o + 2]);
+      } else {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
+      }
       // mhat = (sum + 2^(P-1)) >> P: division by a power of two is exact, then floor.
       const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
       let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;
