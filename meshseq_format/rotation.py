@@ -82,13 +82,14 @@ def _difference(p, u, v, out):
 
 
 @njit(cache=True)
-def _frame(p, um, un, uk, f, length):
+def _frame(p, um, un, uk, f, length, scratch):
     """Rows of f: x = N(p[un] - p[um]), z = N(x cross N(p[uk] - p[um])), y = N(z cross x),
-    N normalising; ``length`` their integer lengths.  False when degenerate."""
-    x = np.empty(3, np.int64)
-    b = np.empty(3, np.int64)
-    z = np.empty(3, np.int64)
-    y = np.empty(3, np.int64)
+    N normalising; ``length`` their integer lengths.  False when degenerate.  ``scratch``:
+    a (4, 3) int64 work array (allocating per vertex made decoding 3x slower)."""
+    x = scratch[0]
+    b = scratch[1]
+    z = scratch[2]
+    y = scratch[3]
     _difference(p, un, um, x)
     _difference(p, uk, um, b)
     if not _normalise(x) or not _normalise(b):
@@ -109,11 +110,11 @@ def _frame(p, um, un, uk, f, length):
 
 
 @njit(cache=True)
-def _ring_points(j, older, ring_indptr, ring_indices):
+def _ring_points(j, older, ring_indptr, ring_indices, scratch):
     """The ring points (m, n, k) that span j's frames, chosen in ``older``: the farthest
     pair (L1, first in m-major order), then the third point farthest (L1 of the cross
     product) off their line; (-1, -1, -1) when the ring has fewer than 3 points or is
-    degenerate."""
+    degenerate.  ``scratch``: a (4, 3) int64 work array."""
     start = ring_indptr[j]
     k = ring_indptr[j + 1] - start
     if k < 3:
@@ -131,9 +132,9 @@ def _ring_points(j, older, ring_indptr, ring_indices):
     if bm < 0:
         return -1, -1, -1
     um = ring_indices[start + bm]
-    x = np.empty(3, np.int64)
-    b = np.empty(3, np.int64)
-    c = np.empty(3, np.int64)
+    x = scratch[0]
+    b = scratch[1]
+    c = scratch[2]
     _difference(older, ring_indices[start + bn], um, x)
     _normalise(x)
     best = np.int64(0)
@@ -162,14 +163,15 @@ def _turned_offsets(q2, q1, ring_indptr, ring_indices, nbr_indptr, nbr_indices, 
     la = np.empty(3, np.int64)
     lb = np.empty(3, np.int64)
     d = np.empty(3, np.int64)
+    scratch = np.empty((4, 3), np.int64)
     for j in range(q1.shape[0]):
         available[j] = False
         start = nbr_indptr[j]
         k = nbr_indptr[j + 1] - start
         if k == 0:
             continue
-        um, un, uk = _ring_points(j, q2, ring_indptr, ring_indices)
-        if um < 0 or not _frame(q2, um, un, uk, fa, la) or not _frame(q1, um, un, uk, fb, lb):
+        um, un, uk = _ring_points(j, q2, ring_indptr, ring_indices, scratch)
+        if um < 0 or not _frame(q2, um, un, uk, fa, la, scratch) or not _frame(q1, um, un, uk, fb, lb, scratch):
             continue
         available[j] = True
         for a in range(3):
