@@ -15,6 +15,8 @@ import sys
 
 import pytest
 
+from meshseq_format import SPEC_VERSION
+
 from .conftest import PROJECT_ROOT
 
 pytestmark = pytest.mark.skipif(
@@ -55,7 +57,7 @@ def test_readme_setup_lines_in_one_venv(tmp_path):
     assert not [p for p in site.rglob("*") if p.suffix in (".nbi", ".nbc")], "numba cache in site-packages"
     shell(second)
     version = shell("meshseq --version")
-    assert version.stdout.startswith("meshseq ") and "format 1.1" in version.stdout
+    assert version.stdout.startswith("meshseq ") and f"format {SPEC_VERSION}" in version.stdout
     where = shell("python3 -c 'import meshseq_format, meshseq_converters; "
                   "print(meshseq_format.__file__); print(meshseq_converters.__file__)'").stdout.split()
     assert where == [str(source / "meshseq_format" / "__init__.py"), str(source / "converters" / "__init__.py")]
