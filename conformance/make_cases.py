@@ -17,6 +17,7 @@ machine produces the same streams.  Frozen cases (the encoder goldens) are copie
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import struct
 import sys
@@ -879,9 +880,7 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     tool_chunks = chunks_of(tools)
     tool_entry = [c for c in tool_chunks if c[0] == b"TOOL"][0]
 
-    def tools_case(name, data, error, features, description):
-        add(name, data, error, features, description)
-        cases[name]["spec_version"] = "1.1"
+    tools_case = functools.partial(add, spec_version="1.1")
 
     tools_case("tool-two", container.pack(tool_chunks[:5] + [tool_entry] + tool_chunks[5:], version=(1, 1)),
                "corrupt", ["14.1"], "Two TOOL chunks.")
@@ -919,9 +918,7 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     adaptive_chunks = chunks_of(adaptive)
     resc = [c for c in adaptive_chunks if c[0] == b"RESC"][0]
 
-    def adaptive_case(name, data, error, features, description):
-        add(name, data, error, features, description)
-        cases[name]["spec_version"] = "1.2"
+    adaptive_case = functools.partial(add, spec_version="1.2")
 
     adaptive_case("resc-two", container.pack(adaptive_chunks[:5] + [resc] + adaptive_chunks[5:], version=(1, 2)),
                   "corrupt", ["16.1"], "Two RESC chunks.")
@@ -930,23 +927,21 @@ def negative_cases(positive: dict[str, dict]) -> dict[str, dict]:
     segm = payload_of(adaptive, b"SEGM")
     adaptive_case("resc-segm-truncated", replace_chunk(adaptive, b"SEGM", segm[:len(segm) // 2], version=(1, 2)),
                   "corrupt", ["7", "16.4"], "The resc-coding stream's first SEGM cut to half its length.")
-    low_rank_cases(positive, add, cases)
+    low_rank_cases(positive, add)
     no_tool = container.pack([c for c in tool_chunks if c[0] != b"TOOL"], version=(1, 1))
     tools_case("tools-without-tool-chunk", no_tool, "corrupt", ["3.6", "14.2"],
                "The tools-scripted stream without its TOOL chunk: the mode bytes read as 1.0 ones are out "
                "of range.")
-    rotation_negative_cases(positive["rotation-scripted"]["stream"], add, cases)
+    rotation_negative_cases(positive["rotation-scripted"]["stream"], add)
     return cases
 
 
-def rotation_negative_cases(rotating: bytes, add, cases: dict[str, dict]) -> None:
+def rotation_negative_cases(rotating: bytes, add) -> None:
     """Section 15.1's rules, on the rotation-scripted stream."""
     chunks = chunks_of(rotating)
     rotn = [c for c in chunks if c[0] == b"ROTN"][0]
 
-    def rotation_case(name, data, error, features, description):
-        add(name, data, error, features, description)
-        cases[name]["spec_version"] = "1.2"
+    rotation_case = functools.partial(add, spec_version="1.2")
 
     at = chunks.index(rotn)
     rotation_case("rotn-two", container.pack(chunks[:at] + [rotn] + chunks[at:], version=(1, 2)), "corrupt",
@@ -976,7 +971,7 @@ def rotation_negative_cases(rotating: bytes, add, cases: dict[str, dict]) -> Non
                   "The rotation-scripted stream without ROTN: its mode bytes with bits 4-5 set are out of range.")
 
 
-def low_rank_cases(positive: dict[str, dict], add, cases: dict[str, dict]) -> None:
+def low_rank_cases(positive: dict[str, dict], add) -> None:
     """Streams breaking the rules of SHAP and base kind 3 (spec section 17)."""
     scripted = positive["low-rank-scripted"]["stream"]
     chunks = chunks_of(scripted)
@@ -985,13 +980,12 @@ def low_rank_cases(positive: dict[str, dict], add, cases: dict[str, dict]) -> No
     coded = shap[3 + bytes_of_weights(shap, 12, k):]
 
     def low_rank_case(name, payload, error, features, description):
-        add(name, replace_chunk(scripted, b"SHAP", payload, version=(1, 2)), error, features, description)
-        cases[name]["spec_version"] = "1.2"
+        add(name, replace_chunk(scripted, b"SHAP", payload, version=(1, 2)), error, features, description,
+            spec_version="1.2")
 
     shap_entry = [c for c in chunks if c[0] == b"SHAP"][0]
     add("shap-two", container.pack(chunks[:6] + [shap_entry] + chunks[6:], version=(1, 2)), "corrupt", ["17.1"],
-        "Two SHAP chunks.")
-    cases["shap-two"]["spec_version"] = "1.2"
+        "Two SHAP chunks.", spec_version="1.2")
     weights = shap[3:3 + bytes_of_weights(shap, 12, k)]
     low_rank_case("shap-count-0", varuints(0) + shap[1:], "corrupt", ["17.1"], "SHAP with n_shapes 0.")
     low_rank_case("shap-count-17", varuints(17) + shap[1:], "corrupt", ["17.1"], "SHAP with n_shapes 17.")
@@ -1017,8 +1011,7 @@ def low_rank_cases(positive: dict[str, dict], add, cases: dict[str, dict]) -> No
                   "2^45, beyond 2^31.")
     add("shap-shapes-beyond-limit", shapes_beyond_limit_stream(), "limit", ["12", "17.1"],
         "20,000 lone vertices, one frame, a SHAP of 16 shapes in 19 bytes: V x (K + 1) = 340,000 exceeds "
-        "4096 x (19 + 64) = 339,968.")
-    cases["shap-shapes-beyond-limit"]["spec_version"] = "1.2"
+        "4096 x (19 + 64) = 339,968.", spec_version="1.2")
 
 
 def bytes_of_weights(shap: bytes, n_frames: int, k: int) -> int:
