@@ -311,18 +311,32 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def sequence_paths(given: list[str] | None, default: list[Path]) -> list[Path]:
+    """The inputs a bench script was given (else ``default``), relative ones under the project root."""
+    paths = [Path(p) for p in given] if given else default
+    return [p if p.is_absolute() else PROJECT_ROOT / p for p in paths]
+
+
+def missing_data(paths: list[Path], tool: str) -> int | None:
+    """None when every input exists; else report the first missing one and return the exit
+    status: 1 under CI=true (missing data is an error there), 0 (a skip) elsewhere."""
+    missing = [p for p in paths if not p.exists()]
+    if not missing and paths:
+        return None
+    message = f"sequence not found: {missing[0] if missing else PROJECT_ROOT / GLTF}"
+    if os.environ.get("CI", "").lower() == "true":
+        print(f"{tool}: error: {message}; CI=true: missing data is an error", file=sys.stderr)
+        return 1
+    print(f"{tool}: skipped: {message} (pass --sequence)", file=sys.stderr)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
-    paths = [Path(p) for p in args.sequence] if args.sequence else default_sequences()
-    paths = [p if p.is_absolute() else PROJECT_ROOT / p for p in paths]
-    missing = [p for p in paths if not p.exists()]
-    if missing or not paths:
-        message = f"sequence not found: {missing[0] if missing else PROJECT_ROOT / GLTF}"
-        if os.environ.get("CI", "").lower() == "true":
-            print(f"rd: error: {message}; CI=true: missing data is an error", file=sys.stderr)
-            return 1
-        print(f"rd: skipped: {message} (pass --sequence)", file=sys.stderr)
-        return 0
+    paths = sequence_paths(args.sequence, default_sequences())
+    absent = missing_data(paths, "rd")
+    if absent is not None:
+        return absent
     names = [m.name for m in methods(args.draco_level, args.pca_k, 30.0)]
     chosen = [n for n in names if any(fnmatch.fnmatchcase(n, p) for p in args.methods)]
     if not chosen:

@@ -14,9 +14,7 @@ stream split into its parts (``breakdown``).  Methods as in bench/README.md.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from pathlib import Path
 
 import meshseq_format as msq
 from meshseq_format import container
@@ -136,16 +134,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bits", type=int, default=12, help="quantisation bits (default: 12)")
     parser.add_argument("--fps", type=float, default=30.0, help="sampling rate of glTF inputs (default: 30)")
     args = parser.parse_args(argv)
-    paths = [Path(p) for p in args.sequence] if args.sequence else [*rd.default_sequences()[1:], rd.SAMBA, LION]
-    paths = [p if p.is_absolute() else rd.PROJECT_ROOT / p for p in paths]
-    missing = [p for p in paths if not p.exists()]
-    if missing or not paths:
-        message = f"sequence not found: {missing[0] if missing else rd.PROJECT_ROOT / rd.GLTF}"
-        if os.environ.get("CI", "").lower() == "true":
-            print(f"small: error: {message}; CI=true: missing data is an error", file=sys.stderr)
-            return 1
-        print(f"small: skipped: {message} (pass --sequence)", file=sys.stderr)
-        return 0
+    paths = rd.sequence_paths(args.sequence, [*rd.default_sequences()[1:], rd.SAMBA, LION])
+    absent = rd.missing_data(paths, "small")
+    if absent is not None:
+        return absent
     results = []
     for path in paths:
         try:
