@@ -304,11 +304,7 @@ def independently_quantised(seq: ms.MeshSequence, bits: int) -> np.ndarray:
 
 def test_golden_stream_decodes_to_the_independently_quantised_grid():
     """The stream written by the 1.0 encoder, kept forever: its grid is the spec's formula."""
-    seq = golden_input()
-    p = seq.positions.astype(np.float64)
-    origin = p[0].min(axis=0)
-    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
-    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    expected = independently_quantised(golden_input(), 10)
     grid = np.stack(list(StreamDecoder(GOLDEN.read_bytes()).iter_grid_frames()))
     assert np.array_equal(grid, expected)
 
@@ -349,11 +345,7 @@ def test_golden_1_2_turning_stream_turns_and_decodes_to_the_independently_quanti
 def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
     """The 1.1 golden uses reference frames and extrapolation and still decodes to the
     grid of the spec's quantisation formula, computed here without the codec."""
-    seq = golden_input_1_1()
-    p = seq.positions.astype(np.float64)
-    origin = p[0].min(axis=0)
-    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
-    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    expected = independently_quantised(golden_input_1_1(), 10)
     decoder = StreamDecoder(GOLDEN_1_1.read_bytes())
     assert decoder.version == (1, 1) and decoder.references is not None
     bases = {m.base for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
@@ -364,11 +356,7 @@ def test_golden_1_1_stream_decodes_to_the_independently_quantised_grid():
 def test_golden_1_2_stream_decodes_to_the_independently_quantised_grid():
     """The 1.2 golden takes low-rank bases (SHAP, spec section 17) and still decodes to
     the grid of the spec's quantisation formula."""
-    seq = golden_input_1_1()
-    p = seq.positions.astype(np.float64)
-    origin = p[0].min(axis=0)
-    step = (p[0].max(axis=0) - origin).max() / (2 ** 10 - 1)
-    expected = np.floor((p - origin) / step + 0.5).astype(np.int64)
+    expected = independently_quantised(golden_input_1_1(), 10)
     decoder = StreamDecoder(GOLDEN_1_2.read_bytes())
     assert decoder.version == (1, 2) and decoder.shape_header is not None
     bases = {m.base for i in range(len(decoder.segment_starts)) for m in decoder.segment_modes(i)}
