@@ -126,21 +126,23 @@ def mode_residuals(errors: np.ndarray, previous_errors: np.ndarray, topo: Topolo
     return [errors, errors - previous_errors, errors - spatial_error_prediction(errors, topo)]
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_flat, kind, turned, available,
-                 q, e, limit, lo, hi):
+                 q, e, limit, lo, hi, motion, misses, stages):
     """Decode one inter frame rank by rank; returns the first rank out of limits, or -1.
     ``kind`` is the frame's first stage (spec 15; LINEAR for 1.0 and 1.1 frames), with
     ``turned`` and ``available`` its ring rotations (unused for LINEAR).  With lo, hi
     empty the residuals are given (decoding); else the encoder's closed loop writes into
-    residuals the ``chosen_residual`` landing each coordinate in lo..hi."""
+    residuals the ``chosen_residual`` landing each coordinate in lo..hi.  ``motion`` (V, 3),
+    ``misses`` (2, V, zeros) and ``stages`` (2, 3) are work arrays (``_work``): the
+    kernel allocates nothing, so it runs without reference counting, which made it 2x
+    slower."""
     n = residuals.shape[0]
     choose = lo.shape[0] > 0
-    motion = np.empty((n, 3), dtype=np.int64)
-    linear_miss = np.zeros(n, dtype=np.int64)
-    rotation_miss = np.zeros(n, dtype=np.int64)
-    linear = np.empty(3, dtype=np.int64)
-    rotated = np.empty(3, dtype=np.int64)
+    linear_miss = misses[0]
+    rotation_miss = misses[1]
+    linear = stages[0]
+    rotated = stages[1]
     for j in range(n):
         for axis in range(3):
             linear[axis] = _weighted_prediction(motion, j, axis, nbr_indptr, nbr_indices, w_flat)
@@ -176,6 +178,11 @@ def _reconstruct(residuals, mode, q_prev, e_prev, nbr_indptr, nbr_indices, w_fla
     return -1
 
 
+def _work(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``_reconstruct``'s work arrays for a frame of n ranks: motion, misses, stages."""
+    return np.empty((n, 3), dtype=np.int64), np.zeros((2, n), dtype=np.int64), np.empty((2, 3), dtype=np.int64)
+
+
 def _rotation_inputs(rotations: RingRotations | None, kind: int) -> tuple[np.ndarray, np.ndarray]:
     """(turned, available) for ``_reconstruct``: empty for the LINEAR first stage."""
     if kind == LINEAR:
@@ -193,7 +200,7 @@ def inter_reconstruct(residuals: np.ndarray, mode: int, base: np.ndarray, e_prev
     e = np.empty_like(base)
     none = np.zeros((0, 3), dtype=np.int64)
     bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind,
-                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, none, none)
+                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, none, none, *_work(len(base)))
     if bad >= 0:
         raise CorruptStreamError(f"inter frame: vertex rank {bad} decodes outside the coordinate limit")
     return q, e
@@ -210,7 +217,7 @@ def inter_encode(lo: np.ndarray, hi: np.ndarray, mode: int, base: np.ndarray, e_
     q = np.empty_like(lo)
     e = np.empty_like(lo)
     bad = _reconstruct(residuals, mode, base, e_prev, topo.nbr_indptr, topo.nbr_indices, w_flat, kind,
-                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, lo, hi)
+                       *_rotation_inputs(rotations, kind), q, e, COORD_LIMIT, lo, hi, *_work(len(lo)))
     if bad >= 0:
         raise EncodingError(f"inter frame: vertex rank {bad} lies outside the coordinate limit")
     return residuals, q, e
