@@ -12,6 +12,8 @@ within the tolerance (lossless: the one that reproduces the nearest grid value).
 
 from __future__ import annotations
 
+import math
+
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -121,6 +123,9 @@ WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
 PLAIN_TRIAL_VERTEX_FRAMES = 1 << 16
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
 PRICED_TOOL_CANDIDATES = 2
+#: The share of a frame's bits a rotation first stage must save over the best linear
+#: one to be chosen (bench/README.md: "Rotation and decoding time").
+ROTATION_MIN_GAIN = 0.02
 
 
 def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions,
@@ -189,6 +194,11 @@ def _choose_frame_mode(options: EncodeOptions, targets: _Targets, start: int, t:
     if len(candidates) == 1:
         return candidates[0][0]
     costs = [residuals_cost(model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r) for _m, r in candidates]
+    # A rotation first stage takes about 2.5x a linear frame's decoding time (its ring
+    # frames), so it must save ROTATION_MIN_GAIN of the best linear candidate's bits.
+    linear = min((c for c, (m, _r) in zip(costs, candidates) if m.first_stage == LINEAR), default=math.inf)
+    costs = [c if m.first_stage == LINEAR or c <= (1 - ROTATION_MIN_GAIN) * linear else math.inf
+             for c, (m, _r) in zip(costs, candidates)]
     return candidates[int(np.argmin(costs))][0]
 
 
