@@ -124,7 +124,7 @@ function parseHead(bytes, chunk, major, minor) {
   const vertexCount = inRange(r.varuint(), 1, MAX_VERTICES, "HEAD n_vertices");
   const faceCount = inRange(r.varuint(), 0, MAX_FACES, "HEAD n_faces");
   const frameCount = inRange(r.varuint(), 1, MAX_FRAMES, "HEAD n_frames");
-  const bits2 = inRange(r.u8(), 6, 16, "HEAD bits");
+  const bits = inRange(r.u8(), 6, 16, "HEAD bits");
   const origin = [r.f64(), r.f64(), r.f64()];
   if (!origin.every(Number.isFinite)) throw new CorruptStreamError("HEAD origin is not finite");
   const step = r.f64();
@@ -157,7 +157,7 @@ function parseHead(bytes, chunk, major, minor) {
     vertexCount,
     faceCount,
     frameCount,
-    bits: bits2,
+    bits,
     origin,
     step,
     fps,
@@ -864,14 +864,7 @@ var STAGE_LINEAR = 0;
 var STAGE_ROTATION = 1;
 var STAGE_ADAPTIVE = 2;
 var FRAME_BITS = 14;
-function bits(x) {
-  let n = 0;
-  while (x >= 1) {
-    x = Math.floor(x / 2);
-    n++;
-  }
-  return n;
-}
+var SCALE = Float64Array.from({ length: 33 }, (_, bits) => 2 ** (FRAME_BITS - bits));
 function isqrt(n) {
   let s = Math.floor(Math.sqrt(n));
   while (s * s > n) s--;
@@ -882,10 +875,13 @@ function rdiv(a, b) {
   return floorDiv(2 * a + b, 2 * b);
 }
 function normalise(v, o) {
-  const big = Math.max(Math.abs(v[o]), Math.abs(v[o + 1]), Math.abs(v[o + 2]));
+  const x = v[o], y = v[o + 1], z = v[o + 2];
+  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
   if (big === 0) return false;
-  const s = bits(big) - FRAME_BITS;
-  for (let a = 0; a < 3; a++) v[o + a] = s > 0 ? Math.floor(v[o + a] / 2 ** s) : v[o + a] * 2 ** -s;
+  const scale = SCALE[32 - Math.clz32(big)];
+  v[o] = Math.floor(x * scale);
+  v[o + 1] = Math.floor(y * scale);
+  v[o + 2] = Math.floor(z * scale);
   return true;
 }
 function cross(a, ao, b, bo, out, oo) {
@@ -900,11 +896,10 @@ function difference(p, u, v, out, o) {
   for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
 }
 function frame(p, um, un, uk, f) {
-  const b = new Float64Array(3);
   difference(p, un, um, f, 0);
-  difference(p, uk, um, b, 0);
-  if (!normalise(f, 0) || !normalise(b, 0)) return false;
-  cross(f, 0, b, 0, f, 6);
+  difference(p, uk, um, f, 3);
+  if (!normalise(f, 0) || !normalise(f, 3)) return false;
+  cross(f, 0, f, 3, f, 6);
   if (!normalise(f, 6)) return false;
   cross(f, 6, f, 0, f, 3);
   if (!normalise(f, 3)) return false;

@@ -7,11 +7,9 @@ import type { Topology } from "./topology.js";
 export const STAGE_LINEAR = 0, STAGE_ROTATION = 1, STAGE_ADAPTIVE = 2;
 const FRAME_BITS = 14;
 
-function bits(x: number): number {
-  let n = 0;
-  while (x >= 1) { x = Math.floor(x / 2); n++; }
-  return n;
-}
+/** `SCALE[bitlength(g)]` is `2^-s` for norm's `s = bitlength(g) - FRAME_BITS` (15.2),
+ * `g` below 2^32. */
+const SCALE = Float64Array.from({ length: 33 }, (_, bits) => 2 ** (FRAME_BITS - bits));
 
 /** The largest s with s * s <= n. */
 function isqrt(n: number): number {
@@ -26,12 +24,16 @@ function rdiv(a: number, b: number): number {
 }
 
 /** v (3 entries at `o`) times a power of two so that its largest |component| has
- * FRAME_BITS bits; false if v is zero. */
+ * FRAME_BITS bits; false if v is zero.  Every v normalised is a difference of grid
+ * coordinates (at most 2^31) or a cross product of normalised vectors (below 2^29), so
+ * `Math.clz32` gives the bit length of its largest component; `v_i * 2^-s` is exact,
+ * and its floor is `v_i >> s` for `s > 0` (also for negative `v_i`). */
 function normalise(v: Float64Array, o: number): boolean {
-  const big = Math.max(Math.abs(v[o]), Math.abs(v[o + 1]), Math.abs(v[o + 2]));
+  const x = v[o], y = v[o + 1], z = v[o + 2];
+  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
   if (big === 0) return false;
-  const s = bits(big) - FRAME_BITS;
-  for (let a = 0; a < 3; a++) v[o + a] = s > 0 ? Math.floor(v[o + a] / 2 ** s) : v[o + a] * 2 ** -s;
+  const scale = SCALE[32 - Math.clz32(big)];
+  v[o] = Math.floor(x * scale); v[o + 1] = Math.floor(y * scale); v[o + 2] = Math.floor(z * scale);
   return true;
 }
 
@@ -46,13 +48,13 @@ function difference(p: Float64Array, u: number, v: number, out: Float64Array, o:
   for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
 }
 
-/** Rows x, y, z (entries 0..8 of `f`) and their lengths (9..11) in frame `p`. */
+/** Rows x, y, z (entries 0..8 of `f`) and their lengths (9..11) in frame `p`; v is
+ * held in the y row (3..5) until z = x cross v is known. */
 function frame(p: Float64Array, um: number, un: number, uk: number, f: Float64Array): boolean {
-  const b = new Float64Array(3);
   difference(p, un, um, f, 0);
-  difference(p, uk, um, b, 0);
-  if (!normalise(f, 0) || !normalise(b, 0)) return false;
-  cross(f, 0, b, 0, f, 6);
+  difference(p, uk, um, f, 3);
+  if (!normalise(f, 0) || !normalise(f, 3)) return false;
+  cross(f, 0, f, 3, f, 6);
   if (!normalise(f, 6)) return false;
   cross(f, 6, f, 0, f, 3);
   if (!normalise(f, 3)) return false;
