@@ -859,475 +859,6 @@ function parseContainer(bytes) {
   };
 }
 
-// src/rotation.ts
-var STAGE_LINEAR = 0;
-var STAGE_ROTATION = 1;
-var STAGE_ADAPTIVE = 2;
-var FRAME_BITS = 14;
-var SCALE = Float64Array.from({ length: 33 }, (_, bits) => 2 ** (FRAME_BITS - bits));
-function isqrt(n) {
-  let s = Math.floor(Math.sqrt(n));
-  while (s * s > n) s--;
-  while ((s + 1) * (s + 1) <= n) s++;
-  return s;
-}
-function rdiv(a, b) {
-  return floorDiv(2 * a + b, 2 * b);
-}
-function normalise(v, o) {
-  const x = v[o], y = v[o + 1], z = v[o + 2];
-  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
-  if (big === 0) return false;
-  const scale = SCALE[32 - Math.clz32(big)];
-  v[o] = Math.floor(x * scale);
-  v[o + 1] = Math.floor(y * scale);
-  v[o + 2] = Math.floor(z * scale);
-  return true;
-}
-function cross(a, ao, b, bo, out, oo) {
-  const x = a[ao + 1] * b[bo + 2] - a[ao + 2] * b[bo + 1];
-  const y = a[ao + 2] * b[bo] - a[ao] * b[bo + 2];
-  const z = a[ao] * b[bo + 1] - a[ao + 1] * b[bo];
-  out[oo] = x;
-  out[oo + 1] = y;
-  out[oo + 2] = z;
-}
-function difference(p, u, v, out, o) {
-  for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
-}
-function frame(p, um, un, uk, f) {
-  difference(p, un, um, f, 0);
-  difference(p, uk, um, f, 3);
-  if (!normalise(f, 0) || !normalise(f, 3)) return false;
-  cross(f, 0, f, 3, f, 6);
-  if (!normalise(f, 6)) return false;
-  cross(f, 6, f, 0, f, 3);
-  if (!normalise(f, 3)) return false;
-  for (let i = 0; i < 3; i++) {
-    const o = 3 * i;
-    f[9 + i] = isqrt(f[o] * f[o] + f[o + 1] * f[o + 1] + f[o + 2] * f[o + 2]);
-  }
-  return true;
-}
-function turnedOffsets(q2, q1, topology, turned, available) {
-  const { ringStart, ring, neighbourStart, neighbours, vertexCount } = topology;
-  const x = new Float64Array(3), b = new Float64Array(3), c = new Float64Array(3);
-  const fa = new Float64Array(12), fb = new Float64Array(12);
-  for (let j = 0; j < vertexCount; j++) {
-    available[j] = 0;
-    const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
-    const rFrom = ringStart[j], rk = ringStart[j + 1] - rFrom;
-    if (k === 0 || rk < 3) continue;
-    let best = 0, bm = -1, bn = -1;
-    for (let m = 0; m < rk; m++) {
-      const um2 = 3 * ring[rFrom + m];
-      for (let n = m + 1; n < rk; n++) {
-        const un2 = 3 * ring[rFrom + n];
-        const d = Math.abs(q2[un2] - q2[um2]) + Math.abs(q2[un2 + 1] - q2[um2 + 1]) + Math.abs(q2[un2 + 2] - q2[um2 + 2]);
-        if (d > best) {
-          best = d;
-          bm = m;
-          bn = n;
-        }
-      }
-    }
-    if (bm < 0) continue;
-    const um = ring[rFrom + bm], un = ring[rFrom + bn];
-    difference(q2, un, um, x, 0);
-    normalise(x, 0);
-    best = 0;
-    let bk = -1;
-    for (let i = 0; i < rk; i++) {
-      if (i === bm || i === bn) continue;
-      difference(q2, ring[rFrom + i], um, b, 0);
-      if (!normalise(b, 0)) continue;
-      cross(x, 0, b, 0, c, 0);
-      const d = Math.abs(c[0]) + Math.abs(c[1]) + Math.abs(c[2]);
-      if (d > best) {
-        best = d;
-        bk = i;
-      }
-    }
-    if (bk < 0) continue;
-    const uk = ring[rFrom + bk];
-    if (!frame(q2, um, un, uk, fa) || !frame(q1, um, un, uk, fb)) continue;
-    available[j] = 1;
-    const o = 3 * j;
-    let d0 = k * q1[o], d1 = k * q1[o + 1], d2 = k * q1[o + 2];
-    for (let p = from; p < from + k; p++) {
-      const u = 3 * neighbours[p];
-      d0 -= q1[u];
-      d1 -= q1[u + 1];
-      d2 -= q1[u + 2];
-    }
-    turned[o] = 0;
-    turned[o + 1] = 0;
-    turned[o + 2] = 0;
-    for (let i = 0; i < 3; i++) {
-      const s = rdiv(d0 * fa[3 * i] + d1 * fa[3 * i + 1] + d2 * fa[3 * i + 2], fa[9 + i]);
-      for (let a = 0; a < 3; a++) turned[o + a] += rdiv(s * fb[3 * i + a], fb[9 + i]);
-    }
-  }
-}
-
-// src/segment.ts
-var SECTION_8 = { zero: 0, sign: 50, prefix: 155, mantissa: 2555, size: 2699, h: 1, g: 1 };
-var SECTION_16 = { zero: 0, sign: 300, prefix: 825, mantissa: 15225, size: 15369, h: 6, g: 5 };
-var MAX_BITS = 48;
-var MAX_RESIDUAL = 2 ** 47;
-var GRID_BOUND = 2 ** 30;
-var EXACT_CANDIDATES = 2 ** 21;
-function resolveWeights(topology, table2) {
-  const weights = new Int32Array(topology.neighbours.length);
-  for (let j = 0; j < topology.vertexCount; j++) {
-    const from = topology.neighbourStart[j];
-    if (topology.neighbourStart[j + 1] === from) continue;
-    const w = table2.weights.get(topology.keys[j]);
-    if (!w) throw new CorruptStreamError(`PRED has no entry for the pattern key of rank ${j}`);
-    weights.set(w, from);
-  }
-  return weights;
-}
-function cappedBitLength(x, cap, half) {
-  return x >= half ? cap : 32 - Math.clz32(x);
-}
-function decodeLowRank(bytes, header, topology) {
-  const count = header.shapeCount + 1;
-  const fields = new SegmentDecoder(
-    bytes,
-    {
-      firstFrame: 0,
-      frameCount: count,
-      modes: new Uint8Array(0),
-      bases: new Uint8Array(0),
-      distances: new Uint8Array(0),
-      stages: new Uint8Array(0),
-      codedStart: header.codedStart,
-      codedEnd: header.codedEnd
-    },
-    topology,
-    0,
-    new Int32Array(0),
-    1,
-    null,
-    "SHAP"
-  ).keyFields(count);
-  return { header, mean: fields[0], shapes: fields.slice(1) };
-}
-function checkGrid(q, j) {
-  if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
-}
-var SegmentDecoder = class {
-  constructor(bytes, header, topology, weightBits, weights, references, lowRank = null, what = `SEGM at frame ${header.firstFrame}`, adaptive = false) {
-    /** Frames of the segment decoded so far (0 before the key frame). */
-    this.decoded = 0;
-    const n = 3 * topology.vertexCount;
-    this.adaptive = adaptive;
-    this.layout = adaptive ? SECTION_16 : SECTION_8;
-    const size = this.layout.size;
-    this.pIntra = probabilities(adaptive ? 0 : size);
-    this.pInter = probabilities(adaptive ? 0 : size);
-    this.tIntra = twoRateTable(adaptive ? size : 0);
-    this.tInter = twoRateTable(adaptive ? size : 0);
-    this.H = new Int32Array(adaptive ? n : 0);
-    this.G = new Int32Array(adaptive ? n : 0);
-    this.header = header;
-    this.topology = topology;
-    this.weightShift = 2 ** weightBits;
-    this.weights = weights;
-    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, what);
-    this.lowRank = lowRank;
-    this.lowRankBase = lowRank ? new Float64Array(n) : null;
-    this.history = [new Float64Array(n)];
-    this.references = references;
-    this.r = new Float64Array(n);
-    this.rPrev = new Float64Array(n);
-    this.e = new Float64Array(n);
-    this.ePrev = new Float64Array(n);
-    this.m = new Float64Array(n);
-    const rotating = header.stages.some((stage) => stage !== STAGE_LINEAR);
-    this.turned = new Float64Array(rotating ? n : 0);
-    this.available = new Uint8Array(rotating ? topology.vertexCount : 0);
-    this.missLin = new Float64Array(rotating ? topology.vertexCount : 0);
-    this.missRot = new Float64Array(rotating ? topology.vertexCount : 0);
-  }
-  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
-  get q() {
-    return this.history[0];
-  }
-  /** Decodes the segment's next frame into `q`. */
-  next() {
-    if (this.decoded === 0) {
-      this.residuals(this.pIntra, this.tIntra, this.rPrev);
-      this.intra();
-    } else {
-      this.inter(this.decoded - 1);
-      const e = this.e, r = this.r;
-      this.e = this.ePrev;
-      this.ePrev = e;
-      this.r = this.rPrev;
-      this.rPrev = r;
-    }
-    this.decoded += 1;
-  }
-  /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
-  keyFields(count) {
-    const zero = new Float64Array(3 * this.topology.vertexCount);
-    const fields = [];
-    for (let f = 0; f < count; f++) {
-      this.residuals(this.pIntra, this.tIntra, zero);
-      this.intra();
-      fields.push(this.q.slice());
-    }
-    return fields;
-  }
-  /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
-   * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
-  computeLowRankBase(t) {
-    const { header, mean, shapes } = this.lowRank;
-    const b = this.lowRankBase;
-    const K = header.shapeCount, scale = 2 ** (header.shapeBits + header.weightBits), half = Math.floor(scale / 2);
-    const w = header.weights;
-    for (let idx = 0; idx < b.length; idx++) {
-      let sum = 0;
-      for (let k = 0; k < K; k++) sum += w[t * K + k] * shapes[k][idx];
-      const value = mean[idx] + Math.floor((sum + half) / scale);
-      if (value > 2 ** 31 || value < -(2 ** 31)) throw new CorruptStreamError(`frame ${t}: low-rank base ${value} beyond 2^31`);
-      b[idx] = value;
-    }
-    return b;
-  }
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
-   * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
-   * of the three axes are taken in one pass over N(j).  Floor divisions of the
-   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
-   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
-   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
-  residuals(P, two, prev) {
-    const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const r = this.r;
-    for (let j = 0; j < vertexCount; j++) {
-      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
-      for (let i = from; i < to; i++) {
-        const u = 3 * neighbours[i];
-        const x = r[u], y = r[u + 1], z = r[u + 2];
-        S0 += Math.abs(x);
-        S1 += Math.abs(y);
-        S2 += Math.abs(z);
-        T0 += x;
-        T1 += y;
-        T2 += z;
-        U0 += prev[u];
-        U1 += prev[u + 1];
-        U2 += prev[u + 2];
-      }
-      const o = 3 * j;
-      r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
-      r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
-      r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
-    }
-  }
-  /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
-   * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
-   * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
-  contextual(P, two, k, S, T, U, p, Hv, Gv) {
-    const rc = this.rc, L = this.layout, adaptive = this.adaptive;
-    const absP = Math.abs(p);
-    const pb = cappedBitLength(absP, 4, 8);
-    const m = (k > 0 ? cappedBitLength(Math.floor(4 * S / k), 8, 128) : 9) * 5 + pb;
-    const mh = adaptive ? m * 6 + cappedBitLength(Hv >> 4, 5, 16) : m;
-    if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
-    const signT = sign(T), signP = sign(p);
-    const sv = k > 0 ? signT * cappedBitLength(Math.floor(2 * Math.abs(T) / k), 3, 4) : 0;
-    const pv = signP * Math.min(absP, 2);
-    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
-    const neg = adaptive ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * cappedBitLength(Math.abs(Gv) >> 4, 2, 2) + 2) : rc.bit(P, L.sign + signEntry);
-    const s = 1 - 2 * neg;
-    const agree = s * sign(signT + signP) + 1;
-    const prefix = L.prefix + (mh * 3 + agree) * 16;
-    let n = 1;
-    while ((adaptive ? rc.bit2(two, prefix + Math.min(n - 1, 15)) : rc.bit(P, prefix + Math.min(n - 1, 15))) === 1) {
-      n += 1;
-      if (n > MAX_BITS) throw new CorruptStreamError("residual longer than 48 bits");
-    }
-    let mag = 1;
-    if (n >= 2) {
-      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
-      const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
-      mag = 2 + b1;
-      if (n >= 3) {
-        mag = 2 * mag + (adaptive ? rc.bit2(two, base + 1 + b1) : rc.bit(P, base + 1 + b1));
-        mag = mag * 2 ** (n - 3) + rc.direct(n - 3);
-      }
-    }
-    if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
-    return s * mag;
-  }
-  /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
-   * inter frame's residual `v`; every value stays within +-4096. */
-  updateHistory(idx, v) {
-    const c = v > 64 ? 64 : v < -64 ? -64 : v;
-    this.H[idx] = this.H[idx] - (this.H[idx] >> 2) + 16 * Math.abs(c);
-    this.G[idx] = this.G[idx] - (this.G[idx] >> 2) + 16 * c;
-  }
-  /** Section 9. */
-  intra() {
-    const { neighbourStart, neighbours, candidateStart, vertexCount } = this.topology;
-    const q = this.q, r = this.r;
-    for (let j = 0; j < vertexCount; j++) {
-      const cFrom = candidateStart[j], cTo = candidateStart[j + 1], nP = cTo - cFrom;
-      const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
-      for (let axis = 0; axis < 3; axis++) {
-        let pred;
-        if (nP > 0) {
-          pred = nP <= EXACT_CANDIDATES ? this.parallelogram(cFrom, cTo, axis) : this.parallelogramBig(cFrom, cTo, axis);
-        } else if (k > 0) {
-          let sum = 0;
-          for (let i = from; i < from + k; i++) sum += q[3 * neighbours[i] + axis];
-          pred = floorDiv(sum + Math.floor(k / 2), k);
-        } else {
-          pred = j > 0 ? q[3 * (j - 1) + axis] : 0;
-        }
-        const value = pred + r[3 * j + axis];
-        checkGrid(value, j);
-        q[3 * j + axis] = value;
-      }
-    }
-  }
-  parallelogram(cFrom, cTo, axis) {
-    const q = this.q, c = this.topology.candidates;
-    let sum = 0;
-    for (let i = cFrom; i < cTo; i++) sum += q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis];
-    const nP = cTo - cFrom;
-    return floorDiv(sum + Math.floor(nP / 2), nP);
-  }
-  /** The same with BigInt, for more candidates than float64 sums hold exactly. */
-  parallelogramBig(cFrom, cTo, axis) {
-    const q = this.q, c = this.topology.candidates;
-    let sum = 0n;
-    for (let i = cFrom; i < cTo; i++) sum += BigInt(q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis]);
-    const nP = BigInt(cTo - cFrom);
-    const t = sum + nP / 2n;
-    let quotient = t / nP;
-    if (t % nP !== 0n && t < 0n) quotient -= 1n;
-    return Number(quotient);
-  }
-  /** An inter frame: its residuals (section 8, kind INTER, prev = the previous frame's)
-   * and section 10 from the base of section 14.3 (the previous frame without TOOL), for
-   * the inter frame with index `i` in the header's mode lists.  One pass over the ranks:
-   * rank j's residuals need only earlier ranks' residuals, and its reconstruction only
-   * its own residual and earlier ranks' motion and errors, so each neighbour list is
-   * read once for the contexts of 8.2 and the sums of section 10 together (the bits are
-   * read in the same rank order as by `residuals`). */
-  inter(i) {
-    const { neighbourStart, neighbours, vertexCount } = this.topology;
-    const weights = this.weights;
-    const mode = this.header.modes[i], kind = this.header.bases[i], stage = this.header.stages[i];
-    const history = this.history;
-    const turned = this.turned, available = this.available, missLin = this.missLin, missRot = this.missRot;
-    if (stage !== STAGE_LINEAR) turnedOffsets(history[1], history[0], this.topology, turned, available);
-    const base = kind === BASE_LOW_RANK ? this.computeLowRankBase(this.header.firstFrame + i + 1) : history[this.header.distances[i] - 1];
-    const older = kind === BASE_EXTRAPOLATION ? history[1] : null;
-    const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
-    history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter, two = this.tInter;
-    const H = this.H, G = this.G, adaptive = this.adaptive;
-    const shift = this.weightShift, half = shift / 2;
-    for (let j = 0; j < vertexCount; j++) {
-      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
-      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
-      let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
-      if (stage !== STAGE_LINEAR) {
-        for (let n = from; n < to; n++) {
-          const u = neighbours[n];
-          c0 += q[3 * u];
-          c1 += q[3 * u + 1];
-          c2 += q[3 * u + 2];
-          lin += missLin[u];
-          rot += missRot[u];
-        }
-      }
-      for (let n = from; n < to; n++) {
-        const u = 3 * neighbours[n], w = weights[n];
-        const x = r[u], y = r[u + 1], z = r[u + 2];
-        S0 += Math.abs(x);
-        S1 += Math.abs(y);
-        S2 += Math.abs(z);
-        T0 += x;
-        T1 += y;
-        T2 += z;
-        U0 += prev[u];
-        U1 += prev[u + 1];
-        U2 += prev[u + 2];
-        w0 += w * m[u];
-        w1 += w * m[u + 1];
-        w2 += w * m[u + 2];
-        e0 += e[u];
-        e1 += e[u + 1];
-        e2 += e[u + 2];
-      }
-      const o = 3 * j;
-      if (adaptive) {
-        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
-        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
-        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
-        this.updateHistory(o, r[o]);
-        this.updateHistory(o + 1, r[o + 1]);
-        this.updateHistory(o + 2, r[o + 2]);
-      } else {
-        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
-        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
-        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
-      }
-      const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
-      let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;
-      const rotates = stage !== STAGE_LINEAR && available[j] === 1;
-      if (rotates) {
-        const round = Math.floor(k / 2);
-        r0 = floorDiv(c0 + turned[o] + round, k) - base[o];
-        r1 = floorDiv(c1 + turned[o + 1] + round, k) - base[o + 1];
-        r2 = floorDiv(c2 + turned[o + 2] + round, k) - base[o + 2];
-        if (stage === STAGE_ROTATION || rot < lin) {
-          mhat0 = r0;
-          mhat1 = r1;
-          mhat2 = r2;
-        }
-      }
-      let h0 = 0, h1 = 0, h2 = 0;
-      if (mode === 1) {
-        h0 = ePrev[o];
-        h1 = ePrev[o + 1];
-        h2 = ePrev[o + 2];
-      } else if (mode === 2 && k > 0) {
-        const round = Math.floor(k / 2);
-        h0 = floorDiv(e0 + round, k);
-        h1 = floorDiv(e1 + round, k);
-        h2 = floorDiv(e2 + round, k);
-      }
-      this.reconstruct(q, base, older, o, h0, mhat0, j);
-      this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
-      this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
-      if (stage === STAGE_ADAPTIVE) {
-        missLin[j] = Math.abs(m[o] - l0) + Math.abs(m[o + 1] - l1) + Math.abs(m[o + 2] - l2);
-        missRot[j] = rotates ? Math.abs(m[o] - r0) + Math.abs(m[o + 1] - r1) + Math.abs(m[o + 2] - r2) : missLin[j];
-      }
-    }
-  }
-  /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
-   * the reference frame or the extrapolation `2 base - older` (section 14.3). */
-  reconstruct(q, base, older, idx, ehat, mhat, j) {
-    const e = ehat + this.r[idx];
-    this.e[idx] = e;
-    const motion = mhat + e;
-    this.m[idx] = motion;
-    const value = (older ? 2 * base[idx] - older[idx] : base[idx]) + motion;
-    checkGrid(value, j);
-    q[idx] = value;
-  }
-};
-
 // src/topology.ts
 var MAX_NEIGHBOURS = 8;
 var MAX_RING = 8;
@@ -1546,6 +1077,495 @@ function deriveTopology(faces, order) {
     ring: ring.list
   };
 }
+
+// src/rotation.ts
+var STAGE_LINEAR = 0;
+var STAGE_ROTATION = 1;
+var STAGE_ADAPTIVE = 2;
+var FRAME_BITS = 14;
+var SCALE = Float64Array.from({ length: 33 }, (_, bits) => 2 ** (FRAME_BITS - bits));
+function isqrt(n) {
+  let s = Math.floor(Math.sqrt(n));
+  while (s * s > n) s--;
+  while ((s + 1) * (s + 1) <= n) s++;
+  return s;
+}
+function rdiv(a, b) {
+  return floorDiv(2 * a + b, 2 * b);
+}
+function normalise(v, o) {
+  const x = v[o], y = v[o + 1], z = v[o + 2];
+  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
+  if (big === 0) return false;
+  const scale = SCALE[32 - Math.clz32(big)];
+  v[o] = Math.floor(x * scale);
+  v[o + 1] = Math.floor(y * scale);
+  v[o + 2] = Math.floor(z * scale);
+  return true;
+}
+function cross(a, ao, b, bo, out, oo) {
+  const x = a[ao + 1] * b[bo + 2] - a[ao + 2] * b[bo + 1];
+  const y = a[ao + 2] * b[bo] - a[ao] * b[bo + 2];
+  const z = a[ao] * b[bo + 1] - a[ao + 1] * b[bo];
+  out[oo] = x;
+  out[oo + 1] = y;
+  out[oo + 2] = z;
+}
+function difference(p, u, v, out, o) {
+  out[o] = p[u] - p[v];
+  out[o + 1] = p[u + 1] - p[v + 1];
+  out[o + 2] = p[u + 2] - p[v + 2];
+}
+function complete(f) {
+  if (!normalise(f, 6)) return false;
+  cross(f, 6, f, 0, f, 3);
+  if (!normalise(f, 3)) return false;
+  for (let i = 0; i < 3; i++) {
+    const o = 3 * i;
+    f[9 + i] = isqrt(f[o] * f[o] + f[o + 1] * f[o + 1] + f[o + 2] * f[o + 2]);
+  }
+  return true;
+}
+function frame(X, p, r, t, f) {
+  difference(X, r, p, f, 0);
+  difference(X, t, p, f, 3);
+  if (!normalise(f, 0) || !normalise(f, 3)) return false;
+  cross(f, 0, f, 3, f, 6);
+  return complete(f);
+}
+function turnedOffsets(q2, q1, topology, turned, available) {
+  const { ringStart, ring, neighbourStart, neighbours, vertexCount } = topology;
+  const points = new Float64Array(3 * MAX_RING);
+  const v = new Float64Array(3), c = new Float64Array(3);
+  const fa = new Float64Array(12), fb = new Float64Array(12);
+  for (let j = 0; j < vertexCount; j++) {
+    available[j] = 0;
+    const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
+    const rFrom = ringStart[j], rk = ringStart[j + 1] - rFrom;
+    if (k === 0 || rk < 3) continue;
+    for (let i = 0; i < rk; i++) {
+      const u = 3 * ring[rFrom + i];
+      points[3 * i] = q2[u];
+      points[3 * i + 1] = q2[u + 1];
+      points[3 * i + 2] = q2[u + 2];
+    }
+    let best = 0, pa = -1, pb = -1;
+    for (let a = 0; a < 3 * rk; a += 3) {
+      const ax = points[a], ay = points[a + 1], az = points[a + 2];
+      for (let b = a + 3; b < 3 * rk; b += 3) {
+        const d = Math.abs(points[b] - ax) + Math.abs(points[b + 1] - ay) + Math.abs(points[b + 2] - az);
+        if (d > best) {
+          best = d;
+          pa = a;
+          pb = b;
+        }
+      }
+    }
+    if (pa < 0) continue;
+    difference(points, pb, pa, fa, 0);
+    normalise(fa, 0);
+    best = 0;
+    let pc = -1;
+    for (let i = 0; i < 3 * rk; i += 3) {
+      if (i === pa || i === pb) continue;
+      difference(points, i, pa, v, 0);
+      if (!normalise(v, 0)) continue;
+      cross(fa, 0, v, 0, c, 0);
+      const d = Math.abs(c[0]) + Math.abs(c[1]) + Math.abs(c[2]);
+      if (d > best) {
+        best = d;
+        pc = i;
+        fa[6] = c[0];
+        fa[7] = c[1];
+        fa[8] = c[2];
+      }
+    }
+    if (pc < 0) continue;
+    const p = 3 * ring[rFrom + pa / 3], r = 3 * ring[rFrom + pb / 3], t = 3 * ring[rFrom + pc / 3];
+    if (!complete(fa) || !frame(q1, p, r, t, fb)) continue;
+    available[j] = 1;
+    const o = 3 * j;
+    let d0 = k * q1[o], d1 = k * q1[o + 1], d2 = k * q1[o + 2];
+    for (let n = from; n < from + k; n++) {
+      const u = 3 * neighbours[n];
+      d0 -= q1[u];
+      d1 -= q1[u + 1];
+      d2 -= q1[u + 2];
+    }
+    turned[o] = 0;
+    turned[o + 1] = 0;
+    turned[o + 2] = 0;
+    for (let i = 0; i < 3; i++) {
+      const s = rdiv(d0 * fa[3 * i] + d1 * fa[3 * i + 1] + d2 * fa[3 * i + 2], fa[9 + i]);
+      for (let a = 0; a < 3; a++) turned[o + a] += rdiv(s * fb[3 * i + a], fb[9 + i]);
+    }
+  }
+}
+
+// src/segment.ts
+var SECTION_8 = { zero: 0, sign: 50, prefix: 155, mantissa: 2555, size: 2699, h: 1, g: 1 };
+var SECTION_16 = { zero: 0, sign: 300, prefix: 825, mantissa: 15225, size: 15369, h: 6, g: 5 };
+var MAX_BITS = 48;
+var MAX_RESIDUAL = 2 ** 47;
+var GRID_BOUND = 2 ** 30;
+var EXACT_CANDIDATES = 2 ** 21;
+function resolveWeights(topology, table2) {
+  const weights = new Int32Array(topology.neighbours.length);
+  for (let j = 0; j < topology.vertexCount; j++) {
+    const from = topology.neighbourStart[j];
+    if (topology.neighbourStart[j + 1] === from) continue;
+    const w = table2.weights.get(topology.keys[j]);
+    if (!w) throw new CorruptStreamError(`PRED has no entry for the pattern key of rank ${j}`);
+    weights.set(w, from);
+  }
+  return weights;
+}
+var BITS = Uint8Array.from({ length: 16 }, (_, x) => 32 - Math.clz32(x));
+function classTable(columns, scale, cap, empty) {
+  const table2 = new Uint8Array(9 * columns).fill(empty, 0, columns);
+  for (let k = 1; k <= 8; k++) {
+    for (let x = 0; x < columns; x++) table2[columns * k + x] = Math.min(32 - Math.clz32(Math.floor(scale * x / k)), cap);
+  }
+  return table2;
+}
+var NB = classTable(256, 4, 8, 9);
+var SV = classTable(16, 2, 3, 0);
+function decodeLowRank(bytes, header, topology) {
+  const count = header.shapeCount + 1;
+  const fields = new SegmentDecoder(
+    bytes,
+    {
+      firstFrame: 0,
+      frameCount: count,
+      modes: new Uint8Array(0),
+      bases: new Uint8Array(0),
+      distances: new Uint8Array(0),
+      stages: new Uint8Array(0),
+      codedStart: header.codedStart,
+      codedEnd: header.codedEnd
+    },
+    topology,
+    0,
+    new Int32Array(0),
+    1,
+    null,
+    "SHAP"
+  ).keyFields(count);
+  return { header, mean: fields[0], shapes: fields.slice(1) };
+}
+function checkGrid(q, j) {
+  if (q > GRID_BOUND || q < -GRID_BOUND) throw new CorruptStreamError(`grid coordinate ${q} of rank ${j} beyond 2^30`);
+}
+var SegmentDecoder = class {
+  constructor(bytes, header, topology, weightBits, weights, references, lowRank = null, what = `SEGM at frame ${header.firstFrame}`, adaptive = false) {
+    /** Frames of the segment decoded so far (0 before the key frame). */
+    this.decoded = 0;
+    const n = 3 * topology.vertexCount;
+    this.adaptive = adaptive;
+    this.layout = adaptive ? SECTION_16 : SECTION_8;
+    const size = this.layout.size;
+    this.pIntra = probabilities(adaptive ? 0 : size);
+    this.pInter = probabilities(adaptive ? 0 : size);
+    this.tIntra = twoRateTable(adaptive ? size : 0);
+    this.tInter = twoRateTable(adaptive ? size : 0);
+    this.H = new Int32Array(adaptive ? n : 0);
+    this.G = new Int32Array(adaptive ? n : 0);
+    this.header = header;
+    this.topology = topology;
+    this.weightShift = 2 ** weightBits;
+    this.weights = weights;
+    this.rc = new RangeDecoder(bytes, header.codedStart, header.codedEnd, what);
+    this.lowRank = lowRank;
+    this.lowRankBase = lowRank ? new Float64Array(n) : null;
+    this.history = [new Float64Array(n)];
+    this.references = references;
+    this.r = new Float64Array(n);
+    this.rPrev = new Float64Array(n);
+    this.e = new Float64Array(n);
+    this.ePrev = new Float64Array(n);
+    this.m = new Float64Array(n);
+    const rotating = header.stages.some((stage) => stage !== STAGE_LINEAR);
+    this.turned = new Float64Array(rotating ? n : 0);
+    this.available = new Uint8Array(rotating ? topology.vertexCount : 0);
+    this.missLin = new Float64Array(rotating ? topology.vertexCount : 0);
+    this.missRot = new Float64Array(rotating ? topology.vertexCount : 0);
+  }
+  /** Grid coordinates by rank of the frame last decoded, `3 * rank + axis`. */
+  get q() {
+    return this.history[0];
+  }
+  /** Decodes the segment's next frame into `q`. */
+  next() {
+    if (this.decoded === 0) {
+      this.residuals(this.pIntra, this.tIntra, this.rPrev);
+      this.intra();
+    } else {
+      this.inter(this.decoded - 1);
+      const e = this.e, r = this.r;
+      this.e = this.ePrev;
+      this.ePrev = e;
+      this.r = this.rPrev;
+      this.rPrev = r;
+    }
+    this.decoded += 1;
+  }
+  /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
+  keyFields(count) {
+    const zero = new Float64Array(3 * this.topology.vertexCount);
+    const fields = [];
+    for (let f = 0; f < count; f++) {
+      this.residuals(this.pIntra, this.tIntra, zero);
+      this.intra();
+      fields.push(this.q.slice());
+    }
+    return fields;
+  }
+  /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
+   * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
+  computeLowRankBase(t) {
+    const { header, mean, shapes } = this.lowRank;
+    const b = this.lowRankBase;
+    const K = header.shapeCount, scale = 2 ** (header.shapeBits + header.weightBits), half = Math.floor(scale / 2);
+    const w = header.weights;
+    for (let idx = 0; idx < b.length; idx++) {
+      let sum = 0;
+      for (let k = 0; k < K; k++) sum += w[t * K + k] * shapes[k][idx];
+      const value = mean[idx] + Math.floor((sum + half) / scale);
+      if (value > 2 ** 31 || value < -(2 ** 31)) throw new CorruptStreamError(`frame ${t}: low-rank base ${value} beyond 2^31`);
+      b[idx] = value;
+    }
+    return b;
+  }
+  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
+   * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
+   * of the three axes are taken in one pass over N(j).  Floor divisions of the
+   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
+   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
+   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
+  residuals(P, two, prev) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      for (let i = from; i < to; i++) {
+        const u = 3 * neighbours[i];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x);
+        S1 += Math.abs(y);
+        S2 += Math.abs(z);
+        T0 += x;
+        T1 += y;
+        T2 += z;
+        U0 += prev[u];
+        U1 += prev[u + 1];
+        U2 += prev[u + 2];
+      }
+      const o = 3 * j;
+      r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+      r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+      r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
+    }
+  }
+  /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
+   * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
+   * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
+  contextual(P, two, k, S, T, U, p, Hv, Gv) {
+    const rc = this.rc, L = this.layout, adaptive = this.adaptive;
+    const absP = Math.abs(p);
+    const pb = absP < 8 ? BITS[absP] : 4;
+    const m = (S < 256 ? NB[256 * k + S] : 8) * 5 + pb;
+    const mh = adaptive ? m * 6 + (Hv < 256 ? BITS[Hv >> 4] : 5) : m;
+    if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
+    const signT = sign(T), signP = sign(p), absT = Math.abs(T);
+    const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
+    const pv = signP * Math.min(absP, 2);
+    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
+    const neg = adaptive ? rc.bit2(two, L.sign + signEntry * 5 + (Gv >= 32 ? 2 : Gv >= 16 ? 1 : Gv > -16 ? 0 : Gv > -32 ? -1 : -2) + 2) : rc.bit(P, L.sign + signEntry);
+    const s = 1 - 2 * neg;
+    const agree = s * sign(signT + signP) + 1;
+    const prefix = L.prefix + (mh * 3 + agree) * 16;
+    let n = 1;
+    while ((adaptive ? rc.bit2(two, prefix + Math.min(n - 1, 15)) : rc.bit(P, prefix + Math.min(n - 1, 15))) === 1) {
+      n += 1;
+      if (n > MAX_BITS) throw new CorruptStreamError("residual longer than 48 bits");
+    }
+    let mag = 1;
+    if (n >= 2) {
+      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
+      const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
+      mag = 2 + b1;
+      if (n >= 3) {
+        mag = 2 * mag + (adaptive ? rc.bit2(two, base + 1 + b1) : rc.bit(P, base + 1 + b1));
+        mag = mag * 2 ** (n - 3) + rc.direct(n - 3);
+      }
+    }
+    if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
+    return s * mag;
+  }
+  /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
+   * inter frame's residual `v`; every value stays within +-4096. */
+  updateHistory(idx, v) {
+    const c = v > 64 ? 64 : v < -64 ? -64 : v;
+    this.H[idx] = this.H[idx] - (this.H[idx] >> 2) + 16 * Math.abs(c);
+    this.G[idx] = this.G[idx] - (this.G[idx] >> 2) + 16 * c;
+  }
+  /** Section 9. */
+  intra() {
+    const { neighbourStart, neighbours, candidateStart, vertexCount } = this.topology;
+    const q = this.q, r = this.r;
+    for (let j = 0; j < vertexCount; j++) {
+      const cFrom = candidateStart[j], cTo = candidateStart[j + 1], nP = cTo - cFrom;
+      const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
+      for (let axis = 0; axis < 3; axis++) {
+        let pred;
+        if (nP > 0) {
+          pred = nP <= EXACT_CANDIDATES ? this.parallelogram(cFrom, cTo, axis) : this.parallelogramBig(cFrom, cTo, axis);
+        } else if (k > 0) {
+          let sum = 0;
+          for (let i = from; i < from + k; i++) sum += q[3 * neighbours[i] + axis];
+          pred = floorDiv(sum + Math.floor(k / 2), k);
+        } else {
+          pred = j > 0 ? q[3 * (j - 1) + axis] : 0;
+        }
+        const value = pred + r[3 * j + axis];
+        checkGrid(value, j);
+        q[3 * j + axis] = value;
+      }
+    }
+  }
+  parallelogram(cFrom, cTo, axis) {
+    const q = this.q, c = this.topology.candidates;
+    let sum = 0;
+    for (let i = cFrom; i < cTo; i++) sum += q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis];
+    const nP = cTo - cFrom;
+    return floorDiv(sum + Math.floor(nP / 2), nP);
+  }
+  /** The same with BigInt, for more candidates than float64 sums hold exactly. */
+  parallelogramBig(cFrom, cTo, axis) {
+    const q = this.q, c = this.topology.candidates;
+    let sum = 0n;
+    for (let i = cFrom; i < cTo; i++) sum += BigInt(q[3 * c[3 * i] + axis] + q[3 * c[3 * i + 1] + axis] - q[3 * c[3 * i + 2] + axis]);
+    const nP = BigInt(cTo - cFrom);
+    const t = sum + nP / 2n;
+    let quotient = t / nP;
+    if (t % nP !== 0n && t < 0n) quotient -= 1n;
+    return Number(quotient);
+  }
+  /** An inter frame: its residuals (section 8, kind INTER, prev = the previous frame's)
+   * and section 10 from the base of section 14.3 (the previous frame without TOOL), for
+   * the inter frame with index `i` in the header's mode lists.  One pass over the ranks:
+   * rank j's residuals need only earlier ranks' residuals, and its reconstruction only
+   * its own residual and earlier ranks' motion and errors, so each neighbour list is
+   * read once for the contexts of 8.2 and the sums of section 10 together (the bits are
+   * read in the same rank order as by `residuals`). */
+  inter(i) {
+    const { neighbourStart, neighbours, vertexCount } = this.topology;
+    const weights = this.weights;
+    const mode = this.header.modes[i], kind = this.header.bases[i], stage = this.header.stages[i];
+    const history = this.history;
+    const turned = this.turned, available = this.available, missLin = this.missLin, missRot = this.missRot;
+    if (stage !== STAGE_LINEAR) turnedOffsets(history[1], history[0], this.topology, turned, available);
+    const base = kind === BASE_LOW_RANK ? this.computeLowRankBase(this.header.firstFrame + i + 1) : history[this.header.distances[i] - 1];
+    const older = kind === BASE_EXTRAPOLATION ? history[1] : null;
+    const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
+    history.unshift(q);
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter, two = this.tInter;
+    const H = this.H, G = this.G, adaptive = this.adaptive;
+    const shift = this.weightShift, half = shift / 2;
+    for (let j = 0; j < vertexCount; j++) {
+      const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
+      if (stage !== STAGE_LINEAR) {
+        for (let n = from; n < to; n++) {
+          const u = neighbours[n];
+          c0 += q[3 * u];
+          c1 += q[3 * u + 1];
+          c2 += q[3 * u + 2];
+          lin += missLin[u];
+          rot += missRot[u];
+        }
+      }
+      for (let n = from; n < to; n++) {
+        const u = 3 * neighbours[n], w = weights[n];
+        const x = r[u], y = r[u + 1], z = r[u + 2];
+        S0 += Math.abs(x);
+        S1 += Math.abs(y);
+        S2 += Math.abs(z);
+        T0 += x;
+        T1 += y;
+        T2 += z;
+        U0 += prev[u];
+        U1 += prev[u + 1];
+        U2 += prev[u + 2];
+        w0 += w * m[u];
+        w1 += w * m[u + 1];
+        w2 += w * m[u + 2];
+        e0 += e[u];
+        e1 += e[u + 1];
+        e2 += e[u + 2];
+      }
+      const o = 3 * j;
+      if (adaptive) {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
+        this.updateHistory(o, r[o]);
+        this.updateHistory(o + 1, r[o + 1]);
+        this.updateHistory(o + 2, r[o + 2]);
+      } else {
+        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
+        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
+        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
+      }
+      const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
+      let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;
+      const rotates = stage !== STAGE_LINEAR && available[j] === 1;
+      if (rotates) {
+        const round = Math.floor(k / 2);
+        r0 = floorDiv(c0 + turned[o] + round, k) - base[o];
+        r1 = floorDiv(c1 + turned[o + 1] + round, k) - base[o + 1];
+        r2 = floorDiv(c2 + turned[o + 2] + round, k) - base[o + 2];
+        if (stage === STAGE_ROTATION || rot < lin) {
+          mhat0 = r0;
+          mhat1 = r1;
+          mhat2 = r2;
+        }
+      }
+      let h0 = 0, h1 = 0, h2 = 0;
+      if (mode === 1) {
+        h0 = ePrev[o];
+        h1 = ePrev[o + 1];
+        h2 = ePrev[o + 2];
+      } else if (mode === 2 && k > 0) {
+        const round = Math.floor(k / 2);
+        h0 = floorDiv(e0 + round, k);
+        h1 = floorDiv(e1 + round, k);
+        h2 = floorDiv(e2 + round, k);
+      }
+      this.reconstruct(q, base, older, o, h0, mhat0, j);
+      this.reconstruct(q, base, older, o + 1, h1, mhat1, j);
+      this.reconstruct(q, base, older, o + 2, h2, mhat2, j);
+      if (stage === STAGE_ADAPTIVE) {
+        missLin[j] = Math.abs(m[o] - l0) + Math.abs(m[o + 1] - l1) + Math.abs(m[o + 2] - l2);
+        missRot[j] = rotates ? Math.abs(m[o] - r0) + Math.abs(m[o + 1] - r1) + Math.abs(m[o + 2] - r2) : missLin[j];
+      }
+    }
+  }
+  /** `e = ehat + r; m = mhat + e; q_t = base + m` for one component, the base being
+   * the reference frame or the extrapolation `2 base - older` (section 14.3). */
+  reconstruct(q, base, older, idx, ehat, mhat, j) {
+    const e = ehat + this.r[idx];
+    this.e[idx] = e;
+    const motion = mhat + e;
+    this.m[idx] = motion;
+    const value = (older ? 2 * base[idx] - older[idx] : base[idx]) + motion;
+    checkGrid(value, j);
+    q[idx] = value;
+  }
+};
 
 // src/decoder.ts
 var EXPANSION = 4096;

@@ -2,7 +2,7 @@
 // integers (every value stays below 2^53: section 15.4).
 
 import { floorDiv } from "./exact.js";
-import type { Topology } from "./topology.js";
+import { MAX_RING, type Topology } from "./topology.js";
 
 export const STAGE_LINEAR = 0, STAGE_ROTATION = 1, STAGE_ADAPTIVE = 2;
 const FRAME_BITS = 14;
@@ -45,16 +45,13 @@ function cross(a: Float64Array, ao: number, b: Float64Array, bo: number, out: Fl
 }
 
 function difference(p: Float64Array, u: number, v: number, out: Float64Array, o: number): void {
-  for (let a = 0; a < 3; a++) out[o + a] = p[3 * u + a] - p[3 * v + a];
+  out[o] = p[u] - p[v]; out[o + 1] = p[u + 1] - p[v + 1]; out[o + 2] = p[u + 2] - p[v + 2];
 }
 
-/** Rows x, y, z (entries 0..8 of `f`) and their lengths (9..11) in frame `p`; v is
- * held in the y row (3..5) until z = x cross v is known. */
-function frame(p: Float64Array, um: number, un: number, uk: number, f: Float64Array): boolean {
-  difference(p, un, um, f, 0);
-  difference(p, uk, um, f, 3);
-  if (!normalise(f, 0) || !normalise(f, 3)) return false;
-  cross(f, 0, f, 3, f, 6);
+/** Completes a frame whose row x (entries 0..2 of `f`) is normalised and whose `x cross v`
+ * is at 6..8: z = norm(x cross v), y = norm(z cross x) at 3..5, the lengths at 9..11;
+ * false if z or y is zero. */
+function complete(f: Float64Array): boolean {
   if (!normalise(f, 6)) return false;
   cross(f, 6, f, 0, f, 3);
   if (!normalise(f, 3)) return false;
@@ -65,49 +62,64 @@ function frame(p: Float64Array, um: number, un: number, uk: number, f: Float64Ar
   return true;
 }
 
+/** `frame(X; p, r, t)` of 15.2 into `f` (rows x, y, z at 0..8, lengths at 9..11), for
+ * the points at offsets `p`, `r`, `t` of `X`; v is held in the y row until z is known. */
+function frame(X: Float64Array, p: number, r: number, t: number, f: Float64Array): boolean {
+  difference(X, r, p, f, 0);
+  difference(X, t, p, f, 3);
+  if (!normalise(f, 0) || !normalise(f, 3)) return false;
+  cross(f, 0, f, 3, f, 6);
+  return complete(f);
+}
+
 /** Section 15.3: for each rank j, `turned[3j..3j+2]` = T(j) and `available[j] = 1`
- * where ROTATION is available, from the two previous frames `q2`, `q1`. */
+ * where ROTATION is available, from the two previous frames `q2`, `q1`.
+ * `frame(Q_2; p, r, t)` reuses what `points(j, Q_2)` computed: its x is points' x, and
+ * its `x cross v` is the cross product of the chosen candidate. */
 export function turnedOffsets(q2: Float64Array, q1: Float64Array, topology: Topology,
   turned: Float64Array, available: Uint8Array): void {
   const { ringStart, ring, neighbourStart, neighbours, vertexCount } = topology;
-  const x = new Float64Array(3), b = new Float64Array(3), c = new Float64Array(3);
+  const points = new Float64Array(3 * MAX_RING); // Q_2 of the ring's members
+  const v = new Float64Array(3), c = new Float64Array(3);
   const fa = new Float64Array(12), fb = new Float64Array(12);
   for (let j = 0; j < vertexCount; j++) {
     available[j] = 0;
     const from = neighbourStart[j], k = neighbourStart[j + 1] - from;
     const rFrom = ringStart[j], rk = ringStart[j + 1] - rFrom;
     if (k === 0 || rk < 3) continue;
-    let best = 0, bm = -1, bn = -1;
-    for (let m = 0; m < rk; m++) {
-      const um = 3 * ring[rFrom + m];
-      for (let n = m + 1; n < rk; n++) {
-        const un = 3 * ring[rFrom + n];
-        const d = Math.abs(q2[un] - q2[um]) + Math.abs(q2[un + 1] - q2[um + 1]) + Math.abs(q2[un + 2] - q2[um + 2]);
-        if (d > best) { best = d; bm = m; bn = n; }
+    for (let i = 0; i < rk; i++) {
+      const u = 3 * ring[rFrom + i];
+      points[3 * i] = q2[u]; points[3 * i + 1] = q2[u + 1]; points[3 * i + 2] = q2[u + 2];
+    }
+    let best = 0, pa = -1, pb = -1;
+    for (let a = 0; a < 3 * rk; a += 3) {
+      const ax = points[a], ay = points[a + 1], az = points[a + 2];
+      for (let b = a + 3; b < 3 * rk; b += 3) {
+        const d = Math.abs(points[b] - ax) + Math.abs(points[b + 1] - ay) + Math.abs(points[b + 2] - az);
+        if (d > best) { best = d; pa = a; pb = b; }
       }
     }
-    if (bm < 0) continue;
-    const um = ring[rFrom + bm], un = ring[rFrom + bn];
-    difference(q2, un, um, x, 0);
-    normalise(x, 0);
+    if (pa < 0) continue;
+    difference(points, pb, pa, fa, 0);
+    normalise(fa, 0);
     best = 0;
-    let bk = -1;
-    for (let i = 0; i < rk; i++) {
-      if (i === bm || i === bn) continue;
-      difference(q2, ring[rFrom + i], um, b, 0);
-      if (!normalise(b, 0)) continue;
-      cross(x, 0, b, 0, c, 0);
+    let pc = -1;
+    for (let i = 0; i < 3 * rk; i += 3) {
+      if (i === pa || i === pb) continue;
+      difference(points, i, pa, v, 0);
+      if (!normalise(v, 0)) continue;
+      cross(fa, 0, v, 0, c, 0);
       const d = Math.abs(c[0]) + Math.abs(c[1]) + Math.abs(c[2]);
-      if (d > best) { best = d; bk = i; }
+      if (d > best) { best = d; pc = i; fa[6] = c[0]; fa[7] = c[1]; fa[8] = c[2]; }
     }
-    if (bk < 0) continue;
-    const uk = ring[rFrom + bk];
-    if (!frame(q2, um, un, uk, fa) || !frame(q1, um, un, uk, fb)) continue;
+    if (pc < 0) continue;
+    const p = 3 * ring[rFrom + pa / 3], r = 3 * ring[rFrom + pb / 3], t = 3 * ring[rFrom + pc / 3];
+    if (!complete(fa) || !frame(q1, p, r, t, fb)) continue;
     available[j] = 1;
     const o = 3 * j;
     let d0 = k * q1[o], d1 = k * q1[o + 1], d2 = k * q1[o + 2];
-    for (let p = from; p < from + k; p++) {
-      const u = 3 * neighbours[p];
+    for (let n = from; n < from + k; n++) {
+      const u = 3 * neighbours[n];
       d0 -= q1[u]; d1 -= q1[u + 1]; d2 -= q1[u + 2];
     }
     turned[o] = 0; turned[o + 1] = 0; turned[o + 2] = 0;

@@ -32,11 +32,23 @@ export function resolveWeights(topology: Topology, table: WeightTable): Int32Arr
   return weights;
 }
 
-/** `min(bitlength(x), cap)` for `x >= 0`, given `half = 2^(cap - 1)`: `bitlength(x) >= cap`
- * exactly when `x >= 2^(cap - 1)`, and below that `x` fits `Math.clz32`. */
-function cappedBitLength(x: number, cap: number, half: number): number {
-  return x >= half ? cap : 32 - Math.clz32(x);
+/** `BITS[x] = bitlength(x)` for `x < 16`. */
+const BITS = Uint8Array.from({ length: 16 }, (_, x) => 32 - Math.clz32(x));
+
+/** A class of 8.2 as a table by `K(j) = k` (0 .. 8, at most 8 neighbours) and a small
+ * sum `x < columns`: `table[columns * k + x] = min(bitlength((scale * x) // k), cap)`,
+ * `empty` for k = 0.  Small integers and one load instead of a float division. */
+function classTable(columns: number, scale: number, cap: number, empty: number): Uint8Array {
+  const table = new Uint8Array(9 * columns).fill(empty, 0, columns);
+  for (let k = 1; k <= 8; k++) {
+    for (let x = 0; x < columns; x++) table[columns * k + x] = Math.min(32 - Math.clz32(Math.floor((scale * x) / k)), cap);
+  }
+  return table;
 }
+/** `nb` for `S < 256` (9 for K = 0); for `S >= 256`, `(4 S) // K >= 128` and nb = 8. */
+const NB = classTable(256, 4, 8, 9);
+/** `|sv|` for `|T| < 16`; for `|T| >= 16`, `(2 |T|) // K >= 4` and |sv| = 3. */
+const SV = classTable(16, 2, 3, 0);
 
 /** A decoded SHAP chunk (17.1): its header, the mean M and the shapes S_k by rank. */
 export interface LowRank {
@@ -210,16 +222,18 @@ export class SegmentDecoder {
     Hv: number, Gv: number): number {
     const rc = this.rc, L = this.layout, adaptive = this.adaptive;
     const absP = Math.abs(p);
-    const pb = cappedBitLength(absP, 4, 8);
-    const m = (k > 0 ? cappedBitLength(Math.floor((4 * S) / k), 8, 128) : 9) * 5 + pb;
-    const mh = adaptive ? m * 6 + cappedBitLength(Hv >> 4, 5, 16) : m;
+    const pb = absP < 8 ? BITS[absP] : 4;
+    const m = (S < 256 ? NB[256 * k + S] : 8) * 5 + pb;
+    // 16.3: h = min(bitlength(H >> 4), 5) with 0 <= H <= 4096.
+    const mh = adaptive ? m * 6 + (Hv < 256 ? BITS[Hv >> 4] : 5) : m;
     if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
-    const signT = sign(T), signP = sign(p);
-    const sv = k > 0 ? signT * cappedBitLength(Math.floor((2 * Math.abs(T)) / k), 3, 4) : 0;
+    const signT = sign(T), signP = sign(p), absT = Math.abs(T);
+    const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
     const pv = signP * Math.min(absP, 2);
     const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
+    // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2), whose class steps at |G| = 16 and 32.
     const neg = adaptive
-      ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * cappedBitLength(Math.abs(Gv) >> 4, 2, 2) + 2)
+      ? rc.bit2(two, L.sign + signEntry * 5 + (Gv >= 32 ? 2 : Gv >= 16 ? 1 : Gv > -16 ? 0 : Gv > -32 ? -1 : -2) + 2)
       : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
