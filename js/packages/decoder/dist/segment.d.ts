@@ -65,9 +65,6 @@ export declare class SegmentDecoder {
      * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
      * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
     private contextual;
-    /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
-     * inter frame's residual `v`; every value stays within +-4096. */
-    private updateHistory;
     /** Section 9. */
     private intra;
     private parallelogram;

@@ -34,6 +34,8 @@ export function resolveWeights(topology: Topology, table: WeightTable): Int32Arr
 
 /** `BITS[x] = bitlength(x)` for `x < 16`. */
 const BITS = Uint8Array.from({ length: 16 }, (_, x) => 32 - Math.clz32(x));
+/** 16.3's `h = min(bitlength(H >> 4), 5)` by `H >> 4` (`0 <= H <= 4096`). */
+const H_CLASS = Uint8Array.from({ length: 257 }, (_, x) => Math.min(32 - Math.clz32(x), 5));
 
 /** A class of 8.2 as a table by `K(j) = k` (0 .. 8, at most 8 neighbours) and a small
  * sum `x < columns`: `table[columns * k + x] = min(bitlength((scale * x) // k), cap)`,
@@ -65,6 +67,14 @@ export function decodeLowRank(bytes: Uint8Array, header: ShapeHeader, topology: 
     codedEnd: header.codedEnd },
   topology, 0, new Int32Array(0), 1, null, "SHAP").keyFields(count);
   return { header, mean: fields[0], shapes: fields.slice(1) };
+}
+
+/** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the inter
+ * frame's residual `v`; every value stays within +-4096. */
+function updateHistory(H: Int32Array, G: Int32Array, idx: number, v: number): void {
+  const c = v > 64 ? 64 : v < -64 ? -64 : v, h = H[idx], g = G[idx];
+  H[idx] = h - (h >> 2) + 16 * Math.abs(c);
+  G[idx] = g - (g >> 2) + 16 * c;
 }
 
 function checkGrid(q: number, j: number): void {
@@ -224,16 +234,15 @@ export class SegmentDecoder {
     const absP = Math.abs(p);
     const pb = absP < 8 ? BITS[absP] : 4;
     const m = (S < 256 ? NB[256 * k + S] : 8) * 5 + pb;
-    // 16.3: h = min(bitlength(H >> 4), 5) with 0 <= H <= 4096.
-    const mh = adaptive ? m * 6 + (Hv < 256 ? BITS[Hv >> 4] : 5) : m;
+    const mh = adaptive ? m * 6 + H_CLASS[Hv >> 4] : m;
     if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
     const signT = sign(T), signP = sign(p), absT = Math.abs(T);
     const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
     const pv = signP * Math.min(absP, 2);
     const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
-    // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2), whose class steps at |G| = 16 and 32.
+    // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2), and min(bitlength(x), 2) = min(x, 2).
     const neg = adaptive
-      ? rc.bit2(two, L.sign + signEntry * 5 + (Gv >= 32 ? 2 : Gv >= 16 ? 1 : Gv > -16 ? 0 : Gv > -32 ? -1 : -2) + 2)
+      ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * Math.min(Math.abs(Gv) >> 4, 2) + 2)
       : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
@@ -255,14 +264,6 @@ export class SegmentDecoder {
     }
     if (mag > MAX_RESIDUAL) throw new CorruptStreamError("residual magnitude above 2^47");
     return s * mag;
-  }
-
-  /** Section 16.3's history update of component `idx` (`3 * rank + axis`) after the
-   * inter frame's residual `v`; every value stays within +-4096. */
-  private updateHistory(idx: number, v: number): void {
-    const c = v > 64 ? 64 : v < -64 ? -64 : v;
-    this.H[idx] = this.H[idx] - (this.H[idx] >> 2) + 16 * Math.abs(c);
-    this.G[idx] = this.G[idx] - (this.G[idx] >> 2) + 16 * c;
   }
 
   /** Section 9. */
@@ -361,9 +362,9 @@ export class SegmentDecoder {
         r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
         r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
         r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
-        this.updateHistory(o, r[o]);
-        this.updateHistory(o + 1, r[o + 1]);
-        this.updateHistory(o + 2, r[o + 2]);
+        updateHistory(H, G, o, r[o]);
+        updateHistory(H, G, o + 1, r[o + 1]);
+        updateHistory(H, G, o + 2, r[o + 2]);
       } else {
         r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
         r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
