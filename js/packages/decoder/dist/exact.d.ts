@@ -4,5 +4,7 @@ export declare const TWO_32 = 4294967296;
 export declare function floorDiv(a: number, b: number): number;
 /** `bitlength(x)` of spec sections 5.1 and 8: the number of binary digits of `x >= 0`. */
 export declare function bitLength(x: number): number;
-/** `sign(x)`: 1, 0 or -1. */
+/** `sign(x)`: 1, 0 or -1.  Without branches (V8 turns each comparison into a 0 or 1):
+ * the signs of residuals and their sums are unpredictable, and a mispredicted branch
+ * costs more than the two comparisons. */
 export declare function sign(x: number): number;

@@ -41,7 +41,7 @@ function bitLength(x) {
   return 64 - Math.clz32(Math.floor(x / TWO_32));
 }
 function sign(x) {
-  return x > 0 ? 1 : x < 0 ? -1 : 0;
+  return Number(x > 0) - Number(x < 0);
 }
 
 // src/bytes.ts

@@ -21,7 +21,9 @@ export function bitLength(x: number): number {
   return 64 - Math.clz32(Math.floor(x / TWO_32));
 }
 
-/** `sign(x)`: 1, 0 or -1. */
+/** `sign(x)`: 1, 0 or -1.  Without branches (V8 turns each comparison into a 0 or 1):
+ * the signs of residuals and their sums are unpredictable, and a mispredicted branch
+ * costs more than the two comparisons. */
 export function sign(x: number): number {
-  return x > 0 ? 1 : x < 0 ? -1 : 0;
+  return Number(x > 0) - Number(x < 0);
 }
