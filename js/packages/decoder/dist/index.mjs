@@ -1222,6 +1222,7 @@ function resolveWeights(topology, table2) {
 }
 var BITS = Uint8Array.from({ length: 16 }, (_, x) => 32 - Math.clz32(x));
 var H_CLASS = Uint8Array.from({ length: 257 }, (_, x) => Math.min(32 - Math.clz32(x), 5));
+var MIN2 = Uint8Array.from({ length: 257 }, (_, x) => Math.min(x, 2));
 function classTable(columns, scale, cap, empty) {
   const table2 = new Uint8Array(9 * columns).fill(empty, 0, columns);
   for (let k = 1; k <= 8; k++) {
@@ -1385,9 +1386,9 @@ var SegmentDecoder = class {
     if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
     const signT = sign(T), signP = sign(p), absT = Math.abs(T);
     const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
-    const pv = signP * Math.min(absP, 2);
+    const pv = signP * MIN2[pb];
     const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
-    const neg = adaptive ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * Math.min(Math.abs(Gv) >> 4, 2) + 2) : rc.bit(P, L.sign + signEntry);
+    const neg = adaptive ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * MIN2[Math.abs(Gv) >> 4] + 2) : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
     const prefix = L.prefix + (mh * 3 + agree) * 16;
@@ -1398,7 +1399,7 @@ var SegmentDecoder = class {
     }
     let mag = 1;
     if (n >= 2) {
-      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
+      const base = L.mantissa + (MIN2[pb] * 16 + Math.min(n - 2, 15)) * 3;
       const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {

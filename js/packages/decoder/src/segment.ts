@@ -36,6 +36,10 @@ export function resolveWeights(topology: Topology, table: WeightTable): Int32Arr
 const BITS = Uint8Array.from({ length: 16 }, (_, x) => 32 - Math.clz32(x));
 /** 16.3's `h = min(bitlength(H >> 4), 5)` by `H >> 4` (`0 <= H <= 4096`). */
 const H_CLASS = Uint8Array.from({ length: 257 }, (_, x) => Math.min(32 - Math.clz32(x), 5));
+/** `min(x, 2)` for `x <= 256`: 8.2's `min(|p|, 2) = min(pb, 2) = pc`, and 16.3's
+ * `min(bitlength(|G| >> 4), 2) = min(|G| >> 4, 2)`.  A table, because V8 compiles
+ * `Math.min` into branches, which these unpredictable values would mispredict. */
+const MIN2 = Uint8Array.from({ length: 257 }, (_, x) => Math.min(x, 2));
 
 /** A class of 8.2 as a table by `K(j) = k` (0 .. 8, at most 8 neighbours) and a small
  * sum `x < columns`: `table[columns * k + x] = min(bitlength((scale * x) // k), cap)`,
@@ -238,11 +242,11 @@ export class SegmentDecoder {
     if ((adaptive ? rc.bit2(two, L.zero + mh) : rc.bit(P, L.zero + mh)) === 0) return 0;
     const signT = sign(T), signP = sign(p), absT = Math.abs(T);
     const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
-    const pv = signP * Math.min(absP, 2);
+    const pv = signP * MIN2[pb];
     const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
-    // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2), and min(bitlength(x), 2) = min(x, 2).
+    // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2).
     const neg = adaptive
-      ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * Math.min(Math.abs(Gv) >> 4, 2) + 2)
+      ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * MIN2[Math.abs(Gv) >> 4] + 2)
       : rc.bit(P, L.sign + signEntry);
     const s = 1 - 2 * neg;
     const agree = s * sign(signT + signP) + 1;
@@ -254,7 +258,7 @@ export class SegmentDecoder {
     }
     let mag = 1;
     if (n >= 2) {
-      const base = L.mantissa + (Math.min(pb, 2) * 16 + Math.min(n - 2, 15)) * 3;
+      const base = L.mantissa + (MIN2[pb] * 16 + Math.min(n - 2, 15)) * 3;
       const b1 = adaptive ? rc.bit2(two, base) : rc.bit(P, base);
       mag = 2 + b1;
       if (n >= 3) {
