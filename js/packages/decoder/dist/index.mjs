@@ -1095,9 +1095,9 @@ function rdiv(a, b) {
 }
 function normalise(v, o) {
   const x = v[o], y = v[o + 1], z = v[o + 2];
-  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
-  if (big === 0) return false;
-  const scale = SCALE[32 - Math.clz32(big)];
+  const bits = 32 - Math.clz32(Math.abs(x) | Math.abs(y) | Math.abs(z));
+  if (bits === 0) return false;
+  const scale = SCALE[bits];
   v[o] = Math.floor(x * scale);
   v[o + 1] = Math.floor(y * scale);
   v[o + 2] = Math.floor(z * scale);

@@ -26,13 +26,15 @@ function rdiv(a: number, b: number): number {
 /** v (3 entries at `o`) times a power of two so that its largest |component| has
  * FRAME_BITS bits; false if v is zero.  Every v normalised is a difference of grid
  * coordinates (at most 2^31) or a cross product of normalised vectors (below 2^29), so
- * `Math.clz32` gives the bit length of its largest component; `v_i * 2^-s` is exact,
- * and its floor is `v_i >> s` for `s > 0` (also for negative `v_i`). */
+ * its components' magnitudes are below 2^32: their bitwise or, as an unsigned 32-bit
+ * pattern, has the bit length of the largest (without the branches of a maximum, whose
+ * outcome is unpredictable).  `v_i * 2^-s` is exact, and its floor is `v_i >> s` for
+ * `s > 0` (also for negative `v_i`). */
 function normalise(v: Float64Array, o: number): boolean {
   const x = v[o], y = v[o + 1], z = v[o + 2];
-  const big = Math.max(Math.abs(x), Math.abs(y), Math.abs(z));
-  if (big === 0) return false;
-  const scale = SCALE[32 - Math.clz32(big)];
+  const bits = 32 - Math.clz32(Math.abs(x) | Math.abs(y) | Math.abs(z));
+  if (bits === 0) return false;
+  const scale = SCALE[bits];
   v[o] = Math.floor(x * scale); v[o + 1] = Math.floor(y * scale); v[o + 2] = Math.floor(z * scale);
   return true;
 }
