@@ -1275,6 +1275,8 @@ var SegmentDecoder = class {
     this.pInter = probabilities(adaptive ? 0 : size);
     this.tIntra = twoRateTable(adaptive ? size : 0);
     this.tInter = twoRateTable(adaptive ? size : 0);
+    this.P = this.pIntra;
+    this.two = this.tIntra;
     this.H = new Int32Array(adaptive ? n : 0);
     this.G = new Int32Array(adaptive ? n : 0);
     this.header = header;
@@ -1304,7 +1306,7 @@ var SegmentDecoder = class {
   /** Decodes the segment's next frame into `q`. */
   next() {
     if (this.decoded === 0) {
-      this.residuals(this.pIntra, this.tIntra, this.rPrev);
+      this.residuals();
       this.intra();
     } else {
       this.inter(this.decoded - 1);
@@ -1318,10 +1320,9 @@ var SegmentDecoder = class {
   }
   /** `count` key frames in a row (17.1: SHAP's fields), each a copy. */
   keyFields(count) {
-    const zero = new Float64Array(3 * this.topology.vertexCount);
     const fields = [];
     for (let f = 0; f < count; f++) {
-      this.residuals(this.pIntra, this.tIntra, zero);
+      this.residuals();
       this.intra();
       fields.push(this.q.slice());
     }
@@ -1343,18 +1344,19 @@ var SegmentDecoder = class {
     }
     return b;
   }
-  /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
-   * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
-   * of the three axes are taken in one pass over N(j).  Floor divisions of the
-   * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
-   * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
-   * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
-  residuals(P, two, prev) {
+  /** 8.3 `residuals(INTRA, prev = 0)` into `this.r`, with the contexts of 8.2, for a key
+   * frame (inter frames fuse it with their reconstruction, `inter`).  A key frame is its
+   * segment's first (or a field of SHAP, which has no inter frames), so `rPrev` and the
+   * history H, G (16.3) are still zero.  The sums of the three axes are taken in one
+   * pass over N(j). */
+  residuals() {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
     const r = this.r;
+    this.P = this.pIntra;
+    this.two = this.tIntra;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0;
       for (let i = from; i < to; i++) {
         const u = 3 * neighbours[i];
         const x = r[u], y = r[u + 1], z = r[u + 2];
@@ -1364,21 +1366,22 @@ var SegmentDecoder = class {
         T0 += x;
         T1 += y;
         T2 += z;
-        U0 += prev[u];
-        U1 += prev[u + 1];
-        U2 += prev[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
-      r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
-      r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
+      r[o] = this.contextual(o, k, S0, T0, 0);
+      r[o + 1] = this.contextual(o + 1, k, S1, T1, 0);
+      r[o + 2] = this.contextual(o + 2, k, S2, T2, 0);
     }
   }
-  /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
-   * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
-   * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
-  contextual(P, two, k, S, T, U, p, Hv, Gv) {
-    const rc = this.rc, L = this.layout, adaptive = this.adaptive;
+  /** Component `idx` (`3 * rank + axis`) of the frame's residuals: the contexts of 8.2
+   * from its sums `S`, `T`, `U` and `p = prev[idx]` (and 16.3's `h`, `g` from the
+   * history), and `decode_component` (8.3, or 16.4 with RESC) with the frame's tables
+   * `P`, `two`.  The zero flag needs only `m` and `h`; the other contexts are computed
+   * when it is 1.  Few arguments: V8 passes each one tagged, and this runs 3 V times a
+   * frame. */
+  contextual(idx, k, S, T, U) {
+    const rc = this.rc, L = this.layout, adaptive = this.adaptive, P = this.P, two = this.two;
+    const p = this.rPrev[idx], Hv = adaptive ? this.H[idx] : 0, Gv = adaptive ? this.G[idx] : 0;
     const absP = Math.abs(p);
     const pb = absP < 8 ? BITS[absP] : 4;
     const m = (S < 256 ? NB[256 * k + S] : 8) * 5 + pb;
@@ -1470,7 +1473,9 @@ var SegmentDecoder = class {
     const older = kind === BASE_EXTRAPOLATION ? history[1] : null;
     const q = history.length === this.references ? history.pop() : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev, P = this.pInter, two = this.tInter;
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev;
+    this.P = this.pInter;
+    this.two = this.tInter;
     const H = this.H, G = this.G, adaptive = this.adaptive;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
@@ -1508,17 +1513,13 @@ var SegmentDecoder = class {
         e2 += e[u + 2];
       }
       const o = 3 * j;
+      r[o] = this.contextual(o, k, S0, T0, U0);
+      r[o + 1] = this.contextual(o + 1, k, S1, T1, U1);
+      r[o + 2] = this.contextual(o + 2, k, S2, T2, U2);
       if (adaptive) {
-        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], H[o], G[o]);
-        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], H[o + 1], G[o + 1]);
-        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], H[o + 2], G[o + 2]);
         updateHistory(H, G, o, r[o]);
         updateHistory(H, G, o + 1, r[o + 1]);
         updateHistory(H, G, o + 2, r[o + 2]);
-      } else {
-        r[o] = this.contextual(P, two, k, S0, T0, U0, prev[o], 0, 0);
-        r[o + 1] = this.contextual(P, two, k, S1, T1, U1, prev[o + 1], 0, 0);
-        r[o + 2] = this.contextual(P, two, k, S2, T2, U2, prev[o + 2], 0, 0);
       }
       const l0 = Math.floor((w0 + half) / shift), l1 = Math.floor((w1 + half) / shift), l2 = Math.floor((w2 + half) / shift);
       let mhat0 = l0, mhat1 = l1, mhat2 = l2, r0 = 0, r1 = 0, r2 = 0;

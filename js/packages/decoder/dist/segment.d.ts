@@ -30,6 +30,9 @@ export declare class SegmentDecoder {
     private readonly pInter;
     private readonly tIntra;
     private readonly tInter;
+    /** The tables of the frame being decoded: `P_INTRA` or `P_INTER`. */
+    private P;
+    private two;
     private readonly H;
     private readonly G;
     private r;
@@ -54,16 +57,18 @@ export declare class SegmentDecoder {
     /** 17.2: the low-rank base of frame `t` into `lowRankBase`.  The sum of K products of
      * at most 2^16 x 2^30 stays below 2^50: exact in float64. */
     private computeLowRankBase;
-    /** 8.3 `residuals(kind, prev)` into `this.r`, with the contexts of 8.2 (used for key
-     * frames; inter frames fuse it with their reconstruction, `inter`).  The sums
-     * of the three axes are taken in one pass over N(j).  Floor divisions of the
-     * non-negative `4 S` and `2 |T|` by K use `Math.floor(x / K)`: both are at most
-     * 4 * 2^47, so the quotient is below 2^49, where float64 rounding (at most 2^-4)
-     * cannot carry it across an integer (its fraction is a multiple of 1/K >= 1/8). */
+    /** 8.3 `residuals(INTRA, prev = 0)` into `this.r`, with the contexts of 8.2, for a key
+     * frame (inter frames fuse it with their reconstruction, `inter`).  A key frame is its
+     * segment's first (or a field of SHAP, which has no inter frames), so `rPrev` and the
+     * history H, G (16.3) are still zero.  The sums of the three axes are taken in one
+     * pass over N(j). */
     private residuals;
-    /** One component: the contexts of 8.2 from its sums (and 16.3's `h`, `g` from the
-     * rank's history `Hv`, `Gv`), and `decode_component` (8.3, or 16.4 with RESC).  The
-     * zero flag needs only `m` and `h`; the other contexts are computed when it is 1. */
+    /** Component `idx` (`3 * rank + axis`) of the frame's residuals: the contexts of 8.2
+     * from its sums `S`, `T`, `U` and `p = prev[idx]` (and 16.3's `h`, `g` from the
+     * history), and `decode_component` (8.3, or 16.4 with RESC) with the frame's tables
+     * `P`, `two`.  The zero flag needs only `m` and `h`; the other contexts are computed
+     * when it is 1.  Few arguments: V8 passes each one tagged, and this runs 3 V times a
+     * frame. */
     private contextual;
     /** Section 9. */
     private intra;
