@@ -864,22 +864,24 @@ var MAX_NEIGHBOURS = 8;
 var MAX_RING = 8;
 function rings(lower, vertexCount) {
   const higher = new Int32Array(vertexCount + 1);
-  for (let n = 0; n < lower.list.length; n++) higher[lower.list[n] + 1] += 1;
+  for (let n2 = 0; n2 < lower.list.length; n2++) higher[lower.list[n2] + 1] += 1;
   for (let j = 0; j < vertexCount; j++) higher[j + 1] += higher[j];
   const fill = higher.slice(0, vertexCount);
   const up = new Int32Array(lower.list.length);
   for (let j = 0; j < vertexCount; j++) {
-    for (let n = lower.start[j]; n < lower.start[j + 1]; n++) up[fill[lower.list[n]]++] = j;
+    for (let n2 = lower.start[j]; n2 < lower.start[j + 1]; n2++) up[fill[lower.list[n2]]++] = j;
   }
   const start = new Int32Array(vertexCount + 1);
-  const list = [];
+  const list = new Int32Array(2 * lower.list.length);
+  let n = 0;
   for (let j = 0; j < vertexCount; j++) {
-    start[j] = list.length;
-    const all = [...lower.list.subarray(lower.start[j], lower.start[j + 1]), ...up.subarray(higher[j], higher[j + 1])];
-    for (let i = Math.max(0, all.length - MAX_RING); i < all.length; i++) list.push(all[i]);
+    start[j] = n;
+    let skip = lower.start[j + 1] - lower.start[j] + higher[j + 1] - higher[j] - MAX_RING;
+    for (let i = lower.start[j]; i < lower.start[j + 1]; i++) if (skip-- <= 0) list[n++] = lower.list[i];
+    for (let i = higher[j]; i < higher[j + 1]; i++) if (skip-- <= 0) list[n++] = up[i];
   }
-  start[vertexCount] = list.length;
-  return { start, list: Int32Array.from(list) };
+  start[vertexCount] = n;
+  return { start, list: list.slice(0, n) };
 }
 function lowerNeighbours(faceRanks, vertexCount) {
   const counts = new Int32Array(vertexCount + 1);
@@ -1046,10 +1048,11 @@ function deriveTopology(faces, order) {
   const faceRanks = Int32Array.from(faces, (v) => rank[v]);
   const lower = lowerNeighbours(faceRanks, vertexCount);
   const neighbourStart = new Int32Array(vertexCount + 1);
-  const neighbours = [];
+  const neighbours = new Int32Array(lower.list.length);
+  let count = 0;
   const keys = new Float64Array(vertexCount);
   for (let j = 0; j < vertexCount; j++) {
-    neighbourStart[j] = neighbours.length;
+    neighbourStart[j] = count;
     const from = Math.max(lower.start[j], lower.start[j + 1] - MAX_NEIGHBOURS), to = lower.start[j + 1];
     const k = to - from;
     let mask = 0, bit = 1;
@@ -1059,17 +1062,17 @@ function deriveTopology(faces, order) {
         if (contains(lower.list, lower.start[un], lower.start[un + 1], um)) mask += bit;
         bit *= 2;
       }
-      neighbours.push(lower.list[m]);
+      neighbours[count++] = lower.list[m];
     }
     keys[j] = patternKey(k, mask);
   }
-  neighbourStart[vertexCount] = neighbours.length;
+  neighbourStart[vertexCount] = count;
   const p = parallelograms(faceRanks, vertexCount);
   const ring = rings(lower, vertexCount);
   return {
     vertexCount,
     neighbourStart,
-    neighbours: Int32Array.from(neighbours),
+    neighbours: neighbours.slice(0, count),
     keys,
     candidateStart: p.start,
     candidates: p.list,

@@ -35,15 +35,19 @@ function rings(lower: { start: Int32Array; list: Int32Array }, vertexCount: numb
   for (let j = 0; j < vertexCount; j++) {
     for (let n = lower.start[j]; n < lower.start[j + 1]; n++) up[fill[lower.list[n]]++] = j;
   }
+  // The ring is E(j) followed by the higher neighbours (all of E(j) are below j, the others
+  // above): ascending, of which the last MAX_RING are kept.  Each edge is in two rings.
   const start = new Int32Array(vertexCount + 1);
-  const list: number[] = [];
+  const list = new Int32Array(2 * lower.list.length);
+  let n = 0;
   for (let j = 0; j < vertexCount; j++) {
-    start[j] = list.length;
-    const all = [...lower.list.subarray(lower.start[j], lower.start[j + 1]), ...up.subarray(higher[j], higher[j + 1])];
-    for (let i = Math.max(0, all.length - MAX_RING); i < all.length; i++) list.push(all[i]);
+    start[j] = n;
+    let skip = lower.start[j + 1] - lower.start[j] + higher[j + 1] - higher[j] - MAX_RING;
+    for (let i = lower.start[j]; i < lower.start[j + 1]; i++) if (skip-- <= 0) list[n++] = lower.list[i];
+    for (let i = higher[j]; i < higher[j + 1]; i++) if (skip-- <= 0) list[n++] = up[i];
   }
-  start[vertexCount] = list.length;
-  return { start, list: Int32Array.from(list) };
+  start[vertexCount] = n;
+  return { start, list: list.slice(0, n) };
 }
 
 /** Sorted, de-duplicated lists of the lower-ranked edge neighbours E(j) of every rank. */
@@ -220,10 +224,11 @@ export function deriveTopology(faces: Uint32Array, order: Int32Array): Topology 
   const faceRanks = Int32Array.from(faces, (v) => rank[v]);
   const lower = lowerNeighbours(faceRanks, vertexCount);
   const neighbourStart = new Int32Array(vertexCount + 1);
-  const neighbours: number[] = [];
+  const neighbours = new Int32Array(lower.list.length);
+  let count = 0;
   const keys = new Float64Array(vertexCount);
   for (let j = 0; j < vertexCount; j++) {
-    neighbourStart[j] = neighbours.length;
+    neighbourStart[j] = count;
     const from = Math.max(lower.start[j], lower.start[j + 1] - MAX_NEIGHBOURS), to = lower.start[j + 1];
     const k = to - from;
     let mask = 0, bit = 1;
@@ -233,15 +238,15 @@ export function deriveTopology(faces: Uint32Array, order: Int32Array): Topology 
         if (contains(lower.list, lower.start[un], lower.start[un + 1], um)) mask += bit;
         bit *= 2;
       }
-      neighbours.push(lower.list[m]);
+      neighbours[count++] = lower.list[m];
     }
     keys[j] = patternKey(k, mask);
   }
-  neighbourStart[vertexCount] = neighbours.length;
+  neighbourStart[vertexCount] = count;
   const p = parallelograms(faceRanks, vertexCount);
   const ring = rings(lower, vertexCount);
   return {
-    vertexCount, neighbourStart, neighbours: Int32Array.from(neighbours), keys,
+    vertexCount, neighbourStart, neighbours: neighbours.slice(0, count), keys,
     candidateStart: p.start, candidates: p.list, ringStart: ring.start, ring: ring.list,
   };
 }
