@@ -1484,7 +1484,7 @@ var SegmentDecoder = class {
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
-      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      let w0 = 0, w1 = 0, w2 = 0;
       let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
       if (stage !== STAGE_LINEAR) {
         for (let n = from; n < to; n++) {
@@ -1511,9 +1511,6 @@ var SegmentDecoder = class {
         w0 += w * m[u];
         w1 += w * m[u + 1];
         w2 += w * m[u + 2];
-        e0 += e[u];
-        e1 += e[u + 1];
-        e2 += e[u + 2];
       }
       const o = 3 * j;
       r[o] = this.contextual(o, k, S0, T0, U0);
@@ -1544,6 +1541,13 @@ var SegmentDecoder = class {
         h1 = ePrev[o + 1];
         h2 = ePrev[o + 2];
       } else if (mode === 2 && k > 0) {
+        let e0 = 0, e1 = 0, e2 = 0;
+        for (let n = from; n < to; n++) {
+          const u = 3 * neighbours[n];
+          e0 += e[u];
+          e1 += e[u + 1];
+          e2 += e[u + 2];
+        }
         const round = Math.floor(k / 2);
         h0 = floorDiv(e0 + round, k);
         h1 = floorDiv(e1 + round, k);

@@ -351,7 +351,7 @@ export class SegmentDecoder {
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
       let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
-      let w0 = 0, w1 = 0, w2 = 0, e0 = 0, e1 = 0, e2 = 0;
+      let w0 = 0, w1 = 0, w2 = 0;
       let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
       if (stage !== STAGE_LINEAR) {
         for (let n = from; n < to; n++) {
@@ -367,7 +367,6 @@ export class SegmentDecoder {
         T0 += x; T1 += y; T2 += z;
         U0 += prev[u]; U1 += prev[u + 1]; U2 += prev[u + 2];
         w0 += w * m[u]; w1 += w * m[u + 1]; w2 += w * m[u + 2];
-        e0 += e[u]; e1 += e[u + 1]; e2 += e[u + 2];
       }
       const o = 3 * j;
       r[o] = this.contextual(o, k, S0, T0, U0);
@@ -393,6 +392,11 @@ export class SegmentDecoder {
       if (mode === 1) {
         h0 = ePrev[o]; h1 = ePrev[o + 1]; h2 = ePrev[o + 2];
       } else if (mode === 2 && k > 0) {
+        let e0 = 0, e1 = 0, e2 = 0;
+        for (let n = from; n < to; n++) {
+          const u = 3 * neighbours[n];
+          e0 += e[u]; e1 += e[u + 1]; e2 += e[u + 2];
+        }
         const round = Math.floor(k / 2);
         h0 = floorDiv(e0 + round, k); h1 = floorDiv(e1 + round, k); h2 = floorDiv(e2 + round, k);
       }
