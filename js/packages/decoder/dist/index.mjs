@@ -30,11 +30,7 @@ var LimitExceededError = class extends MeshseqError {
 // src/exact.ts
 var TWO_32 = 4294967296;
 function floorDiv(a, b) {
-  let q = Math.floor(a / b);
-  const r = a - q * b;
-  if (r < 0) q -= 1;
-  else if (r >= b) q += 1;
-  return q;
+  return Math.floor(a / b);
 }
 function bitLength(x) {
   if (x < TWO_32) return 32 - Math.clz32(x);

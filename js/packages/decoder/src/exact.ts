@@ -5,14 +5,11 @@
 
 export const TWO_32 = 4294967296;
 
-/** Floor division `a // b` for integers `a`, `b > 0` below 2^53: the float quotient,
- * floored, then corrected by the exact remainder. */
+/** Floor division `a // b` for integers `|a| < 2^53`, `b > 0`: `Math.floor(a / b)` (spec
+ * 1.1).  Exact: if `a / b` is not an integer, it is at least `1 / b` from the next
+ * integer, and the division rounds it by at most `|a / b| 2^-53 < 1 / b`. */
 export function floorDiv(a: number, b: number): number {
-  let q = Math.floor(a / b);
-  const r = a - q * b;
-  if (r < 0) q -= 1;
-  else if (r >= b) q += 1;
-  return q;
+  return Math.floor(a / b);
 }
 
 /** `bitlength(x)` of spec sections 5.1 and 8: the number of binary digits of `x >= 0`. */
