@@ -37,6 +37,11 @@ export declare class SegmentDecoder {
     private readonly G;
     private r;
     private rPrev;
+    /** `sp = sign(U)` of every component (8.2).  An inter frame's `prev` is the previous
+     * inter frame's residuals, so its `U`, the sum of `prev` over N(j), is that frame's `T`
+     * of the same component: kept as each component is decoded (0 until the first inter
+     * frame, whose `prev` is 0), instead of summing `prev` again. */
+    private readonly sp;
     private e;
     private ePrev;
     private readonly m;
@@ -59,12 +64,12 @@ export declare class SegmentDecoder {
     private computeLowRankBase;
     /** 8.3 `residuals(INTRA, prev = 0)` into `this.r`, with the contexts of 8.2, for a key
      * frame (inter frames fuse it with their reconstruction, `inter`).  A key frame is its
-     * segment's first (or a field of SHAP, which has no inter frames), so `rPrev` and the
-     * history H, G (16.3) are still zero.  The sums of the three axes are taken in one
+     * segment's first (or a field of SHAP, which has no inter frames), so `rPrev`, `sp` and
+     * the history H, G (16.3) are still zero.  The sums of the three axes are taken in one
      * pass over N(j). */
     private residuals;
     /** Component `idx` (`3 * rank + axis`) of the frame's residuals: the contexts of 8.2
-     * from its sums `S`, `T`, `U` and `p = prev[idx]` (and 16.3's `h`, `g` from the
+     * from its sums `S`, `T`, `p = prev[idx]` and `sp[idx]` (and 16.3's `h`, `g` from the
      * history), and `decode_component` (8.3, or 16.4 with RESC) with the frame's tables
      * `P`, `two`.  The zero flag needs only `m` and `h`; the other contexts are computed
      * when it is 1.  Few arguments: V8 passes each one tagged, and this runs 3 V times a

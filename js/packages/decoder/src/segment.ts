@@ -112,6 +112,11 @@ export class SegmentDecoder {
   private readonly G: Int32Array;
   private r: Float64Array;
   private rPrev: Float64Array;
+  /** `sp = sign(U)` of every component (8.2).  An inter frame's `prev` is the previous
+   * inter frame's residuals, so its `U`, the sum of `prev` over N(j), is that frame's `T`
+   * of the same component: kept as each component is decoded (0 until the first inter
+   * frame, whose `prev` is 0), instead of summing `prev` again. */
+  private readonly sp: Int8Array;
   private e: Float64Array;
   private ePrev: Float64Array;
   private readonly m: Float64Array;
@@ -148,6 +153,7 @@ export class SegmentDecoder {
     this.references = references;
     this.r = new Float64Array(n);
     this.rPrev = new Float64Array(n);
+    this.sp = new Int8Array(n);
     this.e = new Float64Array(n);
     this.ePrev = new Float64Array(n);
     this.m = new Float64Array(n);
@@ -208,8 +214,8 @@ export class SegmentDecoder {
 
   /** 8.3 `residuals(INTRA, prev = 0)` into `this.r`, with the contexts of 8.2, for a key
    * frame (inter frames fuse it with their reconstruction, `inter`).  A key frame is its
-   * segment's first (or a field of SHAP, which has no inter frames), so `rPrev` and the
-   * history H, G (16.3) are still zero.  The sums of the three axes are taken in one
+   * segment's first (or a field of SHAP, which has no inter frames), so `rPrev`, `sp` and
+   * the history H, G (16.3) are still zero.  The sums of the three axes are taken in one
    * pass over N(j). */
   private residuals(): void {
     const { neighbourStart, neighbours, vertexCount } = this.topology;
@@ -226,19 +232,19 @@ export class SegmentDecoder {
         T0 += x; T1 += y; T2 += z;
       }
       const o = 3 * j;
-      r[o] = this.contextual(o, k, S0, T0, 0);
-      r[o + 1] = this.contextual(o + 1, k, S1, T1, 0);
-      r[o + 2] = this.contextual(o + 2, k, S2, T2, 0);
+      r[o] = this.contextual(o, k, S0, T0);
+      r[o + 1] = this.contextual(o + 1, k, S1, T1);
+      r[o + 2] = this.contextual(o + 2, k, S2, T2);
     }
   }
 
   /** Component `idx` (`3 * rank + axis`) of the frame's residuals: the contexts of 8.2
-   * from its sums `S`, `T`, `U` and `p = prev[idx]` (and 16.3's `h`, `g` from the
+   * from its sums `S`, `T`, `p = prev[idx]` and `sp[idx]` (and 16.3's `h`, `g` from the
    * history), and `decode_component` (8.3, or 16.4 with RESC) with the frame's tables
    * `P`, `two`.  The zero flag needs only `m` and `h`; the other contexts are computed
    * when it is 1.  Few arguments: V8 passes each one tagged, and this runs 3 V times a
    * frame. */
-  private contextual(idx: number, k: number, S: number, T: number, U: number): number {
+  private contextual(idx: number, k: number, S: number, T: number): number {
     const rc = this.rc, L = this.layout, adaptive = this.adaptive, P = this.P, two = this.two;
     const p = this.rPrev[idx], Hv = adaptive ? this.H[idx] : 0, Gv = adaptive ? this.G[idx] : 0;
     const absP = Math.abs(p);
@@ -249,7 +255,7 @@ export class SegmentDecoder {
     const signT = sign(T), signP = sign(p), absT = Math.abs(T);
     const sv = signT * (absT < 16 ? SV[16 * k + absT] : 3);
     const pv = signP * MIN2[pb];
-    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + sign(U) + 1;
+    const signEntry = ((sv + 3) * 5 + pv + 2) * 3 + this.sp[idx] + 1;
     // 16.3: g = sign(G) * min(bitlength(|G| >> 4), 2).
     const neg = adaptive
       ? rc.bit2(two, L.sign + signEntry * 5 + sign(Gv) * MIN2[Math.abs(Gv) >> 4] + 2)
@@ -343,14 +349,14 @@ export class SegmentDecoder {
     // index is read from the base before it is written, so that buffer may be the base).
     const q = history.length === this.references ? history.pop()! : new Float64Array(3 * vertexCount);
     history.unshift(q);
-    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, prev = this.rPrev;
+    const e = this.e, ePrev = this.ePrev, m = this.m, r = this.r, sp = this.sp;
     this.P = this.pInter;
     this.two = this.tInter;
     const H = this.H, G = this.G, adaptive = this.adaptive;
     const shift = this.weightShift, half = shift / 2;
     for (let j = 0; j < vertexCount; j++) {
       const from = neighbourStart[j], to = neighbourStart[j + 1], k = to - from;
-      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0, U0 = 0, U1 = 0, U2 = 0;
+      let S0 = 0, S1 = 0, S2 = 0, T0 = 0, T1 = 0, T2 = 0;
       let w0 = 0, w1 = 0, w2 = 0;
       let c0 = 0, c1 = 0, c2 = 0, lin = 0, rot = 0;
       if (stage !== STAGE_LINEAR) {
@@ -365,13 +371,13 @@ export class SegmentDecoder {
         const x = r[u], y = r[u + 1], z = r[u + 2];
         S0 += Math.abs(x); S1 += Math.abs(y); S2 += Math.abs(z);
         T0 += x; T1 += y; T2 += z;
-        U0 += prev[u]; U1 += prev[u + 1]; U2 += prev[u + 2];
         w0 += w * m[u]; w1 += w * m[u + 1]; w2 += w * m[u + 2];
       }
       const o = 3 * j;
-      r[o] = this.contextual(o, k, S0, T0, U0);
-      r[o + 1] = this.contextual(o + 1, k, S1, T1, U1);
-      r[o + 2] = this.contextual(o + 2, k, S2, T2, U2);
+      r[o] = this.contextual(o, k, S0, T0);
+      r[o + 1] = this.contextual(o + 1, k, S1, T1);
+      r[o + 2] = this.contextual(o + 2, k, S2, T2);
+      sp[o] = sign(T0); sp[o + 1] = sign(T1); sp[o + 2] = sign(T2);
       if (adaptive) {
         updateHistory(H, G, o, r[o]);
         updateHistory(H, G, o + 1, r[o + 1]);
