@@ -630,7 +630,7 @@ def _cmd_preview(args: argparse.Namespace) -> int:
     preview.check_available()
     width, height = args.size
     options = preview.PreviewOptions(width=width, height=height, azimuth=args.azimuth,
-                                     elevation=args.elevation, fps=args.gif_fps, error_max=args.error_max)
+                                     elevation=args.elevation, fps=args.gif_fps, error_scale=args.error_scale)
     if args.original and not args.error:
         raise InvalidOptionsError("--original only makes sense with --error")
     _check_output(args.input, args.output, args.force)
@@ -834,8 +834,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "spaced frames, a GIF every frame)")
     p.add_argument("--error", action="store_true", help="colour vertices by their error after coding")
     p.add_argument("--original", metavar="PATH", help="for --error on a .msq input: the sequence it was coded from")
-    p.add_argument("--error-max", type=_positive_float, metavar="E",
-                   help="upper end of the error colour scale (default: the largest error)")
+    p.add_argument("--error-scale", type=_positive_float, metavar="E",
+                   help="error (model units) at the top of the --error colour scale (default: the largest "
+                        "error); not to be confused with the encoder's --max-error tolerance")
     p.add_argument("--size", type=_size, default=(800, 600), metavar="WxH", help="picture size (default: 800x600)")
     p.add_argument("--azimuth", type=float, default=30.0, metavar="DEG",
                    help="camera angle around the vertical (y) axis (default: %(default)s)")

@@ -49,7 +49,7 @@ class PreviewOptions:
     azimuth: float = 30.0
     elevation: float = 20.0
     fps: float = 15.0
-    error_max: float | None = None
+    error_scale: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("width", "height"):
@@ -61,8 +61,8 @@ class PreviewOptions:
                 raise InvalidOptionsError(f"{name} must be a finite angle in degrees")
         if not (math.isfinite(self.fps) and 0 < self.fps <= 100):
             raise InvalidOptionsError(f"fps must be in (0, 100], got {self.fps}")
-        if self.error_max is not None and not (math.isfinite(self.error_max) and self.error_max > 0):
-            raise InvalidOptionsError(f"error_max must be a positive number, got {self.error_max}")
+        if self.error_scale is not None and not (math.isfinite(self.error_scale) and self.error_scale > 0):
+            raise InvalidOptionsError(f"error_scale must be a positive number, got {self.error_scale}")
 
 
 def parse_frames(spec: str, n_frames: int) -> list[int]:
@@ -150,7 +150,8 @@ class _Renderer:
         self.camera = _Camera(lo, hi, options.azimuth, options.elevation, panel_aspect)
         self.errors = errors
         self.cmap = matplotlib.colormaps["inferno"]
-        self.error_max = options.error_max or (float(errors.max()) if errors is not None and errors.max() > 0 else 1.0)
+        largest = float(errors.max()) if errors is not None and errors.max() > 0 else 1.0
+        self.error_scale = options.error_scale or largest
         dpi = 100
         self.figure = Figure(figsize=(options.width / dpi, options.height / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
@@ -173,7 +174,7 @@ class _Renderer:
             from matplotlib.colors import Normalize
 
             bar_axes = self.figure.add_axes([0.87, 0.1, 0.025, 0.8])
-            mappable = ScalarMappable(norm=Normalize(0.0, self.error_max), cmap=self.cmap)
+            mappable = ScalarMappable(norm=Normalize(0.0, self.error_scale), cmap=self.cmap)
             bar = self.figure.colorbar(mappable, cax=bar_axes)
             bar.set_label("vertex error (scene units)")
 
@@ -184,7 +185,7 @@ class _Renderer:
         if error is None:
             colours = lambert[:, None] * _SURFACE_RGB
         else:
-            face_error = error[faces].mean(axis=1) / self.error_max
+            face_error = error[faces].mean(axis=1) / self.error_scale
             colours = self.cmap(np.clip(face_error, 0, 1))[:, :3] * (0.55 + 0.45 * lambert[:, None])
         collection = self.collections[panel]
         collection.set_verts(view[faces][:, :, :2])

@@ -56,6 +56,22 @@ def test_error_map_colours_follow_the_errors():
     assert left < 120 and right > 400, (row[120], row[250])
 
 
+def test_error_scale_sets_the_top_of_the_colour_map():
+    """Errors of 1 drawn against a scale of 4 sit at inferno's quarter (dark red), not its
+    bright top; a scale of 1 gives the same picture as the default (the largest error)."""
+    seq = sheet(n=20)
+    errors = np.where(seq.positions[..., 0] > 0, 1.0, 0.0)
+
+    def right_half(scale):
+        options = preview.PreviewOptions(width=400, height=300, azimuth=0, elevation=0, error_scale=scale)
+        return pixels(preview.render_png(seq.positions, seq.faces, [0], options, errors=errors))[150, 250]
+
+    assert right_half(4.0).sum() < 300 < right_half(None).sum()
+    assert np.array_equal(right_half(1.0), right_half(None))
+    with pytest.raises(InvalidOptionsError):
+        preview.PreviewOptions(error_scale=0.0)
+
+
 def test_gif_has_one_image_per_frame():
     seq = sheet(frames=5)
     data = preview.render_gif(seq.positions, seq.faces, [0, 2, 4], preview.PreviewOptions(width=160, height=120))
