@@ -58,6 +58,8 @@ MESHSEQ_VARIANTS = {
     "meshseq-no-ref": {"references": 1},
     "meshseq-no-extrap": {"extrapolation": False},
     "meshseq-no-low-rank": {"low_rank": False},
+    "meshseq-no-rotation": {"rotation": False},
+    "meshseq-plain-residuals": {"residual_coding": "plain"},
 }
 
 
