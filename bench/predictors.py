@@ -14,11 +14,20 @@ depend on the predictor).  Candidates:
 - ``rotation``: an upper bound for a rotation-aware first stage: each vertex predicted
   from its earlier neighbours' current positions plus its previous offset from them
   turned by their best-fit rotation (float Kabsch on >= 3 decoded neighbours, else the
-  1.0 prediction); float, so only a measure of what an integer version could reach.
+  1.0 prediction); float, so only a measure of what an integer version could reach;
+- ``lpc``: as 1.0 plus, from frame 3 on, a per-frame least-squares linear predictor of
+  the motion per axis over six causal features (the first stage of this frame and of
+  the two before it, the vertex's own motion in those two, the neighbours' mean error
+  of this frame), coefficients in 1/64, as a fourth candidate;
+- ``layered`` (``--layered``): the 1.0 candidates in a two-layer vertex order: an
+  independent set of the vertices with three or more neighbours coded last, each
+  predicted from its whole ring (at most 8), the others first from their earlier
+  neighbours outside the set; uniform weights in both orders, so only the order differs.
 
     python3 -m bench.predictors                 # samba, the moving glTF samples, a cycle clip
     python3 -m bench.predictors --cycle         # the cycle test with the real encoder
     python3 -m bench.predictors --ablations     # whole-stream bpvf of the encoder's variants
+    python3 -m bench.predictors --layered       # the two-layer order against the traversal order
 
 ``--cycle`` codes a 30-frame samba clip, the clip played four times in a row, and the
 same four plays with Gaussian noise (standard deviation one grid step, and a quarter of
@@ -39,10 +48,11 @@ import numpy as np
 import meshseq_format as msq
 from meshseq_format.weight_search import choose_weights
 from meshseq_format.connectivity_encoder import encode_connectivity
-from meshseq_format.inter import first_stage, mode_residuals
+from meshseq_format.inter import first_stage, mode_residuals, spatial_error_prediction
+from meshseq_format.patterns import WEIGHT_ONE
 from meshseq_format.quantize import Grid
 from meshseq_format.rangecoder import BitEncoder
-from meshseq_format.residuals import INTER, ResidualModel, encode_residuals, residuals_cost
+from meshseq_format.residuals import ADAPTIVE, INTER, SECTION_8, ResidualModel, encode_residuals, residuals_cost
 from meshseq_format.topology import build_topology
 
 from .rd import DATA, GLTF, PROJECT_ROOT, SAMBA, load
@@ -51,6 +61,8 @@ LION = DATA / "seq" / "lion-poses" / "lion-poses.tgz"
 
 REFERENCES = 32
 SHORTLIST = 3
+#: Fraction bits of the ``lpc`` candidate's coefficients.
+LPC_FRACTION = 64
 
 
 def rank_grid(seq, bits: int):
@@ -81,9 +93,24 @@ def rotation_prediction(q_prev: np.ndarray, q_cur: np.ndarray, topo, base_pred: 
     return np.floor(out + 0.5).astype(np.int64)
 
 
-def price(q: np.ndarray, topo, w_flat: np.ndarray, tools: set[str]) -> tuple[float, dict]:
+def lpc_motion(q: np.ndarray, t: int, topo, w_flat: np.ndarray) -> np.ndarray:
+    """The ``lpc`` candidate's prediction of frame t's motion (t >= 3): per axis, the
+    least-squares combination of six causal features, coefficients rounded to 1/64."""
+    motion = [q[t - d] - q[t - d - 1] for d in range(3)]
+    stage = [first_stage(m, topo, w_flat) for m in motion]
+    features = np.stack([stage[0], motion[1], stage[1], motion[2], stage[2],
+                         spatial_error_prediction(motion[0] - stage[0], topo)], axis=-1)
+    out = np.empty_like(motion[0])
+    for axis in range(3):
+        a = features[:, axis, :]
+        c, *_ = np.linalg.lstsq(a.astype(np.float64), motion[0][:, axis].astype(np.float64), rcond=None)
+        out[:, axis] = (a @ np.round(c * LPC_FRACTION).astype(np.int64) + LPC_FRACTION // 2) // LPC_FRACTION
+    return out
+
+
+def price(q: np.ndarray, topo, w_flat: np.ndarray, tools: set[str], coding: int = SECTION_8) -> tuple[float, dict]:
     """Greedy coding of frames 1.. with the candidates of ``tools``; (bits, choice counts)."""
-    model = ResidualModel()
+    model = ResidualModel(coding)
     enc = BitEncoder(capacity_decisions=8 * 3 * q.shape[1])
     zeros = np.zeros_like(q[0])
     prev_e, prev_r = zeros, zeros
@@ -105,6 +132,9 @@ def price(q: np.ndarray, topo, w_flat: np.ndarray, tools: set[str]) -> tuple[flo
             if "gain" in tools and name == "d1":
                 for g in (1, 2, 3):
                     options.append((f"gain{g}", errors, errors - ((g * prev_e + 2) >> 2)))
+        if "lpc" in tools and t >= 3:
+            motion = q[t] - q[t - 1]
+            options.append(("lpc", motion - first_stage(motion, topo, w_flat), motion - lpc_motion(q, t, topo, w_flat)))
         if "rotation" in tools:
             motion = q[t] - q[t - 1]
             base_pred = q[t - 1] + first_stage(motion, topo, w_flat)
@@ -119,6 +149,58 @@ def price(q: np.ndarray, topo, w_flat: np.ndarray, tools: set[str]) -> tuple[flo
         encode_residuals(enc, model, INTER, r, topo.nbr_indptr, topo.nbr_indices, prev_r)
         prev_e, prev_r = errors, r
     return total, counts
+
+
+class _Neighbourhoods:
+    """Just the neighbour lists (CSR) that ``first_stage`` and the coder read."""
+
+    def __init__(self, indptr: list[int], indices: list[int]) -> None:
+        self.nbr_indptr = np.array(indptr, dtype=np.int64)
+        self.nbr_indices = np.array(indices, dtype=np.int64)
+
+
+def uniform_weights(topo) -> np.ndarray:
+    """Fixed-point plain-mean first-stage weights, aligned with ``topo.nbr_indices``."""
+    k = np.diff(topo.nbr_indptr)
+    return np.repeat(np.where(k > 0, (WEIGHT_ONE + k // 2) // np.maximum(k, 1), 0), k).astype(np.int64)
+
+
+def layered_order(topo) -> tuple[np.ndarray, _Neighbourhoods, float]:
+    """(order, neighbourhoods, share of the top layer) of the ``layered`` candidate."""
+    n = len(topo.nbr_indptr) - 1
+    ring = [set(topo.ring_indices[topo.ring_indptr[j]:topo.ring_indptr[j + 1]].tolist()) for j in range(n)]
+    for j in range(n):
+        for u in list(ring[j]):
+            ring[u].add(j)  # symmetric: the ring keeps only the 8 highest ranks
+    top = np.zeros(n, dtype=bool)
+    for j in range(n):
+        top[j] = len(ring[j]) >= 3 and not any(top[u] for u in ring[j])
+    order = np.concatenate([np.nonzero(~top)[0], np.nonzero(top)[0]])
+    rank = np.empty(n, dtype=np.int64)
+    rank[order] = np.arange(n)
+    indptr, indices = [0], []
+    for j in order:
+        if top[j]:
+            indices += sorted(rank[u] for u in ring[j])[-8:]
+        else:
+            indices += sorted(rank[u] for u in topo.nbr_indices[topo.nbr_indptr[j]:topo.nbr_indptr[j + 1]]
+                              if not top[u])
+        indptr.append(len(indices))
+    return order, _Neighbourhoods(indptr, indices), float(top.mean())
+
+
+def layered_test(bits: int, frames: int | None, only: list[str] | None) -> None:
+    """The 1.0 candidates (section 16's coder) in the traversal order and the two-layer one."""
+    for name, seq in sequences(frames):
+        if only and name not in only:
+            continue
+        q, topo = rank_grid(seq, bits)
+        vf = q.shape[1] * (len(q) - 1)
+        plain = price(q, topo, uniform_weights(topo), set(), ADAPTIVE)[0]
+        order, layers, share = layered_order(topo)
+        layered = price(q[:, order], layers, uniform_weights(layers), set(), ADAPTIVE)[0]
+        print(f"{name:24s} traversal {plain / vf:7.3f}  layered {layered / vf:7.3f} bpvf(inter)  "
+              f"{100 * (layered / plain - 1):+6.1f} %  (top layer {100 * share:.0f} % of the vertices)", flush=True)
 
 
 def sequences(frames: int | None) -> list[tuple[str, object]]:
@@ -187,6 +269,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rotation", action="store_true", help="also price the (slow, float) rotation bound")
     parser.add_argument("--cycle", action="store_true", help="only the cycle test, with the real encoder")
     parser.add_argument("--ablations", action="store_true", help="only the encoder variants' whole-stream bpvf")
+    parser.add_argument("--layered", action="store_true", help="only the two-layer vertex order against the traversal")
+    parser.add_argument("--adaptive", action="store_true",
+                        help="price with section 16's residual coding (default: section 8's)")
     args = parser.parse_args(argv)
     if args.cycle:
         cycle_test(args.bits)
@@ -194,8 +279,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.ablations:
         ablations(args.bits, args.only)
         return 0
+    if args.layered:
+        layered_test(args.bits, args.frames, args.only)
+        return 0
     variants = {"1.0": set(), "ref": {"ref"}, "extrap": {"extrap"}, "ref+extrap": {"ref", "extrap"},
-                "gain": {"gain"}}
+                "gain": {"gain"}, "lpc": {"lpc"}}
     if args.rotation:
         variants["rotation"] = {"rotation"}
     for name, seq in sequences(args.frames):
@@ -207,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
         base = None
         for variant, tools in variants.items():
             t0 = time.perf_counter()
-            bits, counts = price(q, topo, w_flat, tools)
+            bits, counts = price(q, topo, w_flat, tools, ADAPTIVE if args.adaptive else SECTION_8)
             base = bits if base is None else base
             print(f"{name:24s} {variant:11s} {bits / vf:7.3f} bpvf(inter)  {100 * (bits / base - 1):+6.1f} %  "
                   f"{time.perf_counter() - t0:5.1f} s  {dict(sorted(counts.items()))}", flush=True)
