@@ -55,7 +55,7 @@ from meshseq_format.rangecoder import BitEncoder
 from meshseq_format.residuals import ADAPTIVE, INTER, SECTION_8, ResidualModel, encode_residuals, residuals_cost
 from meshseq_format.topology import build_topology
 
-from .rd import DATA, GLTF, PROJECT_ROOT, SAMBA, load
+from .rd import DATA, GLTF, MESHSEQ_VARIANTS, PROJECT_ROOT, SAMBA, load
 
 LION = DATA / "seq" / "lion-poses" / "lion-poses.tgz"
 
@@ -232,33 +232,32 @@ def cycle_test(bits: int) -> None:
              "4x, noise 1 step": named["samba-30x4-noisy"],
              "4x, noise 1/4 step": named["samba-30x4-noisy-quarter"]}
     for label, options in (("1.2", msq.EncodeOptions(bits=bits)),
-                           ("1.0", msq.EncodeOptions(bits=bits, references=1, extrapolation=False,
-                                                     low_rank=False, residual_coding="plain", rotation=False))):
+                           ("1.0", msq.EncodeOptions(bits=bits, **MESHSEQ_VARIANTS["meshseq-1.0"]))):
         sizes = {name: len(msq.encode(seq, options)) for name, seq in clips.items()}
         one = sizes["one clip (30 frames)"]
         for name, size in sizes.items():
             print(f"encoder {label}  {name:26s} {size:9,d} bytes  {size / one:5.2f}x the clip", flush=True)
 
 
-#: Encoder variants of ``--ablations`` (the rd.py method names).
-ABLATION_VARIANTS = {"meshseq-1.0": {"references": 1, "extrapolation": False, "low_rank": False,
-                                     "residual_coding": "plain", "rotation": False},
-                     "meshseq": {}, "meshseq-no-ref": {"references": 1}, "meshseq-no-extrap": {"extrapolation": False},
-                     "meshseq-1.1": {"low_rank": False, "residual_coding": "plain", "rotation": False},
-                     "meshseq-no-rotation": {"rotation": False}}
+#: Encoder variants of ``--ablations``: rd.py's, each without one tool or set of tools.
+ABLATIONS = ("meshseq-1.0", "meshseq-1.1", "meshseq-no-ref", "meshseq-no-extrap", "meshseq-no-rotation",
+             "meshseq-no-low-rank", "meshseq-plain-residuals")
 
 
 def ablations(bits: int, only: list[str] | None) -> None:
-    """Whole-stream bpvf of each sequence under the encoder variants."""
-    print(f"{'sequence':24s} " + " ".join(f"{name:>17s}" for name in ABLATION_VARIANTS)
-          + "  1.2 vs 1.0  1.2 vs 1.1  rotation")
+    """Whole-stream bpvf of each sequence with the default encoder and each ablation
+    variant (the % is the default's size against the variant's: the tools' gain), as a
+    markdown table."""
+    print("| sequence | `meshseq` | " + " | ".join(f"`{name}`" for name in ABLATIONS) + " |")
+    print("|---|---|" + "---|" * len(ABLATIONS))
     for name, seq in sequences(None):
         if only and name not in only:
             continue
-        row = [8 * len(msq.encode(seq, msq.EncodeOptions(bits=bits, **options))) / (seq.n_vertices * seq.n_frames)
-               for options in ABLATION_VARIANTS.values()]
-        print(f"{name:24s} " + " ".join(f"{x:17.3f}" for x in row) + f"  {100 * (row[1] / row[0] - 1):+8.1f} %"
-              f"  {100 * (row[1] / row[4] - 1):+8.1f} %  {100 * (row[1] / row[5] - 1):+7.2f} %", flush=True)
+        bpvf = {variant: 8 * len(msq.encode(seq, msq.EncodeOptions(bits=bits, **MESHSEQ_VARIANTS[variant])))
+                / (seq.n_vertices * seq.n_frames) for variant in ("meshseq", *ABLATIONS)}
+        best = bpvf["meshseq"]
+        print(f"| {name} | {best:.3f} | " + " | ".join(f"{bpvf[v]:.3f} ({100 * (best / bpvf[v] - 1):+.1f} %)"
+                                                   for v in ABLATIONS) + " |", flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
