@@ -32,7 +32,7 @@ from .entry import interrupted, raise_on_signals
 from meshseq_format import kernels
 from meshseq_format.bytesio import check_replaceable, probe_writable, write_atomically
 from meshseq_format.errors import InvalidOptionsError, MeshseqError
-from meshseq_format.options import DEFAULT_BITS, ERROR_MODES, RESIDUAL_CODINGS, WEIGHT_MODES, EncodeOptions
+from meshseq_format.options import DEFAULT_BITS, EFFORTS, ERROR_MODES, RESIDUAL_CODINGS, WEIGHT_MODES, EncodeOptions
 
 if TYPE_CHECKING:       # the model needs numpy, which --help and argument errors do without
     from meshseq_format.model import MeshSequence, Progress
@@ -293,6 +293,10 @@ def _encode_parent() -> argparse.ArgumentParser:
                             "auto: adaptive when smaller (default: %(default)s)")
     group.add_argument("--no-rotation", dest="rotation", action="store_false",
                        help="never predict a frame's vertices with the rotation-aware first stage (spec 1.2)")
+    group.add_argument("--effort", choices=EFFORTS, default=DEFAULTS.effort,
+                       help="default: try every tool and keep what codes smallest; fast: one pass without the "
+                            "1.1/1.2 tools, error-vector prediction or trials, several times faster to encode "
+                            "(default: %(default)s)")
     return parent
 
 

@@ -12,6 +12,7 @@ MIN_BITS, DEFAULT_BITS, MAX_BITS = 6, 12, 16
 ERROR_MODES = ("cost", "thresholds", "none", "temporal", "spatial")
 WEIGHT_MODES = ("auto", "lagrange", "fitted", "uniform")
 RESIDUAL_CODINGS = ("auto", "plain", "adaptive")
+EFFORTS = ("default", "fast")
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,13 @@ class EncodeOptions:
     keep_face_order: reproduce the input's face order and each face's first vertex
         exactly; otherwise faces come back in the canonical order (same triangles,
         same orientation), which costs fewer bits.
+    effort: how much the encoder tries.  "default": everything above, each choice by
+        its cost.  "fast": one pass and no trials: none of the 1.1 and 1.2 prediction
+        tools (``references``, ``extrapolation``, ``rotation`` and ``low_rank`` are not
+        tried), no error-vector prediction unless ``error_prediction`` names a fixed
+        mode, ``weights="auto"`` taken as "uniform" and ``residual_coding="auto"`` as
+        "adaptive".  Several times faster to encode (and faster to decode), at the
+        cost of the tools' gains where they pay (README, "Encoding effort").
     """
 
     bits: int | None = None
@@ -64,6 +72,7 @@ class EncodeOptions:
     low_rank: bool = True
     rotation: bool = True
     keep_face_order: bool = False
+    effort: str = "default"
 
     def __post_init__(self) -> None:
         if self.bits is not None and (not isinstance(self.bits, int) or not MIN_BITS <= self.bits <= MAX_BITS):
@@ -94,6 +103,8 @@ class EncodeOptions:
             raise InvalidOptionsError(f"low_rank must be True or False, got {self.low_rank!r}")
         if not isinstance(self.rotation, bool):
             raise InvalidOptionsError(f"rotation must be True or False, got {self.rotation!r}")
+        if self.effort not in EFFORTS:
+            raise InvalidOptionsError(f"effort must be one of {', '.join(EFFORTS)}, got {self.effort!r}")
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")

@@ -57,6 +57,24 @@ def test_round_trip_keeps_vertices_faces_and_grid():
     assert out.fps == seq.fps
 
 
+def test_fast_effort_round_trips_and_uses_none_of_the_tools():
+    """effort="fast" gives the 1.0 stream of uniform weights and no error prediction
+    (plus section 16's coding, its one 1.2 element), on the grid and idempotent."""
+    seq = wave_sequence(frames=16)
+    data = ms.encode(seq, ms.EncodeOptions(effort="fast"))
+    out = ms.decode(data)
+    assert_on_grid(seq, out, data)
+    info = ms.inspect(data)
+    inter = seq.n_frames - 1
+    assert info["modes"]["none"] == info["bases"]["previous"] == info["first_stages"]["linear"] == inter
+    assert info["residual_coding"] == "adaptive" and info["references"] is None
+    assert "SHAP" not in {c["type"] for c in info["chunks"]}
+    assert ms.encode(out, ms.EncodeOptions(effort="fast")) == data
+    assert ms.encode(seq, ms.EncodeOptions(effort="fast", error_prediction="temporal")) != data
+    with pytest.raises(ms.InvalidOptionsError, match="effort"):
+        ms.EncodeOptions(effort="slow")
+
+
 def test_samba_round_trip_on_the_grid_and_snr_as_the_grid_implies():
     seq = samba()
     assert seq.positions.shape == (175, 9971, 3)
