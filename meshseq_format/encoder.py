@@ -123,6 +123,9 @@ WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
 PLAIN_TRIAL_VERTEX_FRAMES = 1 << 16
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
 PRICED_TOOL_CANDIDATES = 2
+#: After this many inter frames without a rotation first stage, it is tried only on
+#: every this-many-th frame of the segment until one takes it.
+ROTATION_PROBE_INTERVAL = 8
 #: The share of a frame's bits a rotation first stage must save over the best linear
 #: one to be chosen (bench/README.md: "Rotation and decoding time").
 ROTATION_MIN_GAIN = 0.05
@@ -318,8 +321,15 @@ def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarra
     history = [q]  # the decoded frames of the segment, newest first, as many as a base may need
     prev_errors, prev_r = zeros, zeros
     depth = max(options.references, 2, *(m.depth for m in forced or ()))
+    unturned = 0  # inter frames since the last one that took a rotation first stage
     for t in range(start + 1, stop):
-        turns = options.rotation if forced is None else forced[t - start - 1].first_stage != LINEAR
+        if forced is None:
+            # Where no frame has turned for a while, the ring rotations (about half a
+            # rotation frame's encoding time) are worked out only every few frames.
+            turns = options.rotation and (unturned < ROTATION_PROBE_INTERVAL
+                                          or (t - start) % ROTATION_PROBE_INTERVAL == 0)
+        else:
+            turns = forced[t - start - 1].first_stage != LINEAR
         rotations = RingRotations(history[1], history[0], topo) if turns and t - start >= 2 else None
         mode = (forced[t - start - 1] if forced is not None else
                 _choose_frame_mode(options, targets, start, t, history, low_rank, topo, w_flat, model, prev_errors,
@@ -330,6 +340,7 @@ def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarra
         for enc, m in coders:
             encode_residuals(enc, m, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
+        unturned = 0 if mode.first_stage != LINEAR else unturned + 1
         history = [q, *history[:depth - 1]]
         prev_errors, prev_r = errors, residuals
         progress()
