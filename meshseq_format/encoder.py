@@ -123,9 +123,12 @@ WHOLE_TRIAL_VERTEX_FRAMES = 1 << 19
 PLAIN_TRIAL_VERTEX_FRAMES = 1 << 16
 #: Candidates with a 1.1 base priced exactly per frame, after a cheap first ranking.
 PRICED_TOOL_CANDIDATES = 2
+#: After this many inter frames without a rotation first stage, it is tried only on
+#: every this-many-th frame of the segment until one takes it.
+ROTATION_PROBE_INTERVAL = 8
 #: The share of a frame's bits a rotation first stage must save over the best linear
 #: one to be chosen (bench/README.md: "Rotation and decoding time").
-ROTATION_MIN_GAIN = 0.02
+ROTATION_MIN_GAIN = 0.05
 
 
 def _candidate_bases(q_rank: np.ndarray, start: int, t: int, options: EncodeOptions,
@@ -318,8 +321,15 @@ def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarra
     history = [q]  # the decoded frames of the segment, newest first, as many as a base may need
     prev_errors, prev_r = zeros, zeros
     depth = max(options.references, 2, *(m.depth for m in forced or ()))
+    unturned = 0  # inter frames since the last one that took a rotation first stage
     for t in range(start + 1, stop):
-        turns = options.rotation if forced is None else forced[t - start - 1].first_stage != LINEAR
+        if forced is None:
+            # Where no frame has turned for a while, the ring rotations (about half a
+            # rotation frame's encoding time) are worked out only every few frames.
+            turns = options.rotation and (unturned < ROTATION_PROBE_INTERVAL
+                                          or (t - start) % ROTATION_PROBE_INTERVAL == 0)
+        else:
+            turns = forced[t - start - 1].first_stage != LINEAR
         rotations = RingRotations(history[1], history[0], topo) if turns and t - start >= 2 else None
         mode = (forced[t - start - 1] if forced is not None else
                 _choose_frame_mode(options, targets, start, t, history, low_rank, topo, w_flat, model, prev_errors,
@@ -330,6 +340,7 @@ def _encode_greedy(targets: _Targets, start: int, stop: int, low_rank: np.ndarra
         for enc, m in coders:
             encode_residuals(enc, m, INTER, residuals, topo.nbr_indptr, topo.nbr_indices, prev_r)
         modes.append(mode)
+        unturned = 0 if mode.first_stage != LINEAR else unturned + 1
         history = [q, *history[:depth - 1]]
         prev_errors, prev_r = errors, residuals
         progress()
@@ -416,6 +427,18 @@ def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_fr
                 raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
 
 
+def _effort_options(options: EncodeOptions) -> EncodeOptions:
+    """The options the encoder works with: ``effort="fast"`` (``EncodeOptions``) as the
+    explicit choices it stands for, so that its streams are those of these options."""
+    if options.effort != "fast":
+        return options
+    return replace(options, references=1, extrapolation=False, rotation=False, low_rank=False,
+                   error_prediction="none" if options.error_prediction in ("cost", "thresholds")
+                   else options.error_prediction,
+                   weights="uniform" if options.weights == "auto" else options.weights,
+                   residual_coding="adaptive" if options.residual_coding == "auto" else options.residual_coding)
+
+
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None, *,
            frame_modes: Sequence[FrameMode] | None = None) -> bytes:
     """Compress a mesh sequence into a meshseq stream (version 1.0, or 1.1 / 1.2 when it
@@ -427,7 +450,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     (InvalidOptionsError otherwise).  It is for conformance streams and experiments; the
     command line does not offer it.
     """
-    options = options or EncodeOptions()
+    options = _effort_options(options or EncodeOptions())
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)
