@@ -57,7 +57,7 @@ class EncodeOptions:
         tried), no error-vector prediction unless ``error_prediction`` names a fixed
         mode, ``weights="auto"`` taken as "uniform" and ``residual_coding="auto"`` as
         "adaptive".  Several times faster to encode (and faster to decode), at the
-        cost of the tools' gains where they pay (README, "Encoding effort").
+        cost of the tools' gains where they pay (README, "Speed and encoding effort").
     """
 
     bits: int | None = None
