@@ -358,6 +358,7 @@ def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
         decoded = msq.decode(data)
     decode_s = time.perf_counter() - start
     info = msq.inspect(data)
+    used = options.effective()
     T, V, F = seq.n_frames, seq.n_vertices, seq.n_faces
     raw = 12 * V * T + 12 * F
     result = {
@@ -366,8 +367,9 @@ def _evaluate(seq: MeshSequence, options: EncodeOptions) -> tuple[dict, bytes]:
         "bits": info["bits"],
         "step": info["step"],
         "tolerance": options.max_error,
-        "error_prediction": options.error_prediction,
-        "weights": options.weights,
+        "effort": options.effort,
+        "error_prediction": used.error_prediction,   # what the encoder applied (effort="fast" sets them)
+        "weights": used.weights,
         "keyframe_interval": options.keyframe_interval,
         "bytes": len(data),
         "raw_bytes": raw,

@@ -13,7 +13,6 @@ within the tolerance (lossless: the one that reproduces the nearest grid value).
 from __future__ import annotations
 
 import math
-
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
@@ -427,18 +426,6 @@ def _check_frame_modes(frame_modes: Sequence[FrameMode], starts: list[int], n_fr
                 raise InvalidOptionsError(f"frame {t} (inter frame {i} of its segment) cannot take {mode!r}")
 
 
-def _effort_options(options: EncodeOptions) -> EncodeOptions:
-    """The options the encoder works with: ``effort="fast"`` (``EncodeOptions``) as the
-    explicit choices it stands for, so that its streams are those of these options."""
-    if options.effort != "fast":
-        return options
-    return replace(options, references=1, extrapolation=False, rotation=False, low_rank=False,
-                   error_prediction="none" if options.error_prediction in ("cost", "thresholds")
-                   else options.error_prediction,
-                   weights="uniform" if options.weights == "auto" else options.weights,
-                   residual_coding="adaptive" if options.residual_coding == "auto" else options.residual_coding)
-
-
 def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Progress | None = None, *,
            frame_modes: Sequence[FrameMode] | None = None) -> bytes:
     """Compress a mesh sequence into a meshseq stream (version 1.0, or 1.1 / 1.2 when it
@@ -450,7 +437,7 @@ def encode(seq: MeshSequence, options: EncodeOptions | None = None, progress: Pr
     (InvalidOptionsError otherwise).  It is for conformance streams and experiments; the
     command line does not offer it.
     """
-    options = _effort_options(options or EncodeOptions())
+    options = (options or EncodeOptions()).effective()
     if not isinstance(seq, MeshSequence):
         raise TypeError("encode() takes a MeshSequence")
     starts = _segment_starts(seq.n_frames, options.keyframe_interval)

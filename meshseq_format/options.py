@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .errors import InvalidOptionsError
 
@@ -108,3 +108,14 @@ class EncodeOptions:
         t1, t2 = self.thresholds
         if not -1.0 <= t1 < t2 < 1.0:
             raise InvalidOptionsError(f"thresholds must satisfy -1 <= t1 < t2 < 1, got {self.thresholds!r}")
+
+    def effective(self) -> EncodeOptions:
+        """The options the encoder works with: ``effort="fast"`` as the explicit choices
+        it stands for (so that its streams are those of these options), else itself."""
+        if self.effort != "fast":
+            return self
+        return replace(self, references=1, extrapolation=False, rotation=False, low_rank=False, effort="default",
+                       error_prediction="none" if self.error_prediction in ("cost", "thresholds")
+                       else self.error_prediction,
+                       weights="uniform" if self.weights == "auto" else self.weights,
+                       residual_coding="adaptive" if self.residual_coding == "auto" else self.residual_coding)

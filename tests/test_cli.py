@@ -219,6 +219,14 @@ def test_eval_reports_consistent_figures(npz_input, capsys):
     assert r["encode_s"] > 0 and r["decode_s"] > 0
 
 
+def test_eval_reports_the_choices_fast_effort_stands_for(npz_input, capsys):
+    _seq, path = npz_input
+    r = run_json(capsys, ["eval", str(path), "--effort", "fast", "--json"])
+    assert (r["effort"], r["error_prediction"], r["weights"]) == ("fast", "none", "uniform")
+    r = run_json(capsys, ["eval", str(path), "--json"])
+    assert (r["effort"], r["error_prediction"], r["weights"]) == ("default", "cost", "auto")
+
+
 def test_encode_accepts_a_stream_as_input(tmp_path: Path, msq_file: Path, capsys):
     out = tmp_path / "again.msq"
     assert main(["encode", str(msq_file), "-o", str(out), "--bits", "8"]) == 0

@@ -70,6 +70,9 @@ def test_fast_effort_round_trips_and_uses_none_of_the_tools():
     assert info["residual_coding"] == "adaptive" and info["references"] is None
     assert "SHAP" not in {c["type"] for c in info["chunks"]}
     assert ms.encode(out, ms.EncodeOptions(effort="fast")) == data
+    assert data == ms.encode(seq, ms.EncodeOptions(references=1, extrapolation=False, rotation=False, low_rank=False,
+                                                   error_prediction="none", weights="uniform",
+                                                   residual_coding="adaptive"))
     assert ms.encode(seq, ms.EncodeOptions(effort="fast", error_prediction="temporal")) != data
     with pytest.raises(ms.InvalidOptionsError, match="effort"):
         ms.EncodeOptions(effort="slow")
