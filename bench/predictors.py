@@ -46,10 +46,9 @@ from pathlib import Path
 import numpy as np
 
 import meshseq_format as msq
-from meshseq_format.weight_search import choose_weights
+from meshseq_format.weight_search import choose_weights, uniform_fixed
 from meshseq_format.connectivity_encoder import encode_connectivity
 from meshseq_format.inter import first_stage, mode_residuals, spatial_error_prediction
-from meshseq_format.patterns import WEIGHT_ONE
 from meshseq_format.quantize import Grid
 from meshseq_format.rangecoder import BitEncoder
 from meshseq_format.residuals import ADAPTIVE, INTER, SECTION_8, ResidualModel, encode_residuals, residuals_cost
@@ -160,9 +159,10 @@ class _Neighbourhoods:
 
 
 def uniform_weights(topo) -> np.ndarray:
-    """Fixed-point plain-mean first-stage weights, aligned with ``topo.nbr_indices``."""
-    k = np.diff(topo.nbr_indptr)
-    return np.repeat(np.where(k > 0, (WEIGHT_ONE + k // 2) // np.maximum(k, 1), 0), k).astype(np.int64)
+    """The plain mean's first-stage weights (``weight_search.uniform_fixed``), aligned with
+    ``topo.nbr_indices``."""
+    sizes = [int(k) for k in np.diff(topo.nbr_indptr) if k > 0]
+    return np.concatenate([uniform_fixed(k) for k in sizes]) if sizes else np.zeros(0, dtype=np.int64)
 
 
 def layered_order(topo) -> tuple[np.ndarray, _Neighbourhoods, float]:

@@ -29,7 +29,8 @@ def _pair_structure(topo: Topology):
     return rows, p, q
 
 
-def _uniform_fixed(k: int) -> np.ndarray:
+def uniform_fixed(k: int) -> np.ndarray:
+    """The plain mean's fixed-point weights for K neighbours, summing to exactly WEIGHT_ONE."""
     w = np.full(k, WEIGHT_ONE // k, dtype=np.int64)
     w[: WEIGHT_ONE % k] += 1
     return w
@@ -43,7 +44,7 @@ def _quantize_weights(w: np.ndarray) -> np.ndarray:
     wi = np.round(w * WEIGHT_ONE).astype(np.int64)
     wi[int(np.argmax(np.abs(wi)))] += WEIGHT_ONE - int(wi.sum())
     if np.abs(wi).max() > WEIGHT_LIMIT:
-        return _uniform_fixed(len(w))
+        return uniform_fixed(len(w))
     return wi
 
 
@@ -136,7 +137,7 @@ class MotionStatistics:
         for i, key in enumerate(self._present):
             kk, mask = int(key >> MASK_BITS), int(key & ((1 << MASK_BITS) - 1))
             if mode == "uniform":
-                weights.append(_uniform_fixed(kk))
+                weights.append(uniform_fixed(kk))
                 continue
             w = None
             if mode == "fitted":
